@@ -1,0 +1,103 @@
+"""Typed exceptions of nvc_pin.
+
+Every error that a user can cause derives from :class:`NvcError`, so a caller can
+catch one class. Each message says what was given and what would be valid.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class NvcError(Exception):
+    """Base class of every error raised by nvc_pin on purpose."""
+
+
+class URDFError(NvcError):
+    """The URDF is missing, unreadable or malformed."""
+
+    def __init__(self, source: str, reason: str):
+        self.source = source
+        self.reason = reason
+        super().__init__(f"cannot load URDF {source!r}: {reason}")
+
+
+class RobotNotFound(NvcError):
+    """An example-robot-data name that is not shipped."""
+
+    def __init__(self, name: str, available: Iterable[str]):
+        self.name = name
+        self.available = sorted(available)
+        super().__init__(
+            f"unknown robot {name!r}; available: {', '.join(self.available)}"
+        )
+
+
+class JointNotFound(NvcError):
+    """A joint name that the model does not have."""
+
+    def __init__(self, name: str, joints: Iterable[str]):
+        self.name = name
+        self.joints = list(joints)
+        super().__init__(
+            f"joint {name!r} is not in the model; valid joints: {', '.join(self.joints)}"
+        )
+
+
+class FrameNotFound(NvcError):
+    """A frame name that the model does not have."""
+
+    def __init__(self, name: str, frames: Iterable[str]):
+        self.name = name
+        self.frames = list(frames)
+        super().__init__(
+            f"frame {name!r} is not in the model; valid frames: {', '.join(self.frames)}"
+        )
+
+
+class ShapeError(NvcError, ValueError):
+    """An array of the wrong shape."""
+
+    def __init__(self, what: str, shape: tuple, expected: str):
+        self.what = what
+        self.shape = tuple(shape)
+        self.expected = expected
+        super().__init__(f"{what} has shape {self.shape}; expected {expected}")
+
+
+class NonFiniteError(NvcError, ValueError):
+    """An input that holds NaN or infinity."""
+
+    def __init__(self, what: str):
+        self.what = what
+        super().__init__(f"{what} holds NaN or infinite entries; all entries must be finite")
+
+
+class InvalidLimits(NvcError, ValueError):
+    """Control limits that are not an ordered, finite box."""
+
+
+class InvalidWeights(NvcError, ValueError):
+    """Cost weights or regularisation that are not symmetric positive (semi-)definite."""
+
+
+class InvalidParameter(NvcError, ValueError):
+    """A scalar parameter outside its valid range."""
+
+    def __init__(self, name: str, value: object, valid: str):
+        self.name = name
+        self.value = value
+        self.valid = valid
+        super().__init__(f"{name} = {value!r} is invalid; expected {valid}")
+
+
+class SolverError(NvcError):
+    """A QP backend failed or is missing."""
+
+
+class SimulationDiverged(NvcError):
+    """A closed-loop simulation left the finite or bounded state space."""
+
+
+class VisualizationError(NvcError):
+    """A Meshcat server, recording or plot could not be made from the given inputs."""

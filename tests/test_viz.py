@@ -1,0 +1,173 @@
+"""Meshcat viewing: HTML recordings, the loopback server and its clean-up."""
+
+from __future__ import annotations
+
+import base64
+import os
+import re
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pinocchio as pin
+import psutil
+import pytest
+import umsgpack
+
+from nvc_pin.exceptions import VisualizationError
+from nvc_pin.robot import Robot
+from nvc_pin.robots import project_urdf
+from nvc_pin.viz import ArrowMarker, Markers, MeshcatServer, PointMarker, geometry_transforms, play_live, record_html
+from nvc_pin.viz.recording import sample_frames
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope="module")
+def cartpole() -> Robot:
+    return Robot.from_urdf(project_urdf("cartpole"), actuated_joints=["slider"])
+
+
+def swing(n: int = 31, dt: float = 1 / 30) -> tuple[np.ndarray, np.ndarray]:
+    """A short cart-pole trajectory: the cart slides, the pole turns from down to up."""
+    t = np.arange(n) * dt
+    th = np.pi * (1.0 - t / t[-1])
+    return t, np.c_[0.4 * np.sin(2 * t), np.cos(th), np.sin(th)]
+
+
+def html_commands(html: str) -> list[dict]:
+    """The Meshcat commands inlined in a static page (undecodable geometry payloads skipped)."""
+    out = []
+    for b in re.findall(r"base64,([A-Za-z0-9+/=]+)", html):
+        try:
+            out.append(umsgpack.unpackb(base64.b64decode(b)))
+        except umsgpack.UnpackException:
+            continue
+    return out
+
+
+def test_recording_is_self_contained_and_animated(cartpole, tmp_path):
+    t, qs = swing()
+    markers = Markers(goal_q=np.array([0.0, 1.0, 0.0]), points=[PointMarker("contact", [0.0, 0.0, 0.0])],
+                      arrows=[ArrowMarker("force", np.zeros((len(t), 3)), np.c_[np.sin(t), 0 * t, 0 * t], 0.1)])
+    path = record_html(cartpole, t, qs, tmp_path / "sub" / "cartpole.html", fps=30, markers=markers)
+    assert os.path.isfile(path)
+    with open(path, encoding="utf-8") as fh:
+        html = fh.read()
+    assert re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html) is None
+    assert "<script src" not in html and "MeshCat.Viewer" in html
+    anims = [c for c in html_commands(html) if isinstance(c, dict) and c.get("type") == "set_animation"]
+    assert len(anims) == 1
+    clips = {a["path"]: a["clip"] for a in anims[0]["animations"]}
+    pole = clips["/meshcat/robot/visuals/pole_1"]
+    assert pole["fps"] == 30
+    position = next(tr for tr in pole["tracks"] if tr["name"] == ".position")
+    assert len(position["keys"]) == len(t)  # one frame per 1/30 s: real speed
+    model = cartpole.model
+    expected = geometry_transforms(model, cartpole.visual_model, qs[10])[3][:3, 3]
+    np.testing.assert_allclose(position["keys"][10]["value"], expected, atol=1e-9)
+    assert "/meshcat/markers/force/shaft" in clips and "/meshcat/markers/contact" in clips
+
+
+def test_geometry_transforms_follow_forward_kinematics(cartpole):
+    q = np.array([0.3, np.cos(0.7), np.sin(0.7)])
+    T = geometry_transforms(cartpole.model, cartpole.visual_model, q)
+    # the pole's tip sphere sits 0.5 m from the hinge along the pole
+    np.testing.assert_allclose(T[3][:3, 3], [0.3 + 0.5 * np.sin(0.7), 0.0, 0.5 * np.cos(0.7)], atol=1e-12)
+
+
+def test_sample_frames_interpolate_and_map(cartpole):
+    t = np.array([0.0, 0.1, 0.1, 0.2])  # an event stored twice at t = 0.1
+    qs = np.array([[0.0, 1, 0], [0.1, 1, 0], [0.5, 1, 0], [0.6, 1, 0]])
+    flips = []
+    frames = sample_frames(cartpole.model, t, qs, fps=20,
+                           to_display_q=lambda tt, q: (flips.append(tt), q * [2, 1, 1])[1])
+    np.testing.assert_allclose(frames.times, [0.0, 0.05, 0.1, 0.15, 0.2])
+    np.testing.assert_allclose(frames.qs[:, 0], [0.0, 0.1, 1.0, 1.1, 1.2], atol=1e-12)
+    assert len(flips) == 4
+    assert all(pin.isNormalized(cartpole.model, q) for q in frames.qs)
+
+
+def test_bad_inputs_raise_visualization_error(cartpole, tmp_path):
+    t, qs = swing()
+    with pytest.raises(VisualizationError, match="expected"):
+        record_html(cartpole, t, qs[:, :2], tmp_path / "x.html")
+    bare = Robot.from_urdf(project_urdf("cartpole"), actuated_joints=["slider"], load_visuals=False)
+    with pytest.raises(VisualizationError, match="no visual geometry"):
+        record_html(bare, t, qs, tmp_path / "x.html")
+    with pytest.raises(VisualizationError, match="shape"):
+        record_html(cartpole, t, qs, tmp_path / "x.html", markers=Markers(points=[PointMarker("p", np.zeros((2, 3)))]))
+
+
+def _listening(pid: int) -> list:
+    return [c.laddr for c in psutil.Process(pid).net_connections(kind="inet") if c.status == psutil.CONN_LISTEN]
+
+
+def test_server_binds_loopback_only_and_is_gone_after_exit():
+    with MeshcatServer() as (_viewer, url):
+        pid = _server_pid()
+        addrs = _listening(pid)
+        assert len(addrs) >= 2, addrs  # ZMQ and HTTP
+        assert all(a.ip == "127.0.0.1" for a in addrs), addrs
+        assert url.startswith("http://127.0.0.1:")
+        assert os.getpgid(pid) == pid  # its own process group
+    assert not _alive(pid)
+
+
+def _server_pid() -> int:
+    from nvc_pin.viz import server
+
+    (pid,) = server._LIVE
+    return pid
+
+
+def _alive(pid: int, wait: float = 5.0) -> bool:
+    deadline = time.monotonic() + wait
+    while time.monotonic() < deadline:
+        try:
+            if psutil.Process(pid).status() == psutil.STATUS_ZOMBIE:
+                return False
+        except psutil.NoSuchProcess:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+CHILD = textwrap.dedent("""
+    import sys, time
+    from nvc_pin.viz import MeshcatServer
+    with MeshcatServer() as (viewer, url):
+        from nvc_pin.viz import server
+        print(list(server._LIVE)[0], flush=True)
+        time.sleep(60)
+""")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
+def test_no_server_survives_a_signalled_parent(sig):
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    child = subprocess.Popen([sys.executable, "-c", CHILD], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    try:
+        pid = int(child.stdout.readline().strip() or 0)
+        assert pid > 0, child.stderr.read().decode()
+        assert psutil.pid_exists(pid)
+        child.send_signal(sig)
+        child.wait(timeout=10)
+        assert not _alive(pid), f"meshcat server {pid} outlived its parent after {sig.name}"
+    finally:
+        if child.poll() is None:
+            child.kill()
+
+
+def test_play_live_runs_and_cleans_up(cartpole):
+    from nvc_pin.viz import server
+
+    t, qs = swing(n=7, dt=0.05)
+    start = time.perf_counter()
+    shown = play_live(cartpole, t, qs, wait_for_browser=False, verbose=False, fps=20)
+    assert time.perf_counter() - start >= 0.25  # real speed: 0.3 s of trajectory
+    assert shown >= 2
+    assert not server._LIVE
