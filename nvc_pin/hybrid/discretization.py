@@ -1,0 +1,172 @@
+"""``HybridDiscretization``: the control-step map with impacts inside the step.
+
+One control step of ``dt`` from ``x`` under a constant ``u``:
+
+1. ``x1 = Phi(x, u, dt)`` (:mod:`.flow`). If the guard crosses zero from above and is
+   armed at the crossing, locate ``s`` with ``phi(Phi(x, u, s)) = 0`` (:mod:`.events`).
+2. ``x- = Phi(x, u, s)``, ``x+ = Delta(x-)`` (impact + relabelling),
+   ``x' = Phi(x+, u, dt - s)``.
+
+The step Jacobian differentiates all of it, the event time included. With
+``G = D phi(x-)`` and the implicit function ``s(x, u)``,
+
+.. math::
+    \\frac{\\partial s}{\\partial x} = -\\frac{G\\,\\Phi^1_x}{G\\,\\Phi^1_s},\\qquad
+    F_x = \\Phi^2_x\\,D\\Delta\\,(\\Phi^1_x + \\Phi^1_s\\,\\partial_x s) - \\Phi^2_h\\,\\partial_x s,
+
+and likewise for ``F_u`` (plus ``Phi^2_u``). This is the discrete form of the saltation
+matrix of DESIGN.md, ``Pi = D Delta + (f+ - D Delta f-) D phi / (D phi f-)``: the
+costate reset with its running-cost jump then comes out of the ordinary discrete adjoint
+of :class:`~nvc_pin.problem.ControlProblem`, unchanged.
+
+Events of the last :meth:`rollout` / :meth:`rollout_jacobians` / :meth:`step` are in
+:attr:`events` as ``(k, s)``: grid step and event time inside it [s].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..discretization import Discretization
+from ..exceptions import InvalidParameter
+from ..robot import Robot
+from .events import locate_crossing
+from .flow import FLOWS
+from .system import LeggedHybridSystem
+
+
+class HybridDiscretization(Discretization):
+    """Stance flow + touchdown resets, with the :class:`~nvc_pin.discretization.Discretization` interface.
+
+    Args:
+        robot: the robot.
+        dt: control step [s].
+        system: the :class:`LeggedHybridSystem` (stance dynamics, guard, reset).
+        scheme: ``"euler"`` (semi-implicit, with exact Jacobians) or ``"rk4"`` (values only:
+            a plant).
+        substeps: integration steps per control step (each may hold an impact).
+    """
+
+    def __init__(self, robot: Robot, dt: float, system: LeggedHybridSystem, scheme: str = "euler", substeps: int = 1):
+        super().__init__(robot, dt)
+        if scheme not in FLOWS:
+            raise InvalidParameter("scheme", scheme, f"one of {sorted(FLOWS)}")
+        if int(substeps) != substeps or substeps < 1:
+            raise InvalidParameter("substeps", substeps, "a whole number >= 1")
+        self.name = f"hybrid-{scheme}"
+        self.system = system
+        self.flow = FLOWS[scheme](system.stance, robot.is_flat)
+        self.substeps = int(substeps)
+        self.h = self.dt / self.substeps
+        self.events: list[tuple[int, float]] = []
+        self._k = 0
+        #: stance contact force (3,) [N] at the start of the last substep
+        self.contact_force = np.zeros(3)
+        self.last_impact: tuple[np.ndarray, np.ndarray] | None = None
+
+    # ------------------------------------------------------------ values
+    def _crossing(self, x: np.ndarray, x1: np.ndarray, u: np.ndarray, h: float, a: np.ndarray | None):
+        """Event time in ``(0, h]`` of a substep from ``x`` ending at ``x1``, or ``None``."""
+        guard = self.system.guard
+        g0 = guard.value(x)
+        if not g0 > 0.0:
+            return None
+        gh = guard.value(x1)
+        if gh > 0.0:
+            return None
+        if a is not None:  # Euler: the acceleration does not depend on the step length
+            def g(s):
+                return guard.value(self.flow.from_acceleration(x, a, s))
+        else:
+            def g(s):
+                return guard.value(self.flow.step(x, u, s))
+        s = locate_crossing(g, h, g0, gh)
+        xm = self.flow.from_acceleration(x, a, s) if a is not None else self.flow.step(x, u, s)
+        if not guard.armed(xm):
+            return None
+        return s, xm
+
+    def _substep(self, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
+        nq = self.model.nq
+        if self.flow.name == "euler":
+            a = self.system.stance.acceleration(x[:nq], x[nq:], u)
+            self.contact_force = self.system.stance.contact_force()
+            x1 = self.flow.from_acceleration(x, a, h)
+        else:
+            a = None
+            x1 = self.flow.step(x, u, h)
+            self.system.stance.acceleration(x[:nq], x[nq:], u)
+            self.contact_force = self.system.stance.contact_force()
+        ev = self._crossing(x, x1, u, h, a)
+        if ev is None:
+            return x1
+        s, xm = ev
+        xp = self.system.reset(xm)
+        self.events.append((self._k, s))
+        self.last_impact = (xm, xp)
+        return self.flow.step(xp, u, h - s) if h - s > 0 else xp
+
+    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """One control step (nq+nv,) -> (nq+nv,), impacts included."""
+        for _ in range(self.substeps):
+            x = self._substep(x, u, self.h)
+        return x
+
+    # --------------------------------------------------------- jacobians
+    def _substep_jacobians(self, x: np.ndarray, u: np.ndarray, h: float):
+        flow = self.flow
+        x1, Fx, Fu, Fh = flow.jacobians(x, u, h)
+        self.contact_force = self.system.stance.contact_force()
+        nq = self.model.nq
+        a = Fh[self.model.nv :].copy()
+        ev = self._crossing(x, x1, u, h, a)
+        if ev is None:
+            return x1, Fx, Fu
+        s, _ = ev
+        xm, F1x, F1u, F1s = flow.jacobians(x, u, s)
+        G = self.system.guard.gradient(xm)
+        xp, DD = self.system.reset_jacobian(xm)
+        self.events.append((self._k, s))
+        self.last_impact = (xm, xp)
+        x2, F2x, F2u, F2h = flow.jacobians(xp, u, h - s)
+        den = float(G @ F1s)
+        ds_dx = -(G @ F1x) / den
+        ds_du = -(G @ F1u) / den
+        M = F2x @ DD
+        Fx = M @ (F1x + np.outer(F1s, ds_dx)) - np.outer(F2h, ds_dx)
+        Fu = M @ (F1u + np.outer(F1s, ds_du)) + F2u - np.outer(F2h, ds_du)
+        del nq
+        return x2, Fx, Fu
+
+    def step_jacobians(self, x: np.ndarray, u: np.ndarray):
+        """``(x', F_x, F_u)`` of one control step, exact through an impact (event time included)."""
+        if self.flow.name != "euler":
+            raise InvalidParameter("scheme", self.flow.name, "'euler' for Jacobians")
+        xn, Fx, Fu = self._substep_jacobians(x, u, self.h)
+        for _ in range(self.substeps - 1):
+            xn, Fx2, Fu2 = self._substep_jacobians(xn, u, self.h)
+            Fx, Fu = Fx2 @ Fx, Fx2 @ Fu + Fu2
+        return xn, Fx, Fu
+
+    # ----------------------------------------------------------- sweeps
+    def rollout(self, x0: np.ndarray, U: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """States ``X`` (N+1, nx); events in :attr:`events`."""
+        self.events = []
+        N = U.shape[0]
+        X = self.buffers(N).X if out is None else out
+        X[0] = x0
+        for k in range(N):
+            self._k = k
+            X[k + 1] = self.step(X[k], U[k])
+        return X
+
+    def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
+        """``(X, Fx, Fu)`` in internal buffers; events in :attr:`events`."""
+        self.events = []
+        N = U.shape[0]
+        buf = self.buffers(N)
+        buf.X[0] = x0
+        for k in range(N):
+            self._k = k
+            buf.X[k + 1], buf.Fx[k], buf.Fu[k] = self.step_jacobians(buf.X[k], U[k])
+        return buf.X, buf.Fx, buf.Fu
