@@ -19,13 +19,15 @@ matrix of DESIGN.md, ``Pi = D Delta + (f+ - D Delta f-) D phi / (D phi f-)``: th
 costate reset with its running-cost jump then comes out of the ordinary discrete adjoint
 of :class:`~nvc_pin.problem.ControlProblem`, unchanged.
 
-Events of the last :meth:`rollout` / :meth:`rollout_jacobians` / :meth:`step` are in
-:attr:`events` as ``(k, s)``: grid step and event time inside it [s].
+Events of the last :meth:`rollout` / :meth:`rollout_jacobians` are in :attr:`events` as
+``(k, s)``: grid step and event time inside that control step [s]; :meth:`step` appends
+to the list (a plant's caller reads and clears it).
 """
 
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from ..discretization import Discretization
 from ..exceptions import InvalidParameter
@@ -60,7 +62,10 @@ class HybridDiscretization(Discretization):
         self.h = self.dt / self.substeps
         self.events: list[tuple[int, float]] = []
         self._k = 0
-        #: stance contact force (3,) [N] at the start of the last substep
+        self._offset = 0.0  # start of the current substep inside the control step [s]
+        #: record the stance contact force (a plant); the controller's model skips it
+        self.record_contact_force = False
+        #: stance contact force (3,) [N] at the start of the last substep (when recorded)
         self.contact_force = np.zeros(3)
         self.last_impact: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -90,34 +95,36 @@ class HybridDiscretization(Discretization):
         nq = self.model.nq
         if self.flow.name == "euler":
             a = self.system.stance.acceleration(x[:nq], x[nq:], u)
-            self.contact_force = self.system.stance.contact_force()
+            if self.record_contact_force:
+                self.contact_force = self.system.stance.contact_force()
             x1 = self.flow.from_acceleration(x, a, h)
         else:
             a = None
+            if self.record_contact_force:
+                self.system.stance.acceleration(x[:nq], x[nq:], u)
+                self.contact_force = self.system.stance.contact_force()
             x1 = self.flow.step(x, u, h)
-            self.system.stance.acceleration(x[:nq], x[nq:], u)
-            self.contact_force = self.system.stance.contact_force()
         ev = self._crossing(x, x1, u, h, a)
         if ev is None:
             return x1
         s, xm = ev
         xp = self.system.reset(xm)
-        self.events.append((self._k, s))
+        self.events.append((self._k, self._offset + s))
         self.last_impact = (xm, xp)
         return self.flow.step(xp, u, h - s) if h - s > 0 else xp
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """One control step (nq+nv,) -> (nq+nv,), impacts included."""
-        for _ in range(self.substeps):
+        for j in range(self.substeps):
+            self._offset = j * self.h
             x = self._substep(x, u, self.h)
+        self._offset = 0.0
         return x
 
     # --------------------------------------------------------- jacobians
     def _substep_jacobians(self, x: np.ndarray, u: np.ndarray, h: float):
         flow = self.flow
         x1, Fx, Fu, Fh = flow.jacobians(x, u, h)
-        self.contact_force = self.system.stance.contact_force()
-        nq = self.model.nq
         a = Fh[self.model.nv :].copy()
         ev = self._crossing(x, x1, u, h, a)
         if ev is None:
@@ -126,7 +133,7 @@ class HybridDiscretization(Discretization):
         xm, F1x, F1u, F1s = flow.jacobians(x, u, s)
         G = self.system.guard.gradient(xm)
         xp, DD = self.system.reset_jacobian(xm)
-        self.events.append((self._k, s))
+        self.events.append((self._k, self._offset + s))
         self.last_impact = (xm, xp)
         x2, F2x, F2u, F2h = flow.jacobians(xp, u, h - s)
         den = float(G @ F1s)
@@ -135,7 +142,6 @@ class HybridDiscretization(Discretization):
         M = F2x @ DD
         Fx = M @ (F1x + np.outer(F1s, ds_dx)) - np.outer(F2h, ds_dx)
         Fu = M @ (F1u + np.outer(F1s, ds_du)) + F2u - np.outer(F2h, ds_du)
-        del nq
         return x2, Fx, Fu
 
     def step_jacobians(self, x: np.ndarray, u: np.ndarray):
@@ -143,30 +149,115 @@ class HybridDiscretization(Discretization):
         if self.flow.name != "euler":
             raise InvalidParameter("scheme", self.flow.name, "'euler' for Jacobians")
         xn, Fx, Fu = self._substep_jacobians(x, u, self.h)
-        for _ in range(self.substeps - 1):
+        for j in range(1, self.substeps):
+            self._offset = j * self.h
             xn, Fx2, Fu2 = self._substep_jacobians(xn, u, self.h)
             Fx, Fu = Fx2 @ Fx, Fx2 @ Fu + Fu2
+        self._offset = 0.0
         return xn, Fx, Fu
 
     # ----------------------------------------------------------- sweeps
+    def _fast(self) -> bool:
+        return self.flow.name == "euler" and self.substeps == 1 and self.robot.is_flat
+
     def rollout(self, x0: np.ndarray, U: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """States ``X`` (N+1, nx); events in :attr:`events`."""
+        """States ``X`` (N+1, nx); events in :attr:`events`.
+
+        Fast path (Euler, one substep, flat model): the stance flow in place, and the event
+        step (:meth:`step`) only where the guard crosses zero from above.
+        """
         self.events = []
         N = U.shape[0]
         X = self.buffers(N).X if out is None else out
         X[0] = x0
+        if not self._fast():
+            for k in range(N):
+                self._k = k
+                X[k + 1] = self.step(X[k], U[k])
+            return X
+        model, dt, nq = self.model, self.dt, self.model.nq
+        sd = self.system.stance
+        data, cms, cds, st = sd.data, sd.cmodels, sd.cdatas, sd.settings
+        tau = U @ self.B.T
+        Q, V = X[:, :nq], X[:, nq:]
+        height = self.system.guard.value
+        cdyn = pin.constraintDynamics
+        g_prev = height(X[0])
         for k in range(N):
-            self._k = k
-            X[k + 1] = self.step(X[k], U[k])
+            a = cdyn(model, data, Q[k], V[k], tau[k], cms, cds, st)
+            np.add(V[k], dt * a, out=V[k + 1])
+            np.add(Q[k], dt * V[k + 1], out=Q[k + 1])
+            g = height(X[k + 1])
+            if g_prev > 0.0 and g <= 0.0:
+                self._k = k
+                X[k + 1] = self.step(X[k], U[k])
+                g = height(X[k + 1])
+            g_prev = g
         return X
 
     def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
-        """``(X, Fx, Fu)`` in internal buffers; events in :attr:`events`."""
+        """``(X, Fx, Fu)`` in internal buffers; events in :attr:`events`.
+
+        Fast path (Euler, one substep, flat model): derivatives stored per step, the
+        Jacobians of the smooth steps assembled in batch, the event steps from
+        :meth:`step_jacobians`.
+        """
         self.events = []
         N = U.shape[0]
         buf = self.buffers(N)
         buf.X[0] = x0
+        if not self._fast():
+            for k in range(N):
+                self._k = k
+                buf.X[k + 1], buf.Fx[k], buf.Fu[k] = self.step_jacobians(buf.X[k], U[k])
+            return buf.X, buf.Fx, buf.Fu
+        model, dt, nq, nv = self.model, self.dt, self.model.nq, self.model.nv
+        sd = self.system.stance
+        data, cms, cds, st = sd.data, sd.cmodels, sd.cdatas, sd.settings
+        X = buf.X
+        tau = U @ self.B.T
+        Q, V = X[:, :nq], X[:, nq:]
+        height = self.system.guard.value
+        cdyn, cder = pin.constraintDynamics, pin.computeConstraintDynamicsDerivatives
+        dadq, dadv, Minv = buf.dadq, buf.dadv, buf.Minv
+        special = {}
+        g_prev = height(X[0])
         for k in range(N):
-            self._k = k
-            buf.X[k + 1], buf.Fx[k], buf.Fu[k] = self.step_jacobians(buf.X[k], U[k])
-        return buf.X, buf.Fx, buf.Fu
+            a = cdyn(model, data, Q[k], V[k], tau[k], cms, cds, st)
+            np.add(V[k], dt * a, out=V[k + 1])
+            np.add(Q[k], dt * V[k + 1], out=Q[k + 1])
+            g = height(X[k + 1])
+            if g_prev > 0.0 and g <= 0.0:
+                self._k = k
+                n_ev = len(self.events)
+                xn, Fx, Fu = self.step_jacobians(X[k], U[k])
+                X[k + 1] = xn
+                if len(self.events) > n_ev:
+                    special[k] = (Fx, Fu)
+                    g_prev = height(X[k + 1])
+                    continue
+                cdyn(model, data, Q[k], V[k], tau[k], cms, cds, st)
+            cder(model, data, cms, cds, st)
+            dadq[k] = data.ddq_dq
+            dadv[k] = data.ddq_dv
+            Minv[k] = data.ddq_dtau
+            g_prev = g
+        self._assemble(buf)
+        for k, (Fx, Fu) in special.items():
+            buf.Fx[k], buf.Fu[k] = Fx, Fu
+        return X, buf.Fx, buf.Fu
+
+    def _assemble(self, buf) -> None:
+        """Smooth-step Jacobians from the stored derivatives (flat model, batched):
+        ``dv'/dx = [dt A, I + dt Bv]``, ``dq'/dx = [I 0] + dt dv'/dx``, ``dv'/du = dt Minv_c B``."""
+        dt, nv = self.dt, self.model.nv
+        Fx, Fu = buf.Fx, buf.Fu
+        eye = np.eye(nv)
+        np.multiply(buf.dadq, dt, out=Fx[:, nv:, :nv])
+        np.multiply(buf.dadv, dt, out=Fx[:, nv:, nv:])
+        Fx[:, nv:, nv:] += eye
+        np.matmul(buf.Minv, self.B, out=Fu[:, nv:])
+        Fu[:, nv:] *= dt
+        np.multiply(Fx[:, nv:], dt, out=Fx[:, :nv])
+        Fx[:, :nv, :nv] += eye
+        np.multiply(Fu[:, nv:], dt, out=Fu[:, :nv])

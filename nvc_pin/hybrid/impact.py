@@ -13,6 +13,10 @@ Pinocchio 4.1 facts used (DESIGN.md):
 * the legacy ``impulseDynamics(model, data, q, v, J, r, damping)`` with a 3-row ``J`` and
   ``damping = 0`` silently returns wrong velocities: this module uses the constraint-model
   overload with a small proximal ``mu`` (below);
+* ``computeImpulseDynamicsDerivatives`` does not clear ``data.dvc_dq`` between calls: the
+  second and later calls return a wrong ``dv+/dq`` (found here: 0.09 off on the biped after
+  one call at another state). :meth:`PlasticImpact.jacobian` zeroes it before each call;
+  a test checks repeated calls against a fresh ``Data``;
 * ``computeImpulseDynamicsDerivatives``: ``data.ddq_dq`` = ``dv+/dq`` but ``data.ddq_dv`` =
   ``d(v+ - v-)/dv-``, so ``dv+/dv- = I + ddq_dv``.
 """
@@ -73,6 +77,7 @@ class PlasticImpact:
         nq, nv = self.model.nq, self.model.nv
         q, v = x[:nq], x[nq:]
         vp = self.velocity(q, v)
+        self.data.dvc_dq[:] = 0.0  # stale between calls in Pinocchio 4.1 (module docstring)
         pin.computeImpulseDynamicsDerivatives(self.model, self.data, self.cmodels, self.cdatas, 0.0, self.settings)
         D = np.eye(2 * nv)
         D[nv:, :nv] = self.data.ddq_dq

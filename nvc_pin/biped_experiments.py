@@ -1,0 +1,297 @@
+"""Closed-loop experiments on the three-link biped (Section V-B, Figs. 6-8).
+
+* :func:`run_biped`: walk from standing at rest under NVC (Algorithm I, receding horizon),
+  optional torso angular-velocity kicks (Fig. 7), a summary and a phase plot (Fig. 6b).
+* :func:`biped_pushes`: torso force pulses of 0.02 s at phases of the gait cycle, with a
+  bisection for the largest positive and negative force tolerated (Fig. 8).
+
+The controller's model is the hybrid semi-implicit Euler map at ``ts`` (exact Jacobians
+through impacts); the plant is the same hybrid system integrated with RK4 on ``substeps``
+substeps per control period (events located inside each substep), so the loop has a
+small model mismatch. A fall is the hip below 0.7 m or ``|theta_t|`` above 60 degrees.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import biped
+from .controllers.nvc import NVC
+
+FALL_HIP_HEIGHT = 0.7  # [m]
+FALL_TORSO_ANGLE = np.deg2rad(60.0)  # [rad]
+
+
+@dataclass
+class BipedParams:
+    """Controller and plant settings (Table II unless stated).
+
+    Attributes:
+        horizon: ``T`` [s] (Table II: 1.0; see the README for why the default is 0.7).
+        ts: control period = model step [s].
+        gamma: ``alpha_d = -gamma J`` [1/s]; R: NVC metric; k: backtracking factor.
+        max_backtracks: line-search reductions.
+        plant_scheme, plant_substeps: the simulated robot's integrator.
+        u_max: motor limit [N m].
+    """
+
+    horizon: float = 0.7
+    ts: float = 0.01
+    gamma: float = 0.1
+    R: float = 0.1
+    k: float = 0.5
+    max_backtracks: int = 12
+    plant_scheme: str = "rk4"
+    plant_substeps: int = 2
+    u_max: float = 30.0
+
+
+@dataclass
+class BipedRun:
+    """A closed-loop walk.
+
+    Attributes:
+        times (K+1,) [s]; states (K+1, 10) ours; controls (K, 2) [N m]; compute_times (K,) [s]
+        of the controller; contact_forces (K, 3) [N] stance force at the start of each period;
+        impacts: list of ``(t [s], stance toe x [m] after the impact)``; status.
+    """
+
+    params: BipedParams
+    times: np.ndarray
+    states: np.ndarray
+    controls: np.ndarray
+    compute_times: np.ndarray
+    contact_forces: np.ndarray
+    impacts: list = field(default_factory=list)
+    kicks: list = field(default_factory=list)
+    status: str = "completed"
+    wall_time: float = 0.0
+
+    @property
+    def fell(self) -> bool:
+        return self.status.startswith("fell") or self.status.startswith("diverged")
+
+    def paper_states(self) -> np.ndarray:
+        """States in the paper's coordinates (K+1, 10)."""
+        return biped.to_paper(self.states)
+
+
+class BipedLoop:
+    """Controller + plant + bookkeeping, steppable (pushes restore and replay from a snapshot)."""
+
+    def __init__(self, params: BipedParams | None = None):
+        self.params = p = params or BipedParams()
+        self.robot = biped.make_robot(u_max=p.u_max)
+        self.problem = biped.make_problem(self.robot, horizon=p.horizon, dt=p.ts)
+        self.controller = NVC(self.problem, R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks)
+        self.plant = biped.make_discretization(self.robot, p.ts, scheme=p.plant_scheme, substeps=p.plant_substeps)
+        self.plant.record_contact_force = True
+        self._guard = self.plant.system.guard
+
+    def snapshot(self, x: np.ndarray) -> dict:
+        """What a replay needs: the state and the controller's plan."""
+        c = self.controller
+        return {"x": x.copy(), "plan": c.plan.copy(), "started": c._started}
+
+    def restore(self, snap: dict) -> np.ndarray:
+        c = self.controller
+        c.plan = snap["plan"].copy()
+        c._started = snap["started"]
+        return snap["x"].copy()
+
+    def set_push(self, force_x: float | None) -> None:
+        """A horizontal force [N] on the torso's mass (0.5 m above the hip), or ``None``."""
+        if force_x is None:
+            self.plant.system.stance.tau_ext = None
+            return
+        F = float(force_x)
+
+        def tau_ext(q):  # J^T F of the torso mass point x = x_hip + 0.5 sin(q3)
+            t = np.zeros(5)
+            t[0] = F
+            t[4] = 0.5 * np.cos(q[4]) * F
+            return t
+
+        self.plant.system.stance.tau_ext = tau_ext
+
+    def fall_reason(self, x: np.ndarray) -> str | None:
+        if not np.all(np.isfinite(x)):
+            return "diverged: non-finite state"
+        if x[1] < FALL_HIP_HEIGHT:
+            return f"fell: hip height {x[1]:.3f} m < {FALL_HIP_HEIGHT} m"
+        if abs(x[4]) > FALL_TORSO_ANGLE:
+            return f"fell: |theta_t| = {np.degrees(abs(x[4])):.1f} deg > 60 deg"
+        return None
+
+    def advance(self, x: np.ndarray, t: float):
+        """One control period: ``(x_next, u, compute [s], contact force (3,), impact times [s])``."""
+        t0 = time.perf_counter()
+        u = self.controller(t, x)
+        dt_c = time.perf_counter() - t0
+        self.plant.events = []
+        xn = self.plant.step(x, u)
+        imps = [t + s for _, s in self.plant.events]
+        return xn, u, dt_c, self.plant.contact_force.copy(), imps
+
+    def stance_toe_x(self, x: np.ndarray) -> float:
+        return float(self._guard.feet(x[:5])[1][0])
+
+
+def run_biped(
+    duration: float,
+    torso_kick: float | None = None,
+    every: float | None = None,
+    params: BipedParams | None = None,
+    x0: np.ndarray | None = None,
+    progress: bool = True,
+    out_prefix: str | None = None,
+    stop_on_fall: bool = True,
+) -> tuple[BipedRun, dict]:
+    """Walk from standing at rest for ``duration`` [s].
+
+    Args:
+        duration: simulated time [s].
+        torso_kick: torso angular-velocity jump [rad/s] (paper Fig. 7: -0.15), applied at
+            ``every, 2 every, ...`` [s].
+        params: controller/plant settings.
+        x0: initial state (ours); default :func:`nvc_pin.biped.standing_state`.
+        progress: print a line every simulated second... every 10 s.
+        out_prefix: if given, write ``<prefix>.json`` (summary) and ``<prefix>_phase.png``.
+        stop_on_fall: stop at the first fall.
+
+    Returns:
+        ``(run, summary)``; see :func:`summarize` for the summary's keys.
+    """
+    loop = BipedLoop(params)
+    p = loop.params
+    x = biped.standing_state() if x0 is None else np.asarray(x0, float).copy()
+    steps = int(round(duration / p.ts))
+    X = np.zeros((steps + 1, 10))
+    U = np.zeros((steps, 2))
+    C = np.zeros(steps)
+    Fc = np.zeros((steps, 3))
+    X[0] = x
+    impacts, kicks = [], []
+    status = "completed"
+    next_kick = every if (torso_kick and every) else None
+    wall0 = time.perf_counter()
+    done = 0
+    for i in range(steps):
+        t = i * p.ts
+        if next_kick is not None and t + 1e-9 >= next_kick:
+            x = x.copy()
+            x[9] += torso_kick
+            kicks.append(t)
+            next_kick += every
+        x, U[i], C[i], Fc[i], imps = loop.advance(x, t)
+        for ti in imps:
+            impacts.append((ti, loop.stance_toe_x(x)))
+        X[i + 1] = x
+        done = i + 1
+        reason = loop.fall_reason(x)
+        if reason is not None:
+            status = f"{reason} at t = {t + p.ts:.2f} s"
+            if stop_on_fall:
+                break
+        if progress and (i + 1) % int(round(10.0 / p.ts)) == 0:
+            print(f"  t = {t + p.ts:6.1f} s  hip x = {x[0]:7.2f} m  steps = {len(impacts):4d}  "
+                  f"median compute = {1e3 * np.median(C[: i + 1]):.2f} ms", flush=True)
+    run = BipedRun(
+        params=p, times=np.arange(done + 1) * p.ts, states=X[: done + 1], controls=U[:done],
+        compute_times=C[:done], contact_forces=Fc[:done], impacts=impacts, kicks=kicks, status=status,
+        wall_time=time.perf_counter() - wall0,
+    )
+    summary = summarize(run)
+    if out_prefix:
+        summary["phase_plot"] = plot_phases(run, f"{out_prefix}_phase.png")
+        with open(f"{out_prefix}.json", "w", encoding="utf-8") as fh:
+            json.dump(summary, fh, indent=2)
+    return run, summary
+
+
+def _stats(a) -> dict:
+    a = np.asarray(a, float)
+    if a.size == 0:
+        return {"mean": float("nan"), "std": float("nan"), "min": float("nan"), "max": float("nan"), "n": 0}
+    return {"mean": float(a.mean()), "std": float(a.std()), "min": float(a.min()), "max": float(a.max()),
+            "n": int(a.size)}
+
+
+def summarize(run: BipedRun) -> dict:
+    """JSON-ready figures of a walk.
+
+    ``steps`` counts touchdowns; step length = advance of the stance toe [m] and step time =
+    time between touchdowns [s], both over every step after the first (gait initiation).
+    ``mean_speed`` = hip distance / duration [m/s]; ``steady_speed`` over the second half.
+    The contact statistics are over the stance force at the start of each control period.
+    """
+    p = run.params
+    duration = float(run.times[-1])
+    t_imp = np.array([t for t, _ in run.impacts])
+    x_toe = np.array([0.0] + [xt for _, xt in run.impacts])
+    lengths = np.diff(x_toe)[1:]
+    step_times = np.diff(t_imp)
+    c_ms = run.compute_times * 1e3
+    fz, fx = run.contact_forces[:, 2], run.contact_forces[:, 0]
+    pos = fz > 1e-9
+    half = len(run.times) // 2
+    t_half = run.times[-1] - run.times[half]
+    total_compute = float(run.compute_times.sum())
+    return {
+        "status": run.status,
+        "fell": run.fell,
+        "duration": duration,
+        "params": {k: getattr(p, k) for k in p.__dataclass_fields__},
+        "steps": int(len(run.impacts)),
+        "distance": float(run.states[-1, 0] - run.states[0, 0]),
+        "mean_speed": float((run.states[-1, 0] - run.states[0, 0]) / duration) if duration > 0 else 0.0,
+        "steady_speed": float((run.states[-1, 0] - run.states[half, 0]) / t_half) if t_half > 0 else 0.0,
+        "step_length": _stats(lengths),
+        "step_time": _stats(step_times[1:] if step_times.size > 1 else []),
+        "first_touchdown_time": float(t_imp[0]) if t_imp.size else None,
+        "compute_ms_per_step": {
+            "median": float(np.median(c_ms)) if c_ms.size else float("nan"),
+            "p90": float(np.percentile(c_ms, 90)) if c_ms.size else float("nan"),
+            "max": float(c_ms.max()) if c_ms.size else float("nan"),
+        },
+        "realtime_factor": float(duration / total_compute) if total_compute > 0 else float("inf"),
+        "realtime_factor_with_plant": float(duration / run.wall_time) if run.wall_time > 0 else float("inf"),
+        "min_hip_height": float(run.states[:, 1].min()),
+        "max_abs_torso_deg": float(np.degrees(np.abs(run.states[:, 4]).max())),
+        "contact": {
+            "normal_force_N": _stats(fz),
+            "fraction_normal_negative": float(np.mean(fz < 0.0)) if fz.size else float("nan"),
+            "max_friction_ratio": float(np.max(np.abs(fx[pos]) / fz[pos])) if pos.any() else float("nan"),
+            "p99_friction_ratio": float(np.percentile(np.abs(fx[pos]) / fz[pos], 99)) if pos.any() else float("nan"),
+        },
+        "kicks": len(run.kicks),
+        "saturated_fraction": float(np.mean(np.abs(run.controls) >= p.u_max - 1e-9)) if run.controls.size else 0.0,
+    }
+
+
+def plot_phases(run: BipedRun, path: str) -> list[str]:
+    """Fig. 6b: phase portraits of ``theta_s``, ``theta_m``, ``theta_t`` for the first 5 s
+    (gait initiation) and from 10 s to the end; writes ``<path>`` and ``<path>`` with
+    ``_steady`` before the extension. Returns the paths written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .plotting import plot_phase
+
+    P = run.paper_states()
+    t = run.times
+    labels = ["theta_s (stance leg)", "theta_m (swing leg)", "theta_t (torso)"]
+    out = []
+    first = t <= 5.0
+    out.append(plot_phase(t[first], P[first, :3], P[first, 5:8], labels, path, title="gait initiation, 0-5 s"))
+    late = t >= 10.0
+    if late.sum() > 2:
+        root, ext = os.path.splitext(path)
+        out.append(plot_phase(t[late], P[late, :3], P[late, 5:8], labels, f"{root}_steady{ext}",
+                              title=f"10 s - {t[-1]:.0f} s"))
+    return out

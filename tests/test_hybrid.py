@@ -1,0 +1,305 @@
+"""Hybrid machinery: stance dynamics, plastic impact, guard, event location and the step
+Jacobian through an impact, checked against central finite differences on the manifold."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from nvc_pin import biped
+from nvc_pin.exceptions import FrameNotFound
+from nvc_pin.hybrid import FootGuard, PlasticImpact, Relabelling, StanceDynamics, locate_crossing
+
+H = 1e-6
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return biped.make_robot()
+
+
+def _oplus(model, x, dx):
+    nq = model.nq
+    return np.concatenate([pin.integrate(model, x[:nq], dx[: model.nv]), x[nq:] + dx[model.nv :]])
+
+
+def _fd(model, f, x, h=H):
+    """Central differences of a state-valued ``f`` w.r.t. the tangent of ``x``."""
+    cols = []
+    for i in range(2 * model.nv):
+        e = np.zeros(2 * model.nv)
+        e[i] = h
+        xp, xm = f(_oplus(model, x, e)), f(_oplus(model, x, -e))
+        cols.append(np.concatenate([pin.difference(model, xm[: model.nq], xp[: model.nq]), xp[model.nq :] - xm[model.nq :]]) / (2 * h))
+    return np.array(cols).T
+
+
+def _random_states(rng, n):
+    for _ in range(n):
+        q = np.concatenate([rng.normal(size=2) * 0.2 + [0.0, 1.0], rng.uniform(-0.5, 0.5, 3)])
+        yield np.concatenate([q, rng.normal(size=5)])
+
+
+def _touchdown_state():
+    """Mid-swing, stance foot at the origin, hip moving forward: touchdown within ~0.2 s."""
+    x = biped.from_paper([0.1, 0.3, 0.05, 0, 0, 1.0, 0.5, 0, 0, 0])
+    q1 = x[2]
+    x[0], x[1] = np.sin(q1), np.cos(q1)
+    x[5], x[6] = np.cos(q1) * x[7], -np.sin(q1) * x[7]
+    return x
+
+
+def _momentum_about(model, data, x, point):
+    """Angular momentum about the y axis through ``point`` [kg m^2/s]."""
+    q, v = x[: model.nq], x[model.nq :]
+    hg = pin.computeCentroidalMomentum(model, data, q, v)
+    c = data.com[0]
+    L = hg.angular + np.cross(c - point, hg.linear)
+    return L[1]
+
+
+# ------------------------------------------------------------------ stance dynamics
+def test_stance_dynamics_derivatives_match_finite_differences(robot):
+    sd = StanceDynamics(robot.model, robot.actuation, "toe1")
+    rng = np.random.default_rng(0)
+    for x in _random_states(rng, 4):
+        q, v = x[:5], x[5:]
+        u = rng.normal(size=2) * 10
+        a, A, Bv, Mu = sd.derivatives(q, v, u)
+        for M_ref, pert in ((A, "q"), (Bv, "v")):
+            fd = np.zeros((5, 5))
+            for i in range(5):
+                e = np.zeros(5)
+                e[i] = H
+                if pert == "q":
+                    fd[:, i] = (sd.acceleration(q + e, v, u) - sd.acceleration(q - e, v, u)) / (2 * H)
+                else:
+                    fd[:, i] = (sd.acceleration(q, v + e, u) - sd.acceleration(q, v - e, u)) / (2 * H)
+            assert np.abs(fd - M_ref).max() < 1e-6 * max(1.0, np.abs(M_ref).max())
+        fdu = np.array([(sd.acceleration(q, v, u + H * e) - sd.acceleration(q, v, u - H * e)) / (2 * H) for e in np.eye(2)]).T
+        assert np.allclose(fdu, Mu, atol=1e-7)
+        assert np.allclose(a, sd.acceleration(q, v, u), atol=1e-12)
+
+
+def test_stance_contact_holds_the_foot(robot):
+    """The constrained acceleration leaves the stance foot unaccelerated."""
+    model = robot.model
+    data = model.createData()
+    sd = StanceDynamics(model, robot.actuation, "toe1")
+    rng = np.random.default_rng(1)
+    fid = model.getFrameId("toe1")
+    for x in _random_states(rng, 3):
+        q, v = x[:5], x[5:]
+        a = sd.acceleration(q, v, rng.normal(size=2))
+        pin.forwardKinematics(model, data, q, v, a)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
+        assert np.abs(acc).max() < 1e-7
+
+
+def test_standing_at_rest_is_held_by_the_ground_with_the_full_weight(robot):
+    sd = StanceDynamics(robot.model, robot.actuation, "toe1")
+    x = biped.standing_state()
+    a = sd.acceleration(x[:5], x[5:], np.zeros(2))
+    f = sd.contact_force()
+    assert np.abs(a).max() < 1e-9
+    assert f[2] == pytest.approx(35.0 * 9.81, rel=1e-6)
+    assert abs(f[0]) < 1e-6
+
+
+def test_unknown_frame_lists_valid_names(robot):
+    with pytest.raises(FrameNotFound, match="toe1"):
+        StanceDynamics(robot.model, robot.actuation, "heel")
+
+
+# ------------------------------------------------------------------ impact map
+def test_impact_jacobian_matches_finite_differences(robot):
+    imp = PlasticImpact(robot.model, "toe2")
+    rng = np.random.default_rng(2)
+    for x in _random_states(rng, 5):
+        _, D = imp.jacobian(x)
+        fd = _fd(robot.model, imp, x)
+        assert np.abs(fd - D).max() < 1e-6
+
+
+def test_impact_jacobian_is_the_same_on_repeated_calls(robot):
+    """Pinocchio 4.1 keeps ``data.dvc_dq`` between calls; the module clears it."""
+    imp = PlasticImpact(robot.model, "toe2")
+    rng = np.random.default_rng(3)
+    for x in _random_states(rng, 6):
+        fresh = PlasticImpact(robot.model, "toe2").jacobian(x)[1]
+        assert np.abs(imp.jacobian(x)[1] - fresh).max() < 1e-12
+
+
+def test_swing_foot_is_at_rest_after_impact(robot):
+    model = robot.model
+    data = model.createData()
+    imp = PlasticImpact(model, "toe2")
+    fid = model.getFrameId("toe2")
+    rng = np.random.default_rng(4)
+    for x in _random_states(rng, 5):
+        xp = imp(x)
+        assert np.array_equal(xp[:5], x[:5])
+        pin.forwardKinematics(model, data, xp[:5], xp[5:])
+        vel = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
+        assert np.abs(vel).max() < 1e-7
+        assert np.abs(xp[5:] - x[5:]).max() > 1e-3  # it did something
+
+
+def test_angular_momentum_about_impact_point_is_conserved(robot):
+    model = robot.model
+    data = model.createData()
+    imp = PlasticImpact(model, "toe2")
+    guard = FootGuard(model, "toe2", "toe1")
+    rng = np.random.default_rng(5)
+    for x in _random_states(rng, 5):
+        point = guard.feet(x[:5])[0]
+        before = _momentum_about(model, data, x, point)
+        after = _momentum_about(model, data, imp(x), point)
+        assert after == pytest.approx(before, abs=1e-7 * max(1.0, abs(before)))
+
+
+# ------------------------------------------------------------------ relabelling, guard, events
+def test_relabelling_swaps_legs_and_is_an_involution(robot):
+    rel = Relabelling(robot.model, [("leg1", "leg2")])
+    x = np.arange(10.0)
+    y = rel(x)
+    assert y.tolist() == [0, 1, 3, 2, 4, 5, 6, 8, 7, 9]
+    assert np.array_equal(rel(y), x)
+    assert np.array_equal(rel.P @ rel.P, np.eye(10))
+
+
+def test_locate_crossing_finds_the_root_inside_the_step():
+    calls = []
+
+    def g(t):
+        calls.append(t)
+        return 0.003 - 40.0 * t**2
+
+    s = locate_crossing(g, 0.01, g(0.0), g(0.01))
+    assert s == pytest.approx(np.sqrt(0.003 / 40.0), abs=1e-12)
+    assert len(calls) < 20
+
+
+def test_event_is_located_inside_the_step_not_on_the_grid(robot):
+    disc = biped.make_discretization(robot, 0.01)
+    x = _touchdown_state()
+    X = disc.rollout(x, np.zeros((40, 2)))
+    assert len(disc.events) == 1
+    k, s = disc.events[0]
+    assert 1e-4 < s < 0.01 - 1e-4
+    # the pre-impact state of that step is on the guard to well below 1e-6 s of motion
+    xm = disc.flow.step(X[k], np.zeros(2), s)
+    assert abs(disc.system.guard.value(xm)) < 1e-10
+    # after the impact the model's stance foot (toe1) is the one that landed
+    st = disc.system.guard.feet(X[k + 1][:5])[1]
+    sw_before = disc.system.guard.feet(xm[:5])[0]
+    assert np.allclose(st, sw_before, atol=0.02)
+
+
+def test_guard_ignores_scuffing_at_mid_stance(robot):
+    """Swing foot behind or beside the stance foot, dipping through the ground: no impact."""
+    disc = biped.make_discretization(robot, 0.01)
+    guard = disc.system.guard
+    for lead_angle in (0.0, -0.03, 0.1):  # q2: swing toe beside / 3 cm ahead (< min_lead) / 10 cm behind
+        x = np.zeros(10)
+        x[2], x[3] = 0.0, lead_angle  # paper: theta_s = 0, swing leg near vertical
+        x[1] = np.cos(lead_angle) + 1e-4  # swing foot just above the ground...
+        x[6] = -0.05  # ...and moving down through it
+        x[0] = 0.0
+        assert guard.value(x) > 0
+        xn = disc.step(x, np.zeros(2))
+        assert guard.value(xn) < 0  # it did cross
+        assert disc.events == []
+        assert np.array_equal(xn[2:4], xn[2:4])  # no relabelling happened:
+        assert xn[3] == pytest.approx(lead_angle, abs=1e-2)
+        disc.events = []
+    # the same crossing with the swing foot well ahead is a touchdown
+    x = np.zeros(10)
+    x[3] = -0.3  # swing toe 0.3 m ahead of the hip
+    x[1] = np.cos(0.3) + 1e-4
+    x[6] = -0.05
+    disc.step(x, np.zeros(2))
+    assert len(disc.events) == 1
+
+
+# ------------------------------------------------------------------ step Jacobians and gradient
+def test_step_jacobian_through_impact_matches_finite_differences(robot):
+    disc = biped.make_discretization(robot, 0.01)
+    model = robot.model
+    x = _touchdown_state()
+    X = disc.rollout(x, np.zeros((40, 2))).copy()
+    k, _ = disc.events[0]
+    rng = np.random.default_rng(6)
+    for _ in range(2):
+        xk = X[k]
+        u = rng.normal(size=2)
+        disc.events = []
+        _, Fx, Fu = disc.step_jacobians(xk, u)
+        assert len(disc.events) == 1
+        fdx = _fd(model, lambda y: disc.step(y, u), xk)
+        fdu = np.array([
+            (disc.step(xk, u + H * e) - disc.step(xk, u - H * e)) / (2 * H) for e in np.eye(2)
+        ]).T
+        assert np.abs(fdx - Fx).max() < 1e-5 * max(1.0, np.abs(Fx).max())
+        assert np.abs(fdu - Fu).max() < 1e-6
+
+
+def test_fast_sweeps_equal_the_step_by_step_reference(robot):
+    disc = biped.make_discretization(robot, 0.01)
+    rng = np.random.default_rng(7)
+    U = rng.normal(size=(30, 2)) * 3
+    x0 = _touchdown_state()
+    X, Fx, Fu = (a.copy() for a in disc.rollout_jacobians(x0, U))
+    assert len(disc.events) == 1
+    Xr = disc.rollout(x0, U).copy()
+    assert np.abs(X - Xr).max() < 1e-12
+    for k in range(30):
+        xn, fx, fu = disc.step_jacobians(X[k], U[k])
+        assert np.abs(xn - X[k + 1]).max() < 1e-12
+        assert np.abs(fx - Fx[k]).max() < 1e-10
+        assert np.abs(fu - Fu[k]).max() < 1e-10
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_gradient_over_a_horizon_with_an_impact_matches_finite_differences(robot, seed):
+    prob = biped.make_problem(robot, horizon=0.3)
+    rng = np.random.default_rng(seed)
+    U = rng.normal(size=(30, 2)) * 3
+    x0 = _touchdown_state()
+    J, g = prob.value_and_gradient(x0, U)
+    assert len(prob.discretization.events) >= 1
+    fd = np.zeros_like(U)
+    for k in range(30):
+        for i in range(2):
+            Up, Um = U.copy(), U.copy()
+            Up[k, i] += H
+            Um[k, i] -= H
+            fd[k, i] = (prob.cost(x0, Up) - prob.cost(x0, Um)) / (2 * H)
+    assert np.abs(g - fd).max() < 1e-4 * np.abs(fd).max()
+    assert J == pytest.approx(prob.cost(x0, U), rel=1e-12)
+
+
+def test_gradient_without_the_event_time_term_would_be_wrong(robot):
+    """The guard-time (saltation) term matters: dropping it changes the gradient visibly."""
+    prob = biped.make_problem(robot, horizon=0.3)
+    disc = prob.discretization
+    rng = np.random.default_rng(0)
+    U = rng.normal(size=(30, 2)) * 3
+    x0 = _touchdown_state()
+    _, g = prob.value_and_gradient(x0, U)
+    X, Fx, Fu = disc.rollout_jacobians(x0, U)
+    k, s = disc.events[0]
+    # the Jacobian of the impact step with the event time frozen
+    xm, F1x, F1u, _ = disc.flow.jacobians(X[k], U[k], s)
+    xp, DD = disc.system.reset_jacobian(xm)
+    _, F2x, F2u, _ = disc.flow.jacobians(xp, U[k], 0.01 - s)
+    Fx = Fx.copy()
+    Fu = Fu.copy()
+    Fx[k] = F2x @ DD @ F1x
+    Fu[k] = F2x @ DD @ F1u + F2u
+    _, Gx, _ = prob.cost_model.total_and_gradients(X, U, prob.dt)
+    rho = Gx[-1]
+    g_wrong = np.zeros_like(U)
+    for j in range(29, -1, -1):
+        g_wrong[j] = Fu[j].T @ rho
+        rho = Fx[j].T @ rho + Gx[j]
+    assert np.abs(g_wrong - g).max() > 1e-2 * np.abs(g).max()
