@@ -295,3 +295,164 @@ def plot_phases(run: BipedRun, path: str) -> list[str]:
         out.append(plot_phase(t[late], P[late, :3], P[late, 5:8], labels, f"{root}_steady{ext}",
                               title=f"10 s - {t[-1]:.0f} s"))
     return out
+
+
+# ---------------------------------------------------------------------- Fig. 8: pushes
+def _walk_to_cycle(loop: BipedLoop, settle: float):
+    """Walk from rest past ``settle`` [s] and two more touchdowns; return the snapshot right
+    after the last one, its time [s], and the last step time [s] (the cycle period)."""
+    p = loop.params
+    x = biped.standing_state()
+    t_imp = []
+    i = 0
+    while True:
+        t = i * p.ts
+        x, _, _, _, imps = loop.advance(x, t)
+        i += 1
+        t_imp.extend(imps)
+        reason = loop.fall_reason(x)
+        if reason is not None:
+            raise RuntimeError(f"the nominal walk {reason} at t = {i * p.ts:.2f} s before the pushes")
+        after = [ti for ti in t_imp if ti >= settle]
+        if len(after) >= 2 and imps:
+            return loop.snapshot(x), i * p.ts, after[-1] - after[-2]
+        if t > settle + 30.0:
+            raise RuntimeError("no steady gait: fewer than two touchdowns after the settling time")
+
+
+def push_trial(loop: BipedLoop, snap: dict, t0: float, delay: float, force: float, pulse: float = 0.02,
+               recover: float = 4.0) -> bool:
+    """Replay from ``snap`` (time ``t0``), push the torso with ``force`` [N] for ``pulse`` [s]
+    starting ``delay`` [s] later; ``True`` when no fall happens within ``recover`` [s] after."""
+    p = loop.params
+    x = loop.restore(snap)
+    k_on = int(round(delay / p.ts))
+    k_off = k_on + max(1, int(round(pulse / p.ts)))
+    k_end = k_off + int(round(recover / p.ts))
+    try:
+        for k in range(k_end):
+            loop.set_push(force if k_on <= k < k_off else None)
+            x, *_ = loop.advance(x, t0 + k * p.ts)
+            if loop.fall_reason(x) is not None:
+                return False
+    finally:
+        loop.set_push(None)
+    return True
+
+
+def _largest_tolerated(trial, sign: float, f_max: float, tol: float) -> tuple[float, int, bool]:
+    """Bisection on ``|F|`` in ``[0, f_max]``: ``(largest tolerated, trials, capped)``."""
+    n = 1
+    if trial(sign * f_max):
+        return f_max, n, True
+    lo, hi = 0.0, f_max
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        n += 1
+        if trial(sign * mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo, n, False
+
+
+def _phase_worker(args):
+    params, snap, t0, delay, f_max, tol, pulse, recover = args
+    loop = BipedLoop(params)
+    out = {}
+    for name, sign in (("positive", 1.0), ("negative", -1.0)):
+        f, n, capped = _largest_tolerated(
+            lambda F: push_trial(loop, snap, t0, delay, F, pulse, recover), sign, f_max, tol
+        )
+        out[name] = {"force_N": sign * f, "trials": n, "capped": capped}
+    return out
+
+
+def biped_pushes(
+    params: BipedParams | None = None,
+    phases: int = 10,
+    settle: float = 20.0,
+    f_max: float = 300.0,
+    tol: float = 2.0,
+    pulse: float = 0.02,
+    recover: float = 4.0,
+    workers: int = 1,
+    json_path: str | None = None,
+    plot_path: str | None = None,
+    progress: bool = True,
+) -> dict:
+    """Fig. 8: the largest horizontal torso force tolerated at ``phases`` phases of a step.
+
+    The robot walks from rest past ``settle`` [s]; the cycle is the step that starts at the
+    next touchdown (the model is symmetric under relabelling, so one step is one cycle in
+    stance/swing coordinates). For each phase ``j / phases`` a pulse of ``pulse`` [s] (paper:
+    0.02 s) pushes the torso mass forward (+) or backward (-), and a bisection to ``tol`` [N]
+    finds the largest ``|F|`` <= ``f_max`` with no fall within ``recover`` [s].
+
+    Returns a JSON-ready dict (also written to ``json_path``); ``plot_path`` gets the figure.
+    """
+    loop = BipedLoop(params)
+    snap, t0, period = _walk_to_cycle(loop, settle)
+    if not push_trial(loop, snap, t0, 0.0, 0.0, pulse, recover):
+        raise RuntimeError("the nominal walk (zero push) falls during the recovery window")
+    jobs = [(loop.params, snap, t0, period * j / phases, f_max, tol, pulse, recover) for j in range(phases)]
+    t_wall = time.perf_counter()
+    if workers > 1:
+        from multiprocessing import Pool
+
+        with Pool(workers) as pool:
+            results = pool.map(_phase_worker, jobs)
+    else:
+        results = []
+        for j, job in enumerate(jobs):
+            results.append(_phase_worker(job))
+            if progress:
+                r = results[-1]
+                print(f"  phase {j / phases:.2f}: +{r['positive']['force_N']:.1f} N / "
+                      f"{r['negative']['force_N']:.1f} N", flush=True)
+    out = {
+        "params": {k: getattr(loop.params, k) for k in loop.params.__dataclass_fields__},
+        "settle_s": settle, "cycle_start_s": t0, "cycle_period_s": period, "pulse_s": pulse, "recover_s": recover,
+        "f_max_N": f_max, "tol_N": tol,
+        "phases": [
+            {"phase": j / phases, "delay_s": jobs[j][3], **results[j]} for j in range(phases)
+        ],
+        "wall_time_s": time.perf_counter() - t_wall,
+    }
+    pos = [r["positive"]["force_N"] for r in results]
+    neg = [r["negative"]["force_N"] for r in results]
+    out["range_N"] = [float(min(neg)), float(max(pos))]
+    out["min_tolerated_N"] = {"positive": float(min(pos)), "negative": float(max(neg))}
+    if json_path:
+        with open(json_path, "w", encoding="utf-8") as fh:
+            json.dump(out, fh, indent=2)
+    if plot_path:
+        out["plot"] = plot_pushes(out, plot_path)
+    return out
+
+
+def plot_pushes(result: dict, path: str) -> str:
+    """Fig. 8 style: tolerated positive (blue) and negative (orange) force over the phase."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    ph = np.array([r["phase"] for r in result["phases"]])
+    pos = np.array([r["positive"]["force_N"] for r in result["phases"]])
+    neg = np.array([r["negative"]["force_N"] for r in result["phases"]])
+    fig = Figure(figsize=(6.5, 3.8), layout="constrained")
+    ax = fig.subplots()
+    ax.fill_between(ph, 0, pos, color="tab:blue", alpha=0.4, step="mid", label="largest positive (forward) push")
+    ax.fill_between(ph, neg, 0, color="tab:orange", alpha=0.4, step="mid", label="largest negative (backward) push")
+    ax.plot(ph, pos, "o-", color="tab:blue", ms=3)
+    ax.plot(ph, neg, "o-", color="tab:orange", ms=3)
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_xlabel("phase of the step (0 = touchdown)")
+    ax.set_ylabel("torso force tolerated [N]")
+    ax.set_title(f"{result['pulse_s']:.2f} s torso pushes, period {result['cycle_period_s']:.2f} s")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=120)
+    return path

@@ -163,8 +163,9 @@ class HybridDiscretization(Discretization):
     def rollout(self, x0: np.ndarray, U: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """States ``X`` (N+1, nx); events in :attr:`events`.
 
-        Fast path (Euler, one substep, flat model): the stance flow in place, and the event
-        step (:meth:`step`) only where the guard crosses zero from above.
+        Fast path (Euler, one substep, flat model): the stance flow in place; the guard at
+        ``x[k]`` is read from the kinematics the dynamics call at ``x[k]`` already computed,
+        and a step whose end crosses the guard is redone by :meth:`step` (with its event).
         """
         self.events = []
         N = U.shape[0]
@@ -180,27 +181,36 @@ class HybridDiscretization(Discretization):
         data, cms, cds, st = sd.data, sd.cmodels, sd.cdatas, sd.settings
         tau = U @ self.B.T
         Q, V = X[:, :nq], X[:, nq:]
-        height = self.system.guard.value
-        cdyn = pin.constraintDynamics
-        g_prev = height(X[0])
-        for k in range(N):
-            a = cdyn(model, data, Q[k], V[k], tau[k], cms, cds, st)
-            np.add(V[k], dt * a, out=V[k + 1])
-            np.add(Q[k], dt * V[k + 1], out=Q[k + 1])
-            g = height(X[k + 1])
-            if g_prev > 0.0 and g <= 0.0:
-                self._k = k
-                X[k + 1] = self.step(X[k], U[k])
-                g = height(X[k + 1])
+        cdyn, placement = pin.constraintDynamics, pin.updateFramePlacement
+        sw, z0 = self.system.guard.swing_id, self.system.guard.ground_height
+        g_prev = None
+        for k in range(N + 1):
+            if k < N:
+                a = cdyn(model, data, Q[k], V[k], tau[k], cms, cds, st)
+                g = placement(model, data, sw).translation[2] - z0
+            else:
+                g = self.system.guard.value(X[N])
+            if g_prev is not None and g_prev > 0.0 and g <= 0.0:
+                # the previous step crossed the guard: redo it with event location
+                self._k = k - 1
+                X[k] = self.step(X[k - 1], U[k - 1])
+                if k < N:
+                    a = cdyn(model, data, Q[k], V[k], tau[k], cms, cds, st)
+                    g = placement(model, data, sw).translation[2] - z0
+                else:
+                    g = self.system.guard.value(X[N])
             g_prev = g
+            if k < N:
+                np.add(V[k], dt * a, out=V[k + 1])
+                np.add(Q[k], dt * V[k + 1], out=Q[k + 1])
         return X
 
     def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
         """``(X, Fx, Fu)`` in internal buffers; events in :attr:`events`.
 
         Fast path (Euler, one substep, flat model): derivatives stored per step, the
-        Jacobians of the smooth steps assembled in batch, the event steps from
-        :meth:`step_jacobians`.
+        Jacobians of the smooth steps assembled in batch, a step that crosses the guard
+        redone by :meth:`step_jacobians` (event time included).
         """
         self.events = []
         N = U.shape[0]
@@ -211,37 +221,42 @@ class HybridDiscretization(Discretization):
                 self._k = k
                 buf.X[k + 1], buf.Fx[k], buf.Fu[k] = self.step_jacobians(buf.X[k], U[k])
             return buf.X, buf.Fx, buf.Fu
-        model, dt, nq, nv = self.model, self.dt, self.model.nq, self.model.nv
+        model, dt, nq = self.model, self.dt, self.model.nq
         sd = self.system.stance
         data, cms, cds, st = sd.data, sd.cmodels, sd.cdatas, sd.settings
         X = buf.X
         tau = U @ self.B.T
         Q, V = X[:, :nq], X[:, nq:]
-        height = self.system.guard.value
-        cdyn, cder = pin.constraintDynamics, pin.computeConstraintDynamicsDerivatives
+        cdyn, cder, placement = pin.constraintDynamics, pin.computeConstraintDynamicsDerivatives, pin.updateFramePlacement
+        sw, z0 = self.system.guard.swing_id, self.system.guard.ground_height
         dadq, dadv, Minv = buf.dadq, buf.dadv, buf.Minv
         special = {}
-        g_prev = height(X[0])
-        for k in range(N):
-            a = cdyn(model, data, Q[k], V[k], tau[k], cms, cds, st)
-            np.add(V[k], dt * a, out=V[k + 1])
-            np.add(Q[k], dt * V[k + 1], out=Q[k + 1])
-            g = height(X[k + 1])
-            if g_prev > 0.0 and g <= 0.0:
-                self._k = k
+        g_prev = None
+        for k in range(N + 1):
+            if k < N:
+                a = cdyn(model, data, Q[k], V[k], tau[k], cms, cds, st)
+                g = placement(model, data, sw).translation[2] - z0
+            else:
+                g = self.system.guard.value(X[N])
+            if g_prev is not None and g_prev > 0.0 and g <= 0.0:
+                self._k = k - 1
                 n_ev = len(self.events)
-                xn, Fx, Fu = self.step_jacobians(X[k], U[k])
-                X[k + 1] = xn
+                X[k], Fx, Fu = self.step_jacobians(X[k - 1], U[k - 1])
                 if len(self.events) > n_ev:
-                    special[k] = (Fx, Fu)
-                    g_prev = height(X[k + 1])
-                    continue
-                cdyn(model, data, Q[k], V[k], tau[k], cms, cds, st)
-            cder(model, data, cms, cds, st)
-            dadq[k] = data.ddq_dq
-            dadv[k] = data.ddq_dv
-            Minv[k] = data.ddq_dtau
+                    special[k - 1] = (Fx, Fu)
+                if k < N:
+                    a = cdyn(model, data, Q[k], V[k], tau[k], cms, cds, st)
+                    g = placement(model, data, sw).translation[2] - z0
+                else:
+                    g = self.system.guard.value(X[N])
             g_prev = g
+            if k < N:
+                np.add(V[k], dt * a, out=V[k + 1])
+                np.add(Q[k], dt * V[k + 1], out=Q[k + 1])
+                cder(model, data, cms, cds, st)
+                dadq[k] = data.ddq_dq
+                dadv[k] = data.ddq_dv
+                Minv[k] = data.ddq_dtau
         self._assemble(buf)
         for k, (Fx, Fu) in special.items():
             buf.Fx[k], buf.Fu[k] = Fx, Fu

@@ -1,0 +1,37 @@
+"""The three-link biped walks from standing at rest under NVC (paper Section V-B, Figs. 6-7).
+
+Headless: prints the summary as JSON; ``--out PREFIX`` also writes ``PREFIX.json`` and the
+phase plots (Fig. 6b). Examples::
+
+    PYTHONPATH=. python demos/biped_walk.py --duration 30
+    PYTHONPATH=. python demos/biped_walk.py --duration 30 --torso-kick -0.15 --every 8
+    PYTHONPATH=. python demos/biped_walk.py --duration 300 --horizon 1.0   # Table II's T
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from nvc_pin.biped_experiments import BipedParams, run_biped
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=10.0, help="simulated time [s]")
+    ap.add_argument("--horizon", type=float, default=BipedParams.horizon, help="NVC horizon T [s] (Table II: 1.0)")
+    ap.add_argument("--gamma", type=float, default=BipedParams.gamma, help="alpha_d = -gamma J")
+    ap.add_argument("--torso-kick", type=float, default=None, help="torso rate jump [rad/s], e.g. -0.15")
+    ap.add_argument("--every", type=float, default=None, help="kick period [s], e.g. 8")
+    ap.add_argument("--out", default=None, help="write PREFIX.json and PREFIX_phase*.png")
+    ap.add_argument("--quiet", action="store_true", help="no progress lines")
+    args = ap.parse_args(argv)
+    params = BipedParams(horizon=args.horizon, gamma=args.gamma)
+    _, summary = run_biped(args.duration, torso_kick=args.torso_kick, every=args.every, params=params,
+                           progress=not args.quiet, out_prefix=args.out)
+    print(json.dumps(summary, indent=2))
+    return summary
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,116 @@
+"""The three-link biped: model data, coordinates, Table II problem, a short closed loop."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from nvc_pin import biped
+from nvc_pin.biped_experiments import BipedLoop, BipedParams, run_biped, summarize
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return biped.make_robot()
+
+
+def test_model_masses_and_inertias(robot):
+    model = robot.model
+    data = model.createData()
+    assert model.nq == model.nv == 5
+    assert sum(i.mass for i in model.inertias) == pytest.approx(35.0)
+    by_name = {model.names[i]: model.inertias[i] for i in range(1, model.njoints)}
+    assert by_name["hip_z"].mass == pytest.approx(15.0)
+    for leg in ("leg1", "leg2"):
+        assert by_name[leg].mass == pytest.approx(5.0)
+        assert np.allclose(by_name[leg].lever, [0, 0, -0.5])
+        assert by_name[leg].inertia[1, 1] == pytest.approx(1.25)
+    assert by_name["torso"].mass == pytest.approx(10.0)
+    assert np.allclose(by_name["torso"].lever, [0, 0, 0.5])
+    assert by_name["torso"].inertia[1, 1] == pytest.approx(2.5)
+    # standing: COM straight above the toes at (15*1 + 2*5*0.5 + 10*1.5) / 35 = 1 m
+    pin.centerOfMass(model, data, biped.standing_state()[:5])
+    assert np.allclose(data.com[0], [0, 0, (15 * 1.0 + 2 * 5 * 0.5 + 10 * 1.5) / 35.0])
+
+
+def test_actuation_is_two_torso_leg_motors(robot):
+    B = robot.actuation
+    assert B.shape == (5, 2)
+    assert np.array_equal(B[:, 0], [0, 0, 1, 0, -1]) and np.array_equal(B[:, 1], [0, 0, 0, 1, -1])
+    assert np.array_equal(robot.u_max, [30, 30]) and np.array_equal(robot.u_min, [-30, -30])
+    # internal torques: no net generalized force on the hip translation
+    assert np.allclose(B[:2], 0)
+
+
+def test_paper_coordinates_round_trip_and_signs(robot):
+    rng = np.random.default_rng(0)
+    xp = rng.normal(size=10)
+    assert np.allclose(biped.to_paper(biped.from_paper(xp)), xp)
+    x = biped.from_paper(biped.TABLE_II["x_d"])
+    # place the hip so that the stance toe is on the ground
+    x[1] = np.cos(x[2])
+    stance, swing = biped.feet(robot, x)
+    assert stance[0] < x[0] < swing[0]  # stance foot behind, swing foot ahead of the hip
+    assert stance[2] == pytest.approx(0.0, abs=1e-12) and swing[2] == pytest.approx(0.0, abs=1e-12)
+    assert swing[0] - stance[0] == pytest.approx(2 * np.sin(np.pi / 8))
+    assert x[4] > 0  # torso leaning forward (+x)
+
+
+def test_table_ii_problem(robot):
+    prob = biped.make_problem(robot)
+    assert prob.N == 100 and prob.dt == 0.01
+    w = np.diag(prob.cost_model.Q)
+    assert np.allclose(np.abs(biped.to_paper(w)), biped.TABLE_II["Q"])  # weights carry no sign
+    assert np.allclose(biped.to_paper(prob.cost_model.x_goal), biped.TABLE_II["x_d"])
+
+
+def test_standing_state(robot):
+    x = biped.standing_state()
+    stance, swing = biped.feet(robot, x)
+    assert np.allclose(stance, 0) and np.allclose(swing, 0)
+    assert x[1] == 1.0 and not np.any(x[5:])
+
+
+def test_short_closed_loop_starts_a_gait():
+    run, s = run_biped(2.5, progress=False)
+    assert not s["fell"]
+    assert s["steps"] >= 1  # the first touchdown comes within ~2 s from rest
+    assert s["distance"] > 0.2
+    assert s["contact"]["fraction_normal_negative"] == 0.0
+    json.dumps(s)
+
+
+def test_torso_kick_is_applied():
+    run, s = run_biped(0.3, torso_kick=-0.15, every=0.1, progress=False)
+    assert s["kicks"] == 2
+
+
+def test_fall_criterion():
+    loop = BipedLoop(BipedParams())
+    x = biped.standing_state()
+    assert loop.fall_reason(x) is None
+    y = x.copy()
+    y[1] = 0.69
+    assert "hip height" in loop.fall_reason(y)
+    y = x.copy()
+    y[4] = np.deg2rad(61)
+    assert "theta_t" in loop.fall_reason(y)
+
+
+def test_demo_runs_headless(tmp_path):
+    env = dict(os.environ, PYTHONPATH=ROOT, MPLBACKEND="Agg")
+    out = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "demos", "biped_walk.py"), "--duration", "0.3", "--quiet",
+         "--out", str(tmp_path / "walk")],
+        capture_output=True, text=True, env=env, timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    s = json.loads(out.stdout)
+    assert s["duration"] == pytest.approx(0.3)
+    assert os.path.isfile(tmp_path / "walk.json") and os.path.isfile(tmp_path / "walk_phase.png")
