@@ -27,8 +27,14 @@ def main(argv=None) -> dict:
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     params = BipedParams(horizon=args.horizon, gamma=args.gamma)
-    _, summary = run_biped(args.duration, torso_kick=args.torso_kick, every=args.every, params=params,
-                           progress=not args.quiet, out_prefix=args.out)
+    _, summary = run_biped(
+        args.duration,
+        torso_kick=args.torso_kick,
+        every=args.every,
+        params=params,
+        progress=not args.quiet,
+        out_prefix=args.out,
+    )
     print(json.dumps(summary, indent=2))
     return summary
 

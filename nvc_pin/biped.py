@@ -80,8 +80,9 @@ def make_system(robot: Robot, min_lead: float = 0.05) -> LeggedHybridSystem:
     )
 
 
-def make_discretization(robot: Robot, dt: float = 0.01, scheme: str = "euler", substeps: int = 1,
-                        min_lead: float = 0.05) -> HybridDiscretization:
+def make_discretization(
+    robot: Robot, dt: float = 0.01, scheme: str = "euler", substeps: int = 1, min_lead: float = 0.05
+) -> HybridDiscretization:
     """The hybrid step map: ``"euler"`` for the controller's model, ``"rk4"`` for a plant."""
     return HybridDiscretization(robot, dt, make_system(robot, min_lead), scheme=scheme, substeps=substeps)
 
@@ -117,8 +118,12 @@ def standing_state() -> np.ndarray:
     return np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
 
-def make_problem(robot: Robot | None = None, horizon: float = 1.0, dt: float = 0.01,
-                 discretization: HybridDiscretization | None = None) -> ControlProblem:
+def make_problem(
+    robot: Robot | None = None,
+    horizon: float = 1.0,
+    dt: float = 0.01,
+    discretization: HybridDiscretization | None = None,
+) -> ControlProblem:
     """Table II's problem: ``Q = diag(10, 350, 350, 0, ...)`` on the paper's coordinates,
     goal ``x_d``, horizon ``T`` [s] (paper 1.0), step ``dt = ts`` [s] (0.01)."""
     robot = robot or make_robot()
@@ -135,5 +140,7 @@ def feet(robot: Robot, x) -> tuple[np.ndarray, np.ndarray]:
     model = robot.model
     data = model.createData()
     pin.framesForwardKinematics(model, data, np.asarray(x, float)[:5])
-    return (data.oMf[model.getFrameId(STANCE_FRAME)].translation.copy(),
-            data.oMf[model.getFrameId(SWING_FRAME)].translation.copy())
+    return (
+        data.oMf[model.getFrameId(STANCE_FRAME)].translation.copy(),
+        data.oMf[model.getFrameId(SWING_FRAME)].translation.copy(),
+    )

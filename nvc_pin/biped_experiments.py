@@ -170,7 +170,7 @@ def run_biped(
     loop = BipedLoop(params)
     p = loop.params
     x = biped.standing_state() if x0 is None else np.asarray(x0, float).copy()
-    steps = int(round(duration / p.ts))
+    steps = round(duration / p.ts)
     X = np.zeros((steps + 1, 10))
     U = np.zeros((steps, 2))
     C = np.zeros(steps)
@@ -198,12 +198,22 @@ def run_biped(
             status = f"{reason} at t = {t + p.ts:.2f} s"
             if stop_on_fall:
                 break
-        if progress and (i + 1) % int(round(10.0 / p.ts)) == 0:
-            print(f"  t = {t + p.ts:6.1f} s  hip x = {x[0]:7.2f} m  steps = {len(impacts):4d}  "
-                  f"median compute = {1e3 * np.median(C[: i + 1]):.2f} ms", flush=True)
+        if progress and (i + 1) % round(10.0 / p.ts) == 0:
+            print(
+                f"  t = {t + p.ts:6.1f} s  hip x = {x[0]:7.2f} m  steps = {len(impacts):4d}  "
+                f"median compute = {1e3 * np.median(C[: i + 1]):.2f} ms",
+                flush=True,
+            )
     run = BipedRun(
-        params=p, times=np.arange(done + 1) * p.ts, states=X[: done + 1], controls=U[:done],
-        compute_times=C[:done], contact_forces=Fc[:done], impacts=impacts, kicks=kicks, status=status,
+        params=p,
+        times=np.arange(done + 1) * p.ts,
+        states=X[: done + 1],
+        controls=U[:done],
+        compute_times=C[:done],
+        contact_forces=Fc[:done],
+        impacts=impacts,
+        kicks=kicks,
+        status=status,
         wall_time=time.perf_counter() - wall0,
     )
     summary = summarize(run)
@@ -218,8 +228,13 @@ def _stats(a) -> dict:
     a = np.asarray(a, float)
     if a.size == 0:
         return {"mean": float("nan"), "std": float("nan"), "min": float("nan"), "max": float("nan"), "n": 0}
-    return {"mean": float(a.mean()), "std": float(a.std()), "min": float(a.min()), "max": float(a.max()),
-            "n": int(a.size)}
+    return {
+        "mean": float(a.mean()),
+        "std": float(a.std()),
+        "min": float(a.min()),
+        "max": float(a.max()),
+        "n": int(a.size),
+    }
 
 
 def summarize(run: BipedRun) -> dict:
@@ -247,7 +262,7 @@ def summarize(run: BipedRun) -> dict:
         "fell": run.fell,
         "duration": duration,
         "params": {k: getattr(p, k) for k in p.__dataclass_fields__},
-        "steps": int(len(run.impacts)),
+        "steps": len(run.impacts),
         "distance": float(run.states[-1, 0] - run.states[0, 0]),
         "mean_speed": float((run.states[-1, 0] - run.states[0, 0]) / duration) if duration > 0 else 0.0,
         "steady_speed": float((run.states[-1, 0] - run.states[half, 0]) / t_half) if t_half > 0 else 0.0,
@@ -292,8 +307,9 @@ def plot_phases(run: BipedRun, path: str) -> list[str]:
     late = t >= 10.0
     if late.sum() > 2:
         root, ext = os.path.splitext(path)
-        out.append(plot_phase(t[late], P[late, :3], P[late, 5:8], labels, f"{root}_steady{ext}",
-                              title=f"10 s - {t[-1]:.0f} s"))
+        out.append(
+            plot_phase(t[late], P[late, :3], P[late, 5:8], labels, f"{root}_steady{ext}", title=f"10 s - {t[-1]:.0f} s")
+        )
     return out
 
 
@@ -320,15 +336,16 @@ def _walk_to_cycle(loop: BipedLoop, settle: float):
             raise RuntimeError("no steady gait: fewer than two touchdowns after the settling time")
 
 
-def push_trial(loop: BipedLoop, snap: dict, t0: float, delay: float, force: float, pulse: float = 0.02,
-               recover: float = 4.0) -> bool:
+def push_trial(
+    loop: BipedLoop, snap: dict, t0: float, delay: float, force: float, pulse: float = 0.02, recover: float = 4.0
+) -> bool:
     """Replay from ``snap`` (time ``t0``), push the torso with ``force`` [N] for ``pulse`` [s]
     starting ``delay`` [s] later; ``True`` when no fall happens within ``recover`` [s] after."""
     p = loop.params
     x = loop.restore(snap)
-    k_on = int(round(delay / p.ts))
-    k_off = k_on + max(1, int(round(pulse / p.ts)))
-    k_end = k_off + int(round(recover / p.ts))
+    k_on = round(delay / p.ts)
+    k_off = k_on + max(1, round(pulse / p.ts))
+    k_end = k_off + round(recover / p.ts)
     try:
         for k in range(k_end):
             loop.set_push(force if k_on <= k < k_off else None)
@@ -408,15 +425,20 @@ def biped_pushes(
             results.append(_phase_worker(job))
             if progress:
                 r = results[-1]
-                print(f"  phase {j / phases:.2f}: +{r['positive']['force_N']:.1f} N / "
-                      f"{r['negative']['force_N']:.1f} N", flush=True)
+                print(
+                    f"  phase {j / phases:.2f}: +{r['positive']['force_N']:.1f} N / {r['negative']['force_N']:.1f} N",
+                    flush=True,
+                )
     out = {
         "params": {k: getattr(loop.params, k) for k in loop.params.__dataclass_fields__},
-        "settle_s": settle, "cycle_start_s": t0, "cycle_period_s": period, "pulse_s": pulse, "recover_s": recover,
-        "f_max_N": f_max, "tol_N": tol,
-        "phases": [
-            {"phase": j / phases, "delay_s": jobs[j][3], **results[j]} for j in range(phases)
-        ],
+        "settle_s": settle,
+        "cycle_start_s": t0,
+        "cycle_period_s": period,
+        "pulse_s": pulse,
+        "recover_s": recover,
+        "f_max_N": f_max,
+        "tol_N": tol,
+        "phases": [{"phase": j / phases, "delay_s": jobs[j][3], **results[j]} for j in range(phases)],
         "wall_time_s": time.perf_counter() - t_wall,
     }
     pos = [r["positive"]["force_N"] for r in results]

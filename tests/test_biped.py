@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 from nvc_pin import biped
-from nvc_pin.biped_experiments import BipedLoop, BipedParams, run_biped, summarize
+from nvc_pin.biped_experiments import BipedLoop, BipedParams, run_biped
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -78,7 +78,7 @@ def test_standing_state(robot):
 
 
 def test_short_closed_loop_starts_a_gait():
-    run, s = run_biped(2.5, progress=False)
+    _, s = run_biped(2.5, progress=False)
     assert not s["fell"]
     assert s["steps"] >= 1  # the first touchdown comes within ~2 s from rest
     assert s["distance"] > 0.2
@@ -87,7 +87,7 @@ def test_short_closed_loop_starts_a_gait():
 
 
 def test_torso_kick_is_applied():
-    run, s = run_biped(0.3, torso_kick=-0.15, every=0.1, progress=False)
+    _, s = run_biped(0.3, torso_kick=-0.15, every=0.1, progress=False)
     assert s["kicks"] == 2
 
 
@@ -106,9 +106,20 @@ def test_fall_criterion():
 def test_demo_runs_headless(tmp_path):
     env = dict(os.environ, PYTHONPATH=ROOT, MPLBACKEND="Agg")
     out = subprocess.run(
-        [sys.executable, os.path.join(ROOT, "demos", "biped_walk.py"), "--duration", "0.3", "--quiet",
-         "--out", str(tmp_path / "walk")],
-        capture_output=True, text=True, env=env, timeout=120,
+        [
+            sys.executable,
+            os.path.join(ROOT, "demos", "biped_walk.py"),
+            "--duration",
+            "0.3",
+            "--quiet",
+            "--out",
+            str(tmp_path / "walk"),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+        check=False,
     )
     assert out.returncode == 0, out.stderr
     s = json.loads(out.stdout)

@@ -7,7 +7,13 @@ import pytest
 
 from nvc_pin import biped
 from nvc_pin.exceptions import FrameNotFound
-from nvc_pin.hybrid import FootGuard, PlasticImpact, Relabelling, StanceDynamics, locate_crossing
+from nvc_pin.hybrid import (
+    FootGuard,
+    PlasticImpact,
+    Relabelling,
+    StanceDynamics,
+    locate_crossing,
+)
 
 H = 1e-6
 
@@ -29,7 +35,10 @@ def _fd(model, f, x, h=H):
         e = np.zeros(2 * model.nv)
         e[i] = h
         xp, xm = f(_oplus(model, x, e)), f(_oplus(model, x, -e))
-        cols.append(np.concatenate([pin.difference(model, xm[: model.nq], xp[: model.nq]), xp[model.nq :] - xm[model.nq :]]) / (2 * h))
+        cols.append(
+            np.concatenate([pin.difference(model, xm[: model.nq], xp[: model.nq]), xp[model.nq :] - xm[model.nq :]])
+            / (2 * h)
+        )
     return np.array(cols).T
 
 
@@ -75,7 +84,9 @@ def test_stance_dynamics_derivatives_match_finite_differences(robot):
                 else:
                     fd[:, i] = (sd.acceleration(q, v + e, u) - sd.acceleration(q, v - e, u)) / (2 * H)
             assert np.abs(fd - M_ref).max() < 1e-6 * max(1.0, np.abs(M_ref).max())
-        fdu = np.array([(sd.acceleration(q, v, u + H * e) - sd.acceleration(q, v, u - H * e)) / (2 * H) for e in np.eye(2)]).T
+        fdu = np.array(
+            [(sd.acceleration(q, v, u + H * e) - sd.acceleration(q, v, u - H * e)) / (2 * H) for e in np.eye(2)]
+        ).T
         assert np.allclose(fdu, Mu, atol=1e-7)
         assert np.allclose(a, sd.acceleration(q, v, u), atol=1e-12)
 
@@ -235,10 +246,8 @@ def test_step_jacobian_through_impact_matches_finite_differences(robot):
         disc.events = []
         _, Fx, Fu = disc.step_jacobians(xk, u)
         assert len(disc.events) == 1
-        fdx = _fd(model, lambda y: disc.step(y, u), xk)
-        fdu = np.array([
-            (disc.step(xk, u + H * e) - disc.step(xk, u - H * e)) / (2 * H) for e in np.eye(2)
-        ]).T
+        fdx = _fd(model, lambda y, u=u: disc.step(y, u), xk)
+        fdu = np.array([(disc.step(xk, u + H * e) - disc.step(xk, u - H * e)) / (2 * H) for e in np.eye(2)]).T
         assert np.abs(fdx - Fx).max() < 1e-5 * max(1.0, np.abs(Fx).max())
         assert np.abs(fdu - Fu).max() < 1e-6
 

@@ -17,6 +17,15 @@ from .relabel import Relabelling
 from .system import LeggedHybridSystem
 
 __all__ = [
-    "EulerFlow", "FootGuard", "HybridDiscretization", "LeggedHybridSystem", "PlasticImpact", "RK4Flow",
-    "Relabelling", "StanceDynamics", "frame_id", "locate_crossing", "point_contact",
+    "EulerFlow",
+    "FootGuard",
+    "HybridDiscretization",
+    "LeggedHybridSystem",
+    "PlasticImpact",
+    "RK4Flow",
+    "Relabelling",
+    "StanceDynamics",
+    "frame_id",
+    "locate_crossing",
+    "point_contact",
 ]

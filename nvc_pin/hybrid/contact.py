@@ -99,7 +99,9 @@ class StanceDynamics:
 
     def derivatives(self, q: np.ndarray, v: np.ndarray, u: np.ndarray):
         """``(a, da/dq, da/dv, da/du)`` with shapes (nv,), (nv, nv), (nv, nv), (nv, nu)."""
-        a = pin.constraintDynamics(self.model, self.data, q, v, self._tau(q, u), self.cmodels, self.cdatas, self.settings)
+        a = pin.constraintDynamics(
+            self.model, self.data, q, v, self._tau(q, u), self.cmodels, self.cdatas, self.settings
+        )
         a = a.copy()
         pin.computeConstraintDynamicsDerivatives(self.model, self.data, self.cmodels, self.cdatas, self.settings)
         d = self.data

@@ -80,11 +80,14 @@ class HybridDiscretization(Discretization):
         if gh > 0.0:
             return None
         if a is not None:  # Euler: the acceleration does not depend on the step length
+
             def g(s):
                 return guard.value(self.flow.from_acceleration(x, a, s))
         else:
+
             def g(s):
                 return guard.value(self.flow.step(x, u, s))
+
         s = locate_crossing(g, h, g0, gh)
         xm = self.flow.from_acceleration(x, a, s) if a is not None else self.flow.step(x, u, s)
         if not guard.armed(xm):
@@ -227,7 +230,11 @@ class HybridDiscretization(Discretization):
         X = buf.X
         tau = U @ self.B.T
         Q, V = X[:, :nq], X[:, nq:]
-        cdyn, cder, placement = pin.constraintDynamics, pin.computeConstraintDynamicsDerivatives, pin.updateFramePlacement
+        cdyn, cder, placement = (
+            pin.constraintDynamics,
+            pin.computeConstraintDynamicsDerivatives,
+            pin.updateFramePlacement,
+        )
         sw, z0 = self.system.guard.swing_id, self.system.guard.ground_height
         dadq, dadv, Minv = buf.dadq, buf.dadv, buf.Minv
         special = {}

@@ -13,7 +13,12 @@ from collections.abc import Callable
 
 
 def locate_crossing(
-    g: Callable[[float], float], h: float, g0: float, gh: float, tol: float = 1e-12, phi_tol: float = 1e-13,
+    g: Callable[[float], float],
+    h: float,
+    g0: float,
+    gh: float,
+    tol: float = 1e-12,
+    phi_tol: float = 1e-13,
     max_iter: int = 60,
 ) -> float:
     """Time ``s`` [s] in ``(0, h]`` where the scalar ``g`` (``g(0) = g0 > 0``, ``g(h) = gh <= 0``) crosses 0."""
