@@ -237,6 +237,16 @@ def _stats(a) -> dict:
     }
 
 
+def _window_speeds(t: np.ndarray, x: np.ndarray, window: float) -> dict:
+    """Mean hip speed [m/s] over consecutive windows of ``window`` [s] (steady progress)."""
+    n = int(t[-1] // window) if t.size else 0
+    if n == 0:
+        return {"window_s": window, "min": float("nan"), "max": float("nan"), "speeds": []}
+    idx = [int(np.searchsorted(t, j * window - 1e-9)) for j in range(n + 1)]
+    v = [float((x[b] - x[a]) / window) for a, b in zip(idx[:-1], idx[1:])]
+    return {"window_s": window, "min": min(v), "max": max(v), "speeds": v}
+
+
 def summarize(run: BipedRun) -> dict:
     """JSON-ready figures of a walk.
 
@@ -276,6 +286,7 @@ def summarize(run: BipedRun) -> dict:
         },
         "realtime_factor": float(duration / total_compute) if total_compute > 0 else float("inf"),
         "realtime_factor_with_plant": float(duration / run.wall_time) if run.wall_time > 0 else float("inf"),
+        "speed_per_window": _window_speeds(run.times, run.states[:, 0], 30.0),
         "min_hip_height": float(run.states[:, 1].min()),
         "max_abs_torso_deg": float(np.degrees(np.abs(run.states[:, 4]).max())),
         "contact": {

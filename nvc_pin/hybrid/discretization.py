@@ -5,7 +5,9 @@ One control step of ``dt`` from ``x`` under a constant ``u``:
 1. ``x1 = Phi(x, u, dt)`` (:mod:`.flow`). If the guard crosses zero from above and is
    armed at the crossing, locate ``s`` with ``phi(Phi(x, u, s)) = 0`` (:mod:`.events`).
 2. ``x- = Phi(x, u, s)``, ``x+ = Delta(x-)`` (impact + relabelling),
-   ``x' = Phi(x+, u, dt - s)``.
+   ``x' = Phi(x+, u, dt - s)``. At most one impact per substep: the remainder is not
+   searched again (right after touchdown the new swing foot is behind the stance foot, so
+   the guard would not be armed anyway).
 
 The step Jacobian differentiates all of it, the event time included. With
 ``G = D phi(x-)`` and the implicit function ``s(x, u)``,
@@ -161,7 +163,12 @@ class HybridDiscretization(Discretization):
 
     # ----------------------------------------------------------- sweeps
     def _fast(self) -> bool:
-        return self.flow.name == "euler" and self.substeps == 1 and self.robot.is_flat
+        return (
+            self.flow.name == "euler"
+            and self.substeps == 1
+            and self.robot.is_flat
+            and self.system.stance.tau_ext is None
+        )
 
     def rollout(self, x0: np.ndarray, U: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """States ``X`` (N+1, nx); events in :attr:`events`.
