@@ -13,6 +13,7 @@ small model mismatch. A fall is the hip below 0.7 m or ``|theta_t|`` above 60 de
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import time
@@ -243,7 +244,7 @@ def _window_speeds(t: np.ndarray, x: np.ndarray, window: float) -> dict:
     if n == 0:
         return {"window_s": window, "min": float("nan"), "max": float("nan"), "speeds": []}
     idx = [int(np.searchsorted(t, j * window - 1e-9)) for j in range(n + 1)]
-    v = [float((x[b] - x[a]) / window) for a, b in zip(idx[:-1], idx[1:])]
+    v = [float((x[b] - x[a]) / window) for a, b in itertools.pairwise(idx)]
     return {"window_s": window, "min": min(v), "max": max(v), "speeds": v}
 
 
@@ -489,3 +490,41 @@ def plot_pushes(result: dict, path: str) -> str:
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     fig.savefig(path, dpi=120)
     return path
+
+
+# ---------------------------------------------------------------------- robustness
+def perturbed_standing_state(seed: int, scale: float = 1.0) -> np.ndarray:
+    """Standing at rest, slightly perturbed: torso angle ~ N(0, 0.02 scale) [rad], leg and torso
+    rates ~ N(0, 0.05 scale) [rad/s]; the hip stays on the stance leg (toe at the origin)."""
+    rng = np.random.default_rng(seed)
+    x = biped.standing_state()
+    x[4] = rng.normal(0.0, 0.02 * scale)
+    x[7:10] = rng.normal(0.0, 0.05 * scale, 3)
+    q1, v1 = x[2], x[7]
+    x[0], x[1] = np.sin(q1), np.cos(q1)
+    x[5], x[6] = np.cos(q1) * v1, -np.sin(q1) * v1
+    return x
+
+
+def robustness(duration: float, seeds, params: BipedParams | None = None, progress: bool = False) -> dict:
+    """How many perturbed starts (:func:`perturbed_standing_state`) walk ``duration`` [s] without a fall."""
+    runs = []
+    for seed in seeds:
+        _, s = run_biped(duration, params=params, x0=perturbed_standing_state(seed), progress=False)
+        runs.append(
+            {
+                "seed": int(seed),
+                "fell": s["fell"],
+                "status": s["status"],
+                "steps": s["steps"],
+                "distance": s["distance"],
+            }
+        )
+        if progress:
+            print(f"  seed {seed}: {s['status']}, {s['steps']} steps, {s['distance']:.1f} m", flush=True)
+    return {
+        "duration": duration,
+        "survived": sum(not r["fell"] for r in runs),
+        "runs": runs,
+        "params": {k: getattr(params or BipedParams(), k) for k in BipedParams.__dataclass_fields__},
+    }
