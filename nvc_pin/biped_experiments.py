@@ -161,7 +161,7 @@ def run_biped(
             ``every, 2 every, ...`` [s].
         params: controller/plant settings.
         x0: initial state (ours); default :func:`nvc_pin.biped.standing_state`.
-        progress: print a line every simulated second... every 10 s.
+        progress: print a progress line every 10 s of simulated time.
         out_prefix: if given, write ``<prefix>.json`` (summary) and ``<prefix>_phase.png``.
         stop_on_fall: stop at the first fall.
 

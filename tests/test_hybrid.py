@@ -312,3 +312,32 @@ def test_gradient_without_the_event_time_term_would_be_wrong(robot):
         g_wrong[j] = Fu[j].T @ rho
         rho = Fx[j].T @ rho + Gx[j]
     assert np.abs(g_wrong - g).max() > 1e-2 * np.abs(g).max()
+
+
+def test_substepped_step_jacobian_through_impact_matches_finite_differences(robot):
+    disc = biped.make_discretization(robot, 0.01, substeps=2)
+    x = _touchdown_state()
+    X = disc.rollout(x, np.zeros((40, 2))).copy()
+    assert len(disc.events) == 1
+    k, s = disc.events[0]
+    assert 0.0 < s < 0.01
+    u = np.array([2.0, -3.0])
+    _, Fx, Fu = disc.step_jacobians(X[k], u)
+    fdx = _fd(robot.model, lambda y: disc.step(y, u), X[k])
+    assert np.abs(fdx - Fx).max() < 1e-5 * max(1.0, np.abs(Fx).max())
+    fdu = np.array([(disc.step(X[k], u + H * e) - disc.step(X[k], u - H * e)) / (2 * H) for e in np.eye(2)]).T
+    assert np.abs(fdu - Fu).max() < 1e-6
+
+
+def test_rk4_plant_agrees_with_the_euler_model_to_first_order(robot):
+    """Same hybrid system, two integrators: the touchdown happens at nearly the same time."""
+    U = np.zeros((40, 2))
+    x = _touchdown_state()
+    e = biped.make_discretization(robot, 0.01)
+    r = biped.make_discretization(robot, 0.01, scheme="rk4", substeps=2)
+    e.rollout(x, U)
+    r.rollout(x, U)
+    te = [k * 0.01 + s for k, s in e.events]
+    tr = [k * 0.01 + s for k, s in r.events]
+    assert len(te) == len(tr) == 1
+    assert abs(te[0] - tr[0]) < 0.01
