@@ -349,40 +349,57 @@ def _walk_to_cycle(loop: BipedLoop, settle: float):
 
 
 def push_trial(
-    loop: BipedLoop, snap: dict, t0: float, delay: float, force: float, pulse: float = 0.02, recover: float = 4.0
+    loop: BipedLoop,
+    snap: dict,
+    t0: float,
+    delay: float,
+    force: float,
+    pulse: float = 0.02,
+    recover: float = 4.0,
+    stats: dict | None = None,
 ) -> bool:
     """Replay from ``snap`` (time ``t0``), push the torso with ``force`` [N] for ``pulse`` [s]
-    starting ``delay`` [s] later; ``True`` when no fall happens within ``recover`` [s] after."""
+    starting ``delay`` [s] later; ``True`` when no fall happens within ``recover`` [s] after.
+    ``stats`` (if given) receives the smallest stance normal force [N] and the largest friction
+    ratio of the trial: what the push asks of the ground (the model holds the foot)."""
     p = loop.params
     x = loop.restore(snap)
     k_on = round(delay / p.ts)
     k_off = k_on + max(1, round(pulse / p.ts))
     k_end = k_off + round(recover / p.ts)
+    fz_min, ratio = np.inf, 0.0
     try:
         for k in range(k_end):
             loop.set_push(force if k_on <= k < k_off else None)
-            x, *_ = loop.advance(x, t0 + k * p.ts)
+            x, _, _, f, _ = loop.advance(x, t0 + k * p.ts)
+            fz_min = min(fz_min, f[2])
+            if f[2] > 1e-9:
+                ratio = max(ratio, abs(f[0]) / f[2])
             if loop.fall_reason(x) is not None:
                 return False
     finally:
         loop.set_push(None)
+        if stats is not None:
+            stats.update(min_normal_force_N=float(fz_min), max_friction_ratio=float(ratio))
     return True
 
 
-def _largest_tolerated(trial, sign: float, f_max: float, tol: float) -> tuple[float, int, bool]:
-    """Bisection on ``|F|`` in ``[0, f_max]``: ``(largest tolerated, trials, capped)``."""
+def _largest_tolerated(trial, sign: float, f_max: float, tol: float) -> tuple[float, int, bool, dict]:
+    """Bisection on ``|F|`` in ``[0, f_max]``: ``(largest tolerated, trials, capped, its ground stats)``."""
     n = 1
-    if trial(sign * f_max):
-        return f_max, n, True
-    lo, hi = 0.0, f_max
+    st: dict = {}
+    if trial(sign * f_max, st):
+        return f_max, n, True, st
+    lo, hi, best = 0.0, f_max, {}
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
         n += 1
-        if trial(sign * mid):
-            lo = mid
+        st = {}
+        if trial(sign * mid, st):
+            lo, best = mid, st
         else:
             hi = mid
-    return lo, n, False
+    return lo, n, False, best
 
 
 def _phase_worker(args):
@@ -390,10 +407,10 @@ def _phase_worker(args):
     loop = BipedLoop(params)
     out = {}
     for name, sign in (("positive", 1.0), ("negative", -1.0)):
-        f, n, capped = _largest_tolerated(
-            lambda F: push_trial(loop, snap, t0, delay, F, pulse, recover), sign, f_max, tol
+        f, n, capped, st = _largest_tolerated(
+            lambda F, st: push_trial(loop, snap, t0, delay, F, pulse, recover, st), sign, f_max, tol
         )
-        out[name] = {"force_N": sign * f, "trials": n, "capped": capped}
+        out[name] = {"force_N": sign * f, "trials": n, "capped": capped, "ground": st}
     return out
 
 
@@ -422,7 +439,7 @@ def biped_pushes(
     """
     loop = BipedLoop(params)
     snap, t0, period = _walk_to_cycle(loop, settle)
-    if not push_trial(loop, snap, t0, 0.0, 0.0, pulse, recover):
+    if not push_trial(loop, snap, t0, 0.0, 0.0, pulse + recover, 0.0):
         raise RuntimeError("the nominal walk (zero push) falls during the recovery window")
     jobs = [(loop.params, snap, t0, period * j / phases, f_max, tol, pulse, recover) for j in range(phases)]
     t_wall = time.perf_counter()
@@ -477,8 +494,12 @@ def plot_pushes(result: dict, path: str) -> str:
     neg = np.array([r["negative"]["force_N"] for r in result["phases"]])
     fig = Figure(figsize=(6.5, 3.8), layout="constrained")
     ax = fig.subplots()
-    ax.fill_between(ph, 0, pos, color="tab:blue", alpha=0.4, step="mid", label="largest positive (forward) push")
-    ax.fill_between(ph, neg, 0, color="tab:orange", alpha=0.4, step="mid", label="largest negative (backward) push")
+    ax.fill_between(ph, 0, pos, color="tab:blue", alpha=0.4, label="largest positive (forward) push")
+    ax.fill_between(ph, neg, 0, color="tab:orange", alpha=0.4, label="largest negative (backward) push")
+    capped = [r["positive"]["capped"] or r["negative"]["capped"] for r in result["phases"]]
+    if any(capped):
+        ax.axhline(result["f_max_N"], color="0.4", ls="--", lw=0.8, label="search limit")
+        ax.axhline(-result["f_max_N"], color="0.4", ls="--", lw=0.8)
     ax.plot(ph, pos, "o-", color="tab:blue", ms=3)
     ax.plot(ph, neg, "o-", color="tab:orange", ms=3)
     ax.axhline(0, color="k", lw=0.6)
