@@ -68,6 +68,7 @@ class BipedRun:
     controls: np.ndarray
     compute_times: np.ndarray
     contact_forces: np.ndarray
+    cpu_times: np.ndarray | None = None
     impacts: list = field(default_factory=list)
     kicks: list = field(default_factory=list)
     status: str = "completed"
@@ -131,9 +132,10 @@ class BipedLoop:
 
     def advance(self, x: np.ndarray, t: float):
         """One control period: ``(x_next, u, compute [s], contact force (3,), impact times [s])``."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         u = self.controller(t, x)
         dt_c = time.perf_counter() - t0
+        self.last_cpu = time.process_time() - c0
         self.plant.events = []
         xn = self.plant.step(x, u)
         imps = [t + s for _, s in self.plant.events]
@@ -175,6 +177,7 @@ def run_biped(
     X = np.zeros((steps + 1, 10))
     U = np.zeros((steps, 2))
     C = np.zeros(steps)
+    Ccpu = np.zeros(steps)
     Fc = np.zeros((steps, 3))
     X[0] = x
     impacts, kicks = [], []
@@ -190,6 +193,7 @@ def run_biped(
             kicks.append(t)
             next_kick += every
         x, U[i], C[i], Fc[i], imps = loop.advance(x, t)
+        Ccpu[i] = loop.last_cpu
         for ti in imps:
             impacts.append((ti, loop.stance_toe_x(x)))
         X[i + 1] = x
@@ -211,6 +215,7 @@ def run_biped(
         states=X[: done + 1],
         controls=U[:done],
         compute_times=C[:done],
+        cpu_times=Ccpu[:done],
         contact_forces=Fc[:done],
         impacts=impacts,
         kicks=kicks,
@@ -248,12 +253,22 @@ def _window_speeds(t: np.ndarray, x: np.ndarray, window: float) -> dict:
     return {"window_s": window, "min": min(v), "max": max(v), "speeds": v}
 
 
+def _cpu_stats(c) -> dict | None:
+    if c is None or c.size == 0:
+        return None
+    c = c * 1e3
+    return {"median": float(np.median(c)), "p90": float(np.percentile(c, 90)), "max": float(c.max())}
+
+
 def summarize(run: BipedRun) -> dict:
     """JSON-ready figures of a walk.
 
     ``steps`` counts touchdowns; step length = advance of the stance toe [m] and step time =
     time between touchdowns [s], both over every step after the first (gait initiation).
     ``mean_speed`` = hip distance / duration [m/s]; ``steady_speed`` over the second half.
+    ``compute_ms_per_step`` / ``realtime_factor`` use wall time of the controller update (they
+    include time the OS gave to other processes); ``cpu_ms_per_step`` / ``realtime_factor_cpu``
+    use this process's CPU time, the better figure on a shared machine.
     The contact statistics are over the stance force at the start of each control period.
     """
     p = run.params
@@ -286,6 +301,10 @@ def summarize(run: BipedRun) -> dict:
             "max": float(c_ms.max()) if c_ms.size else float("nan"),
         },
         "realtime_factor": float(duration / total_compute) if total_compute > 0 else float("inf"),
+        "cpu_ms_per_step": _cpu_stats(run.cpu_times),
+        "realtime_factor_cpu": (
+            float(duration / run.cpu_times.sum()) if run.cpu_times is not None and run.cpu_times.sum() > 0 else None
+        ),
         "realtime_factor_with_plant": float(duration / run.wall_time) if run.wall_time > 0 else float("inf"),
         "speed_per_window": _window_speeds(run.times, run.states[:, 0], 30.0),
         "min_hip_height": float(run.states[:, 1].min()),
