@@ -1,0 +1,162 @@
+"""The Needle Variation Controller (Section III, eq. (8), Algorithm I).
+
+At each control step, from the default control ``v`` (the shifted plan):
+
+1. one forward sweep with derivatives and the discrete adjoint give ``J(v)`` and
+   ``p_k = h^T rho`` (:class:`~nvc_pin.problem.ControlProblem`);
+2. eq. (8): ``w_k = alpha_d (Lambda_k + R)^-1 p_k`` with ``Lambda_k = p_k p_k^T`` and
+   ``alpha_d = -gamma J(v)``; by Sherman-Morrison
+   ``(Lambda + R)^-1 p = R^-1 p / (1 + p^T R^-1 p)``, no matrix inverse;
+3. Algorithm I: ``u = sat(v + k^beta w)``, ``beta = 0, 1, ...`` until
+   ``J(v) - J(u) > dJ_min``; without decrease ``v`` is kept.
+
+Options: the saturations of Proposition 2 (``clip``, ``stretch``, ``scale``) or the exact
+box-constrained update ``qp`` (:mod:`nvc_pin.controllers.box_qp`); the variant (15) that
+penalises ``|u|`` instead of ``|w|``, with ``alpha_d`` from (16) (``alpha="eq16"``), which
+equals steepest descent (14) when ``R = I`` (Propositions 3, 4).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from ..exceptions import InvalidParameter
+from ..problem import AdjointSolution, ControlProblem
+from ..validation import as_weight_matrix, positive_float
+from .base import RecedingHorizonController, UpdateInfo, check_unit_interval
+from .saturation import SATURATIONS
+
+
+class NVC(RecedingHorizonController):
+    """Needle Variation Controller as receding-horizon feedback.
+
+    Args:
+        problem: the finite-horizon problem.
+        R: metric of the update (nu,) diagonal, (nu, nu) or scalar; positive definite.
+        gamma: ``alpha_d = -gamma J(v)`` [1/s], > 0.
+        k: backtracking factor in (0, 1) (Algorithm I).
+        u_min, u_max: limits (default the robot's).
+        saturation: ``"clip"`` (paper), ``"stretch"``, ``"scale"`` or ``"qp"``.
+        variant: ``"update"`` (eq. (8), penalise ``|w|``) or ``"control"`` (eq. (15),
+            penalise ``|u|``).
+        alpha: ``"gamma"`` (``-gamma J``) or ``"eq16"`` (per step, eq. (16)).
+        max_backtracks: line-search reductions before giving up.
+        dJ_min: required decrease ``J(v) - J(u)`` [cost], >= 0.
+        iterations: NVC iterations per control step.
+        qp_solver: qpsolvers backend of ``saturation="qp"``.
+        converged_tol: skip the line search when the predicted first-order decrease of the
+            full step is below ``converged_tol * J`` (nothing measurable to gain).
+    """
+
+    name = "nvc"
+
+    def __init__(
+        self,
+        problem: ControlProblem,
+        R: npt.ArrayLike = 0.2,
+        gamma: float = 0.1,
+        k: float = 0.5,
+        u_min: npt.ArrayLike | None = None,
+        u_max: npt.ArrayLike | None = None,
+        saturation: str = "clip",
+        variant: str = "update",
+        alpha: str = "gamma",
+        max_backtracks: int = 12,
+        dJ_min: float = 0.0,
+        iterations: int = 1,
+        qp_solver: str = "proxqp",
+        converged_tol: float = 1e-12,
+        U_init: npt.ArrayLike | None = None,
+    ):
+        nu = problem.robot.nu
+        self.R = as_weight_matrix(R, nu, "R")
+        if np.linalg.eigvalsh(self.R).min() <= 0:
+            from ..exceptions import InvalidWeights
+
+            raise InvalidWeights(f"R must be positive definite; got {self.R.tolist()}")
+        self.R_inv = np.linalg.inv(self.R)
+        self.gamma = positive_float(gamma, "gamma")
+        self.k = check_unit_interval("k", k)
+        if saturation not in (*SATURATIONS, "qp"):
+            raise InvalidParameter("saturation", saturation, f"one of {[*SATURATIONS, 'qp']}")
+        if variant not in ("update", "control"):
+            raise InvalidParameter("variant", variant, "'update' (eq. (8)) or 'control' (eq. (15))")
+        if alpha not in ("gamma", "eq16"):
+            raise InvalidParameter("alpha", alpha, "'gamma' or 'eq16'")
+        if int(max_backtracks) != max_backtracks or max_backtracks < 0:
+            raise InvalidParameter("max_backtracks", max_backtracks, "an integer >= 0")
+        if int(iterations) != iterations or iterations < 1:
+            raise InvalidParameter("iterations", iterations, "an integer >= 1")
+        self.saturation, self.variant, self.alpha = saturation, variant, alpha
+        self.max_backtracks, self.iterations = int(max_backtracks), int(iterations)
+        self.dJ_min = positive_float(dJ_min, "dJ_min", allow_zero=True)
+        self.qp_solver = qp_solver
+        self.converged_tol = positive_float(converged_tol, "converged_tol", allow_zero=True)
+        super().__init__(problem, u_min, u_max, U_init)
+        self._qp = None
+        if saturation == "qp":
+            from .box_qp import BoxQP
+
+            self._qp = BoxQP(problem.N, nu, self.R, qp_solver)
+
+    # --------------------------------------------------------------- eq. (8)
+    def alpha_d(self, J: float, p: np.ndarray, V: np.ndarray) -> np.ndarray:
+        """Desired sensitivity per step (N,): ``-gamma J`` or eq. (16)."""
+        if self.alpha == "gamma":
+            return np.full(p.shape[0], -self.gamma * J)
+        return -(np.einsum("ki,ki->k", p, V) + np.einsum("ki,ki->k", p, p) + 1.0)
+
+    def direction(self, sol: AdjointSolution, V: np.ndarray) -> np.ndarray:
+        """The update ``w`` (N, nu) of eq. (8) (or (15)), before saturation."""
+        p = sol.p
+        a = self.alpha_d(sol.J, p, V)
+        Rp = p @ self.R_inv  # R^-1 p per row (R symmetric)
+        s = 1.0 + np.einsum("ki,ki->k", p, Rp)
+        if self.variant == "update":
+            return (a / s)[:, None] * Rp
+        # eq. (15): w = -(Lambda + R)^-1 (R v - alpha_d p) = -(v - alpha_d R^-1 p) + R^-1 p (p^T (...)) / s
+        x = V @ self.R - a[:, None] * p
+        Rx = x @ self.R_inv
+        return -(Rx - Rp * (np.einsum("ki,ki->k", p, Rx) / s)[:, None])
+
+    def improve(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
+        """Algorithm I from the default ``V``."""
+        info = UpdateInfo()
+        U = V
+        for it in range(self.iterations):
+            sol = self.problem._adjoint(x0, U)
+            if it == 0:
+                info.J_default = sol.J
+            if not (np.isfinite(sol.J) and np.all(np.isfinite(sol.p))):
+                info.status = "nonfinite"
+                info.J = sol.J
+                return V, info
+            if self._qp is not None:
+                w = self._qp.solve(sol.p, self.alpha_d(sol.J, sol.p, U), U, self.u_min, self.u_max)
+                sat = SATURATIONS["clip"]
+            else:
+                w = self.direction(sol, U)
+                sat = SATURATIONS[self.saturation]
+            lo, hi = self.u_min, self.u_max
+            Uc = U
+            # first-order decrease of the full saturated step, dt sum_k p_k^T (u_k - v_k) (eq. (12));
+            # below the floating-point resolution of J no line search can confirm a decrease
+            predicted = -self.problem.dt * float(np.einsum("ki,ki->", sol.p, sat(Uc, w, 1.0, lo, hi) - Uc))
+            if not predicted > self.converged_tol * abs(sol.J):
+                info.iterations = it + 1
+                info.J = sol.J
+                info.status = "converged" if not info.accepted else "ok"
+                break
+            U_new, J_new, beta = self.line_search(
+                x0, Uc, sol.J, lambda s: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks, self.dJ_min
+            )
+            info.iterations = it + 1
+            info.J = J_new
+            if beta < 0:
+                info.status = "no_decrease" if not info.accepted else "ok"
+                break
+            info.accepted = True
+            info.backtracks = beta
+            U = U_new
+        return U, info

@@ -1,0 +1,289 @@
+"""Discrete dynamics ``x[k+1] = F(x[k], u[k])`` and their exact tangent-space Jacobians.
+
+Two schemes, both on the configuration manifold:
+
+* :class:`SemiImplicitEuler` (default): ``v' = v + dt a(q, v, u)``, ``q' = q (+) dt v'``.
+* :class:`RK4`: classical Runge-Kutta with stage states ``x (+) c dt k`` (exact RK4 on
+  flat models), differentiated stage by stage.
+
+Jacobians ``F_x`` (2nv x 2nv) and ``F_u`` (2nv x nu) use the tangent ordering
+``(dq, dv)`` and Pinocchio's local perturbations, ``pin.dIntegrate`` included. Each scheme
+offers a slow per-step reference (:meth:`step_jacobians`) and fast horizon sweeps
+(:meth:`rollout`, :meth:`rollout_jacobians`) that reuse one ``pin.Data`` and preallocated
+buffers; tests check the two agree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .dynamics import Dynamics
+from .robot import Robot
+from .validation import positive_float
+
+
+class _Buffers:
+    """Preallocated arrays of a horizon of ``N`` steps."""
+
+    def __init__(self, robot: Robot, N: int):
+        nq, nv, nu = robot.nq, robot.nv, robot.nu
+        self.N = N
+        self.X = np.zeros((N + 1, nq + nv))
+        self.tau = np.zeros((N, nv))
+        self.dadq = np.zeros((N, nv, nv))
+        self.dadv = np.zeros((N, nv, nv))
+        self.Minv = np.zeros((N, nv, nv))
+        self.Jq = None if robot.is_flat else np.zeros((N, nv, nv))
+        self.Jv = None if robot.is_flat else np.zeros((N, nv, nv))
+        self.Fx = np.zeros((N, 2 * nv, 2 * nv))
+        self.Fu = np.zeros((N, 2 * nv, nu))
+
+
+class Discretization:
+    """Common interface of the integration schemes.
+
+    Attributes:
+        robot: the robot.
+        dt: step [s].
+    """
+
+    name = "base"
+
+    def __init__(self, robot: Robot, dt: float):
+        self.robot = robot
+        self.dt = positive_float(dt, "dt")
+        self.dynamics = Dynamics(robot)
+        self.model = robot.model
+        self.data = self.dynamics.data
+        self.B = self.dynamics.B
+        self._buffers: dict[int, _Buffers] = {}
+
+    def buffers(self, N: int) -> _Buffers:
+        """The preallocated buffers of a horizon of ``N`` steps (made once)."""
+        buf = self._buffers.get(N)
+        if buf is None:
+            buf = self._buffers[N] = _Buffers(self.robot, N)
+        return buf
+
+    # to be provided by the schemes
+    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def step_jacobians(self, x, u):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def rollout(self, x0: np.ndarray, U: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """States ``X`` (N+1, nq+nv) from ``x0`` under controls ``U`` (N, nu).
+
+        Without ``out`` the result is an internal buffer, overwritten by the next call.
+        """
+        N = U.shape[0]
+        X = self.buffers(N).X if out is None else out
+        X[0] = x0
+        for k in range(N):
+            X[k + 1] = self.step(X[k], U[k])
+        return X
+
+    def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
+        """``(X, Fx, Fu)``: states and per-step Jacobians (internal buffers)."""
+        N = U.shape[0]
+        buf = self.buffers(N)
+        buf.X[0] = x0
+        for k in range(N):
+            xn, buf.Fx[k], buf.Fu[k] = self.step_jacobians(buf.X[k], U[k])
+            buf.X[k + 1] = xn
+        return buf.X, buf.Fx, buf.Fu
+
+
+class SemiImplicitEuler(Discretization):
+    """``v' = v + dt a(q, v, u)``, ``q' = q (+) dt v'`` (symplectic Euler)."""
+
+    name = "euler"
+
+    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """One step from ``x`` (nq+nv,) with ``u`` (nu,)."""
+        nq = self.model.nq
+        q, v = x[:nq], x[nq:]
+        vn = v + self.dt * pin.aba(self.model, self.data, q, v, self.B @ u)
+        return np.concatenate([pin.integrate(self.model, q, self.dt * vn), vn])
+
+    def step_jacobians(self, x: np.ndarray, u: np.ndarray):
+        """Slow reference: ``(x', F_x, F_u)`` of one step."""
+        nq, nv, dt = self.model.nq, self.model.nv, self.dt
+        q, v = x[:nq], x[nq:]
+        a, A, Bv, M = self.dynamics.derivatives(q, v, u)
+        vn = v + dt * a
+        Jq = pin.dIntegrate(self.model, q, dt * vn, pin.ARG0)
+        Jv = pin.dIntegrate(self.model, q, dt * vn, pin.ARG1)
+        dvn_dx = np.hstack([dt * A, np.eye(nv) + dt * Bv])
+        dvn_du = dt * M
+        Fx = np.zeros((2 * nv, 2 * nv))
+        Fx[nv:] = dvn_dx
+        Fx[:nv] = dt * Jv @ dvn_dx
+        Fx[:nv, :nv] += Jq
+        Fu = np.vstack([dt * Jv @ dvn_du, dvn_du])
+        return np.concatenate([pin.integrate(self.model, q, dt * vn), vn]), Fx, Fu
+
+    def rollout(self, x0: np.ndarray, U: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Fast sweep with ``pin.aba`` only (no derivatives): line-search candidates.
+
+        Each step's ``q`` and ``v`` are fresh arrays owned by Python (Pinocchio converts
+        them faster than views) and are written into ``X`` once at the end.
+        """
+        model, data, dt = self.model, self.data, self.dt
+        nq = model.nq
+        N = U.shape[0]
+        buf = self.buffers(N)
+        X = buf.X if out is None else out
+        tau = np.dot(U, self.B.T, out=buf.tau)
+        q, v = x0[:nq].copy(), x0[nq:].copy()
+        qs, vs = [q], [v]
+        aba, integrate = pin.aba, pin.integrate
+        for k in range(N):
+            a = aba(model, data, q, v, tau[k])
+            a *= dt
+            v = v + a
+            q = integrate(model, q, v * dt)
+            qs.append(q)
+            vs.append(v)
+        X[:, :nq] = qs
+        X[:, nq:] = vs
+        return X
+
+    def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
+        """Fast sweep with ``pin.computeABADerivatives``; Jacobians assembled in batch."""
+        model, data, dt = self.model, self.data, self.dt
+        nq = model.nq
+        N = U.shape[0]
+        buf = self.buffers(N)
+        X = buf.X
+        tau = np.dot(U, self.B.T, out=buf.tau)
+        q, v = x0[:nq].copy(), x0[nq:].copy()
+        qs, vs = [q], [v]
+        dadq, dadv, Minv = buf.dadq, buf.dadv, buf.Minv
+        derivs, integrate, dint = pin.computeABADerivatives, pin.integrate, pin.dIntegrate
+        flat = self.robot.is_flat
+        for k in range(N):
+            A, Bv, M = derivs(model, data, q, v, tau[k])
+            dadq[k] = A
+            dadv[k] = Bv
+            Minv[k] = M
+            v = v + data.ddq * dt
+            dq = v * dt
+            if not flat:
+                buf.Jq[k] = dint(model, q, dq, pin.ARG0)
+                buf.Jv[k] = dint(model, q, dq, pin.ARG1)
+            q = integrate(model, q, dq)
+            qs.append(q)
+            vs.append(v)
+        X[:, :nq] = qs
+        X[:, nq:] = vs
+        self._assemble(buf)
+        return X, buf.Fx, buf.Fu
+
+    def _assemble(self, buf: _Buffers) -> None:
+        """``F_x``, ``F_u`` of every step from the stored ABA derivatives (batched)."""
+        dt = self.dt
+        nv = self.model.nv
+        Fx, Fu = buf.Fx, buf.Fu
+        eye = np.eye(nv)
+        # velocity rows: dv'/dx = [dt A, I + dt Bv], dv'/du = dt Minv B
+        np.multiply(buf.dadq, dt, out=Fx[:, nv:, :nv])
+        np.multiply(buf.dadv, dt, out=Fx[:, nv:, nv:])
+        Fx[:, nv:, nv:] += eye
+        np.matmul(buf.Minv, self.B, out=Fu[:, nv:])
+        Fu[:, nv:] *= dt
+        # configuration rows: dq'/dx = Jq [I 0] + dt Jv dv'/dx
+        if buf.Jq is None:
+            np.multiply(Fx[:, nv:], dt, out=Fx[:, :nv])
+            Fx[:, :nv, :nv] += eye
+            np.multiply(Fu[:, nv:], dt, out=Fu[:, :nv])
+        else:
+            np.matmul(buf.Jv, Fx[:, nv:], out=Fx[:, :nv])
+            Fx[:, :nv] *= dt
+            Fx[:, :nv, :nv] += buf.Jq
+            np.matmul(buf.Jv, Fu[:, nv:], out=Fu[:, :nv])
+            Fu[:, :nv] *= dt
+
+
+class RK4(Discretization):
+    """Classical RK4 on the manifold: stages at ``x (+) c dt k_i``, update ``x (+) dt K``."""
+
+    name = "rk4"
+
+    def _oplus(self, x, dx):
+        nq, nv = self.model.nq, self.model.nv
+        return np.concatenate([pin.integrate(self.model, x[:nq], dx[:nv]), x[nq:] + dx[nv:]])
+
+    def _oplus_jac(self, x, dx):
+        """``d(x (+) dx)/dx`` and ``d(x (+) dx)/d(dx)``, both (2nv, 2nv)."""
+        nq, nv = self.model.nq, self.model.nv
+        Jx = np.eye(2 * nv)
+        Jd = np.eye(2 * nv)
+        Jx[:nv, :nv] = pin.dIntegrate(self.model, x[:nq], dx[:nv], pin.ARG0)
+        Jd[:nv, :nv] = pin.dIntegrate(self.model, x[:nq], dx[:nv], pin.ARG1)
+        return Jx, Jd
+
+    def _f(self, x, u):
+        nq = self.model.nq
+        return np.concatenate([x[nq:], self.dynamics.acceleration(x[:nq], x[nq:], u)])
+
+    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """One RK4 step."""
+        dt = self.dt
+        k1 = self._f(x, u)
+        k2 = self._f(self._oplus(x, 0.5 * dt * k1), u)
+        k3 = self._f(self._oplus(x, 0.5 * dt * k2), u)
+        k4 = self._f(self._oplus(x, dt * k3), u)
+        return self._oplus(x, dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4))
+
+    def _f_jac(self, x, u):
+        nq, nv = self.model.nq, self.model.nv
+        a, A, Bv, M = self.dynamics.derivatives(x[:nq], x[nq:], u)
+        Df = np.zeros((2 * nv, 2 * nv))
+        Df[:nv, nv:] = np.eye(nv)
+        Df[nv:, :nv] = A
+        Df[nv:, nv:] = Bv
+        Du = np.zeros((2 * nv, self.robot.nu))
+        Du[nv:] = M
+        return np.concatenate([x[nq:], a]), Df, Du
+
+    def step_jacobians(self, x: np.ndarray, u: np.ndarray):
+        """``(x', F_x, F_u)`` of one RK4 step, differentiated through every stage."""
+        dt = self.dt
+        ks, Dks, Eks = [], [], []
+        k, Dk, Ek = None, None, None
+        for c in (0.0, 0.5, 0.5, 1.0):
+            if c == 0.0:
+                xs, Dxs, Exs = x, np.eye(self.robot.ndx), np.zeros((self.robot.ndx, self.robot.nu))
+            else:
+                d = c * dt * k
+                xs = self._oplus(x, d)
+                Jx, Jd = self._oplus_jac(x, d)
+                Dxs = Jx + c * dt * Jd @ Dk
+                Exs = c * dt * Jd @ Ek
+            k, Df, Du = self._f_jac(xs, u)
+            Dk = Df @ Dxs
+            Ek = Df @ Exs + Du
+            ks.append(k)
+            Dks.append(Dk)
+            Eks.append(Ek)
+        w = (1.0, 2.0, 2.0, 1.0)
+        K = sum(wi * ki for wi, ki in zip(w, ks)) / 6.0
+        DK = sum(wi * Di for wi, Di in zip(w, Dks)) / 6.0
+        EK = sum(wi * Ei for wi, Ei in zip(w, Eks)) / 6.0
+        Jx, Jd = self._oplus_jac(x, dt * K)
+        return self._oplus(x, dt * K), Jx + dt * Jd @ DK, dt * Jd @ EK
+
+
+SCHEMES = {"euler": SemiImplicitEuler, "rk4": RK4}
+
+
+def make_discretization(robot: Robot, dt: float, scheme: str = "euler") -> Discretization:
+    """A discretization by name: ``"euler"`` (semi-implicit) or ``"rk4"``."""
+    if scheme not in SCHEMES:
+        from .exceptions import InvalidParameter
+
+        raise InvalidParameter("scheme", scheme, f"one of {sorted(SCHEMES)}")
+    return SCHEMES[scheme](robot, dt)

@@ -1,0 +1,178 @@
+"""The finite-horizon optimal control problem and its exact discrete adjoint.
+
+Discretizing (2) on ``N`` steps of ``dt`` and differentiating the discretization exactly:
+
+.. math::
+    \\rho_N = \\nabla m(x_N),\\qquad \\rho_k = F_x[k]^T \\rho_{k+1} + dt\\,\\nabla l(x_k),\\qquad
+    \\frac{\\partial J}{\\partial u_k} = F_u[k]^T \\rho_{k+1} \\;(+\\, dt R_u u_k).
+
+The paper's ``h^T rho`` at step ``k`` is ``p_k = F_u[k]^T rho_{k+1} / dt`` and the mode
+insertion gradient (5) of an inserted control ``u_ins`` is ``p_k^T (u_ins - v_k)`` (plus
+the change of running cost when the cost depends on ``u``). The gradient equals the finite
+difference of :meth:`ControlProblem.cost`, the number the line search compares.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .cost import QuadraticCost
+from .discretization import Discretization, make_discretization
+from .exceptions import InvalidParameter
+from .robot import Robot
+from .validation import as_array, positive_float
+
+
+@dataclass
+class AdjointSolution:
+    """Everything one derivative sweep gives.
+
+    Attributes:
+        J: cost of the default control.
+        X: states (N+1, nx).
+        rho: costates on the tangent space (N+1, 2nv), ``rho[k] = dJ/dx_k``.
+        gradient: ``dJ/dU`` (N, nu).
+        p: ``h^T rho`` of the paper, ``F_u[k]^T rho[k+1] / dt`` (N, nu) [cost/(s unit u)].
+    """
+
+    J: float
+    X: np.ndarray
+    rho: np.ndarray
+    gradient: np.ndarray
+    p: np.ndarray
+
+
+class CostateRecursion:
+    """Solves ``rho_N = g_N``, ``rho_k = F_x[k]^T rho_{k+1} + g_k`` for all ``k``.
+
+    For small tangent dimensions the recursion is one upper-triangular banded linear
+    system (unit diagonal, ``-F_x[k]^T`` on the block above it) solved by LAPACK in one
+    call, which beats a Python loop over ``N`` matrix-vector products; larger models use
+    the loop.
+    """
+
+    BANDED_MAX_NDX = 12
+
+    def __init__(self, N: int, ndx: int):
+        self.N, self.n = N, ndx
+        self.banded = ndx <= self.BANDED_MAX_NDX
+        self._rho = np.zeros((N + 1, ndx))
+        if self.banded:
+            n = ndx
+            self.upper = 2 * n - 1
+            K, I, Jc = np.meshgrid(np.arange(N), np.arange(n), np.arange(n), indexing="ij")
+            rows = K * n + I
+            self._cols = (K + 1) * n + Jc
+            self._band = self.upper + rows - self._cols
+            self._ab = np.zeros((self.upper + 1, (N + 1) * n))
+            self._ab[self.upper] = 1.0
+
+    def solve(self, Fx: np.ndarray, G: np.ndarray) -> np.ndarray:
+        """Costates (N+1, ndx), an internal buffer."""
+        if self.banded:
+            from scipy.linalg import solve_banded
+
+            self._ab[self._band, self._cols] = -Fx.transpose(0, 2, 1)
+            sol = solve_banded((0, self.upper), self._ab, G.reshape(-1), check_finite=False)
+            self._rho[:] = sol.reshape(self.N + 1, self.n)
+            return self._rho
+        rho = self._rho
+        rho[-1] = G[-1]
+        for k in range(self.N - 1, -1, -1):
+            rho[k] = Fx[k].T @ rho[k + 1] + G[k]
+        return rho
+
+
+class ControlProblem:
+    """``min_U J(x0, U)`` over a horizon of ``N = horizon / dt`` steps.
+
+    Args:
+        robot: the robot (its actuation and limits).
+        cost: a :class:`QuadraticCost` (or anything with ``total`` and ``total_and_gradients``).
+        horizon: ``T`` [s].
+        dt: step [s]; ``horizon / dt`` must be a whole number.
+        scheme: ``"euler"`` (semi-implicit, default) or ``"rk4"``; or pass ``discretization``.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        cost: QuadraticCost,
+        horizon: float,
+        dt: float,
+        scheme: str = "euler",
+        discretization: Discretization | None = None,
+    ):
+        self.robot = robot
+        self.cost_model = cost
+        self.horizon = positive_float(horizon, "horizon")
+        self.dt = positive_float(dt, "dt")
+        n = self.horizon / self.dt
+        if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 1:
+            raise InvalidParameter("horizon / dt", n, "a whole number of steps >= 1")
+        self.N = int(round(n))
+        self.discretization = discretization or make_discretization(robot, self.dt, scheme)
+        self._costates = CostateRecursion(self.N, robot.ndx)
+
+    # ----------------------------------------------------------- validation
+    def check_x0(self, x0: npt.ArrayLike) -> np.ndarray:
+        """A valid initial state (nq+nv,)."""
+        return self.robot.validate_state(x0, "x0")
+
+    def check_controls(self, U: npt.ArrayLike, what: str = "U") -> np.ndarray:
+        """A finite control sequence (N, nu)."""
+        return as_array(U, (self.N, self.robot.nu), what)
+
+    # ------------------------------------------------------------- queries
+    def rollout(self, x0: npt.ArrayLike, U: npt.ArrayLike) -> np.ndarray:
+        """States (N+1, nq+nv) from ``x0`` under ``U`` (N, nu); a fresh array."""
+        return self.discretization.rollout(self.check_x0(x0), self.check_controls(U)).copy()
+
+    def cost(self, x0: npt.ArrayLike, U: npt.ArrayLike) -> float:
+        """``J(x0, U)``; ``inf`` when the rollout is not finite."""
+        return self._cost(self.check_x0(x0), self.check_controls(U))
+
+    def value_and_gradient(self, x0: npt.ArrayLike, U: npt.ArrayLike) -> tuple[float, np.ndarray]:
+        """``(J, dJ/dU)`` with the gradient (N, nu) from the discrete adjoint."""
+        sol = self.adjoint(x0, U)
+        return sol.J, sol.gradient
+
+    def adjoint(self, x0: npt.ArrayLike, U: npt.ArrayLike) -> AdjointSolution:
+        """One forward sweep with derivatives and the backward costate recursion."""
+        return self._adjoint(self.check_x0(x0), self.check_controls(U))
+
+    def mode_insertion_gradient(self, x0: npt.ArrayLike, V: npt.ArrayLike, U_ins: npt.ArrayLike) -> np.ndarray:
+        """Eq. (5) along the trajectory of the default ``V``: ``dJ/dlambda`` at each step (N,)
+        for inserting ``U_ins`` (N, nu) (or one (nu,) control for all steps) [cost/s]."""
+        V = self.check_controls(V, "V")
+        U_ins = np.broadcast_to(np.asarray(U_ins, dtype=float), V.shape)
+        U_ins = self.check_controls(U_ins, "U_ins")
+        sol = self._adjoint(self.check_x0(x0), V)
+        mig = np.einsum("ki,ki->k", sol.p, U_ins - V)
+        c = self.cost_model
+        if getattr(c, "R_u", None) is not None:
+            mig += c.running(sol.X[:-1], U_ins) - c.running(sol.X[:-1], V)
+        return mig
+
+    # ------------------------------------------------------ internal (hot)
+    def _cost(self, x0: np.ndarray, U: np.ndarray) -> float:
+        X = self.discretization.rollout(x0, U)
+        if not np.all(np.isfinite(X)):
+            return float("inf")
+        J = self.cost_model.total(X, U, self.dt)
+        return J if np.isfinite(J) else float("inf")
+
+    def _adjoint(self, x0: np.ndarray, U: np.ndarray) -> AdjointSolution:
+        X, Fx, Fu = self.discretization.rollout_jacobians(x0, U)
+        J, Gx, Gu = self.cost_model.total_and_gradients(X, U, self.dt)
+        rho = self._costates.solve(Fx, Gx)
+        grad = np.einsum("kij,ki->kj", Fu, rho[1:])
+        p = grad / self.dt
+        if Gu is not None:
+            grad = grad + Gu
+        if not (np.isfinite(J) and np.all(np.isfinite(grad))):
+            J = float("inf")
+        return AdjointSolution(J=float(J), X=X.copy(), rho=rho.copy(), gradient=grad, p=p)
