@@ -546,11 +546,14 @@ def perturbed_standing_state(seed: int, scale: float = 1.0) -> np.ndarray:
     return x
 
 
-def robustness(duration: float, seeds, params: BipedParams | None = None, progress: bool = False) -> dict:
-    """How many perturbed starts (:func:`perturbed_standing_state`) walk ``duration`` [s] without a fall."""
+def robustness(
+    duration: float, seeds, params: BipedParams | None = None, scale: float = 1.0, progress: bool = False
+) -> dict:
+    """How many perturbed starts (:func:`perturbed_standing_state` with ``scale``) walk
+    ``duration`` [s] without a fall."""
     runs = []
     for seed in seeds:
-        _, s = run_biped(duration, params=params, x0=perturbed_standing_state(seed), progress=False)
+        _, s = run_biped(duration, params=params, x0=perturbed_standing_state(seed, scale), progress=False)
         runs.append(
             {
                 "seed": int(seed),

@@ -16,10 +16,13 @@ The step Jacobian differentiates all of it, the event time included. With
     \\frac{\\partial s}{\\partial x} = -\\frac{G\\,\\Phi^1_x}{G\\,\\Phi^1_s},\\qquad
     F_x = \\Phi^2_x\\,D\\Delta\\,(\\Phi^1_x + \\Phi^1_s\\,\\partial_x s) - \\Phi^2_h\\,\\partial_x s,
 
-and likewise for ``F_u`` (plus ``Phi^2_u``). This is the discrete form of the saltation
-matrix of DESIGN.md, ``Pi = D Delta + (f+ - D Delta f-) D phi / (D phi f-)``: the
-costate reset with its running-cost jump then comes out of the ordinary discrete adjoint
-of :class:`~nvc_pin.problem.ControlProblem`, unchanged.
+and likewise for ``F_u`` (plus ``Phi^2_u``). As ``dt -> 0`` this tends to the saltation
+matrix of DESIGN.md, ``Pi = D Delta + (f+ - D Delta f-) D phi / (D phi f-)``. The ordinary
+discrete adjoint of :class:`~nvc_pin.problem.ControlProblem` then gives the exact gradient
+of its grid-sampled cost through impacts, unchanged: the continuous-time reset's
+running-cost jump term has no separate counterpart, because that ``J`` samples ``l`` on the
+grid and this is its exact derivative (tests: finite differences to ~1e-6 relative; with
+the event-time term dropped the gradient is visibly wrong).
 
 Events of the last :meth:`rollout` / :meth:`rollout_jacobians` are in :attr:`events` as
 ``(k, s)``: grid step and event time inside that control step [s]; :meth:`step` appends
