@@ -196,10 +196,11 @@ class HybridDiscretization(Discretization):
         Q, V = X[:, :nq], X[:, nq:]
         cdyn, placement = pin.constraintDynamics, pin.updateFramePlacement
         sw, z0 = self.system.guard.swing_id, self.system.guard.ground_height
+        q, v = X[0, :nq].copy(), X[0, nq:].copy()
         g_prev = None
         for k in range(N + 1):
             if k < N:
-                a = cdyn(model, data, Q[k], V[k], tau[k], cms, cds, st)
+                a = cdyn(model, data, q, v, tau[k], cms, cds, st)
                 g = placement(model, data, sw).translation[2] - z0
             else:
                 g = self.system.guard.value(X[N])
@@ -207,15 +208,18 @@ class HybridDiscretization(Discretization):
                 # the previous step crossed the guard: redo it with event location
                 self._k = k - 1
                 X[k] = self.step(X[k - 1], U[k - 1])
+                q, v = X[k, :nq].copy(), X[k, nq:].copy()
                 if k < N:
-                    a = cdyn(model, data, Q[k], V[k], tau[k], cms, cds, st)
+                    a = cdyn(model, data, q, v, tau[k], cms, cds, st)
                     g = placement(model, data, sw).translation[2] - z0
                 else:
                     g = self.system.guard.value(X[N])
             g_prev = g
             if k < N:
-                np.add(V[k], dt * a, out=V[k + 1])
-                np.add(Q[k], dt * V[k + 1], out=Q[k + 1])
+                v = v + dt * a
+                q = q + dt * v
+                Q[k + 1] = q
+                V[k + 1] = v
         return X
 
     def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
