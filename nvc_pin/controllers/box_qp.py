@@ -17,7 +17,15 @@ from ..exceptions import SolverError
 
 
 class BoxQP:
-    """Builds and solves the block-diagonal box QP of a horizon of ``N`` steps."""
+    """Builds and solves the block-diagonal box QP of a horizon of ``N`` steps.
+
+    ``p_k`` is often huge (1e6 and more with 1e4 cost weights), so the Hessian
+    ``p p^T + R`` has a condition number ``~ |p|^2 / R`` that no QP solver survives. The
+    QP is therefore lifted with one auxiliary ``s_k = p_k^T w_k`` per step:
+    ``min sum 1/2 (s_k - alpha_k)^2 + 1/2 w_k^T R w_k`` subject to
+    ``(p_k^T w_k - s_k) / |p_k| = 0`` and the box on ``w``: the same minimiser, with a
+    Hessian ``diag(R, 1)`` and unit-norm constraint rows.
+    """
 
     def __init__(self, N: int, nu: int, R: np.ndarray, solver: str = "proxqp"):
         try:
@@ -31,25 +39,42 @@ class BoxQP:
             )
         self.N, self.nu, self.R, self.solver = N, nu, R, solver
         self._qpsolvers = qpsolvers
+        n_w = N * nu
         rows, cols = np.meshgrid(np.arange(nu), np.arange(nu), indexing="ij")
         off = (np.arange(N) * nu)[:, None, None]
-        self._rows = (off + rows).ravel()
-        self._cols = (off + cols).ravel()
+        r = np.concatenate([(off + rows).ravel(), n_w + np.arange(N)])
+        c = np.concatenate([(off + cols).ravel(), n_w + np.arange(N)])
+        vals = np.concatenate([np.tile(R.ravel(), N), np.ones(N)])
+        self._P = sp.csc_matrix((vals, (r, c)), shape=(n_w + N,) * 2)
+        self._A_rows = np.concatenate([np.repeat(np.arange(N), nu), np.arange(N)])
+        self._A_cols = np.concatenate([np.arange(n_w), n_w + np.arange(N)])
 
     def build(self, p: np.ndarray, alpha: np.ndarray, V: np.ndarray, lo: np.ndarray, hi: np.ndarray):
-        """The QP as a :class:`qpsolvers.Problem` (inspectable, e.g. in tests)."""
-        H = np.einsum("ki,kj->kij", p, p) + self.R
-        P = sp.csc_matrix((H.ravel(), (self._rows, self._cols)), shape=(self.N * self.nu,) * 2)
-        q = (-alpha[:, None] * p).ravel()
-        lb = (lo - V).ravel()
-        ub = (hi - V).ravel()
-        return self._qpsolvers.Problem(P, q, lb=lb, ub=ub)
+        """The lifted QP as a :class:`qpsolvers.Problem` (inspectable, e.g. in tests)."""
+        N, nu = self.N, self.nu
+        norm = np.sqrt(np.einsum("ki,ki->k", p, p))
+        norm = np.where(norm > 0, norm, 1.0)
+        vals = np.concatenate([(p / norm[:, None]).ravel(), -1.0 / norm])
+        A = sp.csc_matrix((vals, (self._A_rows, self._A_cols)), shape=(N, N * nu + N))
+        q = np.concatenate([np.zeros(N * nu), -alpha])
+        lb = np.concatenate([(lo - V).ravel(), np.full(N, -1e20)])
+        ub = np.concatenate([(hi - V).ravel(), np.full(N, 1e20)])
+        return self._qpsolvers.Problem(self._P, q, A=A, b=np.zeros(N), lb=lb, ub=ub)
 
     def solve(self, p, alpha, V, lo, hi) -> np.ndarray:
         """The update ``w`` (N, nu)."""
         problem = self.build(p, alpha, V, lo, hi)
-        sol = self._qpsolvers.solve_problem(problem, solver=self.solver, eps_abs=1e-10, eps_rel=0.0)
-        if not sol.is_optimal(1e-6) or sol.x is None or not np.all(np.isfinite(sol.x)):
+        scale = max(1.0, float(np.abs(alpha).max()))
+        sol = self._qpsolvers.solve_problem(problem, solver=self.solver, eps_abs=1e-10 * scale, eps_rel=0.0)
+        # judged by its own residuals: qpsolvers' proxqp wrapper may report found=False on
+        # sparse problems whose solution is fine
+        if sol.x is None or not np.all(np.isfinite(sol.x)):
             raise SolverError(f"QP backend {self.solver!r} found no solution of the NVC box QP")
-        w = sol.x.reshape(self.N, self.nu)
+        eq = float(np.abs(problem.A @ sol.x).max())
+        box = float(np.maximum(problem.lb - sol.x, sol.x - problem.ub).max())
+        if eq > 1e-6 * scale or box > 1e-6 * scale:
+            raise SolverError(
+                f"QP backend {self.solver!r} returned an infeasible point (|Ax - b| = {eq:.3g}, box {box:.3g})"
+            )
+        w = sol.x[: self.N * self.nu].reshape(self.N, self.nu)
         return np.clip(w, lo - V, hi - V)
