@@ -1,0 +1,89 @@
+"""Cart-pole trials shared by the experiments: a controller by name on Table II, one closed-loop run."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import replace
+
+import numpy as np
+
+from ..cartpole import CartPoleParams, cartpole_problem, initial_state, inversion_outcome, paper_state
+
+#: the paper's Table II controller settings for each baseline (same R, gamma where they apply)
+def controller_params(name: str, p: CartPoleParams) -> dict:
+    """Constructor arguments of ``name`` on the cart-pole with ``p`` (limits ``+-u_max``)."""
+    kw: dict = {"u_min": -p.u_max, "u_max": p.u_max}
+    if name == "nvc":
+        kw.update(R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks)
+    elif name == "sac":
+        kw.update(R=p.R, gamma=p.gamma)
+    elif name in ("gd", "cg"):
+        kw.update(k=p.k, max_backtracks=p.max_backtracks)
+    return kw
+
+
+def make_cartpole_controller(name: str, p: CartPoleParams, Q_paper=None, **overrides):
+    """A controller by name (:func:`~nvc_pin.controllers.registry.make_controller`) on Table II."""
+    from ..controllers.registry import make_controller
+
+    if Q_paper is not None:
+        p = replace(p, Q_paper=tuple(float(q) for q in Q_paper))
+    problem = cartpole_problem(p)
+    kw = controller_params(name, p)
+    kw.update(overrides)
+    return make_controller(name, problem, **kw)
+
+
+def run_cartpole(name: str, theta0: float, duration: float, p: CartPoleParams | None = None, Q_paper=None,
+                 keep_trajectory: bool = False, progress: bool = False) -> dict:
+    """One closed-loop inversion; a JSON-ready dict (trajectories only with ``keep_trajectory``)."""
+    from ..simulate import simulate
+
+    p = p or CartPoleParams()
+    ctl = make_cartpole_controller(name, p, Q_paper=Q_paper)
+    x0 = initial_state(ctl.problem.robot, theta0)
+    res = simulate(ctl, x0, duration, progress=progress)
+    out = inversion_outcome(res)
+    P = paper_state(res.states)
+    ms = res.compute_ms()
+    out.update(
+        controller=name, theta0=float(theta0), duration=float(duration), status=res.status,
+        final_cost=float(res.costs[-1]) if res.costs.size else float("nan"),
+        final_state_paper=P[-1].tolist(), compute_ms_median=ms["median"], compute_ms_p90=ms["p90"],
+        max_abs_u=float(np.abs(res.controls).max()) if res.controls.size else 0.0,
+    )
+    if keep_trajectory:
+        out["times"] = res.times.tolist()
+        out["theta"] = np.unwrap(P[:, 2]).tolist()
+        out["x_c"] = P[:, 0].tolist()
+        out["u"] = res.controls[:, 0].tolist()
+        out["cost"] = res.costs.tolist()
+    return out
+
+
+def write_json(path: str | None, data: dict) -> None:
+    """Write ``data`` (folders created)."""
+    if not path:
+        return
+    d = os.path.dirname(os.path.abspath(path))
+    os.makedirs(d, exist_ok=True)
+    with open(path, "w", encoding="utf-8") as fh:
+        json.dump(data, fh, indent=2, default=float)
+
+
+def new_figure(rows: int, cols: int = 1, size=(8.0, 6.0)):
+    """A headless matplotlib figure and its axes grid."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, constrained_layout=True)
+    axes = fig.subplots(rows, cols, squeeze=False)
+    return fig, axes
+
+
+def save_figure(fig, path: str | None, dpi: int = 110) -> None:
+    """Save a PNG (folders created)."""
+    if not path:
+        return
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=dpi)
