@@ -290,17 +290,88 @@ def _check_urdf_text(text: str, source: str) -> None:
     roots = links - children
     if len(roots) != 1:
         raise URDFError(source, f"the links must form one tree; roots found: {sorted(roots)}")
+    _check_unique(root, "link", source)
+    _check_unique(root, "joint", source)
     for link in root.findall("link"):
         inertial = link.find("inertial")
         if inertial is None:
             continue
+        where = f"link {link.get('name')!r}"
         mass = inertial.find("mass")
         try:
             m = float(mass.get("value")) if mass is not None else 0.0
         except (TypeError, ValueError):
-            raise URDFError(source, f"link {link.get('name')!r} has a non-numeric mass") from None
+            raise URDFError(source, f"{where} has a non-numeric mass") from None
         if not np.isfinite(m) or m < 0:
-            raise URDFError(source, f"link {link.get('name')!r} has mass {m}; a mass must be finite and >= 0")
+            raise URDFError(source, f"{where} has mass {m}; a mass must be finite and >= 0")
+        _check_origin(inertial, where, source)
+        inertia = inertial.find("inertia")
+        if inertia is not None:
+            ixx, ixy, ixz, iyy, iyz, izz = (
+                _number(inertia, a, where, source, "0") for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+            )
+            eig = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+            if eig[0] < -1e-9 * max(1.0, abs(eig[-1])):
+                raise URDFError(
+                    source, f"{where} has an inertia with eigenvalue {eig[0]:.3g}; it must be positive semi-definite"
+                )
+    for joint in root.findall("joint"):
+        where = f"joint {joint.get('name')!r}"
+        _check_origin(joint, where, source)
+        axis = joint.find("axis")
+        if axis is not None and joint.get("type") != "fixed":
+            xyz = _numbers(axis, "xyz", 3, f"{where} <axis>", source)
+            if np.linalg.norm(xyz) < 1e-9:
+                raise URDFError(source, f"{where} has axis {xyz.tolist()}; an axis must be a nonzero vector")
+        limit = joint.find("limit")
+        if limit is not None:
+            for attr in ("lower", "upper", "effort", "velocity"):
+                if limit.get(attr) is not None:
+                    _number(limit, attr, f"{where} <limit>", source)
+
+
+def _number(elem, attr, where, source, default=None) -> float:
+    """A finite number from attribute ``attr`` of ``elem`` (``default`` when absent)."""
+    text = elem.get(attr, default)
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise URDFError(source, f"{where} has {attr}={text!r}; expected a finite number") from None
+    if not np.isfinite(value):
+        raise URDFError(source, f"{where} has {attr}={text!r}; expected a finite number")
+    return value
+
+
+def _numbers(elem, attr, size, where, source) -> np.ndarray:
+    """``size`` finite numbers from a space-separated attribute (absent: zeros)."""
+    text = elem.get(attr)
+    if text is None:
+        return np.zeros(size)
+    try:
+        values = np.array([float(t) for t in text.split()])
+    except ValueError:
+        values = np.array([np.nan])
+    if values.shape != (size,) or not np.all(np.isfinite(values)):
+        raise URDFError(source, f"{where} has {attr}={text!r}; expected {size} finite numbers")
+    return values
+
+
+def _check_origin(elem, where, source) -> None:
+    origin = elem.find("origin")
+    if origin is not None:
+        for attr in ("xyz", "rpy"):
+            _numbers(origin, attr, 3, f"{where} <origin>", source)
+
+
+def _check_unique(root, tag, source) -> None:
+    seen: set[str] = set()
+    for elem in root.findall(tag):
+        name = elem.get("name")
+        if name is None:
+            raise URDFError(source, f"a <{tag}> has no name")
+        if name in seen:
+            raise URDFError(source, f"two <{tag}> elements are named {name!r}; names must be unique")
+        seen.add(name)
 
 
 def _load_geometry(text, model, kind, dirs):
