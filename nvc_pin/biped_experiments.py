@@ -33,7 +33,10 @@ class BipedParams:
     """Controller and plant settings (Table II unless stated).
 
     Attributes:
-        horizon: ``T`` [s] (Table II: 1.0; see the README for why the default is 0.7).
+        horizon: ``T`` [s]. Table II says 1.0; the default 0.7 is the smallest change that
+            held a 300 s walk from rest here (measured 2026-12: T = 0.7 walked 300 s, 376
+            steps; T = 1.0 fell backward after 143 s and 193 steps; same as DESIGN.md's
+            prototype).
         ts: control period = model step [s].
         gamma: ``alpha_d = -gamma J`` [1/s]; R: NVC metric; k: backtracking factor.
         max_backtracks: line-search reductions.
