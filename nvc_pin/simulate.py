@@ -10,8 +10,9 @@ import numpy as np
 import numpy.typing as npt
 
 from .discretization import make_discretization
+from .exceptions import InvalidParameter
 from .robot import Robot
-from .validation import positive_float
+from .validation import check_count, positive_float
 
 
 class Plant:
@@ -27,7 +28,7 @@ class Plant:
     def __init__(self, robot: Robot, ts: float, scheme: str = "euler", substeps: int = 1):
         self.robot = robot
         self.ts = positive_float(ts, "ts")
-        self.substeps = int(substeps)
+        self.substeps = check_count("substeps", substeps, 1)
         self.scheme = make_discretization(robot, self.ts / self.substeps, scheme)
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -127,6 +128,8 @@ def simulate(
     x = problem.check_x0(x0)
     positive_float(max_velocity, "max_velocity")
     steps = int(round(duration / ts))
+    if steps < 1:
+        raise InvalidParameter("duration", duration, f"at least one control period ts = {ts:g} s")
     step = plant.step if plant is not None else problem.discretization.step
     times = np.zeros(steps + 1)
     states = np.zeros((steps + 1, robot.nx))

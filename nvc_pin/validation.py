@@ -75,3 +75,14 @@ def positive_float(value: object, name: str, *, allow_zero: bool = False) -> flo
     if not ok:
         raise InvalidParameter(name, value, "a finite number " + (">= 0" if allow_zero else "> 0"))
     return out
+
+
+def check_count(name: str, value: object, minimum: int) -> int:
+    """An integer ``>= minimum`` (an integral float is accepted)."""
+    try:
+        ok = int(value) == value and int(value) >= minimum  # type: ignore[call-overload]
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise InvalidParameter(name, value, f"an integer >= {minimum}")
+    return int(value)  # type: ignore[call-overload]

@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from ..exceptions import InvalidParameter
 from ..problem import AdjointSolution, ControlProblem
-from ..validation import as_weight_matrix, positive_float
+from ..validation import as_weight_matrix, check_count, positive_float
 from .base import RecedingHorizonController, UpdateInfo, check_unit_interval
 from .saturation import SATURATIONS
 
@@ -84,12 +84,9 @@ class NVC(RecedingHorizonController):
             raise InvalidParameter("variant", variant, "'update' (eq. (8)) or 'control' (eq. (15))")
         if alpha not in ("gamma", "eq16"):
             raise InvalidParameter("alpha", alpha, "'gamma' or 'eq16'")
-        if int(max_backtracks) != max_backtracks or max_backtracks < 0:
-            raise InvalidParameter("max_backtracks", max_backtracks, "an integer >= 0")
-        if int(iterations) != iterations or iterations < 1:
-            raise InvalidParameter("iterations", iterations, "an integer >= 1")
         self.saturation, self.variant, self.alpha = saturation, variant, alpha
-        self.max_backtracks, self.iterations = int(max_backtracks), int(iterations)
+        self.max_backtracks = check_count("max_backtracks", max_backtracks, 0)
+        self.iterations = check_count("iterations", iterations, 1)
         self.dJ_min = positive_float(dJ_min, "dJ_min", allow_zero=True)
         self.qp_solver = qp_solver
         self.converged_tol = positive_float(converged_tol, "converged_tol", allow_zero=True)

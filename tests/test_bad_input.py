@@ -1,0 +1,339 @@
+"""Bad input across the public API gives its typed error with a useful message (issue 7, item 1).
+
+Each row of ``CASES`` is one kind of bad input: the call, the exact exception class, and
+substrings the message must hold (what was given and what would be valid). The command
+line turns the same errors into one line on stderr and exit status 2, no traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from nvc_pin.cartpole import CartPoleParams, cartpole_problem, cartpole_robot
+from nvc_pin.controllers import NVC
+from nvc_pin.cost import QuadraticCost
+from nvc_pin.discretization import make_discretization
+from nvc_pin.exceptions import (
+    InvalidLimits,
+    InvalidParameter,
+    InvalidWeights,
+    JointNotFound,
+    NonFiniteError,
+    NvcError,
+    RobotNotFound,
+    ShapeError,
+    URDFError,
+)
+from nvc_pin.problem import ControlProblem
+from nvc_pin.robot import Robot
+from nvc_pin.robots import project_urdf
+from nvc_pin.simulate import Plant, simulate
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+FLOATING_URDF = """<?xml version="1.0"?>
+<robot name="box_on_arm">
+  <link name="base"><inertial><mass value="1.0"/>
+    <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+  <link name="arm"><inertial><origin xyz="0 0 0.2"/><mass value="0.5"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="arm"/>
+    <axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="10" velocity="5"/></joint>
+</robot>
+"""
+
+# small versions of the Table II cart-pole: 10 steps of 10 ms
+PARAMS = CartPoleParams(horizon=0.1, ts=0.01)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return cartpole_robot(20.0)
+
+
+@pytest.fixture(scope="module")
+def problem(robot):
+    return cartpole_problem(PARAMS, robot)
+
+
+@pytest.fixture(scope="module")
+def floating():
+    return Robot.from_urdf_string(FLOATING_URDF, floating_base=True)
+
+
+def _x0(robot):
+    return robot.state({"hinge": 0.3})
+
+
+def _U(problem):
+    return np.zeros((problem.N, problem.robot.nu))
+
+
+def _nvc(problem, **kw):
+    return NVC(problem, **kw)
+
+
+def _unnormalised(robot):
+    x = _x0(robot)
+    x[1:3] *= 1.5  # (cos, sin) of the hinge off the unit circle
+    return x
+
+
+def _bad_quaternion(floating):
+    x = floating.neutral_state()
+    x[3:7] = [0.5, 0.5, 0.5, 0.9]
+    return x
+
+
+def _cli(*argv):
+    from nvc_pin.cli import main
+
+    return main(list(argv))
+
+
+# id -> (call(robot, problem, floating), error class, substrings of the message)
+CASES = {
+    "unknown actuated joint": (
+        lambda r, p, f: Robot.from_urdf(project_urdf("cartpole"), ["elbow"]),
+        JointNotFound, ["'elbow'", "slider", "hinge"],
+    ),
+    "unknown joint in state()": (
+        lambda r, p, f: r.state({"knee": 0.1}),
+        JointNotFound, ["'knee'", "slider", "hinge"],
+    ),
+    "unknown example robot": (
+        lambda r, p, f: Robot.from_example_robot_data("r2d2"),
+        RobotNotFound, ["'r2d2'", "ur5", "panda"],
+    ),
+    "missing URDF file": (
+        lambda r, p, f: Robot.from_urdf("/no/such/robot.urdf"),
+        URDFError, ["/no/such/robot.urdf", "no such file"],
+    ),
+    "URDF not XML": (
+        lambda r, p, f: Robot.from_urdf_string("robot { joint }"),
+        URDFError, ["<string>", "malformed XML"],
+    ),
+    "URDF NaN mass": (
+        lambda r, p, f: Robot.from_urdf_string(FLOATING_URDF.replace('value="0.5"', 'value="nan"')),
+        URDFError, ["'arm'", "mass nan", "finite"],
+    ),
+    "URDF unparsable origin": (
+        lambda r, p, f: Robot.from_urdf_string(FLOATING_URDF.replace('xyz="0 0 0.2"', 'xyz="0 zero 0.2"')),
+        URDFError, ["'arm'", "'0 zero 0.2'", "3 finite numbers"],
+    ),
+    "x0 wrong size": (
+        lambda r, p, f: p.cost(np.zeros(4), _U(p)),
+        ShapeError, ["x0", "(4,)", "(5,)"],
+    ),
+    "x0 NaN": (
+        lambda r, p, f: p.cost(np.full(5, np.nan), _U(p)),
+        NonFiniteError, ["x0", "NaN", "finite"],
+    ),
+    "x0 cos/sin not unit": (
+        lambda r, p, f: p.cost(_unnormalised(r), _U(p)),
+        InvalidParameter, ["x0", "cos^2 + sin^2 = 1"],
+    ),
+    "x0 quaternion not unit": (
+        lambda r, p, f: f.validate_state(_bad_quaternion(f)),
+        InvalidParameter, ["x0", "unit quaternions"],
+    ),
+    "U wrong shape": (
+        lambda r, p, f: p.value_and_gradient(_x0(r), np.zeros((p.N + 1, 1))),
+        ShapeError, ["U", "(11, 1)", "(10, 1)"],
+    ),
+    "U NaN": (
+        lambda r, p, f: p.value_and_gradient(_x0(r), np.full((p.N, 1), np.nan)),
+        NonFiniteError, ["U", "NaN"],
+    ),
+    "U not numeric": (
+        lambda r, p, f: p.cost(_x0(r), [["a"]] * p.N),
+        ShapeError, ["U", "numeric"],
+    ),
+    "Q wrong shape": (
+        lambda r, p, f: QuadraticCost(r, Q=np.ones(3)),
+        ShapeError, ["Q", "(3,)", "(4,)", "(4, 4)"],
+    ),
+    "Q not PSD": (
+        lambda r, p, f: QuadraticCost(r, Q=[1.0, -2.0, 1.0, 1.0]),
+        InvalidWeights, ["Q", "positive semi-definite", "-2"],
+    ),
+    "Q not symmetric": (
+        lambda r, p, f: QuadraticCost(r, Q=np.eye(4) + np.triu(np.ones((4, 4)), 1)),
+        InvalidWeights, ["Q", "symmetric"],
+    ),
+    "x_goal wrong size": (
+        lambda r, p, f: QuadraticCost(r, Q=1.0, x_goal=[0.0, 1.0]),
+        ShapeError, ["x_goal", "(2,)", "(5,)"],
+    ),
+    "R negative": (
+        lambda r, p, f: _nvc(p, R=-0.2),
+        InvalidWeights, ["R", "positive semi-definite", "-0.2"],
+    ),
+    "R singular": (
+        lambda r, p, f: _nvc(p, R=0.0),
+        InvalidWeights, ["R", "positive definite", "[[0.0]]"],
+    ),
+    "gamma zero": (
+        lambda r, p, f: _nvc(p, gamma=0.0),
+        InvalidParameter, ["gamma = 0.0", "> 0"],
+    ),
+    "gamma negative": (
+        lambda r, p, f: _nvc(p, gamma=-1.0),
+        InvalidParameter, ["gamma = -1.0", "> 0"],
+    ),
+    "k = 1": (
+        lambda r, p, f: _nvc(p, k=1.0),
+        InvalidParameter, ["k = 1.0", "(0, 1)"],
+    ),
+    "k not a number": (
+        lambda r, p, f: _nvc(p, k="half"),
+        InvalidParameter, ["k = 'half'", "(0, 1)"],
+    ),
+    "u_min > u_max (controller)": (
+        lambda r, p, f: _nvc(p, u_min=5.0, u_max=-5.0),
+        InvalidLimits, ["u_min=[5.0]", "u_max=[-5.0]"],
+    ),
+    "u_min > u_max (robot)": (
+        lambda r, p, f: Robot.from_urdf(project_urdf("cartpole"), ["slider"], u_min=3.0, u_max=1.0),
+        InvalidLimits, ["u_min=[3.0]", "u_max=[1.0]"],
+    ),
+    "NaN limit": (
+        lambda r, p, f: _nvc(p, u_min=np.nan),
+        InvalidLimits, ["NaN", "u_min=[nan]"],
+    ),
+    "limits wrong size": (
+        lambda r, p, f: _nvc(p, u_min=[-1.0, -2.0]),
+        ShapeError, ["u_min", "(2,)", "(1,)"],
+    ),
+    "horizon not a multiple of dt": (
+        lambda r, p, f: ControlProblem(r, p.cost_model, horizon=0.105, dt=0.01),
+        InvalidParameter, ["horizon / dt", "10.5", "whole number"],
+    ),
+    "dt zero": (
+        lambda r, p, f: ControlProblem(r, p.cost_model, horizon=0.1, dt=0.0),
+        InvalidParameter, ["dt = 0.0", "> 0"],
+    ),
+    "dt negative (discretization)": (
+        lambda r, p, f: make_discretization(r, -0.01),
+        InvalidParameter, ["dt = -0.01", "> 0"],
+    ),
+    "unknown scheme": (
+        lambda r, p, f: ControlProblem(r, p.cost_model, horizon=0.1, dt=0.01, scheme="leapfrog"),
+        InvalidParameter, ["'leapfrog'", "euler", "rk4"],
+    ),
+    "unknown saturation": (
+        lambda r, p, f: _nvc(p, saturation="squash"),
+        InvalidParameter, ["'squash'", "clip", "stretch", "scale", "qp"],
+    ),
+    "unknown variant": (
+        lambda r, p, f: _nvc(p, variant="dual"),
+        InvalidParameter, ["'dual'", "'update'", "'control'"],
+    ),
+    "unknown alpha": (
+        lambda r, p, f: _nvc(p, alpha="eq99"),
+        InvalidParameter, ["'eq99'", "'gamma'", "'eq16'"],
+    ),
+    "max_backtracks negative": (
+        lambda r, p, f: _nvc(p, max_backtracks=-1),
+        InvalidParameter, ["max_backtracks = -1", "integer >= 0"],
+    ),
+    "iterations not an integer": (
+        lambda r, p, f: _nvc(p, iterations="many"),
+        InvalidParameter, ["iterations = 'many'", "integer >= 1"],
+    ),
+    "negative duration": (
+        lambda r, p, f: simulate(_nvc(p), _x0(r), -1.0),
+        InvalidParameter, ["duration = -1.0", "> 0"],
+    ),
+    "duration shorter than a control period": (
+        lambda r, p, f: simulate(_nvc(p), _x0(r), 0.001),
+        InvalidParameter, ["duration = 0.001", "0.01"],
+    ),
+    "simulate x0 NaN": (
+        lambda r, p, f: simulate(_nvc(p), np.full(5, np.nan), 0.1),
+        NonFiniteError, ["x0"],
+    ),
+    "max_velocity negative": (
+        lambda r, p, f: simulate(_nvc(p), _x0(r), 0.1, max_velocity=-1.0),
+        InvalidParameter, ["max_velocity = -1.0", "> 0"],
+    ),
+    "plant substeps zero": (
+        lambda r, p, f: Plant(r, 0.01, substeps=0),
+        InvalidParameter, ["substeps = 0", "integer >= 1"],
+    ),
+    "U_init wrong shape": (
+        lambda r, p, f: _nvc(p, U_init=np.zeros((3, 1))),
+        ShapeError, ["U_init", "(3, 1)", "(10, 1)"],
+    ),
+}
+
+
+@pytest.mark.parametrize("kind", list(CASES))
+def test_bad_input_raises_typed_error_with_message(kind, robot, problem, floating):
+    call, error, fragments = CASES[kind]
+    with pytest.raises(NvcError) as info:
+        call(robot, problem, floating)
+    assert type(info.value) is error, f"{kind}: {type(info.value).__name__}: {info.value}"
+    message = str(info.value)
+    for fragment in fragments:
+        assert fragment in message, f"{kind}: {fragment!r} not in {message!r}"
+
+
+def test_there_are_at_least_25_kinds_of_bad_input():
+    assert len(CASES) >= 25
+    assert len({error for _, error, _ in CASES.values()}) >= 8
+
+
+def test_unknown_joint_lists_every_valid_name(robot):
+    with pytest.raises(JointNotFound) as info:
+        robot.joint_id("elbow")
+    assert info.value.name == "elbow"
+    assert info.value.joints == robot.joint_names == ["slider", "hinge"]
+
+
+# --------------------------------------------------------------------------- command line
+CLI_BAD = {
+    "negative force limit": (["run", "cartpole", "--u-max", "-1"], "--u-max"),
+    "NaN angle": (["run", "cartpole", "--theta0", "nan"], "--theta0"),
+    "duration not a number": (["run", "cartpole", "--duration", "ten"], "--duration"),
+    "unknown saturation": (["run", "cartpole", "--saturation", "squash"], "squash"),
+    "unknown system": (["run", "hexapod"], "hexapod"),
+    "unknown command": (["fly"], "fly"),
+    "duration below one control period": (["run", "cartpole", "--duration", "0.001", "--quiet"], "duration"),
+}
+
+
+def _one_line_error(stderr: str, fragment: str) -> None:
+    assert "Traceback" not in stderr, stderr
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    errors = [ln for ln in lines if "error:" in ln]
+    assert len(errors) == 1, stderr
+    assert fragment in errors[0], stderr
+
+
+@pytest.mark.parametrize("kind", list(CLI_BAD))
+def test_cli_bad_input_exits_2_with_one_error_line(kind, capsys):
+    argv, fragment = CLI_BAD[kind]
+    try:
+        status = _cli(*argv)
+    except SystemExit as exc:  # argparse rejects bad arguments by exiting
+        status = exc.code
+    assert status == 2, kind
+    _one_line_error(capsys.readouterr().err, fragment)
+
+
+@pytest.mark.parametrize("kind", ["negative force limit", "unknown system", "duration below one control period"])
+def test_cli_subprocess_bad_input_no_traceback(kind):
+    argv, fragment = CLI_BAD[kind]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run(
+        [sys.executable, "-m", "nvc_pin.cli", *argv], capture_output=True, text=True, timeout=120, env=env, cwd=ROOT
+    )
+    assert proc.returncode == 2, proc.stderr
+    _one_line_error(proc.stderr, fragment)
+    assert proc.stdout == ""
