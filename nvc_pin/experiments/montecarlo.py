@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict
+import json
 from functools import partial
 
 import numpy as np
@@ -22,6 +23,20 @@ def _trial(item, params: CartPoleParams, duration: float) -> dict:
     out = run_cartpole(name, theta0, duration, params)
     out["trial"] = index
     return out
+
+
+def partial_log(json_path: str | None):
+    """``on_result`` that appends each finished trial to ``<json_path>.partial.jsonl`` (none without a path)."""
+    if not json_path:
+        return None
+    path = json_path + ".partial.jsonl"
+    open(path, "w").close()
+
+    def log(i, r):
+        with open(path, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(r, default=float) + "\n")
+
+    return log
 
 
 def summarize(results: list[dict]) -> dict:
@@ -49,8 +64,9 @@ def montecarlo(controllers=("nvc",), trials: int = 50, seed: int = 0, duration: 
     """
     p = params or CartPoleParams()
     items = [(name, i, trial_angle(seed, i)) for name in controllers for i in range(int(trials))]
+    log = partial_log(json_path)
     results = parallel_map(partial(_trial, params=p, duration=float(duration)), items, jobs=jobs, backend=backend,
-                           scheduler=scheduler, desc="montecarlo", progress=progress)
+                           scheduler=scheduler, desc="montecarlo", progress=progress, on_result=log)
     data = {
         "experiment": "montecarlo", "system": "cartpole", "seed": int(seed), "trials_per_controller": int(trials),
         "duration": float(duration), "params": asdict(p), "summary": summarize(results), "trials": results,

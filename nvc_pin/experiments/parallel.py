@@ -14,7 +14,8 @@ BACKENDS = ("joblib", "dask")
 
 
 def parallel_map(fn: Callable, items: Sequence, jobs: int = 1, backend: str = "joblib",
-                 scheduler: str | None = None, desc: str = "trials", progress: bool = True) -> list:
+                 scheduler: str | None = None, desc: str = "trials", progress: bool = True,
+                 on_result: Callable[[int, object], None] | None = None) -> list:
     """``[fn(item) for item in items]`` in parallel, in input order, with a tqdm bar.
 
     Args:
@@ -27,6 +28,8 @@ def parallel_map(fn: Callable, items: Sequence, jobs: int = 1, backend: str = "j
             ``distributed.LocalCluster`` for the duration of the call.
         desc: progress-bar label.
         progress: show the bar.
+        on_result: called as ``on_result(index, result)`` as each trial finishes (any order),
+            e.g. to log partial results of a long run.
     """
     from tqdm import tqdm
 
@@ -35,28 +38,37 @@ def parallel_map(fn: Callable, items: Sequence, jobs: int = 1, backend: str = "j
     if int(jobs) != jobs or jobs < 1:
         raise InvalidParameter("jobs", jobs, "an integer >= 1")
     items = list(items)
+    out: list = [None] * len(items)
     bar = tqdm(total=len(items), desc=desc, unit="trial", disable=not progress)
+
+    def done(i, r):
+        out[i] = r
+        bar.update(1)
+        if on_result is not None:
+            on_result(i, r)
+
     try:
-        if backend == "joblib":
-            if jobs == 1:
-                out = []
-                for it in items:
-                    out.append(fn(it))
-                    bar.update(1)
-                return out
+        if backend == "dask":
+            _dask_map(fn, items, int(jobs), scheduler, done)
+        elif jobs == 1:
+            for i, it in enumerate(items):
+                done(i, fn(it))
+        else:
             from joblib import Parallel, delayed
 
-            out = []
-            for r in Parallel(n_jobs=int(jobs), return_as="generator")(delayed(fn)(it) for it in items):
-                out.append(r)
-                bar.update(1)
-            return out
-        return _dask_map(fn, items, int(jobs), scheduler, bar)
+            tasks = (delayed(_indexed)(fn, i, it) for i, it in enumerate(items))
+            for i, r in Parallel(n_jobs=int(jobs), return_as="generator_unordered")(tasks):
+                done(i, r)
+        return out
     finally:
         bar.close()
 
 
-def _dask_map(fn, items, jobs, scheduler, bar):
+def _indexed(fn, i, item):
+    return i, fn(item)
+
+
+def _dask_map(fn, items, jobs, scheduler, done):
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -68,11 +80,8 @@ def _dask_map(fn, items, jobs, scheduler, bar):
     try:
         futures = client.map(fn, items, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
-        out = [None] * len(items)
         for fut in as_completed(futures):
-            out[index[fut.key]] = fut.result()
-            bar.update(1)
-        return out
+            done(index[fut.key], fut.result())
     finally:
         client.close()
         if cluster is not None:

@@ -8,6 +8,7 @@ from functools import partial
 import numpy as np
 
 from ..cartpole import CartPoleParams
+from .montecarlo import partial_log
 from .common import new_figure, run_cartpole, save_figure, write_json
 from .parallel import parallel_map
 
@@ -36,7 +37,7 @@ def sweep_q(controllers=("nvc", "ilqr"), grid: int = 7, decades: float = 2.0, du
     x_w = weight_grid(p.Q_paper[0], grid, decades)
     items = [(c, i, j, float(th_w[i]), float(x_w[j])) for c in controllers for i in range(grid) for j in range(grid)]
     res = parallel_map(partial(_cell, params=p, duration=float(duration)), items, jobs=jobs, backend=backend,
-                       scheduler=scheduler, desc="sweep", progress=progress)
+                       scheduler=scheduler, desc="sweep", progress=progress, on_result=partial_log(json_path))
     summary = {}
     for c in controllers:
         rs = [r for r in res if r["controller"] == c]

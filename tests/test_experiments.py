@@ -1,0 +1,85 @@
+"""The experiment commands at tiny settings, through ``nvc_pin.cli.main``."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from nvc_pin.cli import main
+
+DUR = "0.02"  # 4 control steps: the commands, not the physics
+
+VOLATILE = ("compute_ms_median", "compute_ms_p90")
+
+
+def _load(path):
+    with open(path, encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+def _stable(trials):
+    return [{k: v for k, v in t.items() if k not in VOLATILE} for t in trials]
+
+
+@pytest.fixture(scope="module")
+def mc_serial(tmp_path_factory):
+    d = tmp_path_factory.mktemp("mc")
+    args = ["montecarlo", "cartpole", "--trials", "2", "--controller", "nvc,sac", "--seed", "7", "--duration", DUR,
+            "--quiet", "--json", str(d / "a.json"), "--plot", str(d / "a.png")]
+    assert main(args + ["--jobs", "1"]) == 0
+    return d, args
+
+
+def test_montecarlo_writes_json_and_png(mc_serial):
+    d, _ = mc_serial
+    data = _load(d / "a.json")
+    assert set(data["summary"]) == {"nvc", "sac"}
+    assert data["summary"]["nvc"]["trials"] == 2 and len(data["trials"]) == 4
+    thetas = [t["theta0"] for t in data["trials"] if t["controller"] == "nvc"]
+    assert all(0 <= th < 6.2832 for th in thetas) and len(set(thetas)) == 2
+    assert (d / "a.png").stat().st_size > 5000
+
+
+def test_montecarlo_results_do_not_depend_on_the_worker_count(mc_serial, tmp_path):
+    d, args = mc_serial
+    args2 = [a if a != str(d / "a.json") else str(tmp_path / "b.json") for a in args]
+    assert main(args2 + ["--jobs", "2"]) == 0
+    assert _stable(_load(tmp_path / "b.json")["trials"]) == _stable(_load(d / "a.json")["trials"])
+
+
+def test_montecarlo_on_a_dask_local_cluster_gives_the_same(mc_serial, tmp_path):
+    pytest.importorskip("distributed")
+    d, args = mc_serial
+    args3 = [a if a != str(d / "a.json") else str(tmp_path / "c.json") for a in args]
+    assert main(args3 + ["--jobs", "2", "--backend", "dask"]) == 0
+    assert _stable(_load(tmp_path / "c.json")["trials"]) == _stable(_load(d / "a.json")["trials"])
+
+
+def test_sweep_two_by_two(tmp_path):
+    out = tmp_path / "s.json"
+    assert main(["sweep", "cartpole-q", "--grid", "2", "--controllers", "nvc,ilqr", "--duration", DUR,
+                 "--quiet", "--json", str(out), "--plot", str(tmp_path / "s.png")]) == 0
+    data = _load(out)
+    assert len(data["cells"]) == 8 and data["q_theta"][-1] / data["q_theta"][0] == pytest.approx(1e4)
+    assert {c["controller"] for c in data["cells"]} == {"nvc", "ilqr"}
+    assert (tmp_path / "s.png").stat().st_size > 5000
+
+
+def test_fig3_and_fig4a(tmp_path):
+    assert main(["figure", "fig3", "--duration", DUR, "--limits", "1", "--limit-duration", DUR, "--quiet",
+                 "--json", str(tmp_path / "f3.json"), "--plot", str(tmp_path / "f3.png")]) == 0
+    f3 = _load(tmp_path / "f3.json")
+    assert [r["u_max"] for r in f3["summary"]["limit_search"]] == [1.0]
+    assert max(f3["runs"][0]["u"], key=abs) <= 5.0 + 1e-12
+    assert main(["figure", "fig4a", "--duration", DUR, "--quiet",
+                 "--json", str(tmp_path / "f4.json"), "--plot", str(tmp_path / "f4.png")]) == 0
+    f4 = _load(tmp_path / "f4.json")
+    assert list(f4["summary"]) == ["nvc", "sac", "ilqr", "ilqr-unlimited"]
+    assert (tmp_path / "f3.png").stat().st_size > 5000 and (tmp_path / "f4.png").stat().st_size > 5000
+
+
+def test_bad_controller_name_is_one_line_error(capsys):
+    assert main(["montecarlo", "cartpole", "--trials", "1", "--controller", "lqr", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nvc, sac, gd, cg, ilqr, ilqr-unlimited" in err[0]
