@@ -132,9 +132,10 @@ class Robot:
         v = np.zeros(self.nv)
         for name, value in (positions or {}).items():
             j = self.model.joints[self.joint_id(name)]
-            arr = np.atleast_1d(np.asarray(value, dtype=float))
+            arr = np.atleast_1d(np.asarray(value, dtype=object))
             if j.nv == 1 and j.nq == 2 and arr.size == 1:
-                q[j.idx_q : j.idx_q + 2] = np.cos(arr[0]), np.sin(arr[0])
+                (angle,) = as_vector(arr, 1, f"position of joint {name!r}")
+                q[j.idx_q : j.idx_q + 2] = np.cos(angle), np.sin(angle)
             else:
                 q[j.idx_q : j.idx_q + j.nq] = as_vector(arr, j.nq, f"position of joint {name!r}")
         for name, value in (velocities or {}).items():
@@ -247,7 +248,10 @@ class Robot:
 
 
 def _limits(value, nu, what):
-    arr = np.asarray(value, dtype=float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidLimits(f"{what} must be numeric; got {value!r}") from None
     if arr.ndim == 0:
         arr = np.full(nu, float(arr))
     if arr.shape != (nu,):

@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .discretization import make_discretization
-from .exceptions import InvalidParameter
+from .exceptions import InvalidParameter, ShapeError
 from .robot import Robot
 from .validation import check_count, positive_float
 
@@ -150,6 +150,11 @@ def simulate(
         t = i * ts
         if disturbance is not None:
             x = np.asarray(disturbance(t, x), dtype=float)
+            if x.shape != (robot.nx,):
+                raise ShapeError("the state returned by the disturbance", x.shape, f"({robot.nx},)")
+            if not np.all(np.isfinite(x)):
+                status = f"diverged: non-finite state after the disturbance at t = {t:.3f} s"
+                break
         t0 = time.perf_counter()
         u = controller(t, x)
         compute[i] = time.perf_counter() - t0

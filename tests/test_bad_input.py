@@ -13,6 +13,8 @@ import sys
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from nvc_pin.cartpole import CartPoleParams, cartpole_problem, cartpole_robot
 from nvc_pin.controllers import NVC
@@ -313,6 +315,21 @@ CASES = {
         ShapeError,
         ["U_init", "(3, 1)", "(10, 1)"],
     ),
+    "NaN angle in state()": (
+        lambda r, p, f: r.state({"hinge": float("nan")}),
+        NonFiniteError,
+        ["position of joint 'hinge'", "finite"],
+    ),
+    "robot limit not numeric": (
+        lambda r, p, f: Robot.from_urdf(project_urdf("cartpole"), ["slider"], u_max="lots"),
+        InvalidLimits,
+        ["u_max", "'lots'", "numeric"],
+    ),
+    "disturbance returns wrong shape": (
+        lambda r, p, f: simulate(_nvc(p), _x0(r), 0.05, disturbance=lambda t, x: x[:3]),
+        ShapeError,
+        ["disturbance", "(3,)", "(5,)"],
+    ),
 }
 
 
@@ -380,3 +397,94 @@ def test_cli_subprocess_bad_input_no_traceback(kind):
     assert proc.returncode == 2, proc.stderr
     _one_line_error(proc.stderr, fragment)
     assert proc.stdout == ""
+
+
+# --------------------------------------------------------------------------- random bad input
+RANDOM = settings(max_examples=40, derandomize=True, deadline=None, database=None)
+_junk = st.sampled_from([np.nan, np.inf, -np.inf])
+
+
+@RANDOM
+@given(size=st.integers(0, 12).filter(lambda n: n != 5))
+def test_random_wrong_state_size(problem, size):
+    with pytest.raises(ShapeError, match=rf"x0 has shape \({size},\); expected \(5,\)"):
+        problem.check_x0(np.zeros(size))
+
+
+@RANDOM
+@given(index=st.integers(0, 4), junk=_junk)
+def test_random_nonfinite_state_entry(problem, index, junk):
+    x = problem.robot.state({"hinge": 0.2})
+    x[index] = junk
+    with pytest.raises(NonFiniteError, match="x0 holds NaN or infinite"):
+        problem.check_x0(x)
+
+
+@RANDOM
+@given(scale=st.floats(0.0, 10.0).filter(lambda c: abs(c - 1.0) > 1e-3), theta=st.floats(-3.0, 3.0))
+def test_random_unnormalised_cos_sin(problem, scale, theta):
+    x = problem.robot.state({"hinge": theta})
+    x[1:3] *= scale
+    with pytest.raises(InvalidParameter, match="cos\\^2 \\+ sin\\^2 = 1"):
+        problem.check_x0(x)
+
+
+@RANDOM
+@given(shape=st.lists(st.integers(0, 12), min_size=0, max_size=3).map(tuple).filter(lambda s: s != (10, 1)))
+def test_random_wrong_control_shape(problem, shape):
+    with pytest.raises(ShapeError, match=r"expected \(10, 1\)"):
+        problem.check_controls(np.zeros(shape))
+
+
+@RANDOM
+@given(k=st.integers(0, 9), junk=_junk)
+def test_random_nonfinite_control_entry(problem, k, junk):
+    U = np.zeros((problem.N, 1))
+    U[k, 0] = junk
+    with pytest.raises(NonFiniteError, match="U holds NaN"):
+        problem.value_and_gradient(problem.robot.state({"hinge": 0.2}), U)
+
+
+@RANDOM
+@given(seed=st.integers(0, 2**32 - 1), kind=st.sampled_from(["asymmetric", "indefinite"]))
+def test_random_bad_weight_matrix(robot, seed, kind):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(4, 4))
+    if kind == "asymmetric":
+        Q = A @ A.T + np.triu(np.full((4, 4), 0.1 + abs(rng.normal())), 1)
+        match = "Q must be symmetric"
+    else:
+        w, V = np.linalg.eigh(A + A.T)
+        w[0] = -0.1 - abs(w[0])  # at least one clearly negative eigenvalue
+        Q = V @ np.diag(w) @ V.T
+        match = "Q must be positive semi-definite"
+    with pytest.raises(InvalidWeights, match=match):
+        QuadraticCost(robot, Q=Q)
+
+
+@RANDOM
+@given(lo=st.floats(-50.0, 50.0), gap=st.floats(1e-9, 50.0))
+def test_random_crossed_limits(problem, lo, gap):
+    with pytest.raises(InvalidLimits, match="u_min <= u_max"):
+        NVC(problem, u_min=lo + gap, u_max=lo)
+
+
+@RANDOM
+@given(gamma=st.one_of(st.floats(max_value=0.0), _junk))
+def test_random_nonpositive_gamma(problem, gamma):
+    with pytest.raises(InvalidParameter, match="gamma = .* is invalid; expected a finite number > 0"):
+        NVC(problem, gamma=gamma)
+
+
+@RANDOM
+@given(k=st.one_of(st.floats(max_value=0.0), st.floats(min_value=1.0), _junk))
+def test_random_k_outside_unit_interval(problem, k):
+    with pytest.raises(InvalidParameter, match=r"k = .* is invalid; expected a number in \(0, 1\)"):
+        NVC(problem, k=k)
+
+
+@RANDOM
+@given(steps=st.integers(1, 50), frac=st.floats(0.01, 0.99))
+def test_random_horizon_not_multiple_of_dt(robot, problem, steps, frac):
+    with pytest.raises(InvalidParameter, match="horizon / dt"):
+        ControlProblem(robot, problem.cost_model, horizon=(steps + frac) * 0.01, dt=0.01)

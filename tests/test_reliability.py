@@ -308,3 +308,13 @@ def test_random_robot_run_twice_is_bitwise_identical():
     assert a.status == b.status == "completed"
     assert a.states.tobytes() == b.states.tobytes()
     assert a.controls.tobytes() == b.controls.tobytes()
+
+
+def test_simulate_reports_a_disturbance_that_returns_nan(cartpole):
+    def kick(t, x):
+        return x * np.nan if t > 0.045 else x
+
+    result = simulate(_nvc(cartpole), cartpole.robot.state({"hinge": 2.0}), 0.2, disturbance=kick)
+    assert result.status == "diverged: non-finite state after the disturbance at t = 0.050 s"
+    assert result.controls.shape == (5, 1)
+    assert np.all(np.isfinite(result.states))
