@@ -107,6 +107,13 @@ class ControlProblem:
         discretization: Discretization | None = None,
     ):
         self.robot = robot
+        other = getattr(cost, "robot", robot)
+        if (other.nq, other.nv, other.nu) != (robot.nq, robot.nv, robot.nu):
+            raise InvalidParameter(
+                "cost",
+                f"a cost of robot {other.name!r} (nq={other.nq}, nv={other.nv}, nu={other.nu})",
+                f"a cost of robot {robot.name!r} (nq={robot.nq}, nv={robot.nv}, nu={robot.nu})",
+            )
         self.cost_model = cost
         self.horizon = positive_float(horizon, "horizon")
         self.dt = positive_float(dt, "dt")

@@ -245,6 +245,11 @@ CASES = {
         InvalidParameter,
         ["horizon / dt", "10.5", "whole number"],
     ),
+    "cost of another robot": (
+        lambda r, p, f: ControlProblem(r, QuadraticCost(f, Q=1.0), horizon=0.1, dt=0.01),
+        InvalidParameter,
+        ["'box_on_arm' (nq=8, nv=7, nu=1)", "'cartpole' (nq=3, nv=2, nu=1)"],
+    ),
     "dt zero": (
         lambda r, p, f: ControlProblem(r, p.cost_model, horizon=0.1, dt=0.0),
         InvalidParameter,

@@ -217,12 +217,12 @@ def sample(robot: Robot, seed: int):
 
 # --------------------------------------------------------------------------- FD helpers
 class FDManifold(StateManifold):
-    """The state manifold with an exact ``(-)`` on SO(2) joints.
+    """The state manifold with an exact ``(-)`` on SO(2) (continuous) joints.
 
-    Pinocchio 4.1's ``pin.difference`` on ``JointModelRevoluteUnboundedUnaligned`` (a
-    continuous joint about a non-principal axis) loses the angle below ~1e-10 rad
-    (it returns exactly 0 for a 5.6e-11 rad rotation), which swamps a central difference
-    of step 1e-6; ``atan2`` of the relative rotation is exact to rounding.
+    Pinocchio 4.1's ``pin.difference`` on a continuous joint returns exactly 0 for a
+    rotation of ~1e-10 rad in ~1.6% of configurations (RUBZ and unaligned alike, measured
+    on 2000 random angles), which swamps a central difference of step 1e-6; ``atan2`` of
+    the relative rotation is exact to rounding (the core's flat-model path uses it too).
     """
 
     def difference(self, x0: np.ndarray, x1: np.ndarray) -> np.ndarray:
