@@ -31,6 +31,8 @@ class CartPoleParams:
         u_max: force limit [N]; theta0: initial angle [rad].
         gamma, k, max_backtracks: eq. (8) and Algorithm I (not given by the paper for the
             cart-pole; chosen on measurements, see the README).
+        step_memory: start each line search one step above the last accepted one
+            (:class:`~nvc_pin.controllers.NVC`); ``False`` is Algorithm I verbatim.
     """
 
     Q_paper: tuple = (2e4, 0.0, 3e4, 0.0)
@@ -41,8 +43,9 @@ class CartPoleParams:
     u_max: float = 20.0
     theta0: float = np.pi
     gamma: float = 0.003
-    k: float = 0.3
-    max_backtracks: int = 8
+    k: float = 0.5
+    max_backtracks: int = 12
+    step_memory: bool = True
 
     def as_dict(self) -> dict:
         """JSON-ready parameters."""
@@ -74,7 +77,8 @@ def cartpole_nvc(params: CartPoleParams | None = None, **overrides) -> NVC:
     """NVC on the Table II problem."""
     p = params or CartPoleParams()
     problem = cartpole_problem(p)
-    kw = dict(R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks, u_min=-p.u_max, u_max=p.u_max)
+    kw = dict(R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks, u_min=-p.u_max, u_max=p.u_max,
+              step_memory=p.step_memory)
     kw.update(overrides)
     return NVC(problem, **kw)
 

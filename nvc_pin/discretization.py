@@ -29,7 +29,9 @@ class _Buffers:
     def __init__(self, robot: Robot, N: int):
         nq, nv, nu = robot.nq, robot.nv, robot.nu
         self.N = N
-        self.X = np.zeros((N + 1, nq + nv))
+        self.X = np.zeros((N + 1, nq + nv))  # plain rollouts (line-search candidates)
+        self.X_jac = np.zeros((N + 1, nq + nv))  # the derivative sweep
+        self.U_jac = np.full((N, nu), np.nan)  # its controls (memo key)
         self.tau = np.zeros((N, nv))
         self.dadq = np.zeros((N, nv, nv))
         self.dadv = np.zeros((N, nv, nv))
@@ -49,6 +51,7 @@ class Discretization:
     """
 
     name = "base"
+    shift_memo = False
 
     def __init__(self, robot: Robot, dt: float):
         self.robot = robot
@@ -89,24 +92,45 @@ class Discretization:
         """``(X, Fx, Fu)``: states and per-step Jacobians (internal buffers)."""
         N = U.shape[0]
         buf = self.buffers(N)
-        buf.X[0] = x0
+        buf.X_jac[0] = x0
         for k in range(N):
-            xn, buf.Fx[k], buf.Fu[k] = self.step_jacobians(buf.X[k], U[k])
-            buf.X[k + 1] = xn
-        return buf.X, buf.Fx, buf.Fu
+            xn, buf.Fx[k], buf.Fu[k] = self.step_jacobians(buf.X_jac[k], U[k])
+            buf.X_jac[k + 1] = xn
+        return buf.X_jac, buf.Fx, buf.Fu
+
+
+#: ``pin.computeABADerivatives`` computes the acceleration with ABA in the WORLD convention;
+#: every Euler path uses that same convention, so the plant, the line-search rollouts and
+#: the derivative sweep produce bitwise-identical states (which the sweep's memo relies on).
+_ABA_CONVENTION = pin.Convention.WORLD
 
 
 class SemiImplicitEuler(Discretization):
-    """``v' = v + dt a(q, v, u)``, ``q' = q (+) dt v'`` (symplectic Euler)."""
+    """``v' = v + dt a(q, v, u)``, ``q' = q (+) dt v'`` (symplectic Euler).
+
+    The derivative sweep remembers its last call: a call with ``x0`` equal to the previous
+    sweep's ``X[1]`` and ``U[:-1]`` equal to the previous ``U[1:]`` (the receding-horizon
+    shift of an accepted plan under the nominal plant) reuses ``N - 1`` steps of ABA
+    derivatives and computes only the last one. Equality is exact (bitwise), so the result
+    is the same as a full sweep.
+    """
 
     name = "euler"
+    #: the derivative sweep reuses a shifted previous sweep (see the class docstring)
+    shift_memo = True
+
+    def __init__(self, robot: Robot, dt: float):
+        super().__init__(robot, dt)
+        self.memo_hits = 0
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """One step from ``x`` (nq+nv,) with ``u`` (nu,)."""
         nq = self.model.nq
-        q, v = x[:nq], x[nq:]
-        vn = v + self.dt * pin.aba(self.model, self.data, q, v, self.B @ u)
-        return np.concatenate([pin.integrate(self.model, q, self.dt * vn), vn])
+        q, v = x[:nq].copy(), x[nq:].copy()
+        a = pin.aba(self.model, self.data, q, v, self.B @ u, _ABA_CONVENTION)
+        a *= self.dt
+        vn = v + a
+        return np.concatenate([pin.integrate(self.model, q, vn * self.dt), vn])
 
     def step_jacobians(self, x: np.ndarray, u: np.ndarray):
         """Slow reference: ``(x', F_x, F_u)`` of one step."""
@@ -139,9 +163,9 @@ class SemiImplicitEuler(Discretization):
         tau = np.dot(U, self.B.T, out=buf.tau)
         q, v = x0[:nq].copy(), x0[nq:].copy()
         qs, vs = [q], [v]
-        aba, integrate = pin.aba, pin.integrate
+        aba, integrate, conv = pin.aba, pin.integrate, _ABA_CONVENTION
         for k in range(N):
-            a = aba(model, data, q, v, tau[k])
+            a = aba(model, data, q, v, tau[k], conv)
             a *= dt
             v = v + a
             q = integrate(model, q, v * dt)
@@ -153,23 +177,44 @@ class SemiImplicitEuler(Discretization):
 
     def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
         """Fast sweep with ``pin.computeABADerivatives``; Jacobians assembled in batch."""
+        N = U.shape[0]
+        buf = self.buffers(N)
+        X = buf.X_jac
+        start = 0
+        if N > 1 and np.array_equal(x0, X[1]) and np.array_equal(U[:-1], buf.U_jac[1:]):
+            # receding-horizon shift of the previous sweep: reuse its first N - 1 steps
+            X[:-1] = X[1:]
+            for arr in (buf.dadq, buf.dadv, buf.Minv, buf.Jq, buf.Jv):
+                if arr is not None:
+                    arr[:-1] = arr[1:]
+            start = N - 1
+            self.memo_hits += 1
+        else:
+            X[0] = x0
+        buf.U_jac[:] = U
+        self._sweep(buf, U, start)
+        self._assemble(buf)
+        return X, buf.Fx, buf.Fu
+
+    def _sweep(self, buf: _Buffers, U: np.ndarray, start: int) -> None:
+        """ABA derivatives and states of steps ``start .. N-1`` from ``X_jac[start]``."""
         model, data, dt = self.model, self.data, self.dt
         nq = model.nq
         N = U.shape[0]
-        buf = self.buffers(N)
-        X = buf.X
+        X = buf.X_jac
         tau = np.dot(U, self.B.T, out=buf.tau)
-        q, v = x0[:nq].copy(), x0[nq:].copy()
-        qs, vs = [q], [v]
+        q, v = X[start, :nq].copy(), X[start, nq:].copy()
+        qs, vs = [], []
         dadq, dadv, Minv = buf.dadq, buf.dadv, buf.Minv
         derivs, integrate, dint = pin.computeABADerivatives, pin.integrate, pin.dIntegrate
         flat = self.robot.is_flat
-        for k in range(N):
+        for k in range(start, N):
             A, Bv, M = derivs(model, data, q, v, tau[k])
             dadq[k] = A
             dadv[k] = Bv
             Minv[k] = M
-            v = v + data.ddq * dt
+            a = data.ddq * dt
+            v = v + a
             dq = v * dt
             if not flat:
                 buf.Jq[k] = dint(model, q, dq, pin.ARG0)
@@ -177,10 +222,8 @@ class SemiImplicitEuler(Discretization):
             q = integrate(model, q, dq)
             qs.append(q)
             vs.append(v)
-        X[:, :nq] = qs
-        X[:, nq:] = vs
-        self._assemble(buf)
-        return X, buf.Fx, buf.Fu
+        X[start + 1 :, :nq] = qs
+        X[start + 1 :, nq:] = vs
 
     def _assemble(self, buf: _Buffers) -> None:
         """``F_x``, ``F_u`` of every step from the stored ABA derivatives (batched)."""

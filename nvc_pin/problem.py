@@ -172,6 +172,15 @@ class ControlProblem:
         J = self.cost_model.total(X, U, self.dt)
         return J if np.isfinite(J) else float("inf")
 
+    def _cost_via_sweep(self, x0: np.ndarray, U: np.ndarray) -> float:
+        """``J`` from a derivative sweep: dearer than :meth:`_cost`, but when ``U`` becomes
+        the plan, the next control step's sweep reuses it (the shift memo)."""
+        X = self.discretization.rollout_jacobians(x0, U)[0]
+        if not np.all(np.isfinite(X)):
+            return float("inf")
+        J = self.cost_model.total(X, U, self.dt)
+        return J if np.isfinite(J) else float("inf")
+
     def _adjoint(self, x0: np.ndarray, U: np.ndarray) -> AdjointSolution:
         X, Fx, Fu = self.discretization.rollout_jacobians(x0, U)
         J, Gx, Gu = self.cost_model.total_and_gradients(X, U, self.dt)

@@ -109,12 +109,20 @@ class RecedingHorizonController:
         raise NotImplementedError
 
     # helpers for subclasses ---------------------------------------------------
-    def line_search(self, x0, V, J_v, candidate, k: float, max_backtracks: int, dJ_min: float):
+    def line_search(self, x0, V, J_v, candidate, k: float, max_backtracks: int, dJ_min: float, beta0: int = 0):
         """Algorithm I's backtracking: ``u = candidate(k^beta)`` for ``beta = 0, 1, ...``
-        until ``J(v) - J(u) > dJ_min``; returns ``(U, J, beta)`` or ``(V, J_v, -1)``."""
-        for beta in range(max_backtracks + 1):
+        until ``J(v) - J(u) > dJ_min``; returns ``(U, J, beta)`` or ``(V, J_v, -1)``.
+        ``beta0 > 0`` starts the search at a smaller step (the step memory of :class:`NVC`).
+
+        With a discretization that has the shift memo, the first candidate is evaluated by a
+        derivative sweep: when it is accepted (most steps), the next control step's
+        derivative sweep costs one step instead of ``N``. The cost values are the same."""
+        speculate = getattr(self.problem.discretization, "shift_memo", False)
+        self.evaluations = 0
+        for beta in range(beta0, max_backtracks + 1):
             U = candidate(k**beta)
-            J_u = self.problem._cost(x0, U)
+            self.evaluations += 1
+            J_u = self.problem._cost_via_sweep(x0, U) if (speculate and beta == beta0) else self.problem._cost(x0, U)
             if np.isfinite(J_u) and J_v - J_u > dJ_min:
                 return U, J_u, beta
         return V, J_v, -1

@@ -45,6 +45,9 @@ class NVC(RecedingHorizonController):
         dJ_min: required decrease ``J(v) - J(u)`` [cost], >= 0.
         iterations: NVC iterations per control step.
         qp_solver: qpsolvers backend of ``saturation="qp"``.
+        step_memory: start each line search at ``beta = max(0, beta_prev - 1)`` instead of
+            Algorithm I's ``beta = 0`` (``beta_prev``: the last accepted one): fewer cost
+            evaluations when the full step is usually too long; still only decreases accepted.
         converged_tol: skip the line search when the predicted first-order decrease of the
             full step is below ``converged_tol * J`` (nothing measurable to gain).
     """
@@ -67,6 +70,7 @@ class NVC(RecedingHorizonController):
         iterations: int = 1,
         qp_solver: str = "proxqp",
         converged_tol: float = 1e-12,
+        step_memory: bool = False,
         U_init: npt.ArrayLike | None = None,
     ):
         nu = problem.robot.nu
@@ -90,6 +94,8 @@ class NVC(RecedingHorizonController):
         self.dJ_min = positive_float(dJ_min, "dJ_min", allow_zero=True)
         self.qp_solver = qp_solver
         self.converged_tol = positive_float(converged_tol, "converged_tol", allow_zero=True)
+        self.step_memory = bool(step_memory)
+        self._beta_prev = 0
         super().__init__(problem, u_min, u_max, U_init)
         self._qp = None
         if saturation == "qp":
@@ -98,6 +104,11 @@ class NVC(RecedingHorizonController):
             self._qp = BoxQP(problem.N, nu, self.R, qp_solver)
 
     # --------------------------------------------------------------- eq. (8)
+    def reset(self) -> None:
+        """Forget the plan and the step memory."""
+        super().reset()
+        self._beta_prev = 0
+
     def alpha_d(self, J: float, p: np.ndarray, V: np.ndarray) -> np.ndarray:
         """Desired sensitivity per step (N,): ``-gamma J`` or eq. (16)."""
         if self.alpha == "gamma":
@@ -145,9 +156,13 @@ class NVC(RecedingHorizonController):
                 info.J = sol.J
                 info.status = "converged" if not info.accepted else "ok"
                 break
+            beta0 = max(0, self._beta_prev - 1) if self.step_memory else 0
             U_new, J_new, beta = self.line_search(
-                x0, Uc, sol.J, lambda s: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks, self.dJ_min
+                x0, Uc, sol.J, lambda s: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks, self.dJ_min, beta0
             )
+            if self.step_memory and beta >= 0:
+                self._beta_prev = beta
+            info.extra["evaluations"] = info.extra.get("evaluations", 0) + self.evaluations
             info.iterations = it + 1
             info.J = J_new
             if beta < 0:
