@@ -40,6 +40,8 @@ class BipedParams:
         ts: control period = model step [s].
         gamma: ``alpha_d = -gamma J`` [1/s]; R: NVC metric; k: backtracking factor.
         max_backtracks: line-search reductions.
+        step_memory: start each line search one step above the last accepted ``beta``
+            (:class:`~nvc_pin.controllers.nvc.NVC` option; ``False`` is Algorithm I).
         plant_scheme, plant_substeps: the simulated robot's integrator.
         u_max: motor limit [N m].
     """
@@ -50,6 +52,7 @@ class BipedParams:
     R: float = 0.1
     k: float = 0.5
     max_backtracks: int = 12
+    step_memory: bool = False
     plant_scheme: str = "rk4"
     plant_substeps: int = 2
     u_max: float = 30.0
@@ -93,7 +96,8 @@ class BipedLoop:
         self.params = p = params or BipedParams()
         self.robot = biped.make_robot(u_max=p.u_max)
         self.problem = biped.make_problem(self.robot, horizon=p.horizon, dt=p.ts)
-        self.controller = NVC(self.problem, R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks)
+        extra = {"step_memory": True} if p.step_memory else {}  # NVC's line-search start memory
+        self.controller = NVC(self.problem, R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks, **extra)
         self.plant = biped.make_discretization(self.robot, p.ts, scheme=p.plant_scheme, substeps=p.plant_substeps)
         self.plant.record_contact_force = True
         self._guard = self.plant.system.guard

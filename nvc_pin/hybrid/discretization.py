@@ -73,6 +73,7 @@ class HybridDiscretization(Discretization):
         #: stance contact force (3,) [N] at the start of the last substep (when recorded)
         self.contact_force = np.zeros(3)
         self.last_impact: tuple[np.ndarray, np.ndarray] | None = None
+        self._X_jac: dict[int, np.ndarray] = {}  # states of the derivative sweep (own buffer)
 
     # ------------------------------------------------------------ values
     def _crossing(self, x: np.ndarray, x1: np.ndarray, u: np.ndarray, h: float, a: np.ndarray | None):
@@ -223,7 +224,7 @@ class HybridDiscretization(Discretization):
         return X
 
     def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
-        """``(X, Fx, Fu)`` in internal buffers; events in :attr:`events`.
+        """``(X, Fx, Fu)`` in internal buffers (``X`` apart from :meth:`rollout`'s); events in :attr:`events`.
 
         Fast path (Euler, one substep, flat model): derivatives stored per step, the
         Jacobians of the smooth steps assembled in batch, a step that crosses the guard
@@ -232,16 +233,18 @@ class HybridDiscretization(Discretization):
         self.events = []
         N = U.shape[0]
         buf = self.buffers(N)
-        buf.X[0] = x0
+        X = self._X_jac.get(N)
+        if X is None:
+            X = self._X_jac[N] = np.zeros((N + 1, self.robot.nx))
+        X[0] = x0
         if not self._fast():
             for k in range(N):
                 self._k = k
-                buf.X[k + 1], buf.Fx[k], buf.Fu[k] = self.step_jacobians(buf.X[k], U[k])
-            return buf.X, buf.Fx, buf.Fu
+                X[k + 1], buf.Fx[k], buf.Fu[k] = self.step_jacobians(X[k], U[k])
+            return X, buf.Fx, buf.Fu
         model, dt, nq = self.model, self.dt, self.model.nq
         sd = self.system.stance
         data, cms, cds, st = sd.data, sd.cmodels, sd.cdatas, sd.settings
-        X = buf.X
         tau = U @ self.B.T
         Q, V = X[:, :nq], X[:, nq:]
         cdyn, cder, placement = (
