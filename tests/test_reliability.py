@@ -73,6 +73,13 @@ def _check_update(ctl, u, lo, hi):
 
 # --------------------------------------------------------------------------- limits
 limits = st.tuples(st.floats(-30.0, 10.0), st.floats(1e-3, 40.0)).map(lambda t: (t[0], t[0] + t[1]))
+#: sometimes one side or both unbounded
+limits = st.tuples(limits, st.sampled_from(["box", "box", "no_lower", "no_upper", "none"])).map(
+    lambda t: (
+        -np.inf if t[1] in ("no_lower", "none") else t[0][0],
+        np.inf if t[1] in ("no_upper", "none") else t[0][1],
+    )
+)
 
 
 @_settings(60)
