@@ -6,14 +6,19 @@ import pinocchio as pin
 import pytest
 
 from nvc_pin import biped
+from nvc_pin.cost import QuadraticCost
 from nvc_pin.exceptions import FrameNotFound
 from nvc_pin.hybrid import (
     FootGuard,
+    HybridDiscretization,
+    LeggedHybridSystem,
     PlasticImpact,
     Relabelling,
     StanceDynamics,
     locate_crossing,
 )
+from nvc_pin.problem import ControlProblem
+from nvc_pin.robot import Robot
 
 H = 1e-6
 
@@ -341,3 +346,38 @@ def test_rk4_plant_agrees_with_the_euler_model_to_first_order(robot):
     tr = [k * 0.01 + s for k, s in r.events]
     assert len(te) == len(tr) == 1
     assert abs(te[0] - tr[0]) < 0.01
+
+
+def test_continuous_joints_take_the_manifold_path():
+    """The same biped with continuous (cos, sin) joints: nq = 8 != nv = 5, so the sweeps go
+    through pin.integrate; the gradient through an impact still matches finite differences."""
+    text = open(biped.URDF_PATH, encoding="utf-8").read().replace('type="revolute"', 'type="continuous"')
+    rb = biped.make_robot()
+    robot = Robot.from_urdf_string(text, actuation=rb.actuation, u_min=-30, u_max=30)
+    assert robot.nq == 8 and robot.nv == 5
+    system = LeggedHybridSystem(robot.model, robot.actuation, "toe1", "toe2", [("leg1", "leg2")])
+    disc = HybridDiscretization(robot, 0.01, system)
+    x5 = _touchdown_state()
+    q = np.concatenate([x5[:2], np.ravel([[np.cos(a), np.sin(a)] for a in x5[2:5]])])
+    x0 = np.concatenate([q, x5[5:]])
+    xg = np.concatenate([[0, 1], np.ravel([[np.cos(a), np.sin(a)] for a in (0.4, -0.4, 0.17)]), np.zeros(5)])
+    prob = ControlProblem(
+        robot, QuadraticCost(robot, [0, 0, 10, 350, 350, 0, 0, 0, 0, 0], xg), 0.3, 0.01, discretization=disc
+    )
+    rng = np.random.default_rng(3)
+    U = rng.normal(size=(30, 2)) * 3
+    J, g = prob.value_and_gradient(x0, U)
+    assert len(disc.events) == 1
+    fd = np.zeros_like(U)
+    for k in range(30):
+        for i in range(2):
+            Up, Um = U.copy(), U.copy()
+            Up[k, i] += H
+            Um[k, i] -= H
+            fd[k, i] = (prob.cost(x0, Up) - prob.cost(x0, Um)) / (2 * H)
+    assert np.abs(g - fd).max() < 1e-4 * np.abs(fd).max()
+    # and the trajectory equals the revolute model's
+    Xr = biped.make_discretization(rb, 0.01).rollout(x5, U).copy()
+    Xc = disc.rollout(x0, U)
+    angles = np.arctan2(Xc[:, [3, 5, 7]], Xc[:, [2, 4, 6]])
+    assert np.abs(angles - Xr[:, 2:5]).max() < 1e-9

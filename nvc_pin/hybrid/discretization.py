@@ -171,6 +171,7 @@ class HybridDiscretization(Discretization):
             self.flow.name == "euler"
             and self.substeps == 1
             and self.robot.is_flat
+            and self.model.nq == self.model.nv  # q + dt v is the integration
             and self.system.stance.tau_ext is None
         )
 
