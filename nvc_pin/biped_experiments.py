@@ -96,8 +96,9 @@ class BipedLoop:
         self.params = p = params or BipedParams()
         self.robot = biped.make_robot(u_max=p.u_max)
         self.problem = biped.make_problem(self.robot, horizon=p.horizon, dt=p.ts)
-        extra = {"step_memory": True} if p.step_memory else {}  # NVC's line-search start memory
-        self.controller = NVC(self.problem, R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks, **extra)
+        self.controller = NVC(
+            self.problem, R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks, step_memory=p.step_memory
+        )
         self.plant = biped.make_discretization(self.robot, p.ts, scheme=p.plant_scheme, substeps=p.plant_substeps)
         self.plant.record_contact_force = True
         self._guard = self.plant.system.guard
