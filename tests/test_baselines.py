@@ -165,8 +165,8 @@ def test_box_qp_matches_scipy():
         g = 3 * rng.normal(size=3)
         lo, hi = -np.ones(3), np.ones(3)
         x, free = box_qp(H, g, lo, hi)
-        ref = minimize(lambda z: 0.5 * z @ H @ z + g @ z, np.zeros(3), jac=lambda z: H @ z + g,
-                       bounds=list(zip(lo, hi)), method="L-BFGS-B", options={"ftol": 1e-15, "gtol": 1e-12})
+        ref = minimize(lambda z, H=H, g=g: 0.5 * z @ H @ z + g @ z, np.zeros(3), jac=lambda z, H=H, g=g: H @ z + g,
+                       bounds=list(zip(lo, hi, strict=True)), method="L-BFGS-B", options={"ftol": 1e-15, "gtol": 1e-12})
         np.testing.assert_allclose(x, ref.x, atol=1e-6)
         assert np.all(free == ((x > lo + 1e-9) & (x < hi - 1e-9)))
 

@@ -93,7 +93,7 @@ class GradientDescent(RecedingHorizonController):
             d_unit = d * (self.step / scale)
             Uc = U
             U_new, J_new, beta = self.line_search(
-                x0, Uc, sol.J, lambda s: np.clip(Uc + s * d_unit, lo, hi), self.k, self.max_backtracks, self.dJ_min
+                x0, Uc, sol.J, lambda s, Uc=Uc, d=d_unit: np.clip(Uc + s * d, lo, hi), self.k, self.max_backtracks, self.dJ_min
             )
             info.J = J_new
             if beta < 0:

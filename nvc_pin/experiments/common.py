@@ -10,6 +10,7 @@ import numpy as np
 
 from ..cartpole import CartPoleParams, cartpole_problem, initial_state, inversion_outcome, paper_state
 
+
 #: the paper's Table II controller settings for each baseline (same R, gamma where they apply)
 def controller_params(name: str, p: CartPoleParams) -> dict:
     """Constructor arguments of ``name`` on the cart-pole with ``p`` (limits ``+-u_max``)."""

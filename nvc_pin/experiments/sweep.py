@@ -8,8 +8,8 @@ from functools import partial
 import numpy as np
 
 from ..cartpole import CartPoleParams
-from .montecarlo import partial_log
 from .common import new_figure, run_cartpole, save_figure, write_json
+from .montecarlo import partial_log
 from .parallel import parallel_map
 
 
@@ -67,7 +67,7 @@ def plot_sweep(data: dict, path: str) -> None:
     finite = np.concatenate([m[np.isfinite(m)] for m in logs]) if logs else np.array([0.0])
     vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
     ext = np.log10([data["q_theta"][0], data["q_theta"][-1], data["q_x"][0], data["q_x"][-1]])
-    for k, (c, M) in enumerate(zip(cs, logs)):
+    for k, (c, M) in enumerate(zip(cs, logs, strict=True)):
         a = ax[0, k]
         im = a.imshow(M, origin="lower", extent=list(ext), aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
         ok = [r for r in data["cells"] if r["controller"] == c and r["success"]]
