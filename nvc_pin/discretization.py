@@ -119,9 +119,21 @@ class SemiImplicitEuler(Discretization):
     #: the derivative sweep reuses a shifted previous sweep (see the class docstring)
     shift_memo = True
 
-    def __init__(self, robot: Robot, dt: float):
+    def __init__(self, robot: Robot, dt: float, native: bool = True):
         super().__init__(robot, dt)
         self.memo_hits = 0
+        if native:
+            from . import native as _native
+
+            self._native = _native.load()
+        else:
+            self._native = None
+        self._empty = np.zeros((0, robot.nv))
+
+    @property
+    def uses_native(self) -> bool:
+        """Whether the compiled sweeps (:mod:`nvc_pin.native`) are in use."""
+        return self._native is not None
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """One step from ``x`` (nq+nv,) with ``u`` (nu,)."""
@@ -161,6 +173,10 @@ class SemiImplicitEuler(Discretization):
         buf = self.buffers(N)
         X = buf.X if out is None else out
         tau = np.dot(U, self.B.T, out=buf.tau)
+        if self._native is not None and X.flags.c_contiguous:
+            X[0] = x0
+            self._native.rollout(model, data, tau, dt, X)
+            return X
         q, v = x0[:nq].copy(), x0[nq:].copy()
         qs, vs = [q], [v]
         aba, integrate, conv = pin.aba, pin.integrate, _ABA_CONVENTION
@@ -203,6 +219,15 @@ class SemiImplicitEuler(Discretization):
         N = U.shape[0]
         X = buf.X_jac
         tau = np.dot(U, self.B.T, out=buf.tau)
+        if self._native is not None:
+            nv = model.nv
+            flat = self.robot.is_flat
+            self._native.sweep(
+                model, data, tau, dt, start, X, buf.dadq.reshape(N * nv, nv), buf.dadv.reshape(N * nv, nv),
+                buf.Minv.reshape(N * nv, nv), self._empty if flat else buf.Jq.reshape(N * nv, nv),
+                self._empty if flat else buf.Jv.reshape(N * nv, nv), flat,
+            )
+            return
         q, v = X[start, :nq].copy(), X[start, nq:].copy()
         qs, vs = [], []
         dadq, dadv, Minv = buf.dadq, buf.dadv, buf.Minv
@@ -323,10 +348,13 @@ class RK4(Discretization):
 SCHEMES = {"euler": SemiImplicitEuler, "rk4": RK4}
 
 
-def make_discretization(robot: Robot, dt: float, scheme: str = "euler") -> Discretization:
-    """A discretization by name: ``"euler"`` (semi-implicit) or ``"rk4"``."""
+def make_discretization(robot: Robot, dt: float, scheme: str = "euler", native: bool = True) -> Discretization:
+    """A discretization by name: ``"euler"`` (semi-implicit; ``native`` uses the compiled
+    sweeps when they build) or ``"rk4"``."""
     if scheme not in SCHEMES:
         from .exceptions import InvalidParameter
 
         raise InvalidParameter("scheme", scheme, f"one of {sorted(SCHEMES)}")
+    if scheme == "euler":
+        return SemiImplicitEuler(robot, dt, native=native)
     return SCHEMES[scheme](robot, dt)

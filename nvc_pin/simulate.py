@@ -144,7 +144,7 @@ def simulate(
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=steps, unit="step", desc=f"{controller.name} {robot.name}", leave=False)
+        bar = tqdm(total=steps, unit="step", desc=f"{controller.name} {robot.name}", leave=False, disable=None)
     done = 0
     for i in range(steps):
         t = i * ts

@@ -1,0 +1,56 @@
+"""The compiled Euler sweeps (nvc_pin.native) compute bitwise what the pure-Python path does."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nvc_pin import native
+from nvc_pin.discretization import SemiImplicitEuler
+from nvc_pin.manifold import StateManifold
+from tests.conftest import ROBOT_NAMES, load_robot
+
+
+@pytest.fixture(scope="module")
+def native_module():
+    mod = native.load()
+    if mod is None:
+        pytest.skip(f"native sweeps unavailable: {native.status()['reason']}")
+    return mod
+
+
+@pytest.mark.parametrize("name", ROBOT_NAMES)
+def test_native_equals_python_bitwise(native_module, name):
+    robot = load_robot(name)
+    rng = np.random.default_rng(7)
+    S = StateManifold(robot)
+    fast, slow = SemiImplicitEuler(robot, 0.005, native=True), SemiImplicitEuler(robot, 0.005, native=False)
+    assert fast.uses_native and not slow.uses_native
+    x0 = S.random_state(rng, 0.3)
+    U = 0.1 * rng.normal(size=(25, robot.nu))
+    assert np.array_equal(fast.rollout(x0, U), slow.rollout(x0, U))
+    a, b = fast.rollout_jacobians(x0, U), slow.rollout_jacobians(x0, U)
+    for x, y in zip(a, b):
+        assert np.array_equal(x, y)
+    # the plant step (pure Python) reproduces the native rollout bit for bit: the shift memo relies on it
+    x = x0
+    X = fast.rollout(x0, U)
+    for k in range(U.shape[0]):
+        x = fast.step(x, U[k])
+        assert np.array_equal(x, X[k + 1])
+
+
+def test_shift_memo_gives_the_full_sweep():
+    robot = load_robot("cartpole")
+    rng = np.random.default_rng(3)
+    d = SemiImplicitEuler(robot, 0.005)
+    x0 = StateManifold(robot).random_state(rng, 0.3)
+    U = rng.normal(size=(30, 1))
+    X = d.rollout_jacobians(x0, U)[0].copy()
+    U2 = np.vstack([U[1:], U[-1:]])
+    hits = d.memo_hits
+    X2, Fx2, Fu2 = (a.copy() for a in d.rollout_jacobians(X[1], U2))
+    assert d.memo_hits == hits + 1
+    ref = SemiImplicitEuler(robot, 0.005)
+    X3, Fx3, Fu3 = ref.rollout_jacobians(X[1].copy(), U2)
+    assert np.array_equal(X2, X3) and np.array_equal(Fx2, Fx3) and np.array_equal(Fu2, Fu3)
