@@ -61,10 +61,25 @@ def _montecarlo(args) -> int:
     _check_duration(args.duration)
     data = montecarlo(_controllers(args.controller), trials=args.trials, seed=args.seed, duration=args.duration,
                       jobs=args.jobs, backend=args.backend, scheduler=args.scheduler, json_path=args.json,
-                      plot_path=args.plot, params=_params(args), progress=not args.quiet)
+                      plot_path=args.plot, params=_params(args), progress=not args.quiet,
+                      overrides=_overrides(args.set))
     if not args.quiet:
         print(json.dumps(data["summary"], indent=2))
     return 0
+
+
+def _overrides(pairs) -> dict:
+    """``["gamma=1.0", "nominal=plan"]`` -> ``{"gamma": 1.0, "nominal": "plan"}`` (numbers parsed)."""
+    out = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise InvalidParameter("--set", pair, "KEY=VALUE, e.g. gamma=1.0")
+        try:
+            out[key.strip()] = int(value) if value.strip().lstrip("-").isdigit() else float(value)
+        except ValueError:
+            out[key.strip()] = value.strip()
+    return out
 
 
 def _sweep(args) -> int:
@@ -110,6 +125,8 @@ def register(subparsers, run_subparsers=None) -> None:
     mc.add_argument("--seed", type=int, default=0)
     mc.add_argument("--duration", type=float, default=15.0, help="simulated time per trial [s] (default 15)")
     mc.add_argument("--u-max", type=float, default=None, help="force limit [N] (default 20)")
+    mc.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="controller argument beyond Table II, repeatable (e.g. --set gamma=1.0)")
     _parallel_options(mc)
     _files(mc)
     mc.set_defaults(func=_montecarlo)

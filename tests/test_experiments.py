@@ -83,3 +83,11 @@ def test_bad_controller_name_is_one_line_error(capsys):
     assert main(["montecarlo", "cartpole", "--trials", "1", "--controller", "lqr", "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nvc, sac, gd, cg, ilqr, ilqr-unlimited" in err[0]
+
+
+def test_montecarlo_controller_overrides(tmp_path):
+    out = tmp_path / "o.json"
+    assert main(["montecarlo", "cartpole", "--trials", "1", "--controller", "sac", "--set", "gamma=1.0",
+                 "--set", "nominal=plan", "--duration", DUR, "--quiet", "--json", str(out)]) == 0
+    assert _load(out)["overrides"] == {"gamma": 1.0, "nominal": "plan"}
+    assert main(["montecarlo", "cartpole", "--trials", "1", "--set", "gamma", "--quiet"]) == 2

@@ -37,12 +37,13 @@ def make_cartpole_controller(name: str, p: CartPoleParams, Q_paper=None, **overr
 
 
 def run_cartpole(name: str, theta0: float, duration: float, p: CartPoleParams | None = None, Q_paper=None,
-                 keep_trajectory: bool = False, progress: bool = False) -> dict:
-    """One closed-loop inversion; a JSON-ready dict (trajectories only with ``keep_trajectory``)."""
+                 keep_trajectory: bool = False, progress: bool = False, overrides: dict | None = None) -> dict:
+    """One closed-loop inversion; a JSON-ready dict (trajectories only with ``keep_trajectory``);
+    ``overrides`` go to the controller's constructor (e.g. ``{"gamma": 1.0}``)."""
     from ..simulate import simulate
 
     p = p or CartPoleParams()
-    ctl = make_cartpole_controller(name, p, Q_paper=Q_paper)
+    ctl = make_cartpole_controller(name, p, Q_paper=Q_paper, **(overrides or {}))
     x0 = initial_state(ctl.problem.robot, theta0)
     res = simulate(ctl, x0, duration, progress=progress)
     out = inversion_outcome(res)

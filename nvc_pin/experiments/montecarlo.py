@@ -18,9 +18,9 @@ def trial_angle(seed: int, index: int) -> float:
     return float(np.random.default_rng([int(seed), int(index)]).uniform(0.0, 2.0 * np.pi))
 
 
-def _trial(item, params: CartPoleParams, duration: float) -> dict:
+def _trial(item, params: CartPoleParams, duration: float, overrides: dict | None = None) -> dict:
     name, index, theta0 = item
-    out = run_cartpole(name, theta0, duration, params)
+    out = run_cartpole(name, theta0, duration, params, overrides=overrides)
     out["trial"] = index
     return out
 
@@ -56,8 +56,10 @@ def summarize(results: list[dict]) -> dict:
 
 def montecarlo(controllers=("nvc",), trials: int = 50, seed: int = 0, duration: float = 15.0, jobs: int = 1,
                backend: str = "joblib", scheduler: str | None = None, json_path: str | None = None,
-               plot_path: str | None = None, params: CartPoleParams | None = None, progress: bool = True) -> dict:
-    """Run ``trials`` inversions per controller from ``theta0 ~ U[0, 2 pi)``.
+               plot_path: str | None = None, params: CartPoleParams | None = None, progress: bool = True,
+               overrides: dict | None = None) -> dict:
+    """Run ``trials`` inversions per controller from ``theta0 ~ U[0, 2 pi)``; ``overrides``: constructor
+    arguments of the controllers beyond Table II (e.g. ``{"gamma": 1.0}``).
 
     Returns:
         ``{"summary": {controller: {...}}, "trials": [...], ...}`` (also written to ``json_path``).
@@ -65,11 +67,11 @@ def montecarlo(controllers=("nvc",), trials: int = 50, seed: int = 0, duration: 
     p = params or CartPoleParams()
     items = [(name, i, trial_angle(seed, i)) for name in controllers for i in range(int(trials))]
     log = partial_log(json_path)
-    results = parallel_map(partial(_trial, params=p, duration=float(duration)), items, jobs=jobs, backend=backend,
+    results = parallel_map(partial(_trial, params=p, duration=float(duration), overrides=overrides), items, jobs=jobs, backend=backend,
                            scheduler=scheduler, desc="montecarlo", progress=progress, on_result=log)
     data = {
         "experiment": "montecarlo", "system": "cartpole", "seed": int(seed), "trials_per_controller": int(trials),
-        "duration": float(duration), "params": asdict(p), "summary": summarize(results), "trials": results,
+        "duration": float(duration), "params": asdict(p), "overrides": overrides or {}, "summary": summarize(results), "trials": results,
         "paper": {"nvc": {"successes": "50/50", "converged": [4.7, 10.1]}, "sac": {"successes": "0/50"}},
     }
     write_json(json_path, data)
