@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from scipy.linalg import solve_banded
 
 from .cost import QuadraticCost
 from .discretization import Discretization, make_discretization
@@ -73,8 +74,6 @@ class CostateRecursion:
     def solve(self, Fx: np.ndarray, G: np.ndarray) -> np.ndarray:
         """Costates (N+1, ndx), an internal buffer."""
         if self.banded:
-            from scipy.linalg import solve_banded
-
             self._ab[self._band, self._cols] = -Fx.transpose(0, 2, 1)
             sol = solve_banded((0, self.upper), self._ab, G.reshape(-1), check_finite=False)
             self._rho[:] = sol.reshape(self.N + 1, self.n)
