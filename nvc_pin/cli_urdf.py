@@ -2,7 +2,7 @@
 
 Defaults come from the model and are printed so a user can change them:
 Q = 100 on joint-position errors and 10 on velocity errors (tangent space), a terminal
-weight P = 10 Q, horizon 0.5 s at dt = 0.01 s, gamma = 0.3, limits from the URDF effort
+weight P = 10 Q, horizon 0.5 s at dt = 0.01 s, gamma = 0.3, 4 NVC iterations per control step, limits from the URDF effort
 limits (unstated ones: twice the largest gravity torque over a few configurations, at
 least 1). The NVC metric is ``R = r diag(B^T M(q_goal)^-1 B)`` (r = 0.01): inputs that move
 light links get a larger penalty, so one step does not spend itself on a wrist; the first
@@ -154,11 +154,11 @@ def register(sub, run_sub) -> None:
     p.add_argument("--floating-base", action="store_true", help="add a free-flyer base (URDF files)")
     p.add_argument("--goal-q", default=None, help="goal: one position per joint (or nq entries); default neutral")
     p.add_argument("--start-q", default=None, help="start, same form; default neutral")
-    p.add_argument("--duration", type=_positive_float, default=6.0, help="simulated time [s]")
+    p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated time [s]")
     p.add_argument("--horizon", type=_positive_float, default=0.5, help="NVC horizon T [s]")
     p.add_argument("--dt", type=_positive_float, default=0.01, help="step = control period [s]")
     p.add_argument("--gamma", type=_positive_float, default=0.3, help="alpha_d = -gamma J")
-    p.add_argument("--iterations", type=int, default=1, help="NVC iterations per control step")
+    p.add_argument("--iterations", type=int, default=4, help="NVC iterations per control step")
     p.add_argument("--r-scale", type=_positive_float, default=0.01, help="R = r diag(B^T M^-1 B)")
     p.add_argument("--q-weight", type=_positive_float, default=100.0, help="Q on position errors")
     p.add_argument("--v-weight", type=_positive_float, default=10.0, help="Q on velocity errors")

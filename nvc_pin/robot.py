@@ -398,8 +398,13 @@ def _actuation(model, actuated_joints, actuation, floating_base):
             from .exceptions import ShapeError
 
             raise ShapeError("actuation", B.shape, f"({nv}, nu)")
-        efforts = np.abs(B.T) @ np.where(model.effortLimit > 0, model.effortLimit, np.inf)
-        efforts = np.where(np.isfinite(efforts), efforts, np.inf)
+        # |u_i| <= min_j effort_j / |B_ji| over the joints the input drives (stated efforts only)
+        effort = np.asarray(model.effortLimit, dtype=float)
+        efforts = np.full(B.shape[1], np.inf)
+        for i in range(B.shape[1]):
+            touched = (np.abs(B[:, i]) > 0) & (effort > 0)
+            if touched.any():
+                efforts[i] = float(np.min(effort[touched] / np.abs(B[touched, i])))
         return B, tuple(f"u{i}" for i in range(B.shape[1])), efforts
     names = list(model.names)[1:]
     if actuated_joints is None:
