@@ -64,10 +64,25 @@ def run_cartpole(name: str, theta0: float, duration: float, p: CartPoleParams | 
     return out
 
 
+def code_version() -> str:
+    """``git describe --always --dirty`` of the source tree (``"unknown"`` outside a checkout): results
+    depend on the controller code, so every JSON records it."""
+    import subprocess
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        out = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=here, capture_output=True, text=True,
+                             timeout=10, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return out.stdout.strip() or "unknown"
+
+
 def write_json(path: str | None, data: dict) -> None:
-    """Write ``data`` (folders created)."""
+    """Write ``data`` with its ``code_version`` (folders created)."""
     if not path:
         return
+    data.setdefault("code_version", code_version())
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
     with open(path, "w", encoding="utf-8") as fh:
