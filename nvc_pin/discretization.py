@@ -192,7 +192,8 @@ class SemiImplicitEuler(Discretization):
         return X
 
     def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
-        """Fast sweep with ``pin.computeABADerivatives``; Jacobians assembled in batch."""
+        """Fast sweep with ``pin.computeABADerivatives``; Jacobians assembled in batch
+        (or by the compiled sweep, which writes ``F_x``, ``F_u`` directly)."""
         N = U.shape[0]
         buf = self.buffers(N)
         X = buf.X_jac
@@ -200,7 +201,8 @@ class SemiImplicitEuler(Discretization):
         if N > 1 and np.array_equal(x0, X[1]) and np.array_equal(U[:-1], buf.U_jac[1:]):
             # receding-horizon shift of the previous sweep: reuse its first N - 1 steps
             X[:-1] = X[1:]
-            for arr in (buf.dadq, buf.dadv, buf.Minv, buf.Jq, buf.Jv):
+            shifted = (buf.Fx, buf.Fu) if self._native is not None else (buf.dadq, buf.dadv, buf.Minv, buf.Jq, buf.Jv)
+            for arr in shifted:
                 if arr is not None:
                     arr[:-1] = arr[1:]
             start = N - 1
@@ -208,26 +210,23 @@ class SemiImplicitEuler(Discretization):
         else:
             X[0] = x0
         buf.U_jac[:] = U
-        self._sweep(buf, U, start)
-        self._assemble(buf)
+        if self._native is not None:
+            n, nu = self.robot.ndx, self.robot.nu
+            tau = np.dot(U, self.B.T, out=buf.tau)
+            self._native.sweep(self.model, self.data, tau, self.B, self.dt, start, X, buf.Fx.reshape(N * n, n),
+                               buf.Fu.reshape(N * n, nu), self.robot.is_flat)
+        else:
+            self._sweep(buf, U, start)
+            self._assemble(buf)
         return X, buf.Fx, buf.Fu
 
     def _sweep(self, buf: _Buffers, U: np.ndarray, start: int) -> None:
-        """ABA derivatives and states of steps ``start .. N-1`` from ``X_jac[start]``."""
+        """Pure Python: ABA derivatives and states of steps ``start .. N-1`` from ``X_jac[start]``."""
         model, data, dt = self.model, self.data, self.dt
         nq = model.nq
         N = U.shape[0]
         X = buf.X_jac
         tau = np.dot(U, self.B.T, out=buf.tau)
-        if self._native is not None:
-            nv = model.nv
-            flat = self.robot.is_flat
-            self._native.sweep(
-                model, data, tau, dt, start, X, buf.dadq.reshape(N * nv, nv), buf.dadv.reshape(N * nv, nv),
-                buf.Minv.reshape(N * nv, nv), self._empty if flat else buf.Jq.reshape(N * nv, nv),
-                self._empty if flat else buf.Jv.reshape(N * nv, nv), flat,
-            )
-            return
         q, v = X[start, :nq].copy(), X[start, nq:].copy()
         qs, vs = [], []
         dadq, dadv, Minv = buf.dadq, buf.dadv, buf.Minv

@@ -57,9 +57,10 @@ class CostateRecursion:
 
     BANDED_MAX_NDX = 12
 
-    def __init__(self, N: int, ndx: int):
+    def __init__(self, N: int, ndx: int, native=None):
         self.N, self.n = N, ndx
-        self.banded = ndx <= self.BANDED_MAX_NDX
+        self.native = native  # the compiled recursion (nvc_pin.native), when available
+        self.banded = native is None and ndx <= self.BANDED_MAX_NDX
         self._rho = np.zeros((N + 1, ndx))
         if self.banded:
             n = ndx
@@ -73,6 +74,9 @@ class CostateRecursion:
 
     def solve(self, Fx: np.ndarray, G: np.ndarray) -> np.ndarray:
         """Costates (N+1, ndx), an internal buffer."""
+        if self.native is not None:
+            self.native.costates(Fx.reshape(self.N * self.n, self.n), np.ascontiguousarray(G), self._rho)
+            return self._rho
         if self.banded:
             self._ab[self._band, self._cols] = -Fx.transpose(0, 2, 1)
             sol = solve_banded((0, self.upper), self._ab, G.reshape(-1), check_finite=False)
@@ -121,7 +125,9 @@ class ControlProblem:
             raise InvalidParameter("horizon / dt", n, "a whole number of steps >= 1")
         self.N = int(round(n))
         self.discretization = discretization or make_discretization(robot, self.dt, scheme)
-        self._costates = CostateRecursion(self.N, robot.ndx)
+        self._costates = CostateRecursion(
+            self.N, robot.ndx, getattr(self.discretization, "_native", None)
+        )
 
     # ----------------------------------------------------------- validation
     def check_x0(self, x0: npt.ArrayLike) -> np.ndarray:

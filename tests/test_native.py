@@ -1,4 +1,5 @@
-"""The compiled Euler sweeps (nvc_pin.native) compute bitwise what the pure-Python path does."""
+"""The compiled Euler sweeps (nvc_pin.native) compute what the pure-Python path does: the
+states bit for bit, the Jacobians and costates to rounding."""
 
 from __future__ import annotations
 
@@ -30,8 +31,9 @@ def test_native_equals_python_bitwise(native_module, name):
     U = 0.1 * rng.normal(size=(25, robot.nu))
     assert np.array_equal(fast.rollout(x0, U), slow.rollout(x0, U))
     a, b = fast.rollout_jacobians(x0, U), slow.rollout_jacobians(x0, U)
-    for x, y in zip(a, b):
-        assert np.array_equal(x, y)
+    assert np.array_equal(a[0], b[0])  # states bit for bit
+    for x, y in zip(a[1:], b[1:]):  # Jacobians to rounding (matrix products may sum in another order)
+        assert np.abs(x - y).max() <= 1e-14 * max(1.0, np.abs(y).max())
     # the plant step (pure Python) reproduces the native rollout bit for bit: the shift memo relies on it
     x = x0
     X = fast.rollout(x0, U)
@@ -54,3 +56,20 @@ def test_shift_memo_gives_the_full_sweep():
     ref = SemiImplicitEuler(robot, 0.005)
     X3, Fx3, Fu3 = ref.rollout_jacobians(X[1].copy(), U2)
     assert np.array_equal(X2, X3) and np.array_equal(Fx2, Fx3) and np.array_equal(Fu2, Fu3)
+
+
+def test_native_costates_equal_banded_solve(native_module):
+    from nvc_pin.problem import CostateRecursion
+
+    rng = np.random.default_rng(5)
+    N, n = 50, 4
+    Fx = np.eye(n) + 0.05 * rng.normal(size=(N, n, n))
+    G = rng.normal(size=(N + 1, n))
+    a = CostateRecursion(N, n, native_module).solve(Fx, G).copy()
+    b = CostateRecursion(N, n, None).solve(Fx, G).copy()
+    ref = np.zeros((N + 1, n))
+    ref[N] = G[N]
+    for k in range(N - 1, -1, -1):
+        ref[k] = Fx[k].T @ ref[k + 1] + G[k]
+    assert np.abs(a - ref).max() <= 1e-13 * np.abs(ref).max()
+    assert np.abs(b - ref).max() <= 1e-13 * np.abs(ref).max()

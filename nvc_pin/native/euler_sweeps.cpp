@@ -43,37 +43,48 @@ void rollout(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, double dt, E
   }
 }
 
-// Steps start..N-1 from X[start]: states, ABA derivatives and (non-flat models) the
-// Jacobians of q (+) dq.
-void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, double dt, int start, Eigen::Ref<RowMat> X,
-           Eigen::Ref<RowMat> dadq, Eigen::Ref<RowMat> dadv, Eigen::Ref<RowMat> Minv, Eigen::Ref<RowMat> Jq,
-           Eigen::Ref<RowMat> Jv, bool flat) {
-  const Eigen::Index N = tau.rows(), nq = m.nq, nv = m.nv;
+// Steps start..N-1 from X[start]: states and the step Jacobians on the tangent space,
+//   F_x = [[Jq + dt Jv dv'/dq, dt Jv dv'/dv], [dv'/dq, dv'/dv]],  dv'/dq = dt da/dq,
+//   dv'/dv = I + dt da/dv,  F_u = [[dt Jv dv'/du], [dv'/du]],  dv'/du = dt Minv B,
+// with Jq, Jv the Jacobians of q (+) dq (identity for flat models). Fx (N*2nv, 2nv), Fu (N*2nv, nu).
+void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::Ref<const RowMat>& B, double dt,
+           int start, Eigen::Ref<RowMat> X, Eigen::Ref<RowMat> Fx, Eigen::Ref<RowMat> Fu, bool flat) {
+  const Eigen::Index N = tau.rows(), nq = m.nq, nv = m.nv, nu = B.cols(), n = 2 * nv;
   check(tau.cols() == nv && X.rows() == N + 1 && X.cols() == nq + nv, "sweep: inconsistent state shapes");
-  check(dadq.rows() == N * nv && dadv.rows() == N * nv && Minv.rows() == N * nv, "sweep: inconsistent derivatives");
-  check(flat || (Jq.rows() == N * nv && Jv.rows() == N * nv), "sweep: inconsistent integrate Jacobians");
+  check(B.rows() == nv && Fx.rows() == N * n && Fx.cols() == n && Fu.rows() == N * n && Fu.cols() == nu,
+        "sweep: inconsistent Jacobian shapes");
   check(start >= 0 && start <= N, "sweep: start out of range");
   Eigen::VectorXd q = X.row(start).head(nq).transpose(), v = X.row(start).segment(nq, nv).transpose();
   Eigen::VectorXd qn(nq), t(nv), a(nv), dq(nv);
-  Eigen::MatrixXd Mi(nv, nv), J(nv, nv);
+  Eigen::MatrixXd Mi(nv, nv), Jq(nv, nv), Jv(nv, nv), Fv(nv, n), Fuv(nv, nu);
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(nv, nv);
   for (Eigen::Index k = start; k < N; ++k) {
     t = tau.row(k).transpose();
     pinocchio::computeABADerivatives(m, d, q, v, t);
-    dadq.middleRows(k * nv, nv) = d.ddq_dq;
-    dadv.middleRows(k * nv, nv) = d.ddq_dv;
     Mi = d.Minv;
     Mi.triangularView<Eigen::StrictlyLower>() = Mi.transpose();
-    Minv.middleRows(k * nv, nv) = Mi;
+    Fv.leftCols(nv) = d.ddq_dq * dt;
+    Fv.rightCols(nv) = d.ddq_dv * dt + I;
+    Fuv = (Mi * B) * dt;
     a = d.ddq * dt;
     v = v + a;
     dq = v * dt;
-    if (!flat) {
-      J.setZero();
-      pinocchio::dIntegrate(m, q, dq, J, pinocchio::ARG0);
-      Jq.middleRows(k * nv, nv) = J;
-      J.setZero();
-      pinocchio::dIntegrate(m, q, dq, J, pinocchio::ARG1);
-      Jv.middleRows(k * nv, nv) = J;
+    auto Fxk = Fx.middleRows(k * n, n);
+    auto Fuk = Fu.middleRows(k * n, n);
+    Fxk.bottomRows(nv) = Fv;
+    Fuk.bottomRows(nv) = Fuv;
+    if (flat) {
+      Fxk.topRows(nv) = Fv * dt;
+      Fxk.topLeftCorner(nv, nv) += I;
+      Fuk.topRows(nv) = Fuv * dt;
+    } else {
+      Jq.setZero();
+      Jv.setZero();
+      pinocchio::dIntegrate(m, q, dq, Jq, pinocchio::ARG0);
+      pinocchio::dIntegrate(m, q, dq, Jv, pinocchio::ARG1);
+      Fxk.topRows(nv) = (Jv * Fv) * dt;
+      Fxk.topLeftCorner(nv, nv) += Jq;
+      Fuk.topRows(nv) = (Jv * Fuv) * dt;
     }
     pinocchio::integrate(m, q, dq, qn);
     q = qn;
@@ -82,11 +93,21 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, double dt, int
   }
 }
 
+// Discrete adjoint: rho[N] = G[N], rho[k] = Fx[k]^T rho[k+1] + G[k]. Fx (N*n, n), G and rho (N+1, n).
+void costates(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<const RowMat>& G, Eigen::Ref<RowMat> rho) {
+  const Eigen::Index n = G.cols(), N = G.rows() - 1;
+  check(Fx.rows() == N * n && Fx.cols() == n && rho.rows() == N + 1 && rho.cols() == n, "costates: shapes");
+  rho.row(N) = G.row(N);
+  for (Eigen::Index k = N - 1; k >= 0; --k)
+    rho.row(k).noalias() = G.row(k) + rho.row(k + 1) * Fx.middleRows(k * n, n);
+}
+
 BOOST_PYTHON_MODULE(_nvc_native) {
   eigenpy::enableEigenPy();
   eigenpy::enableEigenPySpecific<RowMat>();
   bp::def("rollout", &rollout, (bp::arg("model"), bp::arg("data"), bp::arg("tau"), bp::arg("dt"), bp::arg("X")));
   bp::def("sweep", &sweep,
-          (bp::arg("model"), bp::arg("data"), bp::arg("tau"), bp::arg("dt"), bp::arg("start"), bp::arg("X"),
-           bp::arg("dadq"), bp::arg("dadv"), bp::arg("Minv"), bp::arg("Jq"), bp::arg("Jv"), bp::arg("flat")));
+          (bp::arg("model"), bp::arg("data"), bp::arg("tau"), bp::arg("B"), bp::arg("dt"), bp::arg("start"),
+           bp::arg("X"), bp::arg("Fx"), bp::arg("Fu"), bp::arg("flat")));
+  bp::def("costates", &costates, (bp::arg("Fx"), bp::arg("G"), bp::arg("rho")));
 }
