@@ -116,9 +116,17 @@ def format_cartpole_summary(s: dict) -> str:
     return "\n".join(lines)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump): ``nvc-pin: error: ...``, exit status 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        print(f"nvc-pin: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand."""
-    parser = argparse.ArgumentParser(prog="nvc-pin", description="Needle Variation Controller on Pinocchio robots")
+    parser = _Parser(prog="nvc-pin", description="Needle Variation Controller on Pinocchio robots")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a controller on a robot in closed loop")
     run_sub = run.add_subparsers(dest="system", required=True)
@@ -144,7 +152,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``nvc-pin``; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (2), already printed
+        return int(exc.code or 0)
     try:
         return int(args.func(args) or 0)
     except NvcError as exc:
