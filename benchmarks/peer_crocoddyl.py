@@ -68,9 +68,9 @@ import sys
 import time
 from pathlib import Path
 
+import crocoddyl
 import numpy as np
 import pinocchio as pin
-import crocoddyl
 
 REPO = Path(__file__).resolve().parent.parent
 DT = 0.005  # s, integration step = control period ts

@@ -65,8 +65,8 @@ class CostateRecursion:
         if self.banded:
             n = ndx
             self.upper = 2 * n - 1
-            K, I, Jc = np.meshgrid(np.arange(N), np.arange(n), np.arange(n), indexing="ij")
-            rows = K * n + I
+            K, Ir, Jc = np.meshgrid(np.arange(N), np.arange(n), np.arange(n), indexing="ij")
+            rows = K * n + Ir
             self._cols = (K + 1) * n + Jc
             self._band = self.upper + rows - self._cols
             self._ab = np.zeros((self.upper + 1, (N + 1) * n))

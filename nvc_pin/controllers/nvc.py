@@ -158,7 +158,7 @@ class NVC(RecedingHorizonController):
                 break
             beta0 = max(0, self._beta_prev - 1) if self.step_memory else 0
             U_new, J_new, beta = self.line_search(
-                x0, Uc, sol.J, lambda s: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks, self.dJ_min, beta0
+                x0, Uc, sol.J, lambda s, sat=sat, Uc=Uc, w=w, lo=lo, hi=hi: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks, self.dJ_min, beta0
             )
             if self.step_memory and beta >= 0:
                 self._beta_prev = beta
