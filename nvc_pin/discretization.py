@@ -250,28 +250,7 @@ class SemiImplicitEuler(Discretization):
         X[start + 1 :, nq:] = vs
 
     def _assemble(self, buf: _Buffers) -> None:
-        """``F_x``, ``F_u`` of every step from the stored ABA derivatives (batched)."""
-        dt = self.dt
-        nv = self.model.nv
-        Fx, Fu = buf.Fx, buf.Fu
-        eye = np.eye(nv)
-        # velocity rows: dv'/dx = [dt A, I + dt Bv], dv'/du = dt Minv B
-        np.multiply(buf.dadq, dt, out=Fx[:, nv:, :nv])
-        np.multiply(buf.dadv, dt, out=Fx[:, nv:, nv:])
-        Fx[:, nv:, nv:] += eye
-        np.matmul(buf.Minv, self.B, out=Fu[:, nv:])
-        Fu[:, nv:] *= dt
-        # configuration rows: dq'/dx = Jq [I 0] + dt Jv dv'/dx
-        if buf.Jq is None:
-            np.multiply(Fx[:, nv:], dt, out=Fx[:, :nv])
-            Fx[:, :nv, :nv] += eye
-            np.multiply(Fu[:, nv:], dt, out=Fu[:, :nv])
-        else:
-            np.matmul(buf.Jv, Fx[:, nv:], out=Fx[:, :nv])
-            Fx[:, :nv] *= dt
-            Fx[:, :nv, :nv] += buf.Jq
-            np.matmul(buf.Jv, Fu[:, nv:], out=Fu[:, :nv])
-            Fu[:, :nv] *= dt
+        assemble_euler_jacobians(buf, self.dt, self.B)
 
 
 class RK4(Discretization):
@@ -342,6 +321,31 @@ class RK4(Discretization):
         EK = sum(wi * Ei for wi, Ei in zip(w, Eks)) / 6.0
         Jx, Jd = self._oplus_jac(x, dt * K)
         return self._oplus(x, dt * K), Jx + dt * Jd @ DK, dt * Jd @ EK
+
+
+def assemble_euler_jacobians(buf, dt: float, B: np.ndarray) -> None:
+    """``F_x``, ``F_u`` of every semi-implicit Euler step from stored ABA derivatives (batched):
+    ``dv'/dx = [dt A, I + dt Bv]``, ``dv'/du = dt Minv B``, ``dq'/dx = Jq [I 0] + dt Jv dv'/dx``
+    (``Jq = Jv = I`` when ``buf.Jq`` is ``None``, flat models). ``buf`` holds ``dadq``,
+    ``dadv``, ``Minv`` (N, nv, nv), ``Jq``, ``Jv`` and the outputs ``Fx``, ``Fu``."""
+    nv = buf.dadq.shape[1]
+    Fx, Fu = buf.Fx, buf.Fu
+    eye = np.eye(nv)
+    np.multiply(buf.dadq, dt, out=Fx[:, nv:, :nv])
+    np.multiply(buf.dadv, dt, out=Fx[:, nv:, nv:])
+    Fx[:, nv:, nv:] += eye
+    np.matmul(buf.Minv, B, out=Fu[:, nv:])
+    Fu[:, nv:] *= dt
+    if getattr(buf, "Jq", None) is None:
+        np.multiply(Fx[:, nv:], dt, out=Fx[:, :nv])
+        Fx[:, :nv, :nv] += eye
+        np.multiply(Fu[:, nv:], dt, out=Fu[:, :nv])
+    else:
+        np.matmul(buf.Jv, Fx[:, nv:], out=Fx[:, :nv])
+        Fx[:, :nv] *= dt
+        Fx[:, :nv, :nv] += buf.Jq
+        np.matmul(buf.Jv, Fu[:, nv:], out=Fu[:, :nv])
+        Fu[:, :nv] *= dt
 
 
 SCHEMES = {"euler": SemiImplicitEuler, "rk4": RK4}

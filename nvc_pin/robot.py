@@ -18,7 +18,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from .exceptions import InvalidLimits, JointNotFound, URDFError
-from .validation import as_array, as_vector
+from .validation import as_array, as_limit_vector, as_vector
 
 #: Joint types whose configuration space is a vector space or SO(2). Their
 #: ``pin.integrate`` / ``pin.difference`` Jacobians are the identity, which the fast
@@ -65,8 +65,8 @@ class Robot:
         nv = self.model.nv
         self.actuation = as_array(self.actuation, (nv, self.actuation.shape[1]), "actuation")
         nu = self.actuation.shape[1]
-        self.u_min = _limits(self.u_min, nu, "u_min")
-        self.u_max = _limits(self.u_max, nu, "u_max")
+        self.u_min = as_limit_vector(self.u_min, nu, "u_min")
+        self.u_max = as_limit_vector(self.u_max, nu, "u_max")
         if np.any(self.u_min > self.u_max):
             raise InvalidLimits(
                 f"u_min must not exceed u_max; got u_min={self.u_min.tolist()}, u_max={self.u_max.tolist()}"
@@ -246,21 +246,6 @@ class Robot:
             name=robot_name, input_names=inputs, urdf_path=None if source == "<string>" else source,
         )
 
-
-def _limits(value, nu, what):
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidLimits(f"{what} must be numeric; got {value!r}") from None
-    if arr.ndim == 0:
-        arr = np.full(nu, float(arr))
-    if arr.shape != (nu,):
-        from .exceptions import ShapeError
-
-        raise ShapeError(what, arr.shape, f"({nu},) or a scalar")
-    if np.any(np.isnan(arr)):
-        raise InvalidLimits(f"{what} holds NaN: {arr.tolist()}")
-    return arr.copy()
 
 
 def _check_urdf_text(text: str, source: str) -> None:

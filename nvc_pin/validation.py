@@ -86,3 +86,31 @@ def check_count(name: str, value: object, minimum: int) -> int:
     if not ok:
         raise InvalidParameter(name, value, f"an integer >= {minimum}")
     return int(value)  # type: ignore[call-overload]
+
+
+def as_limit_vector(value: npt.ArrayLike, nu: int, what: str) -> np.ndarray:
+    """Control limits as a float vector (nu,), a scalar broadcast to every input; +-inf
+    allowed (unbounded), NaN and non-numbers rejected."""
+    from .exceptions import InvalidLimits
+
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidLimits(f"{what} must be numeric; got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(nu, float(arr))
+    if arr.shape != (nu,):
+        raise ShapeError(what, arr.shape, f"({nu},) or a scalar")
+    if np.any(np.isnan(arr)):
+        raise InvalidLimits(f"{what}={arr.tolist()} holds NaN; a limit is a number or +-inf")
+    return arr.copy()
+
+
+def as_positive_definite(value: npt.ArrayLike, size: int, what: str) -> np.ndarray:
+    """A symmetric positive definite ``size x size`` matrix (scalar, diagonal or matrix)."""
+    from .exceptions import InvalidWeights
+
+    arr = as_weight_matrix(value, size, what)
+    if np.linalg.eigvalsh(arr).min() <= 0:
+        raise InvalidWeights(f"{what} must be positive definite; got {arr.tolist()}")
+    return arr

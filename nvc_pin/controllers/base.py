@@ -15,6 +15,7 @@ import numpy.typing as npt
 
 from ..exceptions import InvalidLimits, InvalidParameter
 from ..problem import ControlProblem
+from ..validation import as_limit_vector
 
 
 @dataclass
@@ -62,8 +63,8 @@ class RecedingHorizonController:
         self.problem = problem
         robot = problem.robot
         nu = robot.nu
-        lo = robot.u_min if u_min is None else _limit_vector(u_min, nu, "u_min")
-        hi = robot.u_max if u_max is None else _limit_vector(u_max, nu, "u_max")
+        lo = robot.u_min if u_min is None else as_limit_vector(u_min, nu, "u_min")
+        hi = robot.u_max if u_max is None else as_limit_vector(u_max, nu, "u_max")
         if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
             raise InvalidLimits(f"need u_min <= u_max without NaN; got u_min={lo.tolist()}, u_max={hi.tolist()}")
         self.u_min, self.u_max = np.asarray(lo, float), np.asarray(hi, float)
@@ -137,18 +138,3 @@ def check_unit_interval(name: str, value: float) -> float:
     if not (0.0 < number < 1.0):
         raise InvalidParameter(name, value, "a number in (0, 1)")
     return number
-
-
-def _limit_vector(value: npt.ArrayLike, nu: int, what: str) -> np.ndarray:
-    """Control limits as a float vector (nu,), a scalar broadcast to every input."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidLimits(f"{what} must be numeric; got {value!r}") from None
-    if arr.ndim == 0:
-        arr = np.full(nu, float(arr))
-    if arr.shape != (nu,):
-        from ..exceptions import ShapeError
-
-        raise ShapeError(what, arr.shape, f"({nu},) or a scalar")
-    return arr.copy()

@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from ..exceptions import InvalidParameter
 from ..problem import AdjointSolution, ControlProblem
-from ..validation import as_weight_matrix, check_count, positive_float
+from ..validation import as_positive_definite, check_count, positive_float
 from .base import RecedingHorizonController, UpdateInfo, check_unit_interval
 from .saturation import SATURATIONS
 
@@ -74,11 +74,7 @@ class NVC(RecedingHorizonController):
         U_init: npt.ArrayLike | None = None,
     ):
         nu = problem.robot.nu
-        self.R = as_weight_matrix(R, nu, "R")
-        if np.linalg.eigvalsh(self.R).min() <= 0:
-            from ..exceptions import InvalidWeights
-
-            raise InvalidWeights(f"R must be positive definite; got {self.R.tolist()}")
+        self.R = as_positive_definite(R, nu, "R")
         self.R_inv = np.linalg.inv(self.R)
         self.gamma = positive_float(gamma, "gamma")
         self.k = check_unit_interval("k", k)

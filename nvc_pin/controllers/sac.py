@@ -22,9 +22,9 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ..exceptions import InvalidParameter, InvalidWeights
+from ..exceptions import InvalidParameter
 from ..problem import ControlProblem
-from ..validation import as_weight_matrix, positive_float
+from ..validation import as_positive_definite, positive_float
 from .base import RecedingHorizonController, UpdateInfo
 
 
@@ -56,9 +56,7 @@ class SAC(RecedingHorizonController):
         U_init: npt.ArrayLike | None = None,
     ):
         nu = problem.robot.nu
-        self.R = as_weight_matrix(R, nu, "R")
-        if np.linalg.eigvalsh(self.R).min() <= 0:
-            raise InvalidWeights(f"R must be positive definite; got {self.R.tolist()}")
+        self.R = as_positive_definite(R, nu, "R")
         self.R_inv = np.linalg.inv(self.R)
         self.gamma = positive_float(gamma, "gamma")
         self.duration = positive_float(duration, "duration")

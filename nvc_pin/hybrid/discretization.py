@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..discretization import Discretization
+from ..discretization import Discretization, assemble_euler_jacobians
 from ..exceptions import InvalidParameter
 from ..robot import Robot
 from .events import locate_crossing
@@ -288,16 +288,5 @@ class HybridDiscretization(Discretization):
         return X, buf.Fx, buf.Fu
 
     def _assemble(self, buf) -> None:
-        """Smooth-step Jacobians from the stored derivatives (flat model, batched):
-        ``dv'/dx = [dt A, I + dt Bv]``, ``dq'/dx = [I 0] + dt dv'/dx``, ``dv'/du = dt Minv_c B``."""
-        dt, nv = self.dt, self.model.nv
-        Fx, Fu = buf.Fx, buf.Fu
-        eye = np.eye(nv)
-        np.multiply(buf.dadq, dt, out=Fx[:, nv:, :nv])
-        np.multiply(buf.dadv, dt, out=Fx[:, nv:, nv:])
-        Fx[:, nv:, nv:] += eye
-        np.matmul(buf.Minv, self.B, out=Fu[:, nv:])
-        Fu[:, nv:] *= dt
-        np.multiply(Fx[:, nv:], dt, out=Fx[:, :nv])
-        Fx[:, :nv, :nv] += eye
-        np.multiply(Fu[:, nv:], dt, out=Fu[:, :nv])
+        """Smooth-step Jacobians from the stored derivatives (flat model, batched)."""
+        assemble_euler_jacobians(buf, self.dt, self.B)
