@@ -73,12 +73,18 @@ def _run_cartpole(args) -> int:
     params = CartPoleParams(u_max=args.u_max, theta0=args.theta0, duration=args.duration)
     if args.gamma is not None:
         params.gamma = args.gamma
+    if args.no_step_memory:
+        params.step_memory = False
     ctl = cartpole_nvc(params, saturation=args.saturation)
     robot = ctl.problem.robot
     x0 = initial_state(robot, params.theta0)
-    result = simulate(ctl, x0, params.duration, progress=not args.quiet)
+    fallbacks = []
+    result = simulate(ctl, x0, params.duration, progress=not args.quiet,
+                      callback=lambda i, t, x, u: fallbacks.append("qp_fallback" in ctl.last_info.extra))
     outcome = inversion_outcome(result)
     summary = result.summary()
+    if args.saturation == "qp":
+        summary["qp_fallback_steps"] = int(sum(fallbacks))
     summary.update(outcome)
     summary["final_state_paper"] = dict(zip(("x_c", "xdot_c", "theta", "thetadot"),
                                             paper_state(result.states[-1])[0].tolist()))
@@ -136,6 +142,8 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--duration", type=_positive_float, default=15.0, help="simulated time [s] (default 15)")
     cp.add_argument("--gamma", type=_positive_float, default=None, help="alpha_d = -gamma J (default 0.003)")
     cp.add_argument("--saturation", choices=("clip", "stretch", "scale", "qp"), default="clip")
+    cp.add_argument("--no-step-memory", action="store_true",
+                    help="Algorithm I verbatim: every line search starts at beta = 0")
     add_output_options(cp)
     cp.set_defaults(func=_run_cartpole)
     for name in SUBCOMMAND_MODULES:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ..exceptions import InvalidParameter
+from ..exceptions import InvalidParameter, SolverError
 from ..problem import AdjointSolution, ControlProblem
 from ..validation import as_positive_definite, check_count, positive_float
 from .base import RecedingHorizonController, UpdateInfo, check_unit_interval
@@ -37,7 +37,9 @@ class NVC(RecedingHorizonController):
         gamma: ``alpha_d = -gamma J(v)`` [1/s], > 0.
         k: backtracking factor in (0, 1) (Algorithm I).
         u_min, u_max: limits (default the robot's).
-        saturation: ``"clip"`` (paper), ``"stretch"``, ``"scale"`` or ``"qp"``.
+        saturation: ``"clip"`` (paper), ``"stretch"``, ``"scale"`` or ``"qp"``. When the QP
+            backend fails on an update, that update falls back to clipping and
+            ``last_info.extra["qp_fallback"]`` says why.
         variant: ``"update"`` (eq. (8), penalise ``|w|``) or ``"control"`` (eq. (15),
             penalise ``|u|``).
         alpha: ``"gamma"`` (``-gamma J``) or ``"eq16"`` (per step, eq. (16)).
@@ -136,12 +138,16 @@ class NVC(RecedingHorizonController):
                 info.status = "nonfinite"
                 info.J = sol.J
                 return V, info
+            w = None
             if self._qp is not None:
-                w = self._qp.solve(sol.p, self.alpha_d(sol.J, sol.p, U), U, self.u_min, self.u_max)
+                try:
+                    w = self._qp.solve(sol.p, self.alpha_d(sol.J, sol.p, U), U, self.u_min, self.u_max)
+                except SolverError as exc:  # keep the loop alive: this update uses clipping (reported)
+                    info.extra["qp_fallback"] = str(exc)
                 sat = SATURATIONS["clip"]
-            else:
+            if w is None:
                 w = self.direction(sol, U)
-                sat = SATURATIONS[self.saturation]
+                sat = SATURATIONS[self.saturation if self._qp is None else "clip"]
             lo, hi = self.u_min, self.u_max
             Uc = U
             # first-order decrease of the full saturated step, dt sum_k p_k^T (u_k - v_k) (eq. (12));
