@@ -13,7 +13,7 @@ import argparse
 import datetime
 import os
 import platform
-import time
+import sys
 
 import numpy as np
 import pinocchio as pin
@@ -26,15 +26,14 @@ from nvc_pin.problem import ControlProblem
 from nvc_pin.robot import Robot
 from nvc_pin.robots import project_urdf
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_cartpole import median_ms as _median_ms  # noqa: E402
+
 
 def median_ms(f, repeats):
+    """Median wall time of ``f()`` [ms] after one warm-up call."""
     f()
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(ts))
+    return _median_ms(f, repeats)
 
 
 def floor_ms(robot, x0, U, dt, repeats):

@@ -50,6 +50,17 @@ def point_contact(model: pin.Model, frame: str) -> pin.RigidConstraintModel:
     return cm
 
 
+def contact_workspace(model: pin.Model, frame: str):
+    """``(data, cmodels, cdatas)``: a ``pin.Data`` initialised for one point contact at ``frame``."""
+    data = model.createData()
+    cmodels = pin.StdVec_RigidConstraintModel()
+    cmodels.append(point_contact(model, frame))
+    cdatas = pin.StdVec_RigidConstraintData()
+    cdatas.append(cmodels[0].createData())
+    pin.initConstraintDynamics(model, data, cmodels, cdatas)
+    return data, cmodels, cdatas
+
+
 class StanceDynamics:
     """Forward dynamics with the stance point contact at ``frame`` held fixed.
 
@@ -67,15 +78,10 @@ class StanceDynamics:
         if not mu > 0:
             raise InvalidParameter("mu", mu, "a positive proximal regularisation (1e-9 .. 1e-8)")
         self.model = model
-        self.data = model.createData()
         self.B = np.ascontiguousarray(B, dtype=float)
         self.frame = frame
         self.frame_id = frame_id(model, frame)
-        self.cmodels = pin.StdVec_RigidConstraintModel()
-        self.cmodels.append(point_contact(model, frame))
-        self.cdatas = pin.StdVec_RigidConstraintData()
-        self.cdatas.append(self.cmodels[0].createData())
-        pin.initConstraintDynamics(model, self.data, self.cmodels, self.cdatas)
+        self.data, self.cmodels, self.cdatas = contact_workspace(model, frame)
         # several proximal iterations: with one, the value carries an O(mu) regularisation
         # error that its derivatives do not (measured: 3e-7 with 1 iteration, 1e-9 with 5)
         self.settings = pin.ProximalSettings(1e-13, mu, max_iter)

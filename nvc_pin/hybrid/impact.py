@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .contact import point_contact
+from .contact import contact_workspace
 
 #: proximal regulariser of the impact. ``impulseDynamics`` does not iterate the proximal
 #: loop, so its error is O(mu): measured on the biped, the post-impact foot velocity is
@@ -47,13 +47,8 @@ class PlasticImpact:
 
     def __init__(self, model: pin.Model, frame: str, mu: float = IMPACT_MU, max_iter: int = 10):
         self.model = model
-        self.data = model.createData()
         self.frame = frame
-        self.cmodels = pin.StdVec_RigidConstraintModel()
-        self.cmodels.append(point_contact(model, frame))
-        self.cdatas = pin.StdVec_RigidConstraintData()
-        self.cdatas.append(self.cmodels[0].createData())
-        pin.initConstraintDynamics(model, self.data, self.cmodels, self.cdatas)
+        self.data, self.cmodels, self.cdatas = contact_workspace(model, frame)
         self.settings = pin.ProximalSettings(1e-13, mu, max_iter)
 
     def velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
