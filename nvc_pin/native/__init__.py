@@ -1,11 +1,13 @@
-"""Optional compiled hot loops (``euler_sweeps.cpp``), built on first use.
+"""Optional compiled hot loops, built on first use.
 
-The semi-implicit Euler rollout and derivative sweep call Pinocchio's C++ algorithms
-directly instead of one Python call per step (~10x faster on the cart-pole). The source is
-compiled once per Pinocchio version and Python, against the headers the ``pin`` wheel ships
-(plus ``cmeel-eigen``), into ``$NVC_PIN_CACHE`` (default ``~/.cache/nvc_pin``). If anything
-is missing or the build fails, :func:`load` returns ``None`` and nvc_pin uses its pure-Python
-path, which computes bitwise the same numbers. ``NVC_PIN_NATIVE=0`` disables it.
+Each ``<name>.cpp`` in this folder is one Boost.Python module ``_nvc_<name>``:
+``euler_sweeps`` holds the semi-implicit Euler rollout and derivative sweep, which call
+Pinocchio's C++ algorithms directly instead of one Python call per step (~10x faster on the
+cart-pole). A source is compiled once per Pinocchio version and Python, against the headers
+the ``pin`` wheel ships (plus ``cmeel-eigen``), into ``$NVC_PIN_CACHE`` (default
+``~/.cache/nvc_pin``). If anything is missing or the build fails, :func:`load` returns
+``None`` and nvc_pin uses its pure-Python path, which computes the same numbers.
+``NVC_PIN_NATIVE=0`` disables every module.
 """
 
 from __future__ import annotations
@@ -19,19 +21,19 @@ import sys
 import sysconfig
 from functools import lru_cache
 
-SOURCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "euler_sweeps.cpp")
+HERE = os.path.dirname(os.path.abspath(__file__))
 #: Pinocchio's exported compile definitions (its CMake config): the joint variant needs them
 DEFINES = [
     "BOOST_MPL_LIMIT_LIST_SIZE=30", "BOOST_MPL_LIMIT_VECTOR_SIZE=30", "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
     "BOOST_FUSION_INVOKE_MAX_ARITY=12", "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "NDEBUG",
 ]
 
-_status = {"available": False, "reason": "not loaded yet", "path": None}
+_status: dict[str, dict] = {}
 
 
-def status() -> dict:
-    """Whether the native loops are in use, and why not."""
-    return dict(_status)
+def status(name: str = "euler_sweeps") -> dict:
+    """Whether the native module ``name`` is in use, and why not."""
+    return dict(_status.get(name, {"available": False, "reason": "not loaded yet", "path": None}))
 
 
 def _prefix() -> str | None:
@@ -46,13 +48,13 @@ def _prefix() -> str | None:
     return None
 
 
-def _build(target: str, prefix: str) -> None:
+def _build(source: str, target: str, prefix: str) -> None:
     import numpy
 
     inc = sysconfig.get_paths()["include"]
     cmd = [
         os.environ.get("CXX", "g++"), "-O2", "-std=c++17", "-fPIC", "-shared", "-w",
-        *[f"-D{d}" for d in DEFINES], SOURCE,
+        *[f"-D{d}" for d in DEFINES], source,
         f"-I{prefix}/include", f"-I{prefix}/include/eigen3", f"-I{inc}", f"-I{numpy.get_include()}",
         f"-L{prefix}/lib", "-lpinocchio_default", f"-lboost_python{sys.version_info.major}{sys.version_info.minor}",
         "-leigenpy", f"-Wl,-rpath,{prefix}/lib", "-o", target + ".tmp",
@@ -63,41 +65,47 @@ def _build(target: str, prefix: str) -> None:
     os.replace(target + ".tmp", target)
 
 
-@lru_cache(maxsize=1)
-def load():
-    """The compiled module, or ``None`` (see :func:`status` for the reason)."""
+@lru_cache(maxsize=None)
+def load(name: str = "euler_sweeps"):
+    """The compiled module ``_nvc_<name>`` from ``<name>.cpp``, or ``None`` (see
+    :func:`status` for the reason)."""
+    st = _status.setdefault(name, {"available": False, "reason": "not loaded yet", "path": None})
     if os.environ.get("NVC_PIN_NATIVE", "1") == "0":
-        _status.update(reason="disabled by NVC_PIN_NATIVE=0")
+        st.update(reason="disabled by NVC_PIN_NATIVE=0")
+        return None
+    source = os.path.join(HERE, f"{name}.cpp")
+    if not os.path.isfile(source):
+        st.update(reason=f"no source {name}.cpp in {HERE}")
         return None
     try:
         import pinocchio
 
         prefix = _prefix()
         if prefix is None:
-            _status.update(reason="the pin wheel's headers (cmeel.prefix/include) were not found")
+            st.update(reason="the pin wheel's headers (cmeel.prefix/include) were not found")
             return None
         if not os.path.isdir(os.path.join(prefix, "include", "eigen3")):
-            _status.update(reason="Eigen headers missing: pip install cmeel-eigen")
+            st.update(reason="Eigen headers missing: pip install cmeel-eigen")
             return None
-        with open(SOURCE, "rb") as fh:
+        with open(source, "rb") as fh:
             key = hashlib.sha256(
                 fh.read() + pinocchio.__version__.encode() + prefix.encode() + sys.version.encode()
             ).hexdigest()[:16]
         cache = os.environ.get("NVC_PIN_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "nvc_pin"))
         os.makedirs(cache, exist_ok=True)
         suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
-        target = os.path.join(cache, f"_nvc_native_{key}{suffix}")
+        target = os.path.join(cache, f"_nvc_{name}_{key}{suffix}")
         if not os.path.isfile(target):
-            with open(os.path.join(cache, f"build_{key}.lock"), "w") as lock:
+            with open(os.path.join(cache, f"build_{name}_{key}.lock"), "w") as lock:
                 fcntl.flock(lock, fcntl.LOCK_EX)  # one build at a time across processes
                 if not os.path.isfile(target):
-                    print("nvc_pin: compiling the native sweeps once (a few minutes)...", file=sys.stderr)
-                    _build(target, prefix)
-        spec = importlib.util.spec_from_file_location("_nvc_native", target)
+                    print(f"nvc_pin: compiling {name}.cpp once (a few minutes)...", file=sys.stderr)
+                    _build(source, target, prefix)
+        spec = importlib.util.spec_from_file_location(f"_nvc_{name}", target)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
-        _status.update(available=True, reason="ok", path=target)
+        st.update(available=True, reason="ok", path=target)
         return module
     except Exception as exc:  # any failure: keep the pure-Python path
-        _status.update(available=False, reason=f"{type(exc).__name__}: {exc}")
+        st.update(available=False, reason=f"{type(exc).__name__}: {exc}")
         return None

@@ -102,7 +102,7 @@ void costates(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<const RowMat>
     rho.row(k).noalias() = G.row(k) + rho.row(k + 1) * Fx.middleRows(k * n, n);
 }
 
-BOOST_PYTHON_MODULE(_nvc_native) {
+BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
   eigenpy::enableEigenPy();
   eigenpy::enableEigenPySpecific<RowMat>();
   bp::def("rollout", &rollout, (bp::arg("model"), bp::arg("data"), bp::arg("tau"), bp::arg("dt"), bp::arg("X")));
