@@ -81,10 +81,18 @@ def make_system(robot: Robot, min_lead: float = 0.05) -> LeggedHybridSystem:
 
 
 def make_discretization(
-    robot: Robot, dt: float = 0.01, scheme: str = "euler", substeps: int = 1, min_lead: float = 0.05
+    robot: Robot,
+    dt: float = 0.01,
+    scheme: str = "euler",
+    substeps: int = 1,
+    min_lead: float = 0.05,
+    native: bool = True,
 ) -> HybridDiscretization:
-    """The hybrid step map: ``"euler"`` for the controller's model, ``"rk4"`` for a plant."""
-    return HybridDiscretization(robot, dt, make_system(robot, min_lead), scheme=scheme, substeps=substeps)
+    """The hybrid step map: ``"euler"`` for the controller's model, ``"rk4"`` for a plant;
+    ``native`` uses the compiled loops when they build (same numbers to rounding)."""
+    return HybridDiscretization(
+        robot, dt, make_system(robot, min_lead), scheme=scheme, substeps=substeps, native=native
+    )
 
 
 def from_paper(x_paper) -> np.ndarray:

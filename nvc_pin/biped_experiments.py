@@ -44,6 +44,8 @@ class BipedParams:
             (:class:`~nvc_pin.controllers.nvc.NVC` option; ``False`` is Algorithm I).
         plant_scheme, plant_substeps: the simulated robot's integrator.
         u_max: motor limit [N m].
+        native: the compiled hybrid loops (controller's model and plant) when they build;
+            ``False`` is the pure-Python path (same numbers to rounding, slower).
     """
 
     horizon: float = 0.7
@@ -56,6 +58,7 @@ class BipedParams:
     plant_scheme: str = "rk4"
     plant_substeps: int = 2
     u_max: float = 30.0
+    native: bool = True
 
 
 @dataclass
@@ -64,8 +67,11 @@ class BipedRun:
 
     Attributes:
         times (K+1,) [s]; states (K+1, 10) ours; controls (K, 2) [N m]; compute_times (K,) [s]
-        of the controller; contact_forces (K, 3) [N] stance force at the start of each period;
-        impacts: list of ``(t [s], stance toe x [m] after the impact)``; status.
+        of the controller (wall); cpu_times (K,) [s] of the controller (this process's CPU);
+        plant_times (K,) [s] of the plant step (wall); loop_times (K,) [s] of each whole control
+        period (controller + plant + bookkeeping, wall); contact_forces (K, 3) [N] stance force
+        at the start of each period; impacts: list of ``(t [s], stance toe x [m] after the
+        impact)``; status; wall_time / cpu_time [s]: the whole loop, wall and process CPU.
     """
 
     params: BipedParams
@@ -79,6 +85,9 @@ class BipedRun:
     kicks: list = field(default_factory=list)
     status: str = "completed"
     wall_time: float = 0.0
+    cpu_time: float = 0.0
+    plant_times: np.ndarray | None = None
+    loop_times: np.ndarray | None = None
 
     @property
     def fell(self) -> bool:
@@ -95,11 +104,14 @@ class BipedLoop:
     def __init__(self, params: BipedParams | None = None):
         self.params = p = params or BipedParams()
         self.robot = biped.make_robot(u_max=p.u_max)
-        self.problem = biped.make_problem(self.robot, horizon=p.horizon, dt=p.ts)
+        model = biped.make_discretization(self.robot, p.ts, native=p.native)
+        self.problem = biped.make_problem(self.robot, horizon=p.horizon, dt=p.ts, discretization=model)
         self.controller = NVC(
             self.problem, R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks, step_memory=p.step_memory
         )
-        self.plant = biped.make_discretization(self.robot, p.ts, scheme=p.plant_scheme, substeps=p.plant_substeps)
+        self.plant = biped.make_discretization(
+            self.robot, p.ts, scheme=p.plant_scheme, substeps=p.plant_substeps, native=p.native
+        )
         self.plant.record_contact_force = True
         self._guard = self.plant.system.guard
 
@@ -144,8 +156,10 @@ class BipedLoop:
         u = self.controller(t, x)
         dt_c = time.perf_counter() - t0
         self.last_cpu = time.process_time() - c0
+        t1 = time.perf_counter()
         self.plant.events = []
         xn = self.plant.step(x, u)
+        self.last_plant = time.perf_counter() - t1  # [s] wall
         imps = [t + s for _, s in self.plant.events]
         return xn, u, dt_c, self.plant.contact_force.copy(), imps
 
@@ -186,13 +200,16 @@ def run_biped(
     U = np.zeros((steps, 2))
     C = np.zeros(steps)
     Ccpu = np.zeros(steps)
+    Cplant = np.zeros(steps)
+    Cloop = np.zeros(steps)
     Fc = np.zeros((steps, 3))
     X[0] = x
     impacts, kicks = [], []
     status = "completed"
     next_kick = every if (torso_kick and every) else None
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     done = 0
+    t_prev = wall0
     for i in range(steps):
         t = i * p.ts
         if next_kick is not None and t + 1e-9 >= next_kick:
@@ -202,11 +219,14 @@ def run_biped(
             next_kick += every
         x, U[i], C[i], Fc[i], imps = loop.advance(x, t)
         Ccpu[i] = loop.last_cpu
+        Cplant[i] = loop.last_plant
         for ti in imps:
             impacts.append((ti, loop.stance_toe_x(x)))
         X[i + 1] = x
         done = i + 1
         reason = loop.fall_reason(x)
+        t_now = time.perf_counter()
+        Cloop[i], t_prev = t_now - t_prev, t_now
         if reason is not None:
             status = f"{reason} at t = {t + p.ts:.2f} s"
             if stop_on_fall:
@@ -229,6 +249,9 @@ def run_biped(
         kicks=kicks,
         status=status,
         wall_time=time.perf_counter() - wall0,
+        cpu_time=time.process_time() - cpu0,
+        plant_times=Cplant[:done],
+        loop_times=Cloop[:done],
     )
     summary = summarize(run)
     if out_prefix:
@@ -276,7 +299,10 @@ def summarize(run: BipedRun) -> dict:
     ``mean_speed`` = hip distance / duration [m/s]; ``steady_speed`` over the second half.
     ``compute_ms_per_step`` / ``realtime_factor`` use wall time of the controller update (they
     include time the OS gave to other processes); ``cpu_ms_per_step`` / ``realtime_factor_cpu``
-    use this process's CPU time, the better figure on a shared machine.
+    use this process's CPU time, the better figure on a shared machine;
+    ``realtime_factor_with_plant`` / ``realtime_factor_cpu_with_plant`` are the whole closed
+    loop (controller + plant + bookkeeping) in wall and CPU time, and ``plant_ms_per_step`` /
+    ``loop_ms_per_step`` the plant's and the whole period's wall time per control step.
     The contact statistics are over the stance force at the start of each control period.
     """
     p = run.params
@@ -314,6 +340,9 @@ def summarize(run: BipedRun) -> dict:
             float(duration / run.cpu_times.sum()) if run.cpu_times is not None and run.cpu_times.sum() > 0 else None
         ),
         "realtime_factor_with_plant": float(duration / run.wall_time) if run.wall_time > 0 else float("inf"),
+        "realtime_factor_cpu_with_plant": float(duration / run.cpu_time) if run.cpu_time > 0 else None,
+        "plant_ms_per_step": _cpu_stats(run.plant_times),
+        "loop_ms_per_step": _cpu_stats(run.loop_times),
         "speed_per_window": _window_speeds(run.times, run.states[:, 0], 30.0),
         "min_hip_height": float(run.states[:, 1].min()),
         "max_abs_torso_deg": float(np.degrees(np.abs(run.states[:, 4]).max())),

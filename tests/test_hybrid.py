@@ -257,8 +257,9 @@ def test_step_jacobian_through_impact_matches_finite_differences(robot):
         assert np.abs(fdu - Fu).max() < 1e-6
 
 
-def test_fast_sweeps_equal_the_step_by_step_reference(robot):
-    disc = biped.make_discretization(robot, 0.01)
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "python"])
+def test_fast_sweeps_equal_the_step_by_step_reference(robot, native):
+    disc = biped.make_discretization(robot, 0.01, native=native)
     rng = np.random.default_rng(7)
     U = rng.normal(size=(30, 2)) * 3
     x0 = _touchdown_state()
@@ -273,9 +274,10 @@ def test_fast_sweeps_equal_the_step_by_step_reference(robot):
         assert np.abs(fu - Fu[k]).max() < 1e-10
 
 
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "python"])
 @pytest.mark.parametrize("seed", [0, 1])
-def test_gradient_over_a_horizon_with_an_impact_matches_finite_differences(robot, seed):
-    prob = biped.make_problem(robot, horizon=0.3)
+def test_gradient_over_a_horizon_with_an_impact_matches_finite_differences(robot, seed, native):
+    prob = biped.make_problem(robot, horizon=0.3, discretization=biped.make_discretization(robot, native=native))
     rng = np.random.default_rng(seed)
     U = rng.normal(size=(30, 2)) * 3
     x0 = _touchdown_state()
@@ -381,3 +383,94 @@ def test_continuous_joints_take_the_manifold_path():
     Xc = disc.rollout(x0, U)
     angles = np.arctan2(Xc[:, [3, 5, 7]], Xc[:, [2, 4, 6]])
     assert np.abs(angles - Xr[:, 2:5]).max() < 1e-9
+
+
+# ------------------------------------------------------------------ compiled path (nvc_pin/native)
+def _native_pair(robot, **kw):
+    """The same hybrid map with the compiled loops and with the pure-Python path."""
+    from nvc_pin import native
+
+    fast = biped.make_discretization(robot, 0.01, **kw)
+    if not fast.uses_native:
+        pytest.skip(f"compiled hybrid sweeps unavailable: {native.status('hybrid_sweeps')['reason']}")
+    slow = biped.make_discretization(robot, 0.01, native=False, **kw)
+    assert not slow.uses_native
+    return fast, slow
+
+
+def test_compiled_sweeps_equal_the_python_path_through_an_impact(robot):
+    fast, slow = _native_pair(robot)
+    rng = np.random.default_rng(11)
+    x0 = _touchdown_state()
+    for U in (np.zeros((70, 2)), rng.normal(size=(70, 2)) * 3):
+        Xf = fast.rollout(x0, U).copy()
+        ev_f = list(fast.events)
+        Xs = slow.rollout(x0, U).copy()
+        assert len(ev_f) >= 1 and [k for k, _ in ev_f] == [k for k, _ in slow.events]
+        assert np.abs(np.array([s for _, s in ev_f]) - [s for _, s in slow.events]).max() < 1e-12
+        assert np.abs(Xf - Xs).max() < 1e-11
+        Xf, Fxf, Fuf = (a.copy() for a in fast.rollout_jacobians(x0, U))
+        assert fast.events == ev_f
+        Xs, Fxs, Fus = slow.rollout_jacobians(x0, U)
+        assert np.abs(Xf - Xs).max() < 1e-11
+        assert np.abs(Fxf - Fxs).max() < 1e-10 * max(1.0, np.abs(Fxs).max())
+        assert np.abs(Fuf - Fus).max() < 1e-10 * max(1.0, np.abs(Fus).max())
+        k = ev_f[0][0]
+        assert np.abs(Fxf[k] - np.eye(10)).max() > 0.1  # the impact step's Jacobian is not a smooth one
+        xm_f, xp_f = fast.last_impact
+        xm_s, xp_s = slow.last_impact
+        assert np.abs(xm_f - xm_s).max() < 1e-11 and np.abs(xp_f - xp_s).max() < 1e-10
+
+
+def test_compiled_sweeps_ignore_scuffing_like_the_python_path(robot):
+    """A crossing that is not armed (swing foot beside the stance foot) leaves the step smooth."""
+    fast, slow = _native_pair(robot)
+    x = np.zeros(10)
+    x[1] = 1.0 + 1e-4
+    x[6] = -0.05
+    U = np.zeros((5, 2))
+    Xf = fast.rollout(x, U).copy()
+    Xs = slow.rollout(x, U)
+    assert fast.system.guard.value(Xf[1]) < 0 < fast.system.guard.value(Xf[0])  # it did cross
+    assert fast.events == slow.events == []
+    assert np.abs(Xf - Xs).max() < 1e-12
+
+
+@pytest.mark.parametrize("scheme,substeps", [("rk4", 2), ("euler", 1), ("euler", 3)])
+def test_compiled_plant_step_equals_the_python_path(robot, scheme, substeps):
+    fast, slow = _native_pair(robot, scheme=scheme, substeps=substeps)
+    fast.record_contact_force = slow.record_contact_force = True
+    rng = np.random.default_rng(12)
+    xf = xs = _touchdown_state()
+    n_events = 0
+    for _ in range(40):
+        u = rng.normal(size=2) * 3
+        fast.events, slow.events = [], []
+        xf, xs = fast.step(xf, u), slow.step(xs, u)
+        assert np.abs(xf - xs).max() < 1e-11
+        assert len(fast.events) == len(slow.events)
+        for (_, sf), (_, ss) in zip(fast.events, slow.events):
+            assert abs(sf - ss) < 1e-12
+        n_events += len(fast.events)
+        assert np.abs(fast.contact_force - slow.contact_force).max() < 1e-8
+    assert n_events >= 1
+
+
+def test_compiled_plant_leaves_external_forces_to_the_python_path(robot):
+    fast, slow = _native_pair(robot, scheme="rk4", substeps=2)
+    for d in (fast, slow):
+        d.system.stance.tau_ext = lambda q: np.array([0.0, 0.0, 0.0, 0.0, 5.0])
+    x = _touchdown_state()
+    assert np.abs(fast.step(x, np.zeros(2)) - slow.step(x, np.zeros(2))).max() < 1e-12
+    free = biped.make_discretization(robot, 0.01, scheme="rk4", substeps=2)
+    assert np.abs(free.step(x, np.zeros(2)) - fast.step(x, np.zeros(2))).max() > 1e-6  # the push acted
+
+
+def test_compiled_sweeps_reject_bad_shapes(robot):
+    fast, _ = _native_pair(robot)
+    with pytest.raises(ValueError, match="shapes"):
+        fast._hybrid.rollout(np.zeros((10, 5)), np.zeros((10, 10)))
+    with pytest.raises(ValueError, match="shapes"):
+        fast._hybrid.sweep(np.zeros((10, 5)), np.zeros((11, 10)), np.zeros((100, 10)), np.zeros((99, 2)))
+    with pytest.raises(ValueError, match="shapes"):
+        fast._hybrid.step(np.zeros(9), np.zeros(5), 1, False)

@@ -27,6 +27,13 @@ the event-time term dropped the gradient is visibly wrong).
 Events of the last :meth:`rollout` / :meth:`rollout_jacobians` are in :attr:`events` as
 ``(k, s)``: grid step and event time inside that control step [s]; :meth:`step` appends
 to the list (a plant's caller reads and clears it).
+
+Compiled path: :class:`HybridSweeps` of ``nvc_pin/native/hybrid_sweeps.cpp`` runs the same
+fast rollout, derivative sweep and (Euler or RK4) control step in one C++ loop, events
+included (location, impact, relabelling, the impact step's Jacobian), calling the same
+Pinocchio algorithms with the same contact models and proximal settings; it is used when
+it builds, the model is flat and no external force is set, and it agrees with the Python
+path to rounding (tests). ``native=False`` or ``NVC_PIN_NATIVE=0`` keep the Python path.
 """
 
 from __future__ import annotations
@@ -52,9 +59,19 @@ class HybridDiscretization(Discretization):
         scheme: ``"euler"`` (semi-implicit, with exact Jacobians) or ``"rk4"`` (values only:
             a plant).
         substeps: integration steps per control step (each may hold an impact).
+        native: use the compiled loops (:mod:`nvc_pin.native`, module ``hybrid_sweeps``)
+            when they build; ``False`` keeps the pure-Python path.
     """
 
-    def __init__(self, robot: Robot, dt: float, system: LeggedHybridSystem, scheme: str = "euler", substeps: int = 1):
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float,
+        system: LeggedHybridSystem,
+        scheme: str = "euler",
+        substeps: int = 1,
+        native: bool = True,
+    ):
         super().__init__(robot, dt)
         if scheme not in FLOWS:
             raise InvalidParameter("scheme", scheme, f"one of {sorted(FLOWS)}")
@@ -74,6 +91,44 @@ class HybridDiscretization(Discretization):
         self.contact_force = np.zeros(3)
         self.last_impact: tuple[np.ndarray, np.ndarray] | None = None
         self._X_jac: dict[int, np.ndarray] = {}  # states of the derivative sweep (own buffer)
+        self._hybrid = self._make_native() if native else None
+        #: the compiled costate recursion that :class:`~nvc_pin.problem.ControlProblem` looks for
+        #: (``discretization._native.costates``): the Euler sweeps' module, when it builds
+        self._native = None
+        if self._hybrid is not None:
+            from .. import native as _native
+
+            self._native = _native.load("euler_sweeps")
+
+    def _make_native(self):
+        """The compiled :class:`HybridSweeps` for this system, or ``None`` (not built, or a
+        model that is not flat: the compiled path assumes ``q (+) dq = q + dq``)."""
+        if not (self.robot.is_flat and self.model.nq == self.model.nv):
+            return None
+        from .. import native as _native
+
+        mod = _native.load("hybrid_sweeps")
+        if mod is None:
+            return None
+        sys_ = self.system
+        sd, guard, imp, rel = sys_.stance, sys_.guard, sys_.impact, sys_.relabel
+        return mod.HybridSweeps(
+            self.model, sd.cmodels[0], imp.cmodels[0], sd.settings, imp.settings,
+            np.ascontiguousarray(self.B, dtype=float), self.dt, guard.swing_id, guard.stance_id,
+            guard.ground_height, guard.min_lead, rel.perm_x.astype(float), rel.perm_dx.astype(float),
+        )  # fmt: skip
+
+    @property
+    def uses_native(self) -> bool:
+        """Whether the compiled loops (:mod:`nvc_pin.native`, ``hybrid_sweeps``) are in use
+        (for a plant: as long as no external force is set)."""
+        return self._hybrid is not None
+
+    def _native_events(self, events) -> None:
+        """Take the events of a compiled call; :attr:`last_impact` from the last of them."""
+        self.events = list(events)
+        if self.events:
+            self.last_impact = self._hybrid.last_impact()
 
     # ------------------------------------------------------------ values
     def _crossing(self, x: np.ndarray, x1: np.ndarray, u: np.ndarray, h: float, a: np.ndarray | None):
@@ -124,6 +179,16 @@ class HybridDiscretization(Discretization):
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """One control step (nq+nv,) -> (nq+nv,), impacts included."""
+        if self._hybrid is not None and self.system.stance.tau_ext is None:
+            xn, events, force = self._hybrid.step(
+                np.asarray(x, dtype=float), self.B @ u, self.substeps, self.flow.name == "rk4"
+            )
+            if events:
+                self.events.extend((self._k, s) for _, s in events)
+                self.last_impact = self._hybrid.last_impact()
+            if self.record_contact_force:
+                self.contact_force = force
+            return xn
         for j in range(self.substeps):
             self._offset = j * self.h
             x = self._substep(x, u, self.h)
@@ -186,6 +251,10 @@ class HybridDiscretization(Discretization):
         N = U.shape[0]
         X = self.buffers(N).X if out is None else out
         X[0] = x0
+        if self._hybrid is not None and self._fast() and X.flags.c_contiguous:
+            tau = np.dot(U, self.B.T, out=self.buffers(N).tau)
+            self._native_events(self._hybrid.rollout(tau, X))
+            return X
         if not self._fast():
             for k in range(N):
                 self._k = k
@@ -238,6 +307,11 @@ class HybridDiscretization(Discretization):
         if X is None:
             X = self._X_jac[N] = np.zeros((N + 1, self.robot.nx))
         X[0] = x0
+        if self._hybrid is not None and self._fast():
+            n, nu = self.robot.ndx, self.robot.nu
+            tau = np.dot(U, self.B.T, out=buf.tau)
+            self._native_events(self._hybrid.sweep(tau, X, buf.Fx.reshape(N * n, n), buf.Fu.reshape(N * n, nu)))
+            return X, buf.Fx, buf.Fu
         if not self._fast():
             for k in range(N):
                 self._k = k

@@ -1,0 +1,80 @@
+"""Three-link biped closed loop (NVC, T = 0.7 s, ts = 0.01 s, N = 70): time per control step.
+
+Walks from rest for ``--duration`` seconds twice in one run, with the compiled hybrid loops
+(``nvc_pin/native/hybrid_sweeps.cpp``) and with the pure-Python path (what
+``NVC_PIN_NATIVE=0`` gives), and prints medians per 10 ms control step: the controller, the
+plant (RK4, 2 substeps), the whole period (controller + plant + bookkeeping), and the
+real-time factors of the whole loop (simulated time / wall time, and / this process's CPU
+time). This machine is shared: quote ratios from one run.
+
+Run: ``python benchmarks/bench_biped.py [--duration 20] [--python-duration 10] [--json F]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+
+import numpy as np
+import pinocchio as pin
+
+from nvc_pin import native
+from nvc_pin.biped_experiments import BipedParams, run_biped
+
+
+def measure(duration: float, use_native: bool) -> dict:
+    """One walk from rest; per-step medians [ms] and whole-loop real-time factors."""
+    params = BipedParams(native=use_native)
+    run, s = run_biped(duration, params=params, progress=False)
+    return {
+        "path": "compiled" if use_native else "python (NVC_PIN_NATIVE=0)",
+        "duration_s": s["duration"],
+        "fell": s["fell"],
+        "steps": s["steps"],
+        "controller_ms": float(np.median(run.compute_times) * 1e3),
+        "plant_ms": float(np.median(run.plant_times) * 1e3),
+        "total_ms": float(np.median(run.loop_times) * 1e3),
+        "total_p90_ms": float(np.percentile(run.loop_times, 90) * 1e3),
+        "rtf_wall": s["realtime_factor_with_plant"],
+        "rtf_cpu": s["realtime_factor_cpu_with_plant"],
+    }
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated time of the compiled run [s]")
+    ap.add_argument("--python-duration", type=float, default=10.0, help="simulated time of the Python run [s]")
+    ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    args = ap.parse_args()
+    rows = []
+    if native.load("hybrid_sweeps") is None:
+        print(f"compiled hybrid sweeps unavailable: {native.status('hybrid_sweeps')['reason']}")
+    else:
+        rows.append(measure(args.duration, True))
+    rows.append(measure(args.python_duration, False))
+    print(
+        f"nvc_pin biped benchmark (T = 0.7 s, ts = 0.01 s, N = 70; walk from rest), {datetime.date.today()}, "
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, pin {pin.__version__}"
+    )
+    head = ("path", "sim [s]", "steps", "ctrl ms", "plant ms", "total ms", "total p90", "RTF wall", "RTF cpu")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for r in rows:
+        print(
+            f"| {r['path']} | {r['duration_s']:.0f} | {r['steps']} | {r['controller_ms']:.2f} | {r['plant_ms']:.3f} | "
+            f"{r['total_ms']:.2f} | {r['total_p90_ms']:.2f} | {r['rtf_wall']:.2f} | {r['rtf_cpu']:.2f} |"
+        )
+    if len(rows) == 2:
+        print(
+            f"compiled / python speed-up of the whole period (medians): {rows[1]['total_ms'] / rows[0]['total_ms']:.1f}x"
+        )
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(rows, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()

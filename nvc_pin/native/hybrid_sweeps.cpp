@@ -1,0 +1,439 @@
+// Compiled stance flow of nvc_pin's hybrid (legged) discretization: one C++ loop over a horizon
+// instead of one Python call per step, events included.
+//
+// It mirrors nvc_pin/hybrid/ (contact.py, flow.py, events.py, guard.py, impact.py, relabel.py and
+// the fast paths of discretization.py) operation for operation, so the states, event times and
+// Jacobians equal the pure-Python path to rounding (tested):
+//   * stance: pinocchio::constraintDynamics with one CONTACT_3D at the stance toe, the proximal
+//     settings of contact.py; derivatives from computeConstraintDynamicsDerivatives;
+//   * semi-implicit Euler v' = v + h a, q' = q (+) h v'; RK4 (values only, the plant);
+//   * guard phi = z_swing - z_ground crossing from above, armed when the swing foot leads the stance
+//     foot by more than min_lead [m]; the crossing located by the safeguarded secant of events.py;
+//   * reset: plastic impulseDynamics at the swing toe, then the leg relabelling permutation;
+//   * the Jacobian of a step holding an impact includes how the event time moves with the state.
+// The flat fast path only (nq == nv, q (+) dq = q + dq), as discretization.py's _fast().
+// Arrays are C-contiguous numpy arrays: X (N+1, nq+nv), tau (N, nv), Fx (N*2nv, 2nv), Fu (N*2nv, nu).
+#include <boost/python.hpp>
+#include <eigenpy/eigenpy.hpp>
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/constrained-dynamics.hpp>
+#include <pinocchio/algorithm/constrained-dynamics-derivatives.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/impulse-dynamics.hpp>
+#include <pinocchio/algorithm/impulse-dynamics-derivatives.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+
+#include <cmath>
+#include <vector>
+
+namespace bp = boost::python;
+using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using Vec = Eigen::VectorXd;
+using Mat = Eigen::MatrixXd;
+using pinocchio::Data;
+using pinocchio::Model;
+using CModel = pinocchio::RigidConstraintModel;
+using CData = pinocchio::RigidConstraintData;
+using Settings = pinocchio::ProximalSettings;
+
+static void check(bool ok, const char* what) {
+  if (!ok) {
+    PyErr_SetString(PyExc_ValueError, what);
+    bp::throw_error_already_set();
+  }
+}
+
+class HybridSweeps {
+ public:
+  HybridSweeps(const Model& model, const CModel& stance, const CModel& impact, const Settings& stance_settings,
+               const Settings& impact_settings, const Eigen::Ref<const RowMat>& B, double dt, int swing_id,
+               int stance_id, double ground, double min_lead, const Eigen::Ref<const Vec>& perm_x,
+               const Eigen::Ref<const Vec>& perm_dx)
+      : m_(model), d_(model), dg_(model), di_(model), st_(stance_settings), ist_(impact_settings), B_(B), dt_(dt),
+        sw_(swing_id), stn_(stance_id), z0_(ground), lead_(min_lead) {
+    nq_ = m_.nq;
+    nv_ = m_.nv;
+    n_ = 2 * nv_;
+    check(nq_ == nv_, "HybridSweeps: the compiled path needs a flat model (nq == nv)");
+    check(B_.rows() == nv_, "HybridSweeps: B must have nv rows");
+    check(perm_x.size() == nq_ + nv_ && perm_dx.size() == n_, "HybridSweeps: permutation sizes");
+    check(sw_ >= 0 && sw_ < (int)m_.nframes && stn_ >= 0 && stn_ < (int)m_.nframes, "HybridSweeps: frame ids");
+    nu_ = B_.cols();
+    cms_.push_back(stance);
+    cds_.push_back(CData(stance));
+    pinocchio::initConstraintDynamics(m_, d_, cms_, cds_);
+    icms_.push_back(impact);
+    icds_.push_back(CData(impact));
+    pinocchio::initConstraintDynamics(m_, di_, icms_, icds_);
+    for (Eigen::Index i = 0; i < perm_x.size(); ++i) px_.push_back((int)perm_x[i]);
+    for (Eigen::Index i = 0; i < perm_dx.size(); ++i) pdx_.push_back((int)perm_dx[i]);
+    I_ = Mat::Identity(nv_, nv_);
+    Jf_ = pinocchio::Data::Matrix6x::Zero(6, nv_);
+  }
+
+  // ----------------------------------------------------------------- pieces (as in hybrid/*.py)
+  // constrained acceleration at x (in d_.ddq); the stance kinematics of x stay in d_
+  const Vec& accel(const Vec& x, const Vec& tau) {
+    pinocchio::constraintDynamics(m_, d_, x.head(nq_), x.tail(nv_), tau, cms_, cds_, st_);
+    return d_.ddq;
+  }
+  double stance_guard() {  // phi at the state of the last accel() call
+    pinocchio::updateFramePlacement(m_, d_, sw_);
+    return d_.oMf[sw_].translation()[2] - z0_;
+  }
+  double guard(const Vec& x) {  // FootGuard.value
+    pinocchio::forwardKinematics(m_, dg_, x.head(nq_));
+    pinocchio::updateFramePlacement(m_, dg_, sw_);
+    pinocchio::updateFramePlacement(m_, dg_, stn_);
+    return dg_.oMf[sw_].translation()[2] - z0_;
+  }
+  bool armed(const Vec& x) {  // FootGuard.armed
+    guard(x);
+    return dg_.oMf[sw_].translation()[0] - dg_.oMf[stn_].translation()[0] > lead_;
+  }
+  void from_acc(const Vec& x, const Vec& a, double h, Vec& out) {  // EulerFlow.from_acceleration
+    out.resize(nq_ + nv_);
+    Vec vn = x.tail(nv_) + h * a;
+    Vec dq = h * vn;
+    Vec qn(nq_);
+    pinocchio::integrate(m_, x.head(nq_), dq, qn);
+    out.head(nq_) = qn;
+    out.tail(nv_) = vn;
+  }
+  void f_rk(const Vec& x, const Vec& tau, Vec& out) {  // RK4Flow._f
+    out.resize(n_);
+    out.head(nv_) = x.tail(nv_);
+    out.tail(nv_) = accel(x, tau);
+  }
+  void oplus(const Vec& x, const Vec& dx, Vec& out) {  // RK4Flow._oplus
+    out.resize(nq_ + nv_);
+    Vec qn(nq_);
+    pinocchio::integrate(m_, x.head(nq_), dx.head(nv_), qn);
+    out.head(nq_) = qn;
+    out.tail(nv_) = x.tail(nv_) + dx.tail(nv_);
+  }
+  void rk4(const Vec& x, const Vec& tau, double h, Vec& out) {  // RK4Flow.step
+    Vec k1, k2, k3, k4, xs;
+    f_rk(x, tau, k1);
+    oplus(x, (0.5 * h) * k1, xs);
+    f_rk(xs, tau, k2);
+    oplus(x, (0.5 * h) * k2, xs);
+    f_rk(xs, tau, k3);
+    oplus(x, h * k3, xs);
+    f_rk(xs, tau, k4);
+    oplus(x, (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), out);
+  }
+  void flow(bool rk, const Vec& x, const Vec& tau, double h, Vec& out) {  // flow.step
+    if (rk) {
+      rk4(x, tau, h, out);
+    } else {
+      Vec a = accel(x, tau);
+      from_acc(x, a, h, out);
+    }
+  }
+  // events.locate_crossing with g(s) = phi(step(x, s)); a != nullptr: Euler from the known acceleration
+  double locate(bool rk, const Vec& x, const Vec* a, const Vec& tau, double h, double g0, double gh) {
+    if (gh == 0.0) return h;
+    const double tol = 1e-12, phi_tol = 1e-13;
+    double lo = 0.0, hi = h, glo = g0, ghi = gh, s = hi;
+    int side = 0;
+    Vec xs;
+    for (int it = 0; it < 60; ++it) {
+      s = (lo * ghi - hi * glo) / (ghi - glo);
+      if (!(lo < s && s < hi)) s = 0.5 * (lo + hi);
+      if (a) from_acc(x, *a, s, xs); else flow(rk, x, tau, s, xs);
+      double gs = guard(xs);
+      if (std::abs(gs) <= phi_tol || hi - lo <= tol) return s;
+      if (gs > 0.0) {
+        lo = s; glo = gs;
+        if (side == 1) ghi *= 0.5;
+        side = 1;
+      } else {
+        hi = s; ghi = gs;
+        if (side == -1) glo *= 0.5;
+        side = -1;
+      }
+    }
+    return s;
+  }
+  // HybridDiscretization._crossing: true and (s, xm) for an armed crossing of a step from x to x1
+  bool crossing(bool rk, const Vec& x, const Vec& x1, const Vec* a, const Vec& tau, double h, double g0, double gh,
+                double& s, Vec& xm) {
+    if (!(g0 > 0.0) || gh > 0.0) return false;
+    s = locate(rk, x, a, tau, h, g0, gh);
+    if (a) from_acc(x, *a, s, xm); else flow(rk, x, tau, s, xm);
+    return armed(xm);
+  }
+  // PlasticImpact.__call__ then Relabelling
+  void reset(const Vec& xm, Vec& xp) {
+    pinocchio::impulseDynamics(m_, di_, xm.head(nq_), xm.tail(nv_), icms_, icds_, 0.0, ist_);
+    Vec xo(nq_ + nv_);
+    xo.head(nq_) = xm.head(nq_);
+    xo.tail(nv_) = di_.dq_after;
+    xp.resize(nq_ + nv_);
+    for (int i = 0; i < nq_ + nv_; ++i) xp[i] = xo[px_[i]];
+  }
+  // LeggedHybridSystem.reset_jacobian: (Delta(x-), D Delta = P D Omega)
+  void reset_jacobian(const Vec& xm, Vec& xp, Mat& DD) {
+    reset(xm, xp);
+    di_.dvc_dq.setZero();  // stale between calls in Pinocchio 4.1 (impact.py)
+    pinocchio::computeImpulseDynamicsDerivatives(m_, di_, icms_, icds_, 0.0, ist_);
+    Mat D = Mat::Identity(n_, n_);
+    D.block(nv_, 0, nv_, nv_) = di_.ddq_dq;
+    D.block(nv_, nv_, nv_, nv_) += di_.ddq_dv;
+    DD.resize(n_, n_);
+    for (int i = 0; i < n_; ++i) DD.row(i) = D.row(pdx_[i]);
+  }
+  // FootGuard.gradient: the z row of the swing frame's world-aligned Jacobian, zero on v
+  void guard_gradient(const Vec& x, Vec& G) {
+    Jf_.setZero();
+    pinocchio::computeFrameJacobian(m_, dg_, x.head(nq_), sw_, pinocchio::LOCAL_WORLD_ALIGNED, Jf_);
+    G = Vec::Zero(n_);
+    G.head(nv_) = Jf_.row(2).transpose();
+  }
+  // stance derivatives after an accel() at the same state: Fv = [h da/dq, I + h da/dv], Fuv = h (da/dtau B)
+  void derivs(double h, Mat& Fv, Mat& Fuv) {
+    pinocchio::computeConstraintDynamicsDerivatives(m_, d_, cms_, cds_, st_);
+    Fv.resize(nv_, n_);
+    Fv.leftCols(nv_) = h * d_.ddq_dq;
+    Fv.rightCols(nv_) = I_ + h * d_.ddq_dv;
+    Fuv = h * (d_.ddq_dtau * B_);
+  }
+  // EulerFlow.jacobians (flat): (Phi, Phi_x, Phi_u, Phi_h)
+  void flow_jacobians(const Vec& x, const Vec& tau, double h, Vec& xn, Mat& Fx, Mat& Fu, Vec& Fh) {
+    Vec a = accel(x, tau);
+    Mat Fv, Fuv;
+    derivs(h, Fv, Fuv);
+    Vec vn = x.tail(nv_) + h * a;
+    Fx.resize(n_, n_);
+    Fu.resize(n_, nu_);
+    Fh.resize(n_);
+    Fx.bottomRows(nv_) = Fv;
+    Fx.topRows(nv_) = h * Fv;
+    Fx.topLeftCorner(nv_, nv_) += I_;
+    Fu.topRows(nv_) = h * Fuv;
+    Fu.bottomRows(nv_) = Fuv;
+    Fh.head(nv_) = vn + h * a;
+    Fh.tail(nv_) = a;
+    from_acc(x, a, h, xn);
+  }
+  // HybridDiscretization._substep_jacobians after its crossing test found an armed event at s
+  void impact_step_jacobians(const Vec& x, const Vec& tau, double h, double s, Vec& x2, Mat& Fx, Mat& Fu) {
+    Vec xm, F1s, xp, F2h, G;
+    Mat F1x, F1u, F2x, F2u, DD;
+    flow_jacobians(x, tau, s, xm, F1x, F1u, F1s);
+    guard_gradient(xm, G);
+    reset_jacobian(xm, xp, DD);
+    last_xm_ = xm;
+    last_xp_ = xp;
+    flow_jacobians(xp, tau, h - s, x2, F2x, F2u, F2h);
+    double den = G.dot(F1s);
+    Eigen::RowVectorXd ds_dx = -(G.transpose() * F1x) / den;
+    Eigen::RowVectorXd ds_du = -(G.transpose() * F1u) / den;
+    Mat M = F2x * DD;
+    Fx = M * (F1x + F1s * ds_dx) - F2h * ds_dx;
+    Fu = M * (F1u + F1s * ds_du) + F2u - F2h * ds_du;
+  }
+  // HybridDiscretization._substep (values); appends (k, offset + s) on an impact
+  void substep(bool rk, const Vec& x, const Vec& tau, double h, int k, double offset, Vec& out, bool record) {
+    Vec x1, a;
+    const Vec* pa = nullptr;
+    if (!rk) {
+      a = accel(x, tau);
+      pa = &a;
+      if (record) force_ = cds_[0].contact_force.linear();
+      from_acc(x, a, h, x1);
+    } else {
+      if (record) {
+        accel(x, tau);
+        force_ = cds_[0].contact_force.linear();
+      }
+      rk4(x, tau, h, x1);
+    }
+    double s;
+    Vec xm;
+    if (!crossing(rk, x, x1, pa, tau, h, guard(x), guard(x1), s, xm)) {
+      out = x1;
+      return;
+    }
+    Vec xp;
+    reset(xm, xp);
+    events_.append(bp::make_tuple(k, offset + s));
+    last_xm_ = xm;
+    last_xp_ = xp;
+    if (h - s > 0) flow(rk, xp, tau, h - s, out); else out = xp;
+  }
+
+  // ----------------------------------------------------------------- horizon sweeps
+  // States X[1..N] from X[0] under tau (the fast rollout of discretization.py); returns the events
+  bp::list rollout(Eigen::Ref<const RowMat> tau, Eigen::Ref<RowMat> X) {
+    const Eigen::Index N = tau.rows();
+    check(tau.cols() == nv_ && X.rows() == N + 1 && X.cols() == nq_ + nv_, "rollout: inconsistent shapes");
+    events_ = bp::list();
+    Vec x = X.row(0).transpose(), xprev, a(nv_), t(nv_), tprev(nv_);
+    double g_prev = 0.0;
+    bool have_prev = false;
+    for (Eigen::Index k = 0; k <= N; ++k) {
+      double g;
+      if (k < N) {
+        t = tau.row(k).transpose();
+        a = accel(x, t);
+        g = stance_guard();
+      } else {
+        g = guard(x);
+      }
+      if (have_prev && g_prev > 0.0 && g <= 0.0) {  // the previous step crossed the guard: redo it
+        substep(false, xprev, tprev, dt_, (int)(k - 1), 0.0, x, false);
+        X.row(k) = x.transpose();
+        if (k < N) {
+          a = accel(x, t);
+          g = stance_guard();
+        } else {
+          g = guard(x);
+        }
+      }
+      g_prev = g;
+      have_prev = true;
+      if (k < N) {
+        xprev = x;
+        tprev = t;
+        Vec v = x.tail(nv_) + dt_ * a;
+        x.head(nq_) += dt_ * v;
+        x.tail(nv_) = v;
+        X.row(k + 1) = x.transpose();
+      }
+    }
+    return events_;
+  }
+
+  // States and step Jacobians (the fast rollout_jacobians of discretization.py); returns the events
+  bp::list sweep(Eigen::Ref<const RowMat> tau, Eigen::Ref<RowMat> X, Eigen::Ref<RowMat> Fx, Eigen::Ref<RowMat> Fu) {
+    const Eigen::Index N = tau.rows();
+    check(tau.cols() == nv_ && X.rows() == N + 1 && X.cols() == nq_ + nv_, "sweep: inconsistent state shapes");
+    check(Fx.rows() == N * n_ && Fx.cols() == n_ && Fu.rows() == N * n_ && Fu.cols() == nu_,
+          "sweep: inconsistent Jacobian shapes");
+    events_ = bp::list();
+    Vec x = X.row(0).transpose(), xprev, a(nv_), t(nv_), tprev(nv_), x1, xm, x2;
+    Mat Fv, Fuv, Fxe, Fue;
+    double g_prev = 0.0;
+    bool have_prev = false;
+    for (Eigen::Index k = 0; k <= N; ++k) {
+      double g;
+      if (k < N) {
+        t = tau.row(k).transpose();
+        a = accel(x, t);
+        g = stance_guard();
+      } else {
+        g = guard(x);
+      }
+      if (have_prev && g_prev > 0.0 && g <= 0.0) {
+        // HybridDiscretization.step_jacobians of step k-1: the crossing test of _substep_jacobians
+        Vec ap = accel(xprev, tprev);
+        from_acc(xprev, ap, dt_, x1);
+        double s;
+        if (crossing(false, xprev, x1, &ap, tprev, dt_, guard(xprev), guard(x1), s, xm)) {
+          events_.append(bp::make_tuple((int)(k - 1), s));
+          impact_step_jacobians(xprev, tprev, dt_, s, x2, Fxe, Fue);
+          x = x2;
+          X.row(k) = x.transpose();
+          Fx.middleRows((k - 1) * n_, n_) = Fxe;
+          Fu.middleRows((k - 1) * n_, n_) = Fue;
+        } else {
+          x = x1;
+          X.row(k) = x.transpose();
+        }
+        if (k < N) {
+          a = accel(x, t);
+          g = stance_guard();
+        } else {
+          g = guard(x);
+        }
+      }
+      g_prev = g;
+      have_prev = true;
+      if (k < N) {
+        xprev = x;
+        tprev = t;
+        Vec v = x.tail(nv_) + dt_ * a;
+        x.head(nq_) += dt_ * v;
+        x.tail(nv_) = v;
+        X.row(k + 1) = x.transpose();
+        derivs(dt_, Fv, Fuv);
+        auto Fxk = Fx.middleRows(k * n_, n_);
+        auto Fuk = Fu.middleRows(k * n_, n_);
+        Fxk.bottomRows(nv_) = Fv;
+        Fxk.topRows(nv_) = Fv * dt_;
+        Fxk.topLeftCorner(nv_, nv_) += I_;
+        Fuk.bottomRows(nv_) = Fuv;
+        Fuk.topRows(nv_) = Fuv * dt_;
+      }
+    }
+    return events_;
+  }
+
+  // One control step of `substeps` substeps of h = dt / substeps, Euler or RK4 (the plant):
+  // (x', events [(0, t in the step)], stance force (3,) [N] at the start of the last substep)
+  bp::tuple step(const Eigen::Ref<const Vec>& x0, const Eigen::Ref<const Vec>& tau, int substeps, bool rk) {
+    check(x0.size() == nq_ + nv_ && tau.size() == nv_, "step: inconsistent shapes");
+    check(substeps >= 1, "step: substeps must be >= 1");
+    events_ = bp::list();
+    const double h = dt_ / substeps;
+    Vec x = x0, t = tau, xn;
+    for (int j = 0; j < substeps; ++j) {
+      substep(rk, x, t, h, 0, j * h, xn, true);
+      x = xn;
+    }
+    return bp::make_tuple(x, events_, Vec(force_));
+  }
+
+  bp::object last_impact() const {
+    if (last_xm_.size() == 0) return bp::object();
+    return bp::make_tuple(last_xm_, last_xp_);
+  }
+
+ private:
+  Model m_;
+  Data d_, dg_, di_;
+  std::vector<CModel> cms_, icms_;
+  std::vector<CData> cds_, icds_;
+  Settings st_, ist_;
+  Mat B_;
+  double dt_;
+  pinocchio::FrameIndex sw_, stn_;
+  double z0_, lead_;
+  int nq_, nv_, n_, nu_;
+  std::vector<int> px_, pdx_;
+  Mat I_;
+  pinocchio::Data::Matrix6x Jf_;
+  Eigen::Vector3d force_ = Eigen::Vector3d::Zero();
+  Vec last_xm_, last_xp_;
+  bp::list events_;
+};
+
+// Discrete adjoint: rho[N] = G[N], rho[k] = Fx[k]^T rho[k+1] + G[k]. Fx (N*n, n), G and rho (N+1, n).
+void costates(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<const RowMat>& G, Eigen::Ref<RowMat> rho) {
+  const Eigen::Index n = G.cols(), N = G.rows() - 1;
+  check(Fx.rows() == N * n && Fx.cols() == n && rho.rows() == N + 1 && rho.cols() == n, "costates: shapes");
+  rho.row(N) = G.row(N);
+  for (Eigen::Index k = N - 1; k >= 0; --k)
+    rho.row(k).noalias() = G.row(k) + rho.row(k + 1) * Fx.middleRows(k * n, n);
+}
+
+BOOST_PYTHON_MODULE(_nvc_hybrid_sweeps) {
+  eigenpy::enableEigenPy();
+  eigenpy::enableEigenPySpecific<RowMat>();
+  bp::class_<HybridSweeps, boost::noncopyable>(
+      "HybridSweeps",
+      bp::init<const Model&, const CModel&, const CModel&, const Settings&, const Settings&,
+               const Eigen::Ref<const RowMat>&, double, int, int, double, double, const Eigen::Ref<const Vec>&,
+               const Eigen::Ref<const Vec>&>(
+          (bp::arg("model"), bp::arg("stance"), bp::arg("impact"), bp::arg("stance_settings"),
+           bp::arg("impact_settings"), bp::arg("B"), bp::arg("dt"), bp::arg("swing_id"), bp::arg("stance_id"),
+           bp::arg("ground"), bp::arg("min_lead"), bp::arg("perm_x"), bp::arg("perm_dx"))))
+      .def("rollout", &HybridSweeps::rollout, (bp::arg("self"), bp::arg("tau"), bp::arg("X")))
+      .def("sweep", &HybridSweeps::sweep, (bp::arg("self"), bp::arg("tau"), bp::arg("X"), bp::arg("Fx"), bp::arg("Fu")))
+      .def("step", &HybridSweeps::step, (bp::arg("self"), bp::arg("x"), bp::arg("tau"), bp::arg("substeps"), bp::arg("rk4")))
+      .def("last_impact", &HybridSweeps::last_impact, bp::arg("self"));
+  bp::def("costates", &costates, (bp::arg("Fx"), bp::arg("G"), bp::arg("rho")));
+}
