@@ -23,6 +23,13 @@ the cost decreases. The Levenberg-Marquardt ``mu`` is raised on failure, lowered
 and carried from one control step to the next. ``mode="limited"``: one backward/forward pass
 per control step (warm-started from the shifted plan); ``mode="unlimited"``: iterate until the
 relative decrease falls below ``tol`` (at most ``max_iterations``).
+
+Speed: the linearization is the discretization's derivative sweep (``rollout_jacobians``,
+compiled in ``nvc_pin/native/euler_sweeps.cpp``). The backward pass and, under semi-implicit
+Euler, the forward pass run in ``nvc_pin/native/ilqr_passes.cpp`` when it builds (the same
+formulas in the same order: the backward pass agrees with the Python one to rounding, the
+forward pass's states equal :meth:`SemiImplicitEuler.step` bit for bit under equal controls);
+``native=False`` or ``NVC_PIN_NATIVE=0`` selects the pure-Python path.
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from ..discretization import SemiImplicitEuler
 from ..exceptions import InvalidParameter
 from ..problem import ControlProblem
 from ..validation import positive_float
@@ -110,6 +118,9 @@ class ILQR(RecedingHorizonController):
             [cost / unit u^2]; carried between control steps.
         max_backtracks: halvings of the feedforward in the forward pass.
         u_min, u_max: limits (default the robot's).
+        U_init: initial plan (N, nu).
+        native: use the compiled passes (:mod:`nvc_pin.native`, module ``ilqr_passes``) when
+            they build; ``False`` forces the pure-Python reference.
     """
 
     name = "ilqr"
@@ -130,6 +141,7 @@ class ILQR(RecedingHorizonController):
         u_min: npt.ArrayLike | None = None,
         u_max: npt.ArrayLike | None = None,
         U_init: npt.ArrayLike | None = None,
+        native: bool = True,
     ):
         if mode not in ("limited", "unlimited"):
             raise InvalidParameter("mode", mode, "'limited' (one pass per step) or 'unlimited' (iterate)")
@@ -154,6 +166,19 @@ class ILQR(RecedingHorizonController):
         self._manifold = cost.manifold
         nu = problem.robot.nu
         self._luu = np.zeros((nu, nu)) if cost.R_u is None else problem.dt * cost.R_u
+        if native:
+            from .. import native as _native
+
+            self._passes = _native.load("ilqr_passes")
+        else:
+            self._passes = None
+        # the compiled forward pass integrates semi-implicit Euler itself (exactly that class's step)
+        self._native_forward = self._passes is not None and type(problem.discretization) is SemiImplicitEuler
+
+    @property
+    def uses_native(self) -> bool:
+        """Whether the compiled backward pass (and, under semi-implicit Euler, forward pass) is in use."""
+        return self._passes is not None
 
     def reset(self) -> None:
         super().reset()
@@ -179,13 +204,21 @@ class ILQR(RecedingHorizonController):
                       mu: float, second_order: bool = True) -> BackwardPass | None:
         """The Riccati recursion with the box-QP feedforward; ``None`` when ``Q_uu + mu I`` is not
         positive definite. ``second_order=False`` drops every Hessian (then ``V_x = rho`` and
-        ``Q_u = dJ/du`` exactly, and the step is a box-projected gradient step of length ``1/mu``)."""
+        ``Q_u = dJ/du`` exactly, and the step is a box-projected gradient step of length ``1/mu``).
+
+        Args:
+            U: controls (N, nu) of the linearization; Fx (N, 2nv, 2nv), Fu (N, 2nv, nu): step
+                Jacobians; lx (N+1, 2nv), lxx (N+1, 2nv, 2nv): cost derivatives on the tangent
+                space (``dt`` included for ``k < N``); mu: regularisation [cost / unit u^2].
+        """
         N, n = lx.shape[0] - 1, lx.shape[1]
         nu = U.shape[1]
         dt = self.problem.dt
         R_u = self.problem.cost_model.R_u
         lu = np.zeros((N, nu)) if R_u is None else dt * U @ R_u
         luu = self._luu if second_order else np.zeros((nu, nu))
+        if self._passes is not None:
+            return self._backward_native(U, Fx, Fu, lx, lxx, lu, luu, mu, second_order)
         kff = np.zeros((N, nu))
         K = np.zeros((N, nu, n))
         Vx = np.zeros((N + 1, n))
@@ -242,6 +275,25 @@ class ILQR(RecedingHorizonController):
             Vx[k], Vxx[k] = vx, vxx
         return BackwardPass(k=kff, K=K, Vx=Vx, Vxx=Vxx, Qu=Qus, dV=(d1, d2))
 
+    def _backward_native(self, U, Fx, Fu, lx, lxx, lu, luu, mu, second_order) -> BackwardPass | None:
+        """:meth:`backward_pass` by the compiled recursion (``ilqr_passes.backward``)."""
+        N, n = lx.shape[0] - 1, lx.shape[1]
+        nu = U.shape[1]
+        kff = np.empty((N, nu))
+        K = np.empty((N, nu, n))
+        Vx = np.empty((N + 1, n))
+        Vxx = np.empty((N + 1, n, n))
+        Qus = np.empty((N, nu))
+        c = np.ascontiguousarray
+        ok, d1, d2 = self._passes.backward(
+            c(Fx).reshape(N * n, n), c(Fu).reshape(N * n, nu), c(lx), c(lxx).reshape((N + 1) * n, n), c(lu), c(luu),
+            self.u_min - U, self.u_max - U, float(mu), bool(second_order),
+            kff, K.reshape(N * nu, n), Vx, Vxx.reshape((N + 1) * n, n), Qus,
+        )
+        if not ok:
+            return None
+        return BackwardPass(k=kff, K=K, Vx=Vx, Vxx=Vxx, Qu=Qus, dV=(d1, d2))
+
     def _backward_single_input(self, U, Fx, Fu, lx, lxx, lu, luu, lo_all, hi_all, mu, kff, K, Vx, Vxx, Qus):
         """The same recursion for one input with scalar algebra (fewer numpy calls per step)."""
         N = U.shape[0]
@@ -283,8 +335,26 @@ class ILQR(RecedingHorizonController):
         return BackwardPass(k=kff, K=K, Vx=Vx, Vxx=Vxx, Qu=Qus, dV=(d1, d2))
 
     def forward_pass(self, x0: np.ndarray, U: np.ndarray, X: np.ndarray, bp: BackwardPass, alpha: float):
-        """``(U_new, J_new)`` under ``u = clip(u + alpha k + K (x_new (-) x))``."""
+        """``(U_new, J_new)`` under ``u = clip(u + alpha k + K (x_new (-) x))``; ``J_new = inf``
+        when the rollout is not finite.
+
+        Args:
+            x0: initial state (nq+nv,); U (N, nu), X (N+1, nq+nv): the linearization's controls
+                and states; bp: the backward pass; alpha: feedforward scale in (0, 1].
+        """
         p = self.problem
+        if self._native_forward:
+            disc = p.discretization
+            N, nu, n = U.shape[0], U.shape[1], bp.K.shape[2]
+            Un = np.empty_like(U)
+            Xn = np.empty_like(X)
+            c = np.ascontiguousarray
+            ok = self._passes.forward(disc.model, disc.data, disc.B, disc.dt, c(x0), c(U), c(X), c(bp.k),
+                                      c(bp.K).reshape(N * nu, n), float(alpha), self.u_min, self.u_max, Un, Xn)
+            if not ok:
+                return Un, float("inf")
+            J = p.cost_model.total(Xn, Un, p.dt)
+            return Un, float(J) if np.isfinite(J) else float("inf")
         step = p.discretization.step
         model, nq = self.problem.robot.model, self.problem.robot.nq
         flat = self._manifold.is_flat and nq == self.problem.robot.nv
