@@ -180,3 +180,162 @@ def test_ilqr_unlimited_reaches_lower_cost_than_limited(problem, x0, V):
     assert i1.iterations == 1 and i2.iterations > 1
     assert i2.J < i1.J
     assert unl.name == "ilqr-unlimited"
+
+
+# ------------------------------------------------ compiled iLQR passes (nvc_pin/native/ilqr_passes.cpp)
+from nvc_pin import native  # noqa: E402
+from nvc_pin.cost import QuadraticCost  # noqa: E402
+from nvc_pin.manifold import StateManifold  # noqa: E402
+from nvc_pin.problem import ControlProblem  # noqa: E402
+from tests.conftest import load_robot  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def ilqr_native():
+    mod = native.load("ilqr_passes")
+    if mod is None:
+        pytest.skip(f"compiled iLQR passes unavailable: {native.status('ilqr_passes')['reason']}")
+    return mod
+
+
+def _random_ilqr_problem(name: str, seed: int, N: int = 30, R_u: float | None = None):
+    """A random problem on ``name``: random diagonal weights, goal, start and plan; limits that bind."""
+    robot = load_robot(name)
+    rng = np.random.default_rng(seed)
+    S = StateManifold(robot)
+    n, nu = robot.ndx, robot.nu
+    cost = QuadraticCost(robot, Q=rng.uniform(0.5, 5.0, n), x_goal=S.random_state(rng, 0.2),
+                         P=rng.uniform(0.0, 2.0, n), R_u=None if R_u is None else R_u * np.ones(nu))
+    problem = ControlProblem(robot, cost, N * 0.005, 0.005)
+    x0 = S.random_state(rng, 0.3)
+    U = rng.normal(size=(N, nu))
+    lim = 0.4 + 0.6 * rng.uniform(size=nu)  # |u| <= ~1: many steps of the box QP clamp
+    return problem, x0, np.clip(U, -lim, lim), -lim, lim
+
+
+def _assert_passes_agree(a, b, rtol):
+    for name in ("k", "K", "Vx", "Vxx", "Qu"):
+        x, y = getattr(a, name), getattr(b, name)
+        scale = max(1.0, float(np.abs(y).max()))
+        assert np.abs(x - y).max() <= rtol * scale, (name, np.abs(x - y).max(), scale)
+    for x, y in zip(a.dV, b.dV, strict=True):
+        assert x == pytest.approx(y, rel=rtol, abs=rtol)
+
+
+@pytest.mark.parametrize("name", ["cartpole", "double_pendulum", "ur5", "solo12"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_native_ilqr_backward_pass_equals_python(ilqr_native, name, seed):
+    problem, x0, U, lo, hi = _random_ilqr_problem(name, seed, R_u=0.01 if seed == 2 else None)
+    fast = ILQR(problem, u_min=lo, u_max=hi)
+    slow = ILQR(problem, u_min=lo, u_max=hi, native=False)
+    general = ILQR(problem, u_min=lo, u_max=hi, native=False)
+    general.fast_single_input = False
+    assert fast.uses_native and not slow.uses_native
+    J, X, Fx, Fu, lx, lxx = fast.linearize(x0, U)
+    clamped = interior = 0
+    for mu, second_order in [(1e-3, True), (1.0, True), (10.0, False)]:
+        a = fast.backward_pass(U, Fx, Fu, lx, lxx, mu, second_order)
+        b = slow.backward_pass(U, Fx, Fu, lx, lxx, mu, second_order)
+        assert a is not None and b is not None
+        _assert_passes_agree(a, b, 1e-11)
+        if problem.robot.nu == 1:  # the scalar Python path against the general (box-QP) one
+            _assert_passes_agree(a, general.backward_pass(U, Fx, Fu, lx, lxx, mu, second_order), 1e-10)
+        # the feedforward stays in the box; some inputs are clamped, some free (both branches run)
+        V = U + a.k
+        assert np.all(V >= lo - 1e-12) and np.all(V <= hi + 1e-12)
+        at_bound = np.isclose(V, lo, rtol=0, atol=1e-12) | np.isclose(V, hi, rtol=0, atol=1e-12)
+        clamped += int(at_bound.sum())
+        interior += int((~at_bound).sum())
+    assert clamped and interior
+    # Q_uu + mu I indefinite: both paths refuse (None), not a wrong step
+    assert fast.backward_pass(U, Fx, Fu, lx, lxx, -1e9) is None
+    assert slow.backward_pass(U, Fx, Fu, lx, lxx, -1e9) is None
+
+
+def test_native_box_qp_multi_input_matches_python(ilqr_native):
+    """The compiled box QP on a one-step problem with several inputs and a dense, ill-conditioned
+    Q_uu: feedforward, free set (gains zero on clamped rows) as :func:`box_qp`."""
+    rng = np.random.default_rng(11)
+    problem, x0, U, lo, hi = _random_ilqr_problem("ur5", 4, N=1)
+    fast = ILQR(problem, u_min=lo, u_max=hi)
+    slow = ILQR(problem, u_min=lo, u_max=hi, native=False)
+    n, nu = problem.robot.ndx, problem.robot.nu
+    clamped_seen = free_seen = 0
+    for trial in range(20):
+        Fx = np.eye(n)[None] + 0.1 * rng.normal(size=(1, n, n))
+        Fu = rng.normal(size=(1, n, nu)) * np.logspace(-2, 1, nu)
+        lx = 3.0 * rng.normal(size=(2, n))
+        A = rng.normal(size=(2, n, n))
+        lxx = A @ A.transpose(0, 2, 1)
+        a = fast.backward_pass(U, Fx, Fu, lx, lxx, 1e-3)
+        b = slow.backward_pass(U, Fx, Fu, lx, lxx, 1e-3)
+        _assert_passes_agree(a, b, 1e-11)
+        Hreg = Fu[0].T @ lxx[1] @ Fu[0] + 1e-3 * np.eye(nu)
+        du, free = box_qp(Hreg, b.Qu[0], lo - U[0], hi - U[0])
+        np.testing.assert_allclose(a.k[0], du, rtol=0, atol=1e-11 * max(1.0, np.abs(du).max()))
+        assert not np.any(a.K[0][~free]) and np.all(np.any(a.K[0][free] != 0, axis=1))
+        clamped_seen += int((~free).any())
+        free_seen += int(free.any())
+    assert clamped_seen and free_seen
+
+
+@pytest.mark.parametrize("name", ["cartpole", "ur5", "solo12"])
+def test_native_ilqr_forward_pass_equals_python(ilqr_native, name):
+    problem, x0, U, lo, hi = _random_ilqr_problem(name, 5)
+    fast = ILQR(problem, u_min=lo, u_max=hi)
+    slow = ILQR(problem, u_min=lo, u_max=hi, native=False)
+    assert fast._native_forward
+    J, X, Fx, Fu, lx, lxx = fast.linearize(x0, U)
+    bp = slow.backward_pass(U, Fx, Fu, lx, lxx, 1e-2)
+    # bit for bit on the cart-pole; elsewhere the feedback products may sum in another order than
+    # numpy's, and solo12's falling free-flyer amplifies those 1-ulp differences to ~1e-12 over 30 steps
+    tol = 0.0 if name == "cartpole" else 1e-11
+    for alpha in (1.0, 0.25):
+        Ua, Ja = fast.forward_pass(x0, U, X, bp, alpha)
+        Ub, Jb = slow.forward_pass(x0, U, X, bp, alpha)
+        assert np.abs(Ua - Ub).max() <= tol * max(1.0, np.abs(Ub).max())
+        assert Ja == pytest.approx(Jb, rel=max(tol, 1e-14), abs=0)
+        # the states are those of the plant (pure-Python step) under the returned controls
+        assert Ja == pytest.approx(problem.cost(x0, Ua), rel=1e-13)
+        assert np.all(Ua >= lo) and np.all(Ua <= hi)
+    # alpha = 0 from the linearization's own trajectory: dx = 0, so u = U and J = J(U)
+    U0, J0 = fast.forward_pass(x0, U, X, bp, 0.0)
+    np.testing.assert_array_equal(U0, U)
+    assert J0 == pytest.approx(J, rel=1e-13)
+
+
+def test_native_ilqr_closed_loop_follows_python(ilqr_native, problem, x0):
+    """Ten receding-horizon steps (N = 60): both paths take the same decisions and plans to rounding."""
+    fast = ILQR(problem, mode="unlimited", max_iterations=4, u_min=-U_MAX, u_max=U_MAX)
+    slow = ILQR(problem, mode="unlimited", max_iterations=4, u_min=-U_MAX, u_max=U_MAX, native=False)
+    xa = x0.copy()
+    for _ in range(10):
+        ua, ub = fast(0.0, xa), slow(0.0, xa)
+        ia, ib = fast.last_info, slow.last_info
+        assert (ia.accepted, ia.iterations, ia.backtracks, ia.status) == (ib.accepted, ib.iterations, ib.backtracks, ib.status)
+        assert ia.J == pytest.approx(ib.J, rel=1e-10)
+        np.testing.assert_allclose(fast.plan, slow.plan, rtol=0, atol=1e-9 * U_MAX)
+        assert fast.mu == slow.mu
+        xa = problem.discretization.step(xa, ua)
+
+
+def test_native_ilqr_passes_reject_bad_shapes(ilqr_native, problem, x0, V):
+    ilqr = ILQR(problem, u_min=-U_MAX, u_max=U_MAX)
+    J, X, Fx, Fu, lx, lxx = ilqr.linearize(x0, V)
+    N, n = problem.N, Fx.shape[1]
+    out = [np.empty((N, 1)), np.empty((N, n)), np.empty((N + 1, n)), np.empty(((N + 1) * n, n)), np.empty((N, 1))]
+    with pytest.raises(ValueError, match="Fx"):
+        ilqr_native.backward(Fx[:-1].reshape(-1, n), Fu.reshape(-1, 1), lx, lxx.reshape(-1, n), np.zeros((N, 1)),
+                             np.zeros((1, 1)), -U_MAX - V, U_MAX - V, 1e-3, True, *out)
+    bp = ilqr.backward_pass(V, Fx, Fu, lx, lxx, 1e-3)
+    d = problem.discretization
+    with pytest.raises(ValueError, match="X and Xn"):
+        ilqr_native.forward(d.model, d.data, d.B, d.dt, x0, V, X[:-1].copy(), bp.k, bp.K.reshape(N, n), 1.0,
+                            ilqr.u_min, ilqr.u_max, np.empty((N, 1)), np.empty_like(X))
+
+
+def test_ilqr_falls_back_to_python_without_native(problem, x0, V):
+    slow = ILQR(problem, u_min=-U_MAX, u_max=U_MAX, native=False)
+    assert not slow.uses_native and not slow._native_forward
+    U, info = slow.improve(x0, V.copy())
+    assert info.accepted and info.J == pytest.approx(problem.cost(x0, U), rel=1e-12)
