@@ -1,4 +1,8 @@
-"""Fig. 5: final cost over a log grid of the theta and x_c weights of Q, NVC beside iLQR."""
+"""Fig. 5: final cost over a log grid of the theta and x_c weights of Q, NVC beside iLQR.
+
+Controllers can be run separately and their JSONs merged into one figure:
+``python -m nvc_pin.experiments.sweep merge nvc.json ilqr.json --json both.json --plot both.png``.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +12,7 @@ from functools import partial
 import numpy as np
 
 from ..cartpole import CartPoleParams
+from ..exceptions import InvalidParameter
 from .common import new_figure, run_cartpole, save_figure, write_json
 from .montecarlo import partial_log
 from .parallel import parallel_map
@@ -78,3 +83,56 @@ def plot_sweep(data: dict, path: str) -> None:
         a.set_ylabel("log10 Q_x")
     fig.colorbar(im, ax=ax[0, -1], label=f"log10 final plan cost J at {data['duration']:g} s")
     save_figure(fig, path)
+
+
+def merge_sweeps(datas: list[dict]) -> dict:
+    """One sweep from several (e.g. NVC's and iLQR's run separately): the same grid, duration and
+    parameters are required; cells and summaries are concatenated in the given order.
+
+    Raises:
+        InvalidParameter: the sweeps differ in grid, weights, duration or parameters, or repeat a controller.
+    """
+    if not datas:
+        raise InvalidParameter("sweeps", "none", "at least one sweep JSON")
+    first = datas[0]
+    keys = ("grid", "decades", "duration", "q_theta", "q_x", "params")
+    out = {k: first[k] for k in ("experiment", "system") + keys}
+    out["summary"], out["cells"], out["code_versions"] = {}, [], {}
+    for d in datas:
+        for k in keys:
+            if d.get(k) != first[k]:
+                raise InvalidParameter(f"sweep {k}", d.get(k), f"the first sweep's {first[k]!r}")
+        for c, s in d["summary"].items():
+            if c in out["summary"]:
+                raise InvalidParameter("controller", c, "each controller in one sweep only")
+            out["summary"][c] = s
+            out["code_versions"][c] = d.get("code_version", "unknown")
+        out["cells"].extend(d["cells"])
+    return out
+
+
+def _main(argv=None) -> int:
+    import argparse
+    import json
+
+    ap = argparse.ArgumentParser(prog="python -m nvc_pin.experiments.sweep", description=merge_sweeps.__doc__)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    m = sub.add_parser("merge", help="merge sweep JSONs into one figure")
+    m.add_argument("inputs", nargs="+", help="sweep JSON files")
+    m.add_argument("--json", help="write the merged sweep here")
+    m.add_argument("--plot", help="write the figure (PNG) here")
+    args = ap.parse_args(argv)
+    datas = []
+    for path in args.inputs:
+        with open(path, encoding="utf-8") as fh:
+            datas.append(json.load(fh))
+    data = merge_sweeps(datas)
+    write_json(args.json, data)
+    if args.plot:
+        plot_sweep(data, args.plot)
+    print(json.dumps(data["summary"], indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())
