@@ -2,6 +2,7 @@
 
 Prints a table of medians measured in one run (this machine is noisy: quote ratios from
 one run). Run: ``python benchmarks/bench_cartpole.py [--steps 600] [--repeats 200]``.
+``nvc-pin bench cartpole`` compares the whole update with iLQR and Crocoddyl.
 """
 
 from __future__ import annotations
@@ -10,22 +11,13 @@ import argparse
 import datetime
 import os
 import platform
-import time
 
 import numpy as np
 import pinocchio as pin
 
+from nvc_pin.bench import median_ms
 from nvc_pin.cartpole import CartPoleParams, cartpole_nvc, initial_state
 from nvc_pin.simulate import simulate
-
-
-def median_ms(f, repeats):
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(ts))
 
 
 def main():

@@ -31,8 +31,9 @@ class CartPoleParams:
         u_max: force limit [N]; theta0: initial angle [rad].
         gamma, k, max_backtracks: eq. (8) and Algorithm I (not given by the paper for the
             cart-pole; chosen on measurements, see the README).
-        step_memory: start each line search one step above the last accepted one
-            (:class:`~nvc_pin.controllers.NVC`); ``False`` is Algorithm I verbatim.
+        step_memory, grow_after: start each line search at the last accepted step, one step
+            longer after ``grow_after`` first-try acceptances in a row
+            (:class:`~nvc_pin.controllers.NVC`); ``step_memory=False`` is Algorithm I verbatim.
     """
 
     Q_paper: tuple = (2e4, 0.0, 3e4, 0.0)
@@ -46,6 +47,7 @@ class CartPoleParams:
     k: float = 0.5
     max_backtracks: int = 12
     step_memory: bool = True
+    grow_after: int = 0
 
     def as_dict(self) -> dict:
         """JSON-ready parameters."""
@@ -78,7 +80,7 @@ def cartpole_nvc(params: CartPoleParams | None = None, **overrides) -> NVC:
     p = params or CartPoleParams()
     problem = cartpole_problem(p)
     kw = dict(R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks, u_min=-p.u_max, u_max=p.u_max,
-              step_memory=p.step_memory)
+              step_memory=p.step_memory, grow_after=p.grow_after)
     kw.update(overrides)
     return NVC(problem, **kw)
 

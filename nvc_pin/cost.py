@@ -7,6 +7,10 @@ with the tangent-space error ``e = x (-) x_goal`` (``pin.difference`` on ``q``),
 continuous joint's angle error wraps by itself. ``Q`` and ``P`` are (2nv x 2nv) on the
 tangent ordering ``(dq, dv)``; ``R_u`` (nu x nu) is optional (0 in the paper's NVC,
 used by steepest descent (14)).
+
+When the compiled loops are available (:mod:`nvc_pin.native`), ``J`` and its gradient are
+computed in one compiled pass over the trajectory (the same formulas, equal to rounding);
+``NVC_PIN_NATIVE=0`` keeps the numpy path.
 """
 
 from __future__ import annotations
@@ -48,6 +52,23 @@ class QuadraticCost:
             self.R_u = None
         self.x_goal = robot.neutral_state() if x_goal is None else robot.validate_state(x_goal, "x_goal")
         self._Q_diag = np.diag(self.Q).copy() if np.count_nonzero(self.Q - np.diag(np.diag(self.Q))) == 0 else None
+        self._diag = bool(self._Q_diag is not None and np.count_nonzero(self.P - np.diag(np.diag(self.P))) == 0)
+        from . import native
+
+        self._native = native.load()
+        m = self.manifold
+        self._idx = tuple(np.ascontiguousarray(a, dtype=np.int32) for a in (m._lin_q, m._lin_v, m._so2_q, m._so2_v))
+        self._no_grad = np.zeros((0, ndx))
+
+    def _state_cost(self, X: np.ndarray, dt: float, G: np.ndarray | None) -> float:
+        """Compiled state part of ``J`` (and ``G`` when given); see :meth:`total_and_gradients`."""
+        return self._native.state_cost(
+            self.robot.model, X, self.x_goal, self.Q, self.P, dt, self._diag, self.manifold.is_flat, *self._idx,
+            G is not None, self._no_grad if G is None else G,
+        )
+
+    def _use_native(self, X: np.ndarray) -> bool:
+        return self._native is not None and X.dtype == np.float64 and X.flags.c_contiguous
 
     def errors(self, X: np.ndarray) -> np.ndarray:
         """Tangent errors ``X[k] (-) x_goal``, (K, 2nv)."""
@@ -66,6 +87,11 @@ class QuadraticCost:
 
     def total(self, X: np.ndarray, U: np.ndarray, dt: float) -> float:
         """``J`` of a trajectory ``X`` (N+1, nx) under ``U`` (N, nu)."""
+        if self._use_native(X):
+            J = self._state_cost(X, dt, None)
+            if self.R_u is not None:
+                J += 0.5 * dt * float(np.einsum("ki,ij,kj->", U, self.R_u, U))
+            return J
         E = self.errors(X)
         run = 0.5 * float(np.einsum("ki,ki->", E[:-1], self._weighted(E[:-1])))
         if self.R_u is not None:
@@ -76,6 +102,15 @@ class QuadraticCost:
     def total_and_gradients(self, X: np.ndarray, U: np.ndarray, dt: float):
         """``(J, Gx, Gu)``: ``Gx[k] = dJ/dx_k`` on the tangent space (N+1, 2nv) holding
         ``dt grad l`` for ``k < N`` and ``grad m`` at ``N``; ``Gu[k] = dt R_u u_k`` or ``None``."""
+        if self._use_native(X):
+            Gx = np.empty((X.shape[0], self.robot.ndx))
+            J = self._state_cost(X, dt, Gx)
+            Gu = None
+            if self.R_u is not None:
+                RU = U @ self.R_u
+                J += 0.5 * dt * float(np.einsum("ki,ki->", U, RU))
+                Gu = dt * RU
+            return J, Gx, Gu
         E = self.errors(X)
         WE = self._weighted(E[:-1])
         J = 0.5 * dt * float(np.einsum("ki,ki->", E[:-1], WE))

@@ -101,3 +101,7 @@ class SimulationDiverged(NvcError):
 
 class VisualizationError(NvcError):
     """A Meshcat server, recording or plot could not be made from the given inputs."""
+
+
+class PeerError(NvcError):
+    """An optional peer benchmark (e.g. Crocoddyl in its own interpreter) failed."""

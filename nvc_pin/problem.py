@@ -189,8 +189,14 @@ class ControlProblem:
     def _adjoint(self, x0: np.ndarray, U: np.ndarray) -> AdjointSolution:
         X, Fx, Fu = self.discretization.rollout_jacobians(x0, U)
         J, Gx, Gu = self.cost_model.total_and_gradients(X, U, self.dt)
-        rho = self._costates.solve(Fx, Gx)
-        grad = np.einsum("kij,ki->kj", Fu, rho[1:])
+        native = self._costates.native
+        if native is not None:  # costates and F_u^T rho in one compiled pass
+            n, nu = Fx.shape[1], Fu.shape[2]
+            rho, grad = self._costates._rho, np.empty((self.N, nu))
+            native.costates_gradient(Fx.reshape(-1, n), Fu.reshape(-1, nu), np.ascontiguousarray(Gx), rho, grad)
+        else:
+            rho = self._costates.solve(Fx, Gx)
+            grad = np.einsum("kij,ki->kj", Fu, rho[1:])
         p = grad / self.dt
         if Gu is not None:
             grad = grad + Gu

@@ -73,3 +73,34 @@ def test_user_errors_are_one_line(argv, fragment):
     lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
     assert len(lines) == 1 and "Traceback" not in proc.stderr
     assert fragment in lines[0]
+
+
+def test_bench_cartpole_writes_its_table(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "cartpole", "--duration", "0.1", "--rounds", "1", "--no-crocoddyl", "--json", str(out),
+                 "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "NVC" in text and "iLQR" in text and "floor" in text
+    res = json.loads(out.read_text())
+    assert set(res["controllers"]) == {"nvc", "ilqr"}
+    for row in res["controllers"].values():
+        assert row["median_ms"] > 0 and len(row["round_medians_ms"]) == 1
+    assert res["ratios"]["ilqr/nvc"] > 0 and res["floor_python_ms"] > 0
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["bench", "cartpole", "--rounds", "0"], "--rounds"),
+        (["bench", "cartpole", "--crocoddyl-python", "/nonexistent/python"], "crocoddyl-python"),
+        (["bench", "cartpole", "--controllers", "nvc,foo"], "controllers"),
+        (["bench", "cartpole", "--duration", "-1"], "duration"),
+    ],
+)
+def test_bench_user_errors_are_one_line(argv, fragment):
+    proc = subprocess.run([sys.executable, "-m", "nvc_pin.cli", *argv, "--quiet"], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 2
+    lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert fragment in lines[0]

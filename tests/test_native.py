@@ -73,3 +73,51 @@ def test_native_costates_equal_banded_solve(native_module):
         ref[k] = Fx[k].T @ ref[k + 1] + G[k]
     assert np.abs(a - ref).max() <= 1e-13 * np.abs(ref).max()
     assert np.abs(b - ref).max() <= 1e-13 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("name", ROBOT_NAMES)
+@pytest.mark.parametrize("full_Q", [False, True])
+def test_native_cost_equals_numpy_cost(native_module, name, full_Q):
+    """J and its tangent gradient from the compiled pass equal the numpy formulas (flat
+    models: the same atan2 errors; floating bases: pinocchio::difference / dDifference)."""
+    from nvc_pin.cost import QuadraticCost
+
+    robot = load_robot(name)
+    rng = np.random.default_rng(11)
+    S = StateManifold(robot)
+    n = robot.ndx
+    A = rng.normal(size=(n, n))
+    Q = A @ A.T if full_Q else rng.uniform(0.5, 3.0, n)
+    X = np.array([S.random_state(rng, 0.5) for _ in range(21)])
+    U = rng.normal(size=(20, robot.nu))
+    fast = QuadraticCost(robot, Q, x_goal=S.random_state(rng, 0.5), P=2.0, R_u=0.3)
+    slow = QuadraticCost(robot, Q, x_goal=fast.x_goal, P=2.0, R_u=0.3)
+    slow._native = None
+    J1, G1, Gu1 = fast.total_and_gradients(X, U, 0.01)
+    J2, G2, Gu2 = slow.total_and_gradients(X, U, 0.01)
+    assert abs(J1 - J2) <= 1e-13 * abs(J2)
+    assert abs(fast.total(X, U, 0.01) - J2) <= 1e-13 * abs(J2)
+    assert np.abs(G1 - G2).max() <= 1e-13 * np.abs(G2).max()
+    assert np.array_equal(Gu1, Gu2)
+    X_bad = X.copy()
+    X_bad[5, robot.nq] = np.nan
+    assert fast.total(X_bad, U, 0.01) == np.inf  # a non-finite trajectory costs +inf
+
+
+def test_native_costates_gradient_equals_loop(native_module):
+    rng = np.random.default_rng(6)
+    N, n, nu = 40, 6, 2
+    Fx = np.eye(n) + 0.05 * rng.normal(size=(N, n, n))
+    Fu = rng.normal(size=(N, n, nu))
+    G = rng.normal(size=(N + 1, n))
+    rho, grad = np.zeros((N + 1, n)), np.zeros((N, nu))
+    native_module.costates_gradient(Fx.reshape(N * n, n), Fu.reshape(N * n, nu), G, rho, grad)
+    ref = np.zeros((N + 1, n))
+    ref[N] = G[N]
+    for k in range(N - 1, -1, -1):
+        ref[k] = Fx[k].T @ ref[k + 1] + G[k]
+    assert np.abs(rho - ref).max() <= 1e-13 * np.abs(ref).max()
+    g_ref = np.einsum("kij,ki->kj", Fu, ref[1:])
+    assert np.abs(grad - g_ref).max() <= 1e-13 * np.abs(g_ref).max()
+    with pytest.raises(ValueError, match="shapes"):
+        native_module.costates_gradient(Fx.reshape(N * n, n), Fu.reshape(N * n, nu), G, rho[:-1], grad)

@@ -192,3 +192,32 @@ def test_cartpole_inverts_from_hanging(u_max, duration):
     assert outcome["success"], outcome
     assert np.abs(result.controls).max() <= u_max + 1e-12
     assert np.abs(result.controls).max() > 0.9 * u_max  # the limit was needed
+
+
+@pytest.mark.parametrize("grow_after", [0, 1, 3])
+def test_step_memory_starts_where_documented(grow_after):
+    """With ``step_memory`` each line search starts at the last accepted beta, or one
+    step longer once ``grow_after`` line searches in a row accepted their first try."""
+    ctl = cartpole_nvc(CartPoleParams(), grow_after=grow_after)
+    disc = ctl.problem.discretization
+    x = initial_state(ctl.problem.robot, np.pi)
+    beta_prev, streak, checked = 0, 0, 0
+    for i in range(120):
+        u = ctl(i * ctl.dt, x)
+        info = ctl.last_info
+        if "beta0" in info.extra:
+            want = max(0, beta_prev - 1) if streak >= grow_after else beta_prev
+            assert info.extra["beta0"] == want
+            checked += 1
+            if info.backtracks >= 0 and info.accepted:
+                streak = streak + 1 if info.backtracks == want else 0
+                beta_prev = info.backtracks
+        x = disc.step(x, u)
+    assert checked > 100
+
+
+def test_grow_after_must_be_a_count():
+    from nvc_pin.exceptions import InvalidParameter
+
+    with pytest.raises(InvalidParameter, match="grow_after"):
+        cartpole_nvc(CartPoleParams(), grow_after=-1)

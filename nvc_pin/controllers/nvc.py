@@ -47,9 +47,13 @@ class NVC(RecedingHorizonController):
         dJ_min: required decrease ``J(v) - J(u)`` [cost], >= 0.
         iterations: NVC iterations per control step.
         qp_solver: qpsolvers backend of ``saturation="qp"``.
-        step_memory: start each line search at ``beta = max(0, beta_prev - 1)`` instead of
-            Algorithm I's ``beta = 0`` (``beta_prev``: the last accepted one): fewer cost
-            evaluations when the full step is usually too long; still only decreases accepted.
+        step_memory: start each line search at the last accepted ``beta_prev`` instead of
+            Algorithm I's ``beta = 0``, and at ``beta_prev - 1`` (one step longer) once
+            ``grow_after`` consecutive line searches accepted their first candidate: fewer
+            cost evaluations when the full step is usually too long; the acceptance test is
+            Algorithm I's, so still only decreases are accepted.
+        grow_after: see ``step_memory``; ``0`` always tries one step longer than the last
+            accepted one.
         converged_tol: skip the line search when the predicted first-order decrease of the
             full step is below ``converged_tol * J`` (nothing measurable to gain).
     """
@@ -73,6 +77,7 @@ class NVC(RecedingHorizonController):
         qp_solver: str = "proxqp",
         converged_tol: float = 1e-12,
         step_memory: bool = False,
+        grow_after: int = 0,
         U_init: npt.ArrayLike | None = None,
     ):
         nu = problem.robot.nu
@@ -93,7 +98,9 @@ class NVC(RecedingHorizonController):
         self.qp_solver = qp_solver
         self.converged_tol = positive_float(converged_tol, "converged_tol", allow_zero=True)
         self.step_memory = bool(step_memory)
+        self.grow_after = check_count("grow_after", grow_after, 0)
         self._beta_prev = 0
+        self._first_try_streak = 0
         super().__init__(problem, u_min, u_max, U_init)
         self._qp = None
         if saturation == "qp":
@@ -106,6 +113,7 @@ class NVC(RecedingHorizonController):
         """Forget the plan and the step memory."""
         super().reset()
         self._beta_prev = 0
+        self._first_try_streak = 0
 
     def alpha_d(self, J: float, p: np.ndarray, V: np.ndarray) -> np.ndarray:
         """Desired sensitivity per step (N,): ``-gamma J`` or eq. (16)."""
@@ -158,11 +166,16 @@ class NVC(RecedingHorizonController):
                 info.J = sol.J
                 info.status = "converged" if not info.accepted else "ok"
                 break
-            beta0 = max(0, self._beta_prev - 1) if self.step_memory else 0
+            beta0 = 0
+            if self.step_memory:
+                grow = self._first_try_streak >= self.grow_after
+                beta0 = max(0, self._beta_prev - 1) if grow else self._beta_prev
+            info.extra["beta0"] = beta0
             U_new, J_new, beta = self.line_search(
                 x0, Uc, sol.J, lambda s, sat=sat, Uc=Uc, w=w, lo=lo, hi=hi: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks, self.dJ_min, beta0
             )
             if self.step_memory and beta >= 0:
+                self._first_try_streak = self._first_try_streak + 1 if beta == beta0 else 0
                 self._beta_prev = beta
             info.extra["evaluations"] = info.extra.get("evaluations", 0) + self.evaluations
             info.iterations = it + 1

@@ -19,7 +19,7 @@ import os
 import subprocess
 import sys
 import sysconfig
-from functools import lru_cache
+from functools import cache
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 #: Pinocchio's exported compile definitions (its CMake config): the joint variant needs them
@@ -65,7 +65,7 @@ def _build(source: str, target: str, prefix: str) -> None:
     os.replace(target + ".tmp", target)
 
 
-@lru_cache(maxsize=None)
+@cache
 def load(name: str = "euler_sweeps"):
     """The compiled module ``_nvc_<name>`` from ``<name>.cpp``, or ``None`` (see
     :func:`status` for the reason)."""

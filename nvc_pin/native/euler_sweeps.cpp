@@ -12,6 +12,9 @@
 #include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 
+#include <cmath>
+#include <limits>
+
 namespace bp = boost::python;
 using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using pinocchio::Data;
@@ -102,6 +105,84 @@ void costates(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<const RowMat>
     rho.row(k).noalias() = G.row(k) + rho.row(k + 1) * Fx.middleRows(k * n, n);
 }
 
+
+// Quadratic state cost of (2) sampled on the grid and its tangent gradient:
+//   e_k = X[k] (-) xg,  J = dt sum_{k<N} 1/2 e_k^T Q e_k + 1/2 e_N^T P e_N,
+//   G[k] = dt D_k^T Q e_k (k < N), G[N] = D_N^T P e_N,  D_k = d(e_k)/d(x_k) on the tangent space.
+// Flat models (the Python flat path's formulas, so both agree to rounding): q entries listed in
+// lin_q/lin_v subtract; SO(2) pairs (cos, sin) at so2_q give atan2(cg s - sg c, cg c + sg s) at
+// so2_v; D = I. Other models: pinocchio::difference and dDifference (ARG1). Q, P (n, n); with
+// diag the off-diagonal entries are ignored. G (N+1, n) is written when grad. Returns J
+// (+inf when X or J is not finite).
+double state_cost(const Model& m, Eigen::Ref<const RowMat> X, const Eigen::VectorXd& xg,
+                  const Eigen::Ref<const RowMat>& Q, const Eigen::Ref<const RowMat>& P, double dt, bool diag,
+                  bool flat, const Eigen::VectorXi& lin_q, const Eigen::VectorXi& lin_v, const Eigen::VectorXi& so2_q,
+                  const Eigen::VectorXi& so2_v, bool grad, Eigen::Ref<RowMat> G) {
+  const Eigen::Index nq = m.nq, nv = m.nv, n = 2 * nv, N = X.rows() - 1;
+  check(X.cols() == nq + nv && xg.size() == nq + nv && N >= 0, "state_cost: inconsistent state shapes");
+  check(Q.rows() == n && Q.cols() == n && P.rows() == n && P.cols() == n, "state_cost: Q and P must be (2nv, 2nv)");
+  check(!grad || (G.rows() == N + 1 && G.cols() == n), "state_cost: G must be (N+1, 2nv)");
+  check(lin_q.size() == lin_v.size() && so2_q.size() == so2_v.size(), "state_cost: index lists");
+  Eigen::VectorXd e(n), we(n), qg = xg.head(nq);
+  Eigen::MatrixXd D(nv, nv);
+  double run = 0.0, J = 0.0;
+  for (Eigen::Index k = 0; k <= N; ++k) {
+    auto x = X.row(k);
+    e.tail(nv) = (x.segment(nq, nv) - xg.tail(nv).transpose()).transpose();
+    if (flat) {
+      for (Eigen::Index i = 0; i < lin_q.size(); ++i) e[lin_v[i]] = x[lin_q[i]] - xg[lin_q[i]];
+      for (Eigen::Index i = 0; i < so2_q.size(); ++i) {
+        const int j = so2_q[i];
+        const double c = x[j], s = x[j + 1], cg = xg[j], sg = xg[j + 1];
+        e[so2_v[i]] = std::atan2(cg * s - sg * c, cg * c + sg * s);
+      }
+    } else {
+      Eigen::VectorXd qk = x.head(nq).transpose();
+      Eigen::VectorXd dq(nv);
+      pinocchio::difference(m, qg, qk, dq);
+      e.head(nv) = dq;
+    }
+    const auto& W = (k < N) ? Q : P;
+    if (diag)
+      we = W.diagonal().cwiseProduct(e);
+    else
+      we.noalias() = W * e;
+    const double quad = 0.5 * e.dot(we);
+    if (k < N)
+      run += quad;
+    else
+      J = dt * run + quad;
+    if (grad) {
+      if (k < N) we *= dt;
+      if (flat) {
+        G.row(k) = we.transpose();
+      } else {
+        Eigen::VectorXd qk = x.head(nq).transpose();
+        D.setZero();
+        pinocchio::dDifference(m, qg, qk, D, pinocchio::ARG1);
+        G.row(k).head(nv).noalias() = (D.transpose() * we.head(nv)).transpose();
+        G.row(k).tail(nv) = we.tail(nv).transpose();
+      }
+    }
+  }
+  return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
+}
+
+// Costates and the control gradient in one pass: rho as in costates(), and
+// grad[k] = Fu[k]^T rho[k+1] (N, nu), with Fu (N*n, nu).
+void costates_gradient(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<const RowMat>& Fu,
+                       const Eigen::Ref<const RowMat>& G, Eigen::Ref<RowMat> rho, Eigen::Ref<RowMat> grad) {
+  const Eigen::Index n = G.cols(), N = G.rows() - 1, nu = Fu.cols();
+  check(Fx.rows() == N * n && Fx.cols() == n && Fu.rows() == N * n && rho.rows() == N + 1 && rho.cols() == n &&
+            grad.rows() == N && grad.cols() == nu,
+        "costates_gradient: shapes");
+  rho.row(N) = G.row(N);
+  for (Eigen::Index k = N - 1; k >= 0; --k) {
+    grad.row(k).noalias() = rho.row(k + 1) * Fu.middleRows(k * n, n);
+    rho.row(k).noalias() = G.row(k) + rho.row(k + 1) * Fx.middleRows(k * n, n);
+  }
+}
+
 BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
   eigenpy::enableEigenPy();
   eigenpy::enableEigenPySpecific<RowMat>();
@@ -110,4 +191,10 @@ BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
           (bp::arg("model"), bp::arg("data"), bp::arg("tau"), bp::arg("B"), bp::arg("dt"), bp::arg("start"),
            bp::arg("X"), bp::arg("Fx"), bp::arg("Fu"), bp::arg("flat")));
   bp::def("costates", &costates, (bp::arg("Fx"), bp::arg("G"), bp::arg("rho")));
+  bp::def("state_cost", &state_cost,
+          (bp::arg("model"), bp::arg("X"), bp::arg("x_goal"), bp::arg("Q"), bp::arg("P"), bp::arg("dt"),
+           bp::arg("diag"), bp::arg("flat"), bp::arg("lin_q"), bp::arg("lin_v"), bp::arg("so2_q"), bp::arg("so2_v"),
+           bp::arg("grad"), bp::arg("G")));
+  bp::def("costates_gradient", &costates_gradient,
+          (bp::arg("Fx"), bp::arg("Fu"), bp::arg("G"), bp::arg("rho"), bp::arg("grad")));
 }

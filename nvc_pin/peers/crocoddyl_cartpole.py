@@ -55,6 +55,7 @@ Crocoddyl 3.2.1 facts found on the way (checked in this venv):
 
 Usage (from the repo root):
     /work/venv-croc/bin/python benchmarks/peer_crocoddyl.py [urdf] [--duration 15] [--json out.json]
+    (``nvc-pin bench cartpole --crocoddyl-python /work/venv-croc/bin/python`` runs it beside NVC)
 """
 from __future__ import annotations
 
@@ -72,7 +73,7 @@ import crocoddyl
 import numpy as np
 import pinocchio as pin
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parent.parent.parent  # the nvc_pin repository (for urdf/)
 DT = 0.005  # s, integration step = control period ts
 HORIZON = 2.2  # s
 N = int(round(HORIZON / DT))  # 440 nodes
@@ -393,6 +394,7 @@ def main(argv=None) -> int:
     ap.add_argument("--unlimited-maxiter", type=int, default=50, help="iterations per step, reference run")
     ap.add_argument("--unlimited-repeats", type=int, default=1)
     ap.add_argument("--unlimited-warm-start", default="stdvec", choices=WARM_STARTS)
+    ap.add_argument("--no-unlimited", action="store_true", help="skip the iterated-to-convergence reference run")
     ap.add_argument("--nthreads", type=int, default=None,
                     help="ShootingProblem.nthreads (default: Crocoddyl's, 2 here); 1 is the single-core "
                          "comparison and far more robust on a loaded machine (setting it prints a "
@@ -434,9 +436,10 @@ def main(argv=None) -> int:
         for w in args.warm_starts:
             cases.append(run_case(model, u, args.duration, w, 1, args.repeats, args.nthreads))
             _print_row(cases[-1], header=len(cases) == 1)
-        cases.append(run_case(model, u, args.duration, args.unlimited_warm_start, args.unlimited_maxiter,
-                              args.unlimited_repeats, args.nthreads))
-        _print_row(cases[-1])
+        if not args.no_unlimited:
+            cases.append(run_case(model, u, args.duration, args.unlimited_warm_start, args.unlimited_maxiter,
+                                  args.unlimited_repeats, args.nthreads))
+            _print_row(cases[-1])
     # the warm starts that should give the same closed loop: compare trajectories (max abs, state units)
     for c in cases:
         twins = [d for d in cases if d["u_max_N"] == c["u_max_N"] and d["warm_start"] == "rollout"

@@ -1,0 +1,290 @@
+"""Benchmarks behind ``nvc-pin bench``: tables of medians measured in one run.
+
+``cartpole``: the Table II cart-pole (N = 440, dt = ts = 5 ms, |u| <= 20 N) in closed loop
+from theta0 = pi, one iteration per control step, for NVC, our iLQR ("limited") and, when
+an interpreter with Crocoddyl is given, Crocoddyl's BoxFDDP MPC with its best warm start
+(:mod:`nvc_pin.peers`). The controllers run in alternating rounds so that a change of the
+machine's load hits all of them alike; each round's median per control step is recorded,
+and the table gives the median over rounds and the median of the per-round ratios. Beside
+them: the floors, one rollout plus one derivative sweep of the horizon with bare Pinocchio
+calls in a Python loop, and Crocoddyl's ``ShootingProblem.calc + calcDiff`` (C++).
+
+``scaling``: time per NVC iteration against the horizon N and against model size nv, each
+beside the bare-Pinocchio floor of the same horizon.
+
+Times are wall-clock [ms]; these machines are noisy, so quote ratios from one run.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import InvalidParameter, PeerError
+
+#: environment variable naming a Python interpreter that has Crocoddyl (optional peer)
+CROCODDYL_PYTHON_ENV = "NVC_PIN_CROCODDYL_PYTHON"
+
+
+def machine_line() -> str:
+    """One line: date, processor, cores, load average, Pinocchio, native status."""
+    from . import native
+
+    nat = "yes" if native.load() is not None else native.status()["reason"]
+    load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    return (f"{datetime.datetime.now().isoformat(timespec='seconds')}, {platform.processor() or platform.machine()}, "
+            f"{os.cpu_count()} cores, load average {load}, pin {pin.__version__}, native loops: {nat}")
+
+
+def median_ms(f, repeats: int, warmup: int = 1) -> float:
+    """Median wall time of ``f()`` [ms] over ``repeats`` calls, after ``warmup`` calls."""
+    for _ in range(warmup):
+        f()
+    ts = np.empty(repeats)
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        f()
+        ts[i] = time.perf_counter() - t0
+    return 1e3 * float(np.median(ts))
+
+
+# ------------------------------------------------------------------ floors
+def python_floor_ms(robot, x0: np.ndarray, U: np.ndarray, dt: float, repeats: int) -> float:
+    """One rollout (``pin.aba`` + ``pin.integrate`` per step) plus one derivative sweep
+    (``pin.computeABADerivatives`` + ``pin.integrate``) of ``len(U)`` steps in a tight
+    Python loop [ms]: what any Python controller that rolls out and differentiates pays."""
+    model, data = robot.model, robot.model.createData()
+    tau = U @ robot.actuation.T
+    nq = robot.nq
+
+    def sweeps():
+        q, v = x0[:nq].copy(), x0[nq:].copy()
+        for k in range(U.shape[0]):
+            v = v + dt * pin.aba(model, data, q, v, tau[k])
+            q = pin.integrate(model, q, dt * v)
+        q, v = x0[:nq].copy(), x0[nq:].copy()
+        for k in range(U.shape[0]):
+            pin.computeABADerivatives(model, data, q, v, tau[k])
+            v = v + dt * data.ddq
+            q = pin.integrate(model, q, dt * v)
+
+    return median_ms(sweeps, repeats)
+
+
+# ------------------------------------------------------------- cart-pole
+def cartpole_update_ms(name: str, duration: float, u_max: float = 20.0) -> dict:
+    """Closed loop of controller ``name`` (``"nvc"`` or ``"ilqr"``) on Table II from
+    theta0 = pi for ``duration`` [s]: per-update median / p90 [ms] and whether it inverted."""
+    from .cartpole import CartPoleParams, initial_state, inversion_outcome
+    from .experiments.common import make_cartpole_controller
+    from .simulate import simulate
+
+    p = CartPoleParams(u_max=u_max)
+    ctl = make_cartpole_controller(name, p)
+    x0 = initial_state(ctl.problem.robot, np.pi)
+    res = simulate(ctl, x0, duration, progress=False)
+    c = 1e3 * res.compute_times
+    out = inversion_outcome(res) if duration >= 2.0 else {"success": None, "converged_at": None}
+    return {"median_ms": float(np.median(c)), "p90_ms": float(np.percentile(c, 90)), "steps": int(c.size),
+            "inverted": out["success"], "converged_at": out["converged_at"]}
+
+
+def crocoddyl_python(explicit: str | None = None) -> str | None:
+    """The interpreter that runs the Crocoddyl peer: ``explicit``, else ``$NVC_PIN_CROCODDYL_PYTHON``,
+    else this one if it imports ``crocoddyl``; ``None`` when there is none."""
+    path = explicit or os.environ.get(CROCODDYL_PYTHON_ENV)
+    if path:
+        if not (os.path.isfile(path) and os.access(path, os.X_OK)):
+            raise InvalidParameter("crocoddyl-python", path, "the path of a Python interpreter that has crocoddyl")
+        return path
+    try:
+        import crocoddyl  # noqa: F401
+    except ImportError:
+        return None
+    return sys.executable
+
+
+def crocoddyl_round(python: str, duration: float, u_max: float = 20.0) -> dict:
+    """One closed loop of the Crocoddyl peer (BoxFDDP, 1 iteration per step, ``stdvec``
+    warm start, one thread) in a subprocess; its own per-step medians and floor [ms]."""
+    from .peers import CROCODDYL_CARTPOLE
+    from .robots import project_urdf
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "croc.json")
+        cmd = [python, CROCODDYL_CARTPOLE, str(project_urdf("cartpole")), "--nthreads", "1", "--umax", str(u_max),
+               "--warm-starts", "stdvec", "--repeats", "1", "--no-unlimited", "--duration", str(duration),
+               "--json", out]
+        env = dict(os.environ, OMP_NUM_THREADS="1")
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600)
+        if proc.returncode != 0:
+            tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+            raise PeerError(f"the Crocoddyl peer failed ({python}): {tail}")
+        with open(out, encoding="utf-8") as fh:
+            info = json.load(fh)
+    case = info["cases"][0]
+    fl = info["floor"][str(u_max)]
+    return {"median_ms": case["total"]["median_ms"], "p90_ms": case["total"]["p90_ms"],
+            "solve_median_ms": case["solve"]["median_ms"], "inverted": case["inverted"],
+            "converged_at": case["t_inverted_s"], "floor_calc_calcDiff_ms": fl["calc_calcDiff_median_ms"],
+            "versions": info["versions"]}
+
+
+def bench_cartpole(duration: float = 6.0, rounds: int = 3, controllers=("nvc", "ilqr"),
+                   croc_python: str | None = None, repeats: int = 100, progress: bool = True) -> dict:
+    """The cart-pole comparison (see the module docstring); a JSON-ready dict."""
+    from .cartpole import CartPoleParams, cartpole_nvc, initial_state
+
+    if rounds < 1:
+        raise InvalidParameter("rounds", rounds, "an integer >= 1")
+    if not duration > 0:
+        raise InvalidParameter("duration", duration, "a time > 0 [s]")
+    names = list(controllers) + (["crocoddyl"] if croc_python else [])
+    per_round: dict[str, list[dict]] = {n: [] for n in names}
+    floors = []
+    p = CartPoleParams()
+    ctl = cartpole_nvc(p)
+    robot, N, dt = ctl.problem.robot, ctl.problem.N, ctl.problem.dt
+    x0 = initial_state(robot, np.pi)
+    U = np.zeros((N, robot.nu))
+    for r in range(rounds):
+        for n in names:
+            if progress:
+                print(f"  round {r + 1}/{rounds}: {n} ...", file=sys.stderr, flush=True)
+            res = crocoddyl_round(croc_python, duration) if n == "crocoddyl" else cartpole_update_ms(n, duration)
+            per_round[n].append(res)
+        floors.append(python_floor_ms(robot, x0, U, dt, max(5, repeats // 5)))
+    rows = {}
+    for n in names:
+        meds = [r["median_ms"] for r in per_round[n]]
+        rows[n] = {"median_ms": float(np.median(meds)), "round_medians_ms": meds,
+                   "p90_ms": float(np.median([r["p90_ms"] for r in per_round[n]])),
+                   "inverted": per_round[n][0]["inverted"], "converged_at": per_round[n][0]["converged_at"]}
+    ratios = {}
+    if "nvc" in names:
+        for n in names:
+            if n != "nvc":
+                ratios[f"{n}/nvc"] = float(np.median([a["median_ms"] / b["median_ms"]
+                                                      for a, b in zip(per_round[n], per_round["nvc"])]))
+    out = {"machine": machine_line(), "problem": {"N": N, "dt_s": dt, "u_max_N": p.u_max, "duration_s": duration},
+           "rounds": rounds, "controllers": rows, "ratios": ratios,
+           "floor_python_ms": float(np.median(floors))}
+    if croc_python:
+        out["floor_crocoddyl_calc_calcDiff_ms"] = float(np.median(
+            [r["floor_calc_calcDiff_ms"] for r in per_round["crocoddyl"]]))
+        out["crocoddyl_versions"] = per_round["crocoddyl"][0]["versions"]
+    return out
+
+
+def format_cartpole(res: dict) -> str:
+    """The table of :func:`bench_cartpole`."""
+    pr = res["problem"]
+    lines = [f"nvc-pin bench cartpole: {res['machine']}",
+             f"Table II cart-pole, N = {pr['N']}, dt = {pr['dt_s']} s, |u| <= {pr['u_max_N']} N, "
+             f"{pr['duration_s']} s closed loop from theta0 = pi, 1 iteration per control step, "
+             f"{res['rounds']} alternating rounds",
+             f"{'per control update':34s} {'median [ms]':>12s} {'p90 [ms]':>9s} {'rounds [ms]':>24s} {'inverted':>9s}"]
+    label = {"nvc": "NVC (eq. 8, Algorithm I)", "ilqr": "iLQR limited (ours)",
+             "crocoddyl": "Crocoddyl BoxFDDP MPC (C++)"}
+    for n, row in res["controllers"].items():
+        rounds = " ".join(f"{m:.2f}" for m in row["round_medians_ms"])
+        inv = "-" if row["inverted"] is None else ("yes" if row["inverted"] else "no")
+        lines.append(f"{label.get(n, n):34s} {row['median_ms']:12.3f} {row['p90_ms']:9.3f} {rounds:>24s} {inv:>9s}")
+    lines.append(f"{'floor: rollout + sweep, Python':34s} {res['floor_python_ms']:12.3f}")
+    if "floor_crocoddyl_calc_calcDiff_ms" in res:
+        lines.append(f"{'floor: Crocoddyl calc + calcDiff':34s} {res['floor_crocoddyl_calc_calcDiff_ms']:12.3f}")
+    for k, v in res["ratios"].items():
+        lines.append(f"ratio {k} (median of per-round ratios): {v:.2f}")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------- scaling
+def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, native: bool = True) -> tuple[float, float]:
+    """``(NVC iteration, Python floor)`` [ms] on a random goal-reaching problem of ``N`` steps.
+
+    One NVC iteration = one derivative sweep + discrete adjoint + eq. (8) + one line-search
+    cost evaluation (a tiny ``gamma`` makes the full step acceptable, so every iteration
+    does the same work)."""
+    from .controllers import NVC
+    from .cost import QuadraticCost
+    from .discretization import SemiImplicitEuler
+    from .manifold import StateManifold
+    from .problem import ControlProblem
+
+    rng = np.random.default_rng(0)
+    S = StateManifold(robot)
+    cost = QuadraticCost(robot, Q=1.0, x_goal=S.random_state(rng, 0.0), P=1.0)
+    if not native:
+        cost._native = None
+    disc = SemiImplicitEuler(robot, dt, native=native)
+    problem = ControlProblem(robot, cost, N * dt, dt, discretization=disc)
+    ctl = NVC(problem, R=1.0, gamma=1e-9, max_backtracks=0)
+    x0 = S.random_state(rng, 0.1)
+    V = np.zeros((N, robot.nu))
+    t_it = median_ms(lambda: ctl.improve(x0, V), repeats)
+    return t_it, python_floor_ms(robot, x0, V, dt, max(3, repeats // 2))
+
+
+SCALING_ROBOTS = ("cartpole", "biped3link", "ur5", "panda", "talos_arm", "solo12", "talos")
+
+
+def _scaling_robot(name: str):
+    from .robot import Robot
+    from .robots import project_urdf
+
+    if name == "cartpole":
+        return Robot.from_urdf(project_urdf("cartpole"), ["slider"])
+    if name == "biped3link":
+        from . import biped
+
+        return biped.make_robot()
+    return Robot.from_example_robot_data(name, load_visuals=False)
+
+
+def bench_scaling(repeats: int = 20, horizons=(100, 200, 440, 1000, 2000), robots=SCALING_ROBOTS,
+                  python_path: bool = True) -> dict:
+    """NVC per iteration against N (cart-pole, dt = 5 ms) and against nv (N = 200, dt = 10 ms)."""
+    cart = _scaling_robot("cartpole")
+    by_n = []
+    for N in horizons:
+        t, fl = nvc_iteration_ms(cart, N, 0.005, repeats)
+        row = {"N": N, "nvc_ms": t, "floor_ms": fl, "ratio": t / fl, "us_per_step": 1e3 * t / N}
+        if python_path:
+            row["nvc_python_ms"] = nvc_iteration_ms(cart, N, 0.005, max(3, repeats // 4), native=False)[0]
+        by_n.append(row)
+    by_model = []
+    for name in robots:
+        robot = _scaling_robot(name)
+        t, fl = nvc_iteration_ms(robot, 200, 0.01, max(3, repeats // 2))
+        by_model.append({"robot": name, "nv": robot.nv, "nvc_ms": t, "floor_ms": fl, "ratio": t / fl})
+    slope = np.polyfit([r["N"] for r in by_n], [r["nvc_ms"] for r in by_n], 1)
+    return {"machine": machine_line(), "by_horizon": by_n, "by_model": by_model,
+            "linear_fit_ms": {"per_step_us": 1e3 * float(slope[0]), "offset_ms": float(slope[1])}}
+
+
+def format_scaling(res: dict) -> str:
+    """The two tables of :func:`bench_scaling`."""
+    lines = [f"nvc-pin bench scaling: {res['machine']}",
+             "A. cart-pole, dt = 0.005 s: time per NVC iteration against N"]
+    py = "nvc_python_ms" in res["by_horizon"][0]
+    lines.append(f"{'N':>6s} {'NVC [ms]':>10s}" + (f" {'NVC py [ms]':>12s}" if py else "")
+                 + f" {'floor [ms]':>11s} {'NVC/floor':>10s} {'us/step':>8s}")
+    for r in res["by_horizon"]:
+        lines.append(f"{r['N']:6d} {r['nvc_ms']:10.3f}" + (f" {r['nvc_python_ms']:12.3f}" if py else "")
+                     + f" {r['floor_ms']:11.3f} {r['ratio']:10.2f} {r['us_per_step']:8.2f}")
+    fit = res["linear_fit_ms"]
+    lines.append(f"linear fit: {fit['per_step_us']:.2f} us per step + {fit['offset_ms']:.3f} ms")
+    lines.append("B. N = 200, dt = 0.01 s: time per NVC iteration against model size")
+    lines.append(f"{'robot':>14s} {'nv':>4s} {'NVC [ms]':>10s} {'floor [ms]':>11s} {'NVC/floor':>10s}")
+    for r in res["by_model"]:
+        lines.append(f"{r['robot']:>14s} {r['nv']:4d} {r['nvc_ms']:10.3f} {r['floor_ms']:11.3f} {r['ratio']:10.2f}")
+    return "\n".join(lines)
