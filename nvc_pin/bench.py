@@ -208,12 +208,18 @@ def format_cartpole(res: dict) -> str:
 
 
 # --------------------------------------------------------------- scaling
+#: iterations per timed update in :func:`nvc_iteration_ms`
+ITERATIONS = 5
+
+
 def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, native: bool = True) -> tuple[float, float]:
     """``(NVC iteration, Python floor)`` [ms] on a random goal-reaching problem of ``N`` steps.
 
-    One NVC iteration = one derivative sweep + discrete adjoint + eq. (8) + one line-search
-    cost evaluation (a tiny ``gamma`` makes the full step acceptable, so every iteration
-    does the same work)."""
+    One NVC iteration = discrete adjoint + eq. (8) + one line-search candidate (a tiny
+    ``gamma`` makes the full step acceptable, so every iteration does the same work). The
+    candidate is evaluated by a derivative sweep that the next iteration's adjoint reuses,
+    so the time is the mean over ``ITERATIONS`` iterations of one update, the first of which
+    also pays a full adjoint sweep."""
     from .controllers import NVC
     from .cost import QuadraticCost
     from .discretization import SemiImplicitEuler
@@ -227,10 +233,10 @@ def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, native: bool = True
         cost._native = None
     disc = SemiImplicitEuler(robot, dt, native=native)
     problem = ControlProblem(robot, cost, N * dt, dt, discretization=disc)
-    ctl = NVC(problem, R=1.0, gamma=1e-9, max_backtracks=0)
+    ctl = NVC(problem, R=1.0, gamma=1e-9, max_backtracks=0, iterations=ITERATIONS)
     x0 = S.random_state(rng, 0.1)
     V = np.zeros((N, robot.nu))
-    t_it = median_ms(lambda: ctl.improve(x0, V), repeats)
+    t_it = median_ms(lambda: ctl.improve(x0, V), repeats) / ITERATIONS
     return t_it, python_floor_ms(robot, x0, V, dt, max(3, repeats // 2))
 
 

@@ -111,8 +111,9 @@ class SemiImplicitEuler(Discretization):
     The derivative sweep remembers its last call: a call with ``x0`` equal to the previous
     sweep's ``X[1]`` and ``U[:-1]`` equal to the previous ``U[1:]`` (the receding-horizon
     shift of an accepted plan under the nominal plant) reuses ``N - 1`` steps of ABA
-    derivatives and computes only the last one. Equality is exact (bitwise), so the result
-    is the same as a full sweep.
+    derivatives and computes only the last one, and a repeated call (the next iteration
+    from an accepted candidate) reuses all of it. Equality is exact (bitwise), so the
+    result is the same as a full sweep.
     """
 
     name = "euler"
@@ -198,6 +199,10 @@ class SemiImplicitEuler(Discretization):
         buf = self.buffers(N)
         X = buf.X_jac
         start = 0
+        if np.array_equal(x0, X[0]) and np.array_equal(U, buf.U_jac):
+            # the same sweep again (the next NVC iteration from an accepted first candidate)
+            self.memo_hits += 1
+            return X, buf.Fx, buf.Fu
         if N > 1 and np.array_equal(x0, X[1]) and np.array_equal(U[:-1], buf.U_jac[1:]):
             # receding-horizon shift of the previous sweep: reuse its first N - 1 steps
             X[:-1] = X[1:]

@@ -56,6 +56,13 @@ def test_shift_memo_gives_the_full_sweep():
     ref = SemiImplicitEuler(robot, 0.005)
     X3, Fx3, Fu3 = ref.rollout_jacobians(X[1].copy(), U2)
     assert np.array_equal(X2, X3) and np.array_equal(Fx2, Fx3) and np.array_equal(Fu2, Fu3)
+    # the same sweep again (the next iteration from an accepted candidate) is reused whole
+    X4, Fx4, Fu4 = (a.copy() for a in d.rollout_jacobians(X[1].copy(), U2.copy()))
+    assert d.memo_hits == hits + 2
+    assert np.array_equal(X4, X3) and np.array_equal(Fx4, Fx3) and np.array_equal(Fu4, Fu3)
+    U2[3] += 1e-12  # any change of the controls is a new sweep
+    d.rollout_jacobians(X[1].copy(), U2)
+    assert d.memo_hits == hits + 2
 
 
 def test_native_costates_equal_banded_solve(native_module):

@@ -81,13 +81,22 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
       Fxk.topLeftCorner(nv, nv) += I;
       Fuk.topRows(nv) = Fuv * dt;
     } else {
+      // Jq and Jv are block diagonal, one block per joint, and the identity for joints on a
+      // vector space: multiply only the blocks of the others (free flyer, spherical, ...)
       Jq.setZero();
       Jv.setZero();
       pinocchio::dIntegrate(m, q, dq, Jq, pinocchio::ARG0);
       pinocchio::dIntegrate(m, q, dq, Jv, pinocchio::ARG1);
-      Fxk.topRows(nv) = (Jv * Fv) * dt;
+      Fxk.topRows(nv) = Fv * dt;
+      Fuk.topRows(nv) = Fuv * dt;
+      for (std::size_t j = 1; j < m.joints.size(); ++j) {
+        const int iv = m.joints[j].idx_v(), nvj = m.joints[j].nv();
+        const auto Jvj = Jv.block(iv, iv, nvj, nvj);
+        if (Jvj.isIdentity(0.0)) continue;
+        Fxk.block(iv, 0, nvj, n).noalias() = (Jvj * Fv.middleRows(iv, nvj)) * dt;
+        Fuk.block(iv, 0, nvj, nu).noalias() = (Jvj * Fuv.middleRows(iv, nvj)) * dt;
+      }
       Fxk.topLeftCorner(nv, nv) += Jq;
-      Fuk.topRows(nv) = (Jv * Fuv) * dt;
     }
     pinocchio::integrate(m, q, dq, qn);
     q = qn;
