@@ -31,8 +31,8 @@ class CartPoleParams:
         u_max: force limit [N]; theta0: initial angle [rad].
         gamma, k, max_backtracks: eq. (8) and Algorithm I (not given by the paper for the
             cart-pole; chosen on measurements, see the README).
-        step_memory, grow_after: start each line search at the last accepted step, one step
-            longer after ``grow_after`` first-try acceptances in a row
+        step_memory, grow_ratio: start each line search at the last accepted step, one step
+            longer when that step achieved at least ``grow_ratio`` of its predicted decrease
             (:class:`~nvc_pin.controllers.NVC`); ``step_memory=False`` is Algorithm I verbatim.
     """
 
@@ -47,7 +47,7 @@ class CartPoleParams:
     k: float = 0.5
     max_backtracks: int = 12
     step_memory: bool = True
-    grow_after: int = 0
+    grow_ratio: float = 0.6
 
     def as_dict(self) -> dict:
         """JSON-ready parameters."""
@@ -80,7 +80,7 @@ def cartpole_nvc(params: CartPoleParams | None = None, **overrides) -> NVC:
     p = params or CartPoleParams()
     problem = cartpole_problem(p)
     kw = dict(R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks, u_min=-p.u_max, u_max=p.u_max,
-              step_memory=p.step_memory, grow_after=p.grow_after)
+              step_memory=p.step_memory, grow_ratio=p.grow_ratio)
     kw.update(overrides)
     return NVC(problem, **kw)
 

@@ -194,30 +194,33 @@ def test_cartpole_inverts_from_hanging(u_max, duration):
     assert np.abs(result.controls).max() > 0.9 * u_max  # the limit was needed
 
 
-@pytest.mark.parametrize("grow_after", [0, 1, 3])
-def test_step_memory_starts_where_documented(grow_after):
-    """With ``step_memory`` each line search starts at the last accepted beta, or one
-    step longer once ``grow_after`` line searches in a row accepted their first try."""
-    ctl = cartpole_nvc(CartPoleParams(), grow_after=grow_after)
+@pytest.mark.parametrize("grow_ratio", [0.0, 0.6, 0.95])
+def test_step_memory_starts_where_documented(grow_ratio):
+    """With ``step_memory`` each line search starts at the last accepted beta, or one step
+    longer when that step achieved ``grow_ratio`` of its first-order predicted decrease."""
+    ctl = cartpole_nvc(CartPoleParams(), grow_ratio=grow_ratio)
     disc = ctl.problem.discretization
     x = initial_state(ctl.problem.robot, np.pi)
-    beta_prev, streak, checked = 0, 0, 0
+    beta_prev, ratio, checked, held = 0, 1.0, 0, 0
     for i in range(120):
         u = ctl(i * ctl.dt, x)
         info = ctl.last_info
         if "beta0" in info.extra:
-            want = max(0, beta_prev - 1) if streak >= grow_after else beta_prev
+            grow = ratio >= grow_ratio
+            want = max(0, beta_prev - 1) if grow else beta_prev
             assert info.extra["beta0"] == want
             checked += 1
-            if info.backtracks >= 0 and info.accepted:
-                streak = streak + 1 if info.backtracks == want else 0
-                beta_prev = info.backtracks
+            held += not grow
+            if info.accepted:
+                beta_prev, ratio = info.backtracks, info.extra["decrease_ratio"]
+                assert ratio > 0  # an accepted step decreased J along a descent direction
         x = disc.step(x, u)
     assert checked > 100
+    assert (held == 0) == (grow_ratio == 0.0)
 
 
-def test_grow_after_must_be_a_count():
+def test_grow_ratio_must_be_nonnegative():
     from nvc_pin.exceptions import InvalidParameter
 
-    with pytest.raises(InvalidParameter, match="grow_after"):
-        cartpole_nvc(CartPoleParams(), grow_after=-1)
+    with pytest.raises(InvalidParameter, match="grow_ratio"):
+        cartpole_nvc(CartPoleParams(), grow_ratio=-0.5)

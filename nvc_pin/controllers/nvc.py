@@ -47,13 +47,13 @@ class NVC(RecedingHorizonController):
         dJ_min: required decrease ``J(v) - J(u)`` [cost], >= 0.
         iterations: NVC iterations per control step.
         qp_solver: qpsolvers backend of ``saturation="qp"``.
-        step_memory: start each line search at the last accepted ``beta_prev`` instead of
-            Algorithm I's ``beta = 0``, and at ``beta_prev - 1`` (one step longer) once
-            ``grow_after`` consecutive line searches accepted their first candidate: fewer
-            cost evaluations when the full step is usually too long; the acceptance test is
-            Algorithm I's, so still only decreases are accepted.
-        grow_after: see ``step_memory``; ``0`` always tries one step longer than the last
-            accepted one.
+        step_memory: start each line search near the last accepted ``beta_prev`` instead of
+            Algorithm I's ``beta = 0``: at ``beta_prev - 1`` (one step longer) when the last
+            accepted step achieved at least ``grow_ratio`` of its first-order predicted
+            decrease ``-dt sum_k p_k^T (u_k - v_k)`` (eq. (12)), else at ``beta_prev`` (a
+            trust-region rule). Fewer cost evaluations when the full step is usually too
+            long; the acceptance test is Algorithm I's, so still only decreases are accepted.
+        grow_ratio: see ``step_memory``; ``0`` always tries one step longer.
         converged_tol: skip the line search when the predicted first-order decrease of the
             full step is below ``converged_tol * J`` (nothing measurable to gain).
     """
@@ -77,7 +77,7 @@ class NVC(RecedingHorizonController):
         qp_solver: str = "proxqp",
         converged_tol: float = 1e-12,
         step_memory: bool = False,
-        grow_after: int = 0,
+        grow_ratio: float = 0.0,
         U_init: npt.ArrayLike | None = None,
     ):
         nu = problem.robot.nu
@@ -98,9 +98,9 @@ class NVC(RecedingHorizonController):
         self.qp_solver = qp_solver
         self.converged_tol = positive_float(converged_tol, "converged_tol", allow_zero=True)
         self.step_memory = bool(step_memory)
-        self.grow_after = check_count("grow_after", grow_after, 0)
+        self.grow_ratio = positive_float(grow_ratio, "grow_ratio", allow_zero=True)
         self._beta_prev = 0
-        self._first_try_streak = 0
+        self._last_ratio = 1.0
         super().__init__(problem, u_min, u_max, U_init)
         self._qp = None
         if saturation == "qp":
@@ -113,7 +113,7 @@ class NVC(RecedingHorizonController):
         """Forget the plan and the step memory."""
         super().reset()
         self._beta_prev = 0
-        self._first_try_streak = 0
+        self._last_ratio = 1.0
 
     def alpha_d(self, J: float, p: np.ndarray, V: np.ndarray) -> np.ndarray:
         """Desired sensitivity per step (N,): ``-gamma J`` or eq. (16)."""
@@ -168,15 +168,18 @@ class NVC(RecedingHorizonController):
                 break
             beta0 = 0
             if self.step_memory:
-                grow = self._first_try_streak >= self.grow_after
+                grow = self._last_ratio >= self.grow_ratio
                 beta0 = max(0, self._beta_prev - 1) if grow else self._beta_prev
             info.extra["beta0"] = beta0
             U_new, J_new, beta = self.line_search(
                 x0, Uc, sol.J, lambda s, sat=sat, Uc=Uc, w=w, lo=lo, hi=hi: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks, self.dJ_min, beta0
             )
             if self.step_memory and beta >= 0:
-                self._first_try_streak = self._first_try_streak + 1 if beta == beta0 else 0
+                # actual / first-order predicted decrease of the accepted step (eq. (12))
+                pred = -self.problem.dt * float(np.einsum("ki,ki->", sol.p, U_new - Uc))
+                self._last_ratio = (sol.J - J_new) / pred if pred > 0 else 0.0
                 self._beta_prev = beta
+                info.extra["decrease_ratio"] = self._last_ratio
             info.extra["evaluations"] = info.extra.get("evaluations", 0) + self.evaluations
             info.iterations = it + 1
             info.J = J_new
