@@ -74,14 +74,18 @@ static void chol_solve(const Mat& L, Index m, Mat& X, Index c) {
 // Scratch of the box QP and the free-set solves (nu inputs, n tangent dimension).
 struct Work {
   Mat L, rhs;
-  Vec x, xn, grad, step;
+  Vec x, xn, grad, step, Hx;
   Eigen::Array<bool, Eigen::Dynamic, 1> free;
   Eigen::VectorXi idx;
   Work(Index nu, Index n)
-      : L(nu, nu), rhs(nu, n > 1 ? n : 1), x(nu), xn(nu), grad(nu), step(nu), free(nu), idx(nu) {}
+      : L(nu, nu), rhs(nu, n > 1 ? n : 1), x(nu), xn(nu), grad(nu), step(nu), Hx(nu), free(nu), idx(nu) {}
 };
 
-static double qp_value(const Mat& H, const Vec& g, const Vec& x) { return 0.5 * x.dot(H * x) + g.dot(x); }
+// 1/2 x^T H x + g^T x, with H x in the scratch w.Hx (no allocation).
+static double qp_value(const Mat& H, const Vec& g, const Vec& x, Work& w) {
+  w.Hx.noalias() = H * x;
+  return 0.5 * x.dot(w.Hx) + g.dot(x);
+}
 
 // Gathers the free set of w.free into w.idx; returns its size.
 static Index gather_free(Work& w) {
@@ -107,7 +111,7 @@ static void box_qp(const Mat& H, const Vec& g, const Vec& lo, const Vec& hi, con
                    int iterations = 30, double tol = 1e-10) {
   const Index nu = g.size();
   w.x = x0.cwiseMax(lo).cwiseMin(hi);
-  double f = qp_value(H, g, w.x);
+  double f = qp_value(H, g, w.x, w);
   for (int it = 0; it < iterations; ++it) {
     free_set(H, g, lo, hi, w);
     const Index m = gather_free(w);
@@ -124,7 +128,7 @@ static void box_qp(const Mat& H, const Vec& g, const Vec& lo, const Vec& hi, con
     bool improved = false;
     for (int h = 0; h < 20; ++h) {
       w.xn = (w.x + alpha * w.step).cwiseMax(lo).cwiseMin(hi);
-      fn = qp_value(H, g, w.xn);
+      fn = qp_value(H, g, w.xn, w);
       if (fn <= f + 1e-12 * std::abs(f)) {
         improved = true;
         break;
@@ -247,7 +251,8 @@ bp::tuple backward(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<const Ro
       kff.row(k) = kk.transpose();
       K.middleRows(k * nu, nu) = Kk;
       d1 += kk.dot(Qu);
-      d2 += 0.5 * kk.dot(Quu * kk);
+      w.Hx.noalias() = Quu * kk;
+      d2 += 0.5 * kk.dot(w.Hx);
       KQuu.noalias() = Kk.transpose() * Quu;
       vx = Qx;
       vx.noalias() += KQuu * kk;
