@@ -1,8 +1,8 @@
 """Three-link biped closed loop (NVC, T = 0.7 s, ts = 0.01 s, N = 70): time per control step.
 
-Walks from rest for ``--duration`` seconds twice in one run, with the compiled hybrid loops
-(``nvc_pin/native/hybrid_sweeps.cpp``) and with the pure-Python path (what
-``NVC_PIN_NATIVE=0`` gives), and prints medians per 10 ms control step: the controller, the
+Walks from rest for ``--duration`` seconds twice in one run, with the compiled loops
+(``nvc_pin/native/hybrid_sweeps.cpp`` and the other native modules) and with the pure-Python
+path (a child process under ``NVC_PIN_NATIVE=0``), and prints medians per 10 ms control step: the controller, the
 plant (RK4, 2 substeps), the whole period (controller + plant + bookkeeping), and the
 real-time factors of the whole loop (simulated time / wall time, and / this process's CPU
 time). This machine is shared: quote ratios from one run.
@@ -17,6 +17,8 @@ import datetime
 import json
 import os
 import platform
+import subprocess
+import sys
 
 import numpy as np
 import pinocchio as pin
@@ -25,10 +27,10 @@ from nvc_pin import native
 from nvc_pin.biped_experiments import BipedParams, run_biped
 
 
-def measure(duration: float, use_native: bool) -> dict:
-    """One walk from rest; per-step medians [ms] and whole-loop real-time factors."""
-    params = BipedParams(native=use_native)
-    run, s = run_biped(duration, params=params, progress=False)
+def measure(duration: float) -> dict:
+    """One walk from rest in this process; per-step medians [ms] and whole-loop real-time factors."""
+    use_native = native.load("hybrid_sweeps") is not None
+    run, s = run_biped(duration, params=BipedParams(native=use_native), progress=False)
     return {
         "path": "compiled" if use_native else "python (NVC_PIN_NATIVE=0)",
         "duration_s": s["duration"],
@@ -48,13 +50,22 @@ def main():
     ap.add_argument("--duration", type=float, default=20.0, help="simulated time of the compiled run [s]")
     ap.add_argument("--python-duration", type=float, default=10.0, help="simulated time of the Python run [s]")
     ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    ap.add_argument("--child", type=float, default=None, help=argparse.SUPPRESS)  # one measurement, JSON out
     args = ap.parse_args()
+    if args.child is not None:
+        print(json.dumps(measure(args.child)))
+        return
     rows = []
     if native.load("hybrid_sweeps") is None:
         print(f"compiled hybrid sweeps unavailable: {native.status('hybrid_sweeps')['reason']}")
     else:
-        rows.append(measure(args.duration, True))
-    rows.append(measure(args.python_duration, False))
+        rows.append(measure(args.duration))
+    env = dict(os.environ, NVC_PIN_NATIVE="0")
+    out = subprocess.run(
+        [sys.executable, os.path.abspath(__file__), "--child", str(args.python_duration)],
+        env=env, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
     print(
         f"nvc_pin biped benchmark (T = 0.7 s, ts = 0.01 s, N = 70; walk from rest), {datetime.date.today()}, "
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, pin {pin.__version__}"

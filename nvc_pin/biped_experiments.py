@@ -46,6 +46,8 @@ class BipedParams:
         u_max: motor limit [N m].
         native: the compiled hybrid loops (controller's model and plant) when they build;
             ``False`` is the pure-Python path (same numbers to rounding, slower).
+        start_iterations: extra Algorithm I iterations on the plan at the initial state,
+            before the first control step (gait initiation; 0 = none, the paper's loop).
     """
 
     horizon: float = 0.7
@@ -59,6 +61,7 @@ class BipedParams:
     plant_substeps: int = 2
     u_max: float = 30.0
     native: bool = True
+    start_iterations: int = 0
 
 
 @dataclass
@@ -150,9 +153,27 @@ class BipedLoop:
             return f"fell: |theta_t| = {np.degrees(abs(x[4])):.1f} deg > 60 deg"
         return None
 
+    def warm_start(self, x: np.ndarray, iterations: int) -> int:
+        """Improve the plan at ``x`` with up to ``iterations`` Algorithm I iterations before the
+        first control step; returns how many decreased the cost (stops at the first that does not)."""
+        c = self.controller
+        x0 = self.problem.check_x0(x)
+        accepted = 0
+        for _ in range(iterations):
+            U, info = c.improve(x0, c.plan.copy())
+            if not info.accepted:
+                break
+            c.plan = np.clip(U, c.u_min, c.u_max)
+            accepted += 1
+        return accepted
+
     def advance(self, x: np.ndarray, t: float):
-        """One control period: ``(x_next, u, compute [s], contact force (3,), impact times [s])``."""
+        """One control period: ``(x_next, u, compute [s], contact force (3,), impact times [s])``.
+        The first period starts with :meth:`warm_start` when ``params.start_iterations > 0``
+        (its time counts in that period's compute time)."""
         t0, c0 = time.perf_counter(), time.process_time()
+        if self.params.start_iterations and not self.controller._started:
+            self.warm_start(x, self.params.start_iterations)
         u = self.controller(t, x)
         dt_c = time.perf_counter() - t0
         self.last_cpu = time.process_time() - c0

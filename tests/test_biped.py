@@ -86,6 +86,24 @@ def test_short_closed_loop_starts_a_gait():
     json.dumps(s)
 
 
+def test_compiled_closed_loop_equals_the_python_path():
+    """The closed loop (controller's model and plant) with the compiled hybrid loops and with
+    the pure-Python path: the same walk to rounding, and both timings are recorded."""
+    from nvc_pin import native
+
+    if native.load("hybrid_sweeps") is None:
+        pytest.skip(f"compiled hybrid sweeps unavailable: {native.status('hybrid_sweeps')['reason']}")
+    fast, sf = run_biped(0.3, params=BipedParams(native=True), progress=False)
+    slow, ss = run_biped(0.3, params=BipedParams(native=False), progress=False)
+    assert np.abs(fast.states - slow.states).max() < 1e-9
+    assert np.abs(fast.controls - slow.controls).max() < 1e-7
+    for s in (sf, ss):
+        assert s["loop_ms_per_step"]["median"] >= s["compute_ms_per_step"]["median"]
+        assert s["plant_ms_per_step"]["median"] > 0
+        assert s["realtime_factor_cpu_with_plant"] > 0
+    assert sf["params"]["native"] and not ss["params"]["native"]
+
+
 def test_torso_kick_is_applied():
     _, s = run_biped(0.3, torso_kick=-0.15, every=0.1, progress=False)
     assert s["kicks"] == 2

@@ -298,9 +298,8 @@ class HybridSweeps {
       if (k < N) {
         xprev = x;
         tprev = t;
-        Vec v = x.tail(nv_) + dt_ * a;
-        x.head(nq_) += dt_ * v;
-        x.tail(nv_) = v;
+        x.tail(nv_) += dt_ * a;
+        x.head(nq_) += dt_ * x.tail(nv_);
         X.row(k + 1) = x.transpose();
       }
     }
@@ -355,9 +354,8 @@ class HybridSweeps {
       if (k < N) {
         xprev = x;
         tprev = t;
-        Vec v = x.tail(nv_) + dt_ * a;
-        x.head(nq_) += dt_ * v;
-        x.tail(nv_) = v;
+        x.tail(nv_) += dt_ * a;
+        x.head(nq_) += dt_ * x.tail(nv_);
         X.row(k + 1) = x.transpose();
         derivs(dt_, Fv, Fuv);
         auto Fxk = Fx.middleRows(k * n_, n_);
@@ -411,15 +409,6 @@ class HybridSweeps {
   bp::list events_;
 };
 
-// Discrete adjoint: rho[N] = G[N], rho[k] = Fx[k]^T rho[k+1] + G[k]. Fx (N*n, n), G and rho (N+1, n).
-void costates(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<const RowMat>& G, Eigen::Ref<RowMat> rho) {
-  const Eigen::Index n = G.cols(), N = G.rows() - 1;
-  check(Fx.rows() == N * n && Fx.cols() == n && rho.rows() == N + 1 && rho.cols() == n, "costates: shapes");
-  rho.row(N) = G.row(N);
-  for (Eigen::Index k = N - 1; k >= 0; --k)
-    rho.row(k).noalias() = G.row(k) + rho.row(k + 1) * Fx.middleRows(k * n, n);
-}
-
 BOOST_PYTHON_MODULE(_nvc_hybrid_sweeps) {
   eigenpy::enableEigenPy();
   eigenpy::enableEigenPySpecific<RowMat>();
@@ -435,5 +424,4 @@ BOOST_PYTHON_MODULE(_nvc_hybrid_sweeps) {
       .def("sweep", &HybridSweeps::sweep, (bp::arg("self"), bp::arg("tau"), bp::arg("X"), bp::arg("Fx"), bp::arg("Fu")))
       .def("step", &HybridSweeps::step, (bp::arg("self"), bp::arg("x"), bp::arg("tau"), bp::arg("substeps"), bp::arg("rk4")))
       .def("last_impact", &HybridSweeps::last_impact, bp::arg("self"));
-  bp::def("costates", &costates, (bp::arg("Fx"), bp::arg("G"), bp::arg("rho")));
 }
