@@ -224,3 +224,45 @@ def test_grow_ratio_must_be_nonnegative():
 
     with pytest.raises(InvalidParameter, match="grow_ratio"):
         cartpole_nvc(CartPoleParams(), grow_ratio=-0.5)
+
+
+@pytest.mark.parametrize("nu", [2, 3])
+@pytest.mark.parametrize("p_scale", [1.0, 1e6])
+def test_face_enumeration_equals_the_sparse_qp(nu, p_scale):
+    """The exact per-step enumeration and ProxQP's sparse lifted QP give the same update,
+    also when |p| ~ 1e6 (the cart-pole's costates), and the update is a descent direction."""
+    rng = np.random.default_rng(nu)
+    N = 40
+    A = rng.normal(size=(nu, nu))
+    R = A @ A.T + 0.2 * np.eye(nu)
+    p = rng.normal(size=(N, nu)) * p_scale
+    alpha = -np.abs(rng.normal(size=N)) * 10.0
+    lo, hi = -1.2 * np.ones(nu), 1.2 * np.ones(nu)
+    V = rng.uniform(-1.0, 1.0, (N, nu))
+    V[::2, 0] = hi[0]  # plans at a limit: that input can only move inward
+    V[1::4, 1] = lo[1]
+    qp = BoxQP(N, nu, R)
+    we = qp.solve(p, alpha, V, lo, hi)
+    wq = qp.solve(p, alpha, V, lo, hi, method="qp")
+    # ProxQP stops at eps_abs = 1e-10 max|alpha| on the lifted residuals: agree to that
+    assert np.abs(we - wq).max() <= 1e-6 * np.abs(wq).max() + 1e-10 * np.abs(alpha).max()
+    f = qp.enumeration.objective
+    assert np.all(f(p, alpha, we) <= f(p, alpha, wq) + 1e-13 * np.abs(f(p, alpha, wq)))  # never worse
+    if nu == 2:  # against the closed-form enumeration of edges and vertices
+        for k in range(N):
+            ref = _box_qp_2d_by_enumeration(p[k], alpha[k], R, lo - V[k], hi - V[k])
+            assert np.abs(we[k] - ref).max() <= 1e-9 * max(np.abs(ref).max(), 1e-12)
+    assert np.all(V + we >= lo - 1e-15) and np.all(V + we <= hi + 1e-15)
+    assert np.all(np.einsum("ki,ki->k", p, we) <= 1e-12 * np.abs(p).max() * np.abs(we).max())
+    bound = np.isclose(V + we, lo) | np.isclose(V + we, hi)
+    assert bound.any() and (~bound).any()  # both free and clamped inputs occur
+
+
+def test_qp_saturation_closed_loop_inverts_the_cartpole():
+    """The exact box update in the paper's closed loop (through ProxQP a 15 s run took over
+    10 minutes and fell back to clipping near the goal; the enumeration never fails)."""
+    ctl = cartpole_nvc(CartPoleParams(), saturation="qp")
+    x0 = initial_state(ctl.problem.robot, np.pi)
+    res = simulate(ctl, x0, 4.5)
+    assert inversion_outcome(res)["success"]
+    assert res.status == "completed"
