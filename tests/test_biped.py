@@ -104,6 +104,18 @@ def test_compiled_closed_loop_equals_the_python_path():
     assert sf["params"]["native"] and not ss["params"]["native"]
 
 
+def test_warm_start_lowers_the_cost_of_the_first_plan():
+    loop = BipedLoop(BipedParams())
+    x = biped.standing_state()
+    J0 = loop.problem.cost(x, loop.controller.plan)
+    n = loop.warm_start(x, 3)
+    assert 1 <= n <= 3
+    assert loop.problem.cost(x, loop.controller.plan) < J0
+    assert not loop.controller._started  # the first control step still starts from this plan unshifted
+    _, s = run_biped(0.05, params=BipedParams(start_iterations=2), progress=False)
+    assert s["params"]["start_iterations"] == 2 and not s["fell"]
+
+
 def test_torso_kick_is_applied():
     _, s = run_biped(0.3, torso_kick=-0.15, every=0.1, progress=False)
     assert s["kicks"] == 2

@@ -33,7 +33,9 @@ fast rollout, derivative sweep and (Euler or RK4) control step in one C++ loop, 
 included (location, impact, relabelling, the impact step's Jacobian), calling the same
 Pinocchio algorithms with the same contact models and proximal settings; it is used when
 it builds, the model is flat and no external force is set, and it agrees with the Python
-path to rounding (tests). ``native=False`` or ``NVC_PIN_NATIVE=0`` keep the Python path.
+path to rounding (tests). It copies the system's contact models, settings, guard height and
+lead at construction: make a new discretization after changing them. ``native=False`` or
+``NVC_PIN_NATIVE=0`` keep the Python path.
 """
 
 from __future__ import annotations
