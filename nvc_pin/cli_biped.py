@@ -51,7 +51,8 @@ def _run_biped(args) -> int:
               f"mean speed {summary['mean_speed']:.3f} m/s")
         if ms:
             print(f"  compute/step  : median {ms['median']:.2f} ms, p90 {ms['p90']:.2f} ms")
-        print(f"  realtime x    : {summary['realtime_factor']:.2f}")
+        print(f"  realtime x    : {summary['realtime_factor']:.2f} (controller, wall); whole loop "
+              f"{summary['realtime_factor_with_plant']:.2f} wall, {summary['realtime_factor_cpu_with_plant']:.2f} CPU")
     return 1 if summary["fell"] else 0
 
 

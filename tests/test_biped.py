@@ -155,3 +155,14 @@ def test_demo_runs_headless(tmp_path):
     s = json.loads(out.stdout)
     assert s["duration"] == pytest.approx(0.3)
     assert os.path.isfile(tmp_path / "walk.json") and os.path.isfile(tmp_path / "walk_phase.png")
+
+
+def test_cli_run_biped_reports_the_whole_loop_realtime_factors(tmp_path):
+    from nvc_pin.cli import main
+
+    out = tmp_path / "walk.json"
+    assert main(["run", "biped", "--duration", "0.05", "--quiet", "--json", str(out)]) == 0
+    s = json.loads(out.read_text())
+    assert not s["fell"] and s["params"]["native"] in (True, False)
+    assert s["realtime_factor_with_plant"] > 0 and s["realtime_factor_cpu_with_plant"] > 0
+    assert s["loop_ms_per_step"]["median"] >= s["plant_ms_per_step"]["median"] > 0
