@@ -71,10 +71,13 @@ def plot_sweep(data: dict, path: str) -> None:
         logs.append(M)
     finite = np.concatenate([m[np.isfinite(m)] for m in logs]) if logs else np.array([0.0])
     vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-    ext = np.log10([data["q_theta"][0], data["q_theta"][-1], data["q_x"][0], data["q_x"][-1]])
+    # cell edges half a grid step beyond the first and last weights, so each cell is centred on its weight
+    lt, lx = np.log10(data["q_theta"]), np.log10(data["q_x"])
+    ht, hx = (lt[-1] - lt[0]) / max(g - 1, 1) / 2, (lx[-1] - lx[0]) / max(g - 1, 1) / 2
+    ext = [lt[0] - ht, lt[-1] + ht, lx[0] - hx, lx[-1] + hx]
     for k, (c, M) in enumerate(zip(cs, logs, strict=True)):
         a = ax[0, k]
-        im = a.imshow(M, origin="lower", extent=list(ext), aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
+        im = a.imshow(M, origin="lower", extent=ext, aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
         ok = [r for r in data["cells"] if r["controller"] == c and r["success"]]
         a.plot(np.log10([r["q_theta"] for r in ok]), np.log10([r["q_x"] for r in ok]), "w.", ms=5)
         s = data["summary"][c]
