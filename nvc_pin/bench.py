@@ -29,7 +29,7 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import InvalidParameter, PeerError
+from .exceptions import InvalidParameter, PeerError, SolverError
 
 #: environment variable naming a Python interpreter that has Crocoddyl (optional peer)
 CROCODDYL_PYTHON_ENV = "NVC_PIN_CROCODDYL_PYTHON"
@@ -236,10 +236,17 @@ def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, native: bool = True
     ctl = NVC(problem, R=1.0, gamma=1e-9, max_backtracks=0, iterations=ITERATIONS)
     x0 = S.random_state(rng, 0.1)
     V = np.zeros((N, robot.nu))
+    _, info = ctl.improve(x0, V)
+    if not (info.accepted and info.iterations == ITERATIONS and np.isfinite(info.J)):
+        raise SolverError(f"the timed NVC update on {robot.name!r} (N = {N}, dt = {dt} s) did not run "
+                          f"{ITERATIONS} accepted iterations (status {info.status!r}, J = {info.J}): "
+                          "a smaller dt keeps its rollout finite")
     t_it = median_ms(lambda: ctl.improve(x0, V), repeats) / ITERATIONS
     return t_it, python_floor_ms(robot, x0, V, dt, max(3, repeats // 2))
 
 
+#: step of the model-size table [s]
+MODEL_DT = 0.005
 SCALING_ROBOTS = ("cartpole", "biped3link", "ur5", "panda", "talos_arm", "solo12", "talos")
 
 
@@ -258,7 +265,8 @@ def _scaling_robot(name: str):
 
 def bench_scaling(repeats: int = 20, horizons=(100, 200, 440, 1000, 2000), robots=SCALING_ROBOTS,
                   python_path: bool = True) -> dict:
-    """NVC per iteration against N (cart-pole, dt = 5 ms) and against nv (N = 200, dt = 10 ms)."""
+    """NVC per iteration against N (cart-pole) and against nv (N = 200), dt = 5 ms (at 10 ms
+    the zero-torque rollout of talos_arm's light wrist diverges)."""
     cart = _scaling_robot("cartpole")
     by_n = []
     for N in horizons:
@@ -270,7 +278,7 @@ def bench_scaling(repeats: int = 20, horizons=(100, 200, 440, 1000, 2000), robot
     by_model = []
     for name in robots:
         robot = _scaling_robot(name)
-        t, fl = nvc_iteration_ms(robot, 200, 0.01, max(3, repeats // 2))
+        t, fl = nvc_iteration_ms(robot, 200, MODEL_DT, max(3, repeats // 2))
         by_model.append({"robot": name, "nv": robot.nv, "nvc_ms": t, "floor_ms": fl, "ratio": t / fl})
     slope = np.polyfit([r["N"] for r in by_n], [r["nvc_ms"] for r in by_n], 1)
     return {"machine": machine_line(), "by_horizon": by_n, "by_model": by_model,
@@ -289,7 +297,7 @@ def format_scaling(res: dict) -> str:
                      + f" {r['floor_ms']:11.3f} {r['ratio']:10.2f} {r['us_per_step']:8.2f}")
     fit = res["linear_fit_ms"]
     lines.append(f"linear fit: {fit['per_step_us']:.2f} us per step + {fit['offset_ms']:.3f} ms")
-    lines.append("B. N = 200, dt = 0.01 s: time per NVC iteration against model size")
+    lines.append(f"B. N = 200, dt = {MODEL_DT} s: time per NVC iteration against model size")
     lines.append(f"{'robot':>14s} {'nv':>4s} {'NVC [ms]':>10s} {'floor [ms]':>11s} {'NVC/floor':>10s}")
     for r in res["by_model"]:
         lines.append(f"{r['robot']:>14s} {r['nv']:4d} {r['nvc_ms']:10.3f} {r['floor_ms']:11.3f} {r['ratio']:10.2f}")
