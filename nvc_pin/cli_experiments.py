@@ -75,10 +75,14 @@ def _overrides(pairs) -> dict:
         key, sep, value = pair.partition("=")
         if not sep or not key.strip():
             raise InvalidParameter("--set", pair, "KEY=VALUE, e.g. gamma=1.0")
+        text = value.strip()
+        if text.lower() in ("true", "false"):
+            out[key.strip()] = text.lower() == "true"
+            continue
         try:
-            out[key.strip()] = int(value) if value.strip().lstrip("-").isdigit() else float(value)
+            out[key.strip()] = int(text) if text.lstrip("-").isdigit() else float(text)
         except ValueError:
-            out[key.strip()] = value.strip()
+            out[key.strip()] = text
     return out
 
 

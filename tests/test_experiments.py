@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from nvc_pin.cli import main
@@ -91,3 +92,20 @@ def test_montecarlo_controller_overrides(tmp_path):
                  "--set", "nominal=plan", "--duration", DUR, "--quiet", "--json", str(out)]) == 0
     assert _load(out)["overrides"] == {"gamma": 1.0, "nominal": "plan"}
     assert main(["montecarlo", "cartpole", "--trials", "1", "--set", "gamma", "--quiet"]) == 2
+
+
+def test_experiments_run_the_documented_nvc(tmp_path):
+    """The experiments' NVC is ``cartpole_nvc`` with the same options (the JSON's ``params``
+    describe what ran), and ``--set step_memory=false`` selects Algorithm I verbatim."""
+    from nvc_pin.cartpole import CartPoleParams, cartpole_nvc
+    from nvc_pin.experiments.common import make_cartpole_controller
+
+    p = CartPoleParams()
+    a, b = make_cartpole_controller("nvc", p), cartpole_nvc(p)
+    for attr in ("step_memory", "grow_ratio", "gamma", "k", "max_backtracks", "saturation"):
+        assert getattr(a, attr) == getattr(b, attr)
+    assert np.array_equal(a.R, b.R) and np.array_equal(a.u_max, b.u_max)
+    out = tmp_path / "o.json"
+    assert main(["montecarlo", "cartpole", "--trials", "1", "--set", "step_memory=false", "--duration", DUR,
+                 "--quiet", "--json", str(out)]) == 0
+    assert _load(out)["overrides"] == {"step_memory": False}

@@ -16,7 +16,8 @@ def controller_params(name: str, p: CartPoleParams) -> dict:
     """Constructor arguments of ``name`` on the cart-pole with ``p`` (limits ``+-u_max``)."""
     kw: dict = {"u_min": -p.u_max, "u_max": p.u_max}
     if name == "nvc":
-        kw.update(R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks)
+        kw.update(R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks, step_memory=p.step_memory,
+                  grow_ratio=p.grow_ratio)
     elif name == "sac":
         kw.update(R=p.R, gamma=p.gamma)
     elif name in ("gd", "cg"):
