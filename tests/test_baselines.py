@@ -339,3 +339,17 @@ def test_ilqr_falls_back_to_python_without_native(problem, x0, V):
     assert not slow.uses_native and not slow._native_forward
     U, info = slow.improve(x0, V.copy())
     assert info.accepted and info.J == pytest.approx(problem.cost(x0, U), rel=1e-12)
+
+
+@pytest.mark.parametrize("use_native", [True, False])
+def test_ilqr_backward_pass_rejects_bad_shapes(problem, x0, V, use_native):
+    from nvc_pin.exceptions import ShapeError
+
+    ilqr = ILQR(problem, u_min=-U_MAX, u_max=U_MAX, native=use_native)
+    J, X, Fx, Fu, lx, lxx = ilqr.linearize(x0, V)
+    with pytest.raises(ShapeError, match="Fx has shape"):
+        ilqr.backward_pass(V, Fx[:-1], Fu, lx, lxx, 1e-3)
+    with pytest.raises(ShapeError, match="lxx has shape"):
+        ilqr.backward_pass(V, Fx, Fu, lx, lxx[:, :2], 1e-3)
+    with pytest.raises(ShapeError, match="U has shape"):
+        ilqr.backward_pass(np.hstack([V, V]), Fx, Fu, lx, lxx, 1e-3)

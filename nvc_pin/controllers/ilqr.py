@@ -41,7 +41,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from ..discretization import SemiImplicitEuler
-from ..exceptions import InvalidParameter
+from ..exceptions import InvalidParameter, ShapeError
 from ..problem import ControlProblem
 from ..validation import positive_float
 from .base import RecedingHorizonController, UpdateInfo
@@ -210,7 +210,11 @@ class ILQR(RecedingHorizonController):
             U: controls (N, nu) of the linearization; Fx (N, 2nv, 2nv), Fu (N, 2nv, nu): step
                 Jacobians; lx (N+1, 2nv), lxx (N+1, 2nv, 2nv): cost derivatives on the tangent
                 space (``dt`` included for ``k < N``); mu: regularisation [cost / unit u^2].
+
+        Raises:
+            ShapeError: the arrays do not fit ``U`` (N, nu) and the robot's tangent size.
         """
+        self._check_linearization(U, Fx, Fu, lx, lxx)
         N, n = lx.shape[0] - 1, lx.shape[1]
         nu = U.shape[1]
         dt = self.problem.dt
@@ -274,6 +278,19 @@ class ILQR(RecedingHorizonController):
             vxx = 0.5 * (vxx + vxx.T)
             Vx[k], Vxx[k] = vx, vxx
         return BackwardPass(k=kff, K=K, Vx=Vx, Vxx=Vxx, Qu=Qus, dV=(d1, d2))
+
+    def _check_linearization(self, U, Fx, Fu, lx, lxx) -> None:
+        """Shapes of a linearization along ``U`` (N, nu): ``Fx`` (N, n, n), ``Fu`` (N, n, nu),
+        ``lx`` (N+1, n), ``lxx`` (N+1, n, n), ``n = 2 nv``."""
+        nu, n = self.problem.robot.nu, self.problem.robot.ndx
+        U = np.asarray(U)
+        if U.ndim != 2 or U.shape[1] != nu or U.shape[0] < 1:
+            raise ShapeError("U", U.shape, f"(N, {nu}) with N >= 1")
+        N = U.shape[0]
+        for what, arr, shape in (("Fx", Fx, (N, n, n)), ("Fu", Fu, (N, n, nu)), ("lx", lx, (N + 1, n)),
+                                 ("lxx", lxx, (N + 1, n, n))):
+            if np.shape(arr) != shape:
+                raise ShapeError(what, np.shape(arr), str(shape))
 
     def _backward_native(self, U, Fx, Fu, lx, lxx, lu, luu, mu, second_order) -> BackwardPass | None:
         """:meth:`backward_pass` by the compiled recursion (``ilqr_passes.backward``)."""
