@@ -23,6 +23,11 @@ from .robot import Robot
 from .validation import positive_float
 
 
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Bitwise-equal arrays (``np.array_equal`` without its conversions; NaN is never equal)."""
+    return a.shape == b.shape and bool((a == b).all())
+
+
 class _Buffers:
     """Preallocated arrays of a horizon of ``N`` steps."""
 
@@ -199,11 +204,11 @@ class SemiImplicitEuler(Discretization):
         buf = self.buffers(N)
         X = buf.X_jac
         start = 0
-        if np.array_equal(x0, X[0]) and np.array_equal(U, buf.U_jac):
+        if _same(x0, X[0]) and _same(U, buf.U_jac):
             # the same sweep again (the next NVC iteration from an accepted first candidate)
             self.memo_hits += 1
             return X, buf.Fx, buf.Fu
-        if N > 1 and np.array_equal(x0, X[1]) and np.array_equal(U[:-1], buf.U_jac[1:]):
+        if N > 1 and _same(x0, X[1]) and _same(U[:-1], buf.U_jac[1:]):
             # receding-horizon shift of the previous sweep: reuse its first N - 1 steps
             X[:-1] = X[1:]
             shifted = (buf.Fx, buf.Fu) if self._native is not None else (buf.dadq, buf.dadv, buf.Minv, buf.Jq, buf.Jv)

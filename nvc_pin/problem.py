@@ -172,7 +172,7 @@ class ControlProblem:
     # ------------------------------------------------------ internal (hot)
     def _cost(self, x0: np.ndarray, U: np.ndarray) -> float:
         X = self.discretization.rollout(x0, U)
-        if not np.all(np.isfinite(X)):
+        if not np.isfinite(X).all():
             return float("inf")
         J = self.cost_model.total(X, U, self.dt)
         return J if np.isfinite(J) else float("inf")
@@ -181,7 +181,7 @@ class ControlProblem:
         """``J`` from a derivative sweep: dearer than :meth:`_cost`, but when ``U`` becomes
         the plan, the next control step's sweep reuses it (the shift memo)."""
         X = self.discretization.rollout_jacobians(x0, U)[0]
-        if not np.all(np.isfinite(X)):
+        if not np.isfinite(X).all():
             return float("inf")
         J = self.cost_model.total(X, U, self.dt)
         return J if np.isfinite(J) else float("inf")
@@ -200,6 +200,6 @@ class ControlProblem:
         p = grad / self.dt
         if Gu is not None:
             grad = grad + Gu
-        if not (np.isfinite(J) and np.all(np.isfinite(grad))):
+        if not (np.isfinite(J) and np.isfinite(grad).all()):
             J = float("inf")
         return AdjointSolution(J=float(J), X=X.copy(), rho=rho.copy(), gradient=grad, p=p)

@@ -96,11 +96,11 @@ class RecedingHorizonController:
         self._started = True
         t0 = time.perf_counter()
         U, info = self.improve(x0, self.plan.copy())
-        if U is None or not np.all(np.isfinite(U)):
+        if U is None or not np.isfinite(U).all():
             info.status = "nonfinite"
             info.accepted = False
             U = self.plan
-        self.plan = np.clip(U, self.u_min, self.u_max)
+        self.plan = np.minimum(np.maximum(U, self.u_min), self.u_max)
         info.seconds = time.perf_counter() - t0
         self.last_info = info
         return self.plan[0].copy()

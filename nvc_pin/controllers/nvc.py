@@ -142,7 +142,7 @@ class NVC(RecedingHorizonController):
             sol = self.problem._adjoint(x0, U)
             if it == 0:
                 info.J_default = sol.J
-            if not (np.isfinite(sol.J) and np.all(np.isfinite(sol.p))):
+            if not (np.isfinite(sol.J) and np.isfinite(sol.p).all()):
                 info.status = "nonfinite"
                 info.J = sol.J
                 return V, info

@@ -17,8 +17,8 @@ import numpy as np
 
 
 def clip(v: np.ndarray, w: np.ndarray, s: float, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Componentwise clipping of ``v + s w``."""
-    return np.clip(v + s * w, lo, hi)
+    """Componentwise clipping of ``v + s w`` (``np.clip``'s result, without its wrapper cost)."""
+    return np.minimum(np.maximum(v + s * w, lo), hi)
 
 
 def stretch(v: np.ndarray, w: np.ndarray, s: float, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
