@@ -331,7 +331,12 @@ def test_native_ilqr_passes_reject_bad_shapes(ilqr_native, problem, x0, V):
     d = problem.discretization
     with pytest.raises(ValueError, match="X and Xn"):
         ilqr_native.forward(d.model, d.data, d.B, d.dt, x0, V, X[:-1].copy(), bp.k, bp.K.reshape(N, n), 1.0,
-                            ilqr.u_min, ilqr.u_max, np.empty((N, 1)), np.empty_like(X))
+                            ilqr.u_min, ilqr.u_max, np.empty((N, 1)), np.empty_like(X), x0, np.eye(n), np.zeros((1, 1)),
+                            np.inf)
+    with pytest.raises(ValueError, match="Q must be"):
+        ilqr_native.forward(d.model, d.data, d.B, d.dt, x0, V, X, bp.k, bp.K.reshape(N, n), 1.0,
+                            ilqr.u_min, ilqr.u_max, np.empty((N, 1)), np.empty_like(X), x0, np.eye(n - 1),
+                            np.zeros((1, 1)), np.inf)
 
 
 def test_ilqr_falls_back_to_python_without_native(problem, x0, V):
@@ -353,3 +358,37 @@ def test_ilqr_backward_pass_rejects_bad_shapes(problem, x0, V, use_native):
         ilqr.backward_pass(V, Fx, Fu, lx, lxx[:, :2], 1e-3)
     with pytest.raises(ShapeError, match="U has shape"):
         ilqr.backward_pass(np.hstack([V, V]), Fx, Fu, lx, lxx, 1e-3)
+
+
+@pytest.mark.parametrize("name", ["cartpole", "ur5"])
+def test_native_forward_pass_early_rejection_keeps_decisions(ilqr_native, name):
+    """With ``J_reject`` the compiled pass may stop a candidate whose partial running cost already
+    exceeds it; a candidate below ``J_reject`` completes with the very same controls and cost."""
+    problem, x0, U, lo, hi = _random_ilqr_problem(name, 6, R_u=0.05)
+    fast = ILQR(problem, u_min=lo, u_max=hi)
+    assert fast._early_reject
+    J, X, Fx, Fu, lx, lxx = fast.linearize(x0, U)
+    bp = fast.backward_pass(U, Fx, Fu, lx, lxx, 1e-2)
+    for alpha in (1.0, 0.5, 0.125):
+        Ua, Ja = fast.forward_pass(x0, U, X, bp, alpha)
+        assert np.isfinite(Ja)
+        Ub, Jb = fast.forward_pass(x0, U, X, bp, alpha, J_reject=Ja * (1 + 1e-6))  # above: completes
+        np.testing.assert_array_equal(Ub, Ua)
+        assert Jb == Ja
+        run = problem.dt * float(problem.cost_model.running(problem.rollout(x0, Ua)[:-1], Ua).sum())
+        Uc, Jc = fast.forward_pass(x0, U, X, bp, alpha, J_reject=0.5 * run)  # below its running cost: rejected
+        assert Jc == float("inf")
+        stopped = np.flatnonzero(np.isnan(Uc[:, 0]))
+        assert stopped.size and stopped[0] > 0  # the controls before the stop are those of the full pass
+        np.testing.assert_array_equal(Uc[: stopped[0]], Ua[: stopped[0]])
+    # an indefinite weight would allow negative running terms: no early rejection then
+    cost = problem.cost_model
+    Q_bad = cost.Q.copy()
+    slow = ILQR(problem, u_min=lo, u_max=hi)
+    cost.Q = Q_bad.copy()
+    cost.Q[0, 0] = -1.0  # (bypassing the constructor's check) one negative weight
+    try:
+        assert not ILQR(problem, u_min=lo, u_max=hi)._early_reject
+    finally:
+        cost.Q = Q_bad
+    assert slow._early_reject

@@ -40,6 +40,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from ..cost import QuadraticCost
 from ..discretization import SemiImplicitEuler
 from ..exceptions import InvalidParameter, ShapeError
 from ..problem import ControlProblem
@@ -174,6 +175,16 @@ class ILQR(RecedingHorizonController):
             self._passes = None
         # the compiled forward pass integrates semi-implicit Euler itself (exactly that class's step)
         self._native_forward = self._passes is not None and type(problem.discretization) is SemiImplicitEuler
+        # it may stop a candidate once its partial running cost exceeds the cost to beat: valid when
+        # every running term is >= 0, i.e. a QuadraticCost with Q, R_u positive semi-definite
+        R = np.zeros((nu, nu)) if getattr(cost, "R_u", None) is None else cost.R_u
+        self._early_reject = (
+            self._native_forward and isinstance(cost, QuadraticCost)
+            and float(np.linalg.eigvalsh(cost.Q).min()) >= 0.0 and float(np.linalg.eigvalsh(R).min()) >= 0.0
+        )
+        if self._early_reject:
+            self._reject_args = (np.ascontiguousarray(cost.x_goal), np.ascontiguousarray(cost.Q),
+                                 np.ascontiguousarray(R))
 
     @property
     def uses_native(self) -> bool:
@@ -351,13 +362,18 @@ class ILQR(RecedingHorizonController):
             Vx[k], Vxx[k] = vx, vxx
         return BackwardPass(k=kff, K=K, Vx=Vx, Vxx=Vxx, Qu=Qus, dV=(d1, d2))
 
-    def forward_pass(self, x0: np.ndarray, U: np.ndarray, X: np.ndarray, bp: BackwardPass, alpha: float):
+    def forward_pass(self, x0: np.ndarray, U: np.ndarray, X: np.ndarray, bp: BackwardPass, alpha: float,
+                     J_reject: float = float("inf")):
         """``(U_new, J_new)`` under ``u = clip(u + alpha k + K (x_new (-) x))``; ``J_new = inf``
         when the rollout is not finite.
 
         Args:
             x0: initial state (nq+nv,); U (N, nu), X (N+1, nq+nv): the linearization's controls
                 and states; bp: the backward pass; alpha: feedforward scale in (0, 1].
+            J_reject: the cost to beat [cost]. The compiled pass may stop as soon as the partial
+                running cost ``sum_{j<=k} dt l_j`` (each term >= 0) exceeds it, and then returns
+                ``J_new = inf`` (and NaN in ``U_new`` after the stop): the candidate is rejected
+                either way, so decisions do not change. ``inf`` (default) always completes.
         """
         p = self.problem
         if self._native_forward:
@@ -366,9 +382,15 @@ class ILQR(RecedingHorizonController):
             Un = np.empty_like(U)
             Xn = np.empty_like(X)
             c = np.ascontiguousarray
-            ok = self._passes.forward(disc.model, disc.data, disc.B, disc.dt, c(x0), c(U), c(X), c(bp.k),
-                                      c(bp.K).reshape(N * nu, n), float(alpha), self.u_min, self.u_max, Un, Xn)
-            if not ok:
+            if self._early_reject:
+                goal, Q, R = self._reject_args
+                J_stop = float(J_reject)
+            else:
+                goal, Q, R, J_stop = np.zeros(X.shape[1]), np.zeros((n, n)), np.zeros((nu, nu)), float("inf")
+            status = self._passes.forward(disc.model, disc.data, disc.B, disc.dt, c(x0), c(U), c(X), c(bp.k),
+                                          c(bp.K).reshape(N * nu, n), float(alpha), self.u_min, self.u_max, Un, Xn,
+                                          c(goal, dtype=float), Q, R, J_stop)
+            if status != 0:  # 1: not finite, 2: stopped, the running cost exceeded J_reject
                 return Un, float("inf")
             J = p.cost_model.total(Xn, Un, p.dt)
             return Un, float(J) if np.isfinite(J) else float("inf")
@@ -417,7 +439,7 @@ class ILQR(RecedingHorizonController):
             return U, J, False, -1, bp.dV
         alpha = 1.0
         for beta in range(self.max_backtracks + 1):
-            Un, Jn = self.forward_pass(x0, U, X, bp, alpha)
+            Un, Jn = self.forward_pass(x0, U, X, bp, alpha, J_reject=J)
             if np.isfinite(Jn) and Jn < J:
                 self.mu = max(self.mu_min, self.mu / self.mu_factor)
                 return Un, Jn, True, beta, bp.dV

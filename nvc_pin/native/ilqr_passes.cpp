@@ -13,6 +13,7 @@
 // Arrays are C-contiguous numpy arrays, per-step matrices stacked by rows: Fx (N*n, n),
 // Fu (N*n, nu), lxx and Vxx ((N+1)*n, n), K (N*nu, n); n = 2 nv the tangent dimension.
 // Every buffer is allocated once per call, none per step.
+#define BOOST_PYTHON_MAX_ARITY 20  // forward takes 18 arguments (the default limit is 15)
 #include <boost/python.hpp>
 #include <eigenpy/eigenpy.hpp>
 #include <pinocchio/multibody.hpp>
@@ -283,24 +284,37 @@ static double fma_dot(const double* a, const double* b, Index m) {
 
 // The forward pass of ILQR.forward_pass under semi-implicit Euler: from Xn[0] = x0,
 //   u_k = clip(U_k + alpha k_k + K_k (Xn_k (-) X_k), lo, hi),  Xn_{k+1} = F(Xn_k, u_k),
-// with (-) = (pin.difference(X_q, Xn_q), Xn_v - X_v). Writes Un (N, nu) and Xn (N+1, nq+nv);
-// returns false (rows after the first non-finite state set to NaN) when the rollout diverges.
-bool forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double dt,
-             const Eigen::Ref<const Vec>& x0, const Eigen::Ref<const RowMat>& U,
-             const Eigen::Ref<const RowMat>& X, const Eigen::Ref<const RowMat>& kff,
-             const Eigen::Ref<const RowMat>& K, double alpha, const Eigen::Ref<const Vec>& lo,
-             const Eigen::Ref<const Vec>& hi, Eigen::Ref<RowMat> Un, Eigen::Ref<RowMat> Xn) {
+// with (-) = (pin.difference(X_q, Xn_q), Xn_v - X_v). Writes Un (N, nu) and Xn (N+1, nq+nv).
+// Early rejection: with Q, R_u positive semi-definite every running cost term
+//   dt l_k = dt 1/2 (e_k^T Q e_k + u_k^T R_u u_k),  e_k = (pin.difference(q_goal, q_k), v_k - v_goal),
+// is >= 0, so once their partial sum exceeds J_reject (1 + 1e-9) the candidate's cost exceeds
+// J_reject too (the margin covers rounding): the pass stops there (J_reject = inf never stops).
+// Returns 0 (complete, finite), 1 (a non-finite state) or 2 (stopped early); after a stop or a
+// non-finite state the rows not computed are NaN.
+int forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double dt,
+            const Eigen::Ref<const Vec>& x0, const Eigen::Ref<const RowMat>& U,
+            const Eigen::Ref<const RowMat>& X, const Eigen::Ref<const RowMat>& kff,
+            const Eigen::Ref<const RowMat>& K, double alpha, const Eigen::Ref<const Vec>& lo,
+            const Eigen::Ref<const Vec>& hi, Eigen::Ref<RowMat> Un, Eigen::Ref<RowMat> Xn,
+            const Eigen::Ref<const Vec>& x_goal, const Eigen::Ref<const RowMat>& Q,
+            const Eigen::Ref<const RowMat>& Ru, double J_reject) {
   const Index nq = m.nq, nv = m.nv, nu = U.cols(), N = U.rows(), n = 2 * nv;
   check(B.rows() == nv && B.cols() == nu, "forward: B must be (nv, nu)");
-  check(x0.size() == nq + nv, "forward: x0 must have nq + nv entries");
+  check(x0.size() == nq + nv && x_goal.size() == nq + nv, "forward: x0 and x_goal must have nq + nv entries");
   check(X.rows() == N + 1 && X.cols() == nq + nv && Xn.rows() == N + 1 && Xn.cols() == nq + nv,
         "forward: X and Xn must be (N+1, nq+nv)");
   check(kff.rows() == N && kff.cols() == nu && K.rows() == N * nu && K.cols() == n,
         "forward: k must be (N, nu) and K (N*nu, 2nv)");
   check(lo.size() == nu && hi.size() == nu, "forward: lo, hi must have nu entries");
   check(Un.rows() == N && Un.cols() == nu, "forward: Un must be (N, nu)");
-  Vec q(nq), v(nv), qn(nq), qref(nq), dq(nv), dv(nv), a(nv), tau(nv), u(nu), step(nv);
-  const Vec lov = lo, hiv = hi;
+  check(Q.rows() == n && Q.cols() == n && Ru.rows() == nu && Ru.cols() == nu,
+        "forward: Q must be (2nv, 2nv) and R_u (nu, nu)");
+  Vec q(nq), v(nv), qn(nq), qref(nq), dq(nv), dv(nv), a(nv), tau(nv), u(nu), step(nv), e(n), Qe(n), Ru_u(nu);
+  const Vec lov = lo, hiv = hi, qg = x_goal.head(nq), vg = x_goal.tail(nv);
+  const bool early = std::isfinite(J_reject), with_ru = Ru.cwiseAbs().maxCoeff() > 0.0;
+  const double limit = J_reject + 1e-9 * std::abs(J_reject);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  double running = 0.0;  // sum of dt l_j, j <= k
   Xn.row(0) = x0.transpose();
   q = Xn.row(0).head(nq).transpose();
   v = Xn.row(0).segment(nq, nv).transpose();
@@ -316,6 +330,23 @@ bool forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double 
       u(i) = std::min(std::max(ui, lov(i)), hiv(i));
     }
     Un.row(k) = u.transpose();
+    if (early) {
+      pinocchio::difference(m, qg, q, dq);
+      e.head(nv) = dq;
+      e.tail(nv) = v - vg;
+      Qe.noalias() = Q * e;
+      double l = e.dot(Qe);
+      if (with_ru) {
+        Ru_u.noalias() = Ru * u;
+        l += u.dot(Ru_u);
+      }
+      running += 0.5 * dt * l;
+      if (running > limit) {
+        Xn.bottomRows(N - k).setConstant(nan);
+        Un.bottomRows(N - 1 - k).setConstant(nan);
+        return 2;
+      }
+    }
     tau.noalias() = B * u;
     pinocchio::aba(m, d, q, v, tau, pinocchio::Convention::WORLD);
     a = d.ddq * dt;
@@ -326,12 +357,12 @@ bool forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double 
     Xn.row(k + 1).head(nq) = q.transpose();
     Xn.row(k + 1).segment(nq, nv) = v.transpose();
     if (!(q.allFinite() && v.allFinite())) {
-      Xn.bottomRows(N - k).setConstant(std::numeric_limits<double>::quiet_NaN());
-      Un.bottomRows(N - 1 - k).setConstant(std::numeric_limits<double>::quiet_NaN());
-      return false;
+      Xn.bottomRows(N - k).setConstant(nan);
+      Un.bottomRows(N - 1 - k).setConstant(nan);
+      return 1;
     }
   }
-  return true;
+  return 0;
 }
 
 BOOST_PYTHON_MODULE(_nvc_ilqr_passes) {
@@ -343,5 +374,6 @@ BOOST_PYTHON_MODULE(_nvc_ilqr_passes) {
            bp::arg("Vxx"), bp::arg("Qu")));
   bp::def("forward", &forward,
           (bp::arg("model"), bp::arg("data"), bp::arg("B"), bp::arg("dt"), bp::arg("x0"), bp::arg("U"), bp::arg("X"),
-           bp::arg("k"), bp::arg("K"), bp::arg("alpha"), bp::arg("lo"), bp::arg("hi"), bp::arg("Un"), bp::arg("Xn")));
+           bp::arg("k"), bp::arg("K"), bp::arg("alpha"), bp::arg("lo"), bp::arg("hi"), bp::arg("Un"), bp::arg("Xn"),
+           bp::arg("x_goal"), bp::arg("Q"), bp::arg("R_u"), bp::arg("J_reject")));
 }
