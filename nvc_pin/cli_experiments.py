@@ -32,6 +32,8 @@ def _parallel_options(p: argparse.ArgumentParser) -> None:
 
 
 def _files(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-step-memory", action="store_true",
+                   help="NVC runs Algorithm I verbatim (every line search starts at beta = 0)")
     p.add_argument("--json", metavar="FILE", help="write the results here")
     p.add_argument("--plot", metavar="FILE", help="write the figure (PNG) here")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
@@ -45,6 +47,8 @@ def _params(args):
         if not args.u_max > 0:
             raise InvalidParameter("u_max", args.u_max, "a force limit > 0 [N]")
         p.u_max = float(args.u_max)
+    if getattr(args, "no_step_memory", False):
+        p.step_memory = False
     return p
 
 
@@ -104,7 +108,7 @@ def _figure(args) -> int:
     from .experiments import figures
 
     _check_duration(args.duration)
-    kw = dict(json_path=args.json, plot_path=args.plot, progress=not args.quiet, jobs=args.jobs)
+    kw = dict(json_path=args.json, plot_path=args.plot, progress=not args.quiet, jobs=args.jobs, params=_params(args))
     if args.duration is not None:
         kw["duration"] = args.duration
     if args.name == "fig3":

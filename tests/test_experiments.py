@@ -109,3 +109,12 @@ def test_experiments_run_the_documented_nvc(tmp_path):
     assert main(["montecarlo", "cartpole", "--trials", "1", "--set", "step_memory=false", "--duration", DUR,
                  "--quiet", "--json", str(out)]) == 0
     assert _load(out)["overrides"] == {"step_memory": False}
+
+
+@pytest.mark.parametrize("argv", [["montecarlo", "cartpole", "--trials", "1"],
+                                  ["sweep", "cartpole-q", "--grid", "2", "--controllers", "nvc"],
+                                  ["figure", "fig4a"]])
+def test_no_step_memory_is_recorded(tmp_path, argv):
+    out = tmp_path / "o.json"
+    assert main([*argv, "--no-step-memory", "--duration", DUR, "--quiet", "--json", str(out)]) == 0
+    assert _load(out)["params"]["step_memory"] is False

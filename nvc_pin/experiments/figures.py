@@ -22,12 +22,15 @@ def _strip(r: dict) -> dict:
 
 
 def fig3(duration: float = 15.0, u_max: float = 5.0, limits=(1.0, 2.0, 3.0, 4.0), limit_duration: float = 30.0,
-         json_path: str | None = None, plot_path: str | None = None, jobs: int = 1, progress: bool = True) -> dict:
+         json_path: str | None = None, plot_path: str | None = None, jobs: int = 1, progress: bool = True,
+         params: CartPoleParams | None = None) -> dict:
     """NVC and SAC at ``u_max`` from theta0 = pi (theta(t), u(t)); and the smallest of ``limits`` at which
-    NVC inverts within ``limit_duration`` seconds (the paper: 1 N "given the time")."""
-    base = replace(CartPoleParams(), u_max=float(u_max))
+    NVC inverts within ``limit_duration`` seconds (the paper: 1 N "given the time"). ``params``:
+    Table II and the NVC settings (default :class:`CartPoleParams`; its ``u_max`` is replaced)."""
+    p0 = params or CartPoleParams()
+    base = replace(p0, u_max=float(u_max))
     items = [("nvc", base, np.pi, duration), ("sac", base, np.pi, duration)]
-    items += [("nvc", replace(CartPoleParams(), u_max=float(f)), np.pi, limit_duration) for f in limits]
+    items += [("nvc", replace(p0, u_max=float(f)), np.pi, limit_duration) for f in limits]
     res = parallel_map(partial(_run, duration=duration), items, jobs=jobs, desc="fig3", progress=progress)
     runs, search = res[:2], res[2:]
     inverted = [(f, r) for f, r in zip(limits, search, strict=True) if r["success"]]
@@ -50,9 +53,10 @@ def fig3(duration: float = 15.0, u_max: float = 5.0, limits=(1.0, 2.0, 3.0, 4.0)
 
 
 def fig4a(duration: float = 15.0, controllers=("nvc", "sac", "ilqr", "ilqr-unlimited"), json_path: str | None = None,
-          plot_path: str | None = None, jobs: int = 1, progress: bool = True) -> dict:
+          plot_path: str | None = None, jobs: int = 1, progress: bool = True,
+          params: CartPoleParams | None = None) -> dict:
     """NVC, SAC, iLQR-limited and iLQR-unlimited from theta0 = pi at Table II: cost and theta over time."""
-    p = CartPoleParams()
+    p = params or CartPoleParams()
     items = [(c, p, np.pi, duration) for c in controllers]
     runs = parallel_map(partial(_run, duration=duration), items, jobs=jobs, desc="fig4a", progress=progress)
     summary = {r["controller"]: {**{k: r[k] for k in ("success", "converged_at", "final_cost", "compute_ms_median")}}
