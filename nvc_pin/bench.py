@@ -82,14 +82,16 @@ def python_floor_ms(robot, x0: np.ndarray, U: np.ndarray, dt: float, repeats: in
 
 # ------------------------------------------------------------- cart-pole
 def cartpole_update_ms(name: str, duration: float, u_max: float = 20.0) -> dict:
-    """Closed loop of controller ``name`` (``"nvc"`` or ``"ilqr"``) on Table II from
+    """Closed loop of controller ``name`` (``"nvc"``, ``"nvc-verbatim"`` = Algorithm I without
+    the step memory, or ``"ilqr"``) on Table II from
     theta0 = pi for ``duration`` [s]: per-update median / p90 [ms] and whether it inverted."""
     from .cartpole import CartPoleParams, initial_state, inversion_outcome
     from .experiments.common import make_cartpole_controller
     from .simulate import simulate
 
     p = CartPoleParams(u_max=u_max)
-    ctl = make_cartpole_controller(name, p)
+    ctl = (make_cartpole_controller("nvc", p, step_memory=False) if name == "nvc-verbatim"
+           else make_cartpole_controller(name, p))
     x0 = initial_state(ctl.problem.robot, np.pi)
     res = simulate(ctl, x0, duration, progress=False)
     c = 1e3 * res.compute_times
@@ -139,7 +141,7 @@ def crocoddyl_round(python: str, duration: float, u_max: float = 20.0) -> dict:
             "versions": info["versions"]}
 
 
-def bench_cartpole(duration: float = 6.0, rounds: int = 3, controllers=("nvc", "ilqr"),
+def bench_cartpole(duration: float = 6.0, rounds: int = 3, controllers=("nvc", "nvc-verbatim", "ilqr"),
                    croc_python: str | None = None, repeats: int = 100, progress: bool = True) -> dict:
     """The cart-pole comparison (see the module docstring); a JSON-ready dict."""
     from .cartpole import CartPoleParams, cartpole_nvc, initial_state
@@ -193,7 +195,7 @@ def format_cartpole(res: dict) -> str:
              f"{pr['duration_s']} s closed loop from theta0 = pi, 1 iteration per control step, "
              f"{res['rounds']} alternating rounds",
              f"{'per control update':34s} {'median [ms]':>12s} {'p90 [ms]':>9s} {'rounds [ms]':>24s} {'inverted':>9s}"]
-    label = {"nvc": "NVC (eq. 8, Algorithm I)", "ilqr": "iLQR limited (ours)",
+    label = {"nvc": "NVC (step memory)", "nvc-verbatim": "NVC (Algorithm I verbatim)", "ilqr": "iLQR limited (ours)",
              "crocoddyl": "Crocoddyl BoxFDDP MPC (C++)"}
     for n, row in res["controllers"].items():
         rounds = " ".join(f"{m:.2f}" for m in row["round_medians_ms"])

@@ -82,7 +82,7 @@ def test_bench_cartpole_writes_its_table(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "NVC" in text and "iLQR" in text and "floor" in text
     res = json.loads(out.read_text())
-    assert set(res["controllers"]) == {"nvc", "ilqr"}
+    assert set(res["controllers"]) == {"nvc", "nvc-verbatim", "ilqr"}
     for row in res["controllers"].values():
         assert row["median_ms"] > 0 and len(row["round_medians_ms"]) == 1
     assert res["ratios"]["ilqr/nvc"] > 0 and res["floor_python_ms"] > 0
