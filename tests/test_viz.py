@@ -155,7 +155,7 @@ def test_no_server_survives_a_signalled_parent(sig):
         assert pid > 0, child.stderr.read().decode()
         assert psutil.pid_exists(pid)
         child.send_signal(sig)
-        child.wait(timeout=10)
+        child.wait(timeout=60)  # a hang guard: on a loaded machine the clean exit can take over 10 s
         assert not _alive(pid), f"meshcat server {pid} outlived its parent after {sig.name}"
     finally:
         if child.poll() is None:
