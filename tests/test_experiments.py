@@ -118,3 +118,25 @@ def test_no_step_memory_is_recorded(tmp_path, argv):
     out = tmp_path / "o.json"
     assert main([*argv, "--no-step-memory", "--duration", DUR, "--quiet", "--json", str(out)]) == 0
     assert _load(out)["params"]["step_memory"] is False
+
+
+def test_merged_sweeps_equal_one_sweep_of_both(tmp_path):
+    from nvc_pin.exceptions import InvalidParameter
+    from nvc_pin.experiments.sweep import merge_sweeps
+
+    files = {}
+    for name in ("nvc", "ilqr", "nvc,ilqr"):
+        files[name] = tmp_path / f"{name}.json"
+        assert main(["sweep", "cartpole-q", "--grid", "2", "--controllers", name, "--duration", DUR, "--quiet",
+                     "--json", str(files[name])]) == 0
+    merged = merge_sweeps([_load(files["nvc"]), _load(files["ilqr"])])
+    both = _load(files["nvc,ilqr"])
+    def physics(cells):  # everything but the wall-clock times
+        rows = [{k: v for k, v in c.items() if not k.startswith("compute_ms")} for c in cells]
+        return sorted(rows, key=lambda c: (c["controller"], c["q_theta"], c["q_x"]))
+
+    assert physics(merged["cells"]) == physics(both["cells"])
+    for name in ("nvc", "ilqr"):
+        assert merged["summary"][name]["inverted"] == both["summary"][name]["inverted"]
+    with pytest.raises(InvalidParameter, match="controller"):
+        merge_sweeps([_load(files["nvc"]), _load(files["nvc"])])
