@@ -13,6 +13,7 @@ the ``pin`` wheel ships (plus ``cmeel-eigen``), into ``$NVC_PIN_CACHE`` (default
 from __future__ import annotations
 
 import fcntl
+import glob
 import hashlib
 import importlib.util
 import os
@@ -55,7 +56,7 @@ def _build(source: str, target: str, prefix: str) -> None:
     cmd = [
         os.environ.get("CXX", "g++"), "-O2", "-std=c++17", "-fPIC", "-shared", "-w",
         *[f"-D{d}" for d in DEFINES], source,
-        f"-I{prefix}/include", f"-I{prefix}/include/eigen3", f"-I{inc}", f"-I{numpy.get_include()}",
+        f"-I{HERE}", f"-I{prefix}/include", f"-I{prefix}/include/eigen3", f"-I{inc}", f"-I{numpy.get_include()}",
         f"-L{prefix}/lib", "-lpinocchio_default", f"-lboost_python{sys.version_info.major}{sys.version_info.minor}",
         "-leigenpy", f"-Wl,-rpath,{prefix}/lib", "-o", target + ".tmp",
     ]
@@ -87,10 +88,12 @@ def load(name: str = "euler_sweeps"):
         if not os.path.isdir(os.path.join(prefix, "include", "eigen3")):
             st.update(reason="Eigen headers missing: pip install cmeel-eigen")
             return None
-        with open(source, "rb") as fh:
-            key = hashlib.sha256(
-                fh.read() + pinocchio.__version__.encode() + prefix.encode() + sys.version.encode()
-            ).hexdigest()[:16]
+        digest = hashlib.sha256()
+        for path in [source, *sorted(glob.glob(os.path.join(HERE, "*.hpp")))]:  # the shared headers too
+            with open(path, "rb") as fh:
+                digest.update(fh.read())
+        digest.update(pinocchio.__version__.encode() + prefix.encode() + sys.version.encode())
+        key = digest.hexdigest()[:16]
         cache = os.environ.get("NVC_PIN_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "nvc_pin"))
         os.makedirs(cache, exist_ok=True)
         suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"

@@ -12,6 +12,8 @@
 #include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 
+#include "euler_step.hpp"
+
 #include <cmath>
 #include <limits>
 
@@ -35,14 +37,7 @@ void rollout(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, double dt, E
   Eigen::VectorXd qn(nq), t(nv), a(nv), dq(nv);
   for (Eigen::Index k = 0; k < N; ++k) {
     t = tau.row(k).transpose();
-    pinocchio::aba(m, d, q, v, t, pinocchio::Convention::WORLD);
-    a = d.ddq * dt;
-    v = v + a;
-    dq = v * dt;
-    pinocchio::integrate(m, q, dq, qn);
-    q = qn;
-    X.row(k + 1).head(nq) = q.transpose();
-    X.row(k + 1).segment(nq, nv) = v.transpose();
+    nvc_native::euler_step(m, d, q, v, t, dt, a, dq, qn, X.row(k + 1));
   }
 }
 

@@ -265,6 +265,24 @@ class HybridSweeps {
     if (h - s > 0) flow(rk, xp, tau, h - s, out); else out = xp;
   }
 
+  // The guard at X[k] (k = N: the last state); for k < N also the stance acceleration a under
+  // tau[k] there, whose kinematics give the guard.
+  double guard_at(Eigen::Index k, Eigen::Index N, const Vec& x, const Vec& t, Vec& a) {
+    if (k < N) {
+      a = accel(x, t);
+      return stance_guard();
+    }
+    return guard(x);
+  }
+
+  // Semi-implicit Euler from x with the acceleration a, remembering the step (for a redo).
+  void euler_advance(Vec& x, const Vec& a, const Vec& t, Vec& xprev, Vec& tprev) {
+    xprev = x;
+    tprev = t;
+    x.tail(nv_) += dt_ * a;
+    x.head(nq_) += dt_ * x.tail(nv_);
+  }
+
   // ----------------------------------------------------------------- horizon sweeps
   // States X[1..N] from X[0] under tau (the fast rollout of discretization.py); returns the events
   bp::list rollout(Eigen::Ref<const RowMat> tau, Eigen::Ref<RowMat> X) {
@@ -275,31 +293,17 @@ class HybridSweeps {
     double g_prev = 0.0;
     bool have_prev = false;
     for (Eigen::Index k = 0; k <= N; ++k) {
-      double g;
-      if (k < N) {
-        t = tau.row(k).transpose();
-        a = accel(x, t);
-        g = stance_guard();
-      } else {
-        g = guard(x);
-      }
+      if (k < N) t = tau.row(k).transpose();
+      double g = guard_at(k, N, x, t, a);
       if (have_prev && g_prev > 0.0 && g <= 0.0) {  // the previous step crossed the guard: redo it
         substep(false, xprev, tprev, dt_, (int)(k - 1), 0.0, x, false);
         X.row(k) = x.transpose();
-        if (k < N) {
-          a = accel(x, t);
-          g = stance_guard();
-        } else {
-          g = guard(x);
-        }
+        g = guard_at(k, N, x, t, a);
       }
       g_prev = g;
       have_prev = true;
       if (k < N) {
-        xprev = x;
-        tprev = t;
-        x.tail(nv_) += dt_ * a;
-        x.head(nq_) += dt_ * x.tail(nv_);
+        euler_advance(x, a, t, xprev, tprev);
         X.row(k + 1) = x.transpose();
       }
     }
@@ -318,14 +322,8 @@ class HybridSweeps {
     double g_prev = 0.0;
     bool have_prev = false;
     for (Eigen::Index k = 0; k <= N; ++k) {
-      double g;
-      if (k < N) {
-        t = tau.row(k).transpose();
-        a = accel(x, t);
-        g = stance_guard();
-      } else {
-        g = guard(x);
-      }
+      if (k < N) t = tau.row(k).transpose();
+      double g = guard_at(k, N, x, t, a);
       if (have_prev && g_prev > 0.0 && g <= 0.0) {
         // HybridDiscretization.step_jacobians of step k-1: the crossing test of _substep_jacobians
         Vec ap = accel(xprev, tprev);
@@ -342,20 +340,12 @@ class HybridSweeps {
           x = x1;
           X.row(k) = x.transpose();
         }
-        if (k < N) {
-          a = accel(x, t);
-          g = stance_guard();
-        } else {
-          g = guard(x);
-        }
+        g = guard_at(k, N, x, t, a);
       }
       g_prev = g;
       have_prev = true;
       if (k < N) {
-        xprev = x;
-        tprev = t;
-        x.tail(nv_) += dt_ * a;
-        x.head(nq_) += dt_ * x.tail(nv_);
+        euler_advance(x, a, t, xprev, tprev);
         X.row(k + 1) = x.transpose();
         derivs(dt_, Fv, Fuv);
         auto Fxk = Fx.middleRows(k * n_, n_);

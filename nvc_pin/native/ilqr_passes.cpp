@@ -20,6 +20,8 @@
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 
+#include "euler_step.hpp"
+
 #include <cmath>
 #include <limits>
 
@@ -348,14 +350,7 @@ int forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double d
       }
     }
     tau.noalias() = B * u;
-    pinocchio::aba(m, d, q, v, tau, pinocchio::Convention::WORLD);
-    a = d.ddq * dt;
-    v = v + a;
-    step = v * dt;
-    pinocchio::integrate(m, q, step, qn);
-    q = qn;
-    Xn.row(k + 1).head(nq) = q.transpose();
-    Xn.row(k + 1).segment(nq, nv) = v.transpose();
+    nvc_native::euler_step(m, d, q, v, tau, dt, a, step, qn, Xn.row(k + 1));
     if (!(q.allFinite() && v.allFinite())) {
       Xn.bottomRows(N - k).setConstant(nan);
       Un.bottomRows(N - 1 - k).setConstant(nan);
