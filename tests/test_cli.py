@@ -64,6 +64,10 @@ def test_run_biped_short(tmp_path):
         (["urdf", "ur5", "--actuated", "elbow"], "valid joints"),
         (["urdf", "ur5", "--goal-q", "1,2"], "--goal-q"),
         (["urdf", "/nonexistent/robot.urdf"], "unknown robot"),
+        (["bench", "cartpole", "--rounds", "0"], "--rounds"),
+        (["bench", "cartpole", "--crocoddyl-python", "/nonexistent/python"], "crocoddyl-python"),
+        (["bench", "cartpole", "--controllers", "nvc,foo"], "controllers"),
+        (["bench", "cartpole", "--duration", "-1"], "duration"),
     ],
 )
 def test_user_errors_are_one_line(argv, fragment):
@@ -86,21 +90,3 @@ def test_bench_cartpole_writes_its_table(tmp_path, capsys):
     for row in res["controllers"].values():
         assert row["median_ms"] > 0 and len(row["round_medians_ms"]) == 1
     assert res["ratios"]["ilqr/nvc"] > 0 and res["floor_python_ms"] > 0
-
-
-@pytest.mark.parametrize(
-    "argv, fragment",
-    [
-        (["bench", "cartpole", "--rounds", "0"], "--rounds"),
-        (["bench", "cartpole", "--crocoddyl-python", "/nonexistent/python"], "crocoddyl-python"),
-        (["bench", "cartpole", "--controllers", "nvc,foo"], "controllers"),
-        (["bench", "cartpole", "--duration", "-1"], "duration"),
-    ],
-)
-def test_bench_user_errors_are_one_line(argv, fragment):
-    proc = subprocess.run([sys.executable, "-m", "nvc_pin.cli", *argv, "--quiet"], capture_output=True, text=True,
-                          timeout=300)
-    assert proc.returncode == 2
-    lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
-    assert len(lines) == 1 and "Traceback" not in proc.stderr
-    assert fragment in lines[0]
