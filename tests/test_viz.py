@@ -137,7 +137,10 @@ def _alive(pid: int, wait: float = 5.0) -> bool:
 
 
 CHILD = textwrap.dedent("""
-    import sys, time
+    import signal, sys, time
+    # a background job inherits SIGINT ignored (then Python installs no KeyboardInterrupt):
+    # act like an interactive program, whatever started the test
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     from nvc_pin.viz import MeshcatServer
     with MeshcatServer() as (viewer, url):
         from nvc_pin.viz import server
@@ -155,7 +158,7 @@ def test_no_server_survives_a_signalled_parent(sig):
         assert pid > 0, child.stderr.read().decode()
         assert psutil.pid_exists(pid)
         child.send_signal(sig)
-        child.wait(timeout=60)  # a hang guard: on a loaded machine the clean exit can take over 10 s
+        child.wait(timeout=30)  # a hang guard
         assert not _alive(pid), f"meshcat server {pid} outlived its parent after {sig.name}"
     finally:
         if child.poll() is None:
