@@ -2,6 +2,7 @@
 
 ``nvc-pin montecarlo cartpole --trials 50 --controller nvc --seed S --jobs J --json F --plot F``
 ``nvc-pin sweep cartpole-q --grid 7 --controllers nvc,ilqr --jobs J --json F --plot F``
+``nvc-pin sweep-merge A.json B.json --json F --plot F``
 ``nvc-pin figure fig3|fig4a --json F --plot F``
 """
 
@@ -104,6 +105,26 @@ def _sweep(args) -> int:
     return 0
 
 
+def _sweep_merge(args) -> int:
+    from .experiments.common import write_json
+    from .experiments.sweep import merge_sweeps, plot_sweep
+
+    datas = []
+    for path in args.inputs:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                datas.append(json.load(fh))
+        except json.JSONDecodeError as exc:
+            raise InvalidParameter("sweep JSON", path, f"a JSON file written by 'nvc-pin sweep' ({exc})") from None
+    data = merge_sweeps(datas)
+    write_json(args.json, data)
+    if args.plot:
+        plot_sweep(data, args.plot)
+    if not args.quiet:
+        print(json.dumps(data["summary"], indent=2))
+    return 0
+
+
 def _figure(args) -> int:
     from .experiments import figures
 
@@ -149,6 +170,13 @@ def register(subparsers, run_subparsers=None) -> None:
     _parallel_options(sw)
     _files(sw)
     sw.set_defaults(func=_sweep)
+
+    sm = subparsers.add_parser("sweep-merge", help="merge sweeps of separately run controllers into one figure")
+    sm.add_argument("inputs", nargs="+", metavar="SWEEP.json", help="JSON files written by 'nvc-pin sweep'")
+    sm.add_argument("--json", metavar="FILE", help="write the merged sweep here")
+    sm.add_argument("--plot", metavar="FILE", help="write the figure (PNG) here")
+    sm.add_argument("--quiet", action="store_true", help="no summary")
+    sm.set_defaults(func=_sweep_merge)
 
     fg = subparsers.add_parser("figure", help="the paper's cart-pole figures (fig3, fig4a)")
     fg.add_argument("name", choices=("fig3", "fig4a"))

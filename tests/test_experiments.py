@@ -129,7 +129,11 @@ def test_merged_sweeps_equal_one_sweep_of_both(tmp_path):
         files[name] = tmp_path / f"{name}.json"
         assert main(["sweep", "cartpole-q", "--grid", "2", "--controllers", name, "--duration", DUR, "--quiet",
                      "--json", str(files[name])]) == 0
-    merged = merge_sweeps([_load(files["nvc"]), _load(files["ilqr"])])
+    merged_file = tmp_path / "merged.json"
+    assert main(["sweep-merge", str(files["nvc"]), str(files["ilqr"]), "--json", str(merged_file), "--quiet"]) == 0
+    merged = _load(merged_file)
+    merged.pop("code_version")  # stamped by the writer
+    assert merged == merge_sweeps([_load(files["nvc"]), _load(files["ilqr"])])
     both = _load(files["nvc,ilqr"])
     def physics(cells):  # everything but the wall-clock times
         rows = [{k: v for k, v in c.items() if not k.startswith("compute_ms")} for c in cells]
@@ -140,3 +144,4 @@ def test_merged_sweeps_equal_one_sweep_of_both(tmp_path):
         assert merged["summary"][name]["inverted"] == both["summary"][name]["inverted"]
     with pytest.raises(InvalidParameter, match="controller"):
         merge_sweeps([_load(files["nvc"]), _load(files["nvc"])])
+    assert main(["sweep-merge", str(files["nvc"]), str(files["nvc"]), "--quiet"]) == 2  # a one-line error
