@@ -46,23 +46,26 @@ def add_output_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary (for scripts)")
 
 
-def write_outputs(args, result, summary: dict, markers=None, to_display_q=None) -> None:
-    """Write the files asked for by :func:`add_output_options`."""
+def write_outputs(args, result, summary: dict, markers=None, to_display_q=None, robot=None, plot=None) -> None:
+    """Write the files asked for by :func:`add_output_options` for a run with ``times`` and
+    ``states``; ``robot`` defaults to ``result.robot``, ``plot(result, path)`` to
+    :func:`nvc_pin.plotting.plot_run`."""
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(summary, fh, indent=2, default=float)
     if args.plot:
-        from .plotting import plot_run
-
-        plot_run(result, args.plot)
+        if plot is None:
+            from .plotting import plot_run as plot
+        plot(result, args.plot)
     if args.html or args.meshcat:
         from . import viz
 
+        robot = result.robot if robot is None else robot
         if args.html:
-            viz.record_html(result.robot, result.times, result.states, args.html, markers=markers,
+            viz.record_html(robot, result.times, result.states, args.html, markers=markers,
                             to_display_q=to_display_q)
         if args.meshcat:
-            viz.play_live(result.robot, result.times, result.states, loop=False, markers=markers,
+            viz.play_live(robot, result.times, result.states, loop=False, markers=markers,
                           to_display_q=to_display_q)
 
 

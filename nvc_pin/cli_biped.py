@@ -28,21 +28,12 @@ def _run_biped(args) -> int:
         args.duration, torso_kick=args.torso_kick, every=args.every, params=params,
         progress=not args.quiet, out_prefix=None,
     )
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(summary, fh, indent=2, default=float)
-    if args.plot:
-        from .biped_experiments import plot_phases
+    from . import biped
+    from .biped_experiments import plot_phases
+    from .cli import write_outputs
 
-        plot_phases(run, args.plot)
-    if args.html or args.meshcat:
-        from . import biped, viz
-
-        robot = biped.make_robot(u_max=params.u_max)
-        if args.html:
-            viz.record_html(robot, run.times, run.states, args.html, to_display_q=_display_map(run))
-        if args.meshcat:
-            viz.play_live(robot, run.times, run.states, to_display_q=_display_map(run))
+    robot = biped.make_robot(u_max=params.u_max) if (args.html or args.meshcat) else None
+    write_outputs(args, run, summary, to_display_q=_display_map(run), robot=robot, plot=plot_phases)
     if not args.quiet:
         ms = summary.get("compute_ms_per_step", {})
         print(f"nvc-pin: biped, NVC T = {params.horizon} s, {args.duration:g} s from standing at rest")
