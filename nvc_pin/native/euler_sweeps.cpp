@@ -5,8 +5,7 @@
 // pinocchio::computeABADerivatives uses it; a = ddq * dt; v' = v + a; q' = q (+) v' dt),
 // so the states match the pure-Python path. Arrays are C-contiguous numpy arrays:
 // X (N+1, nq+nv), tau (N, nv), and per-step matrices stacked as (N*nv, nv).
-#include <boost/python.hpp>
-#include <eigenpy/eigenpy.hpp>
+#include "common.hpp"
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/aba-derivatives.hpp>
@@ -17,17 +16,6 @@
 #include <cmath>
 #include <limits>
 
-namespace bp = boost::python;
-using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using pinocchio::Data;
-using pinocchio::Model;
-
-static void check(bool ok, const char* what) {
-  if (!ok) {
-    PyErr_SetString(PyExc_ValueError, what);
-    bp::throw_error_already_set();
-  }
-}
 
 // States X[1..N] from X[0] under generalized forces tau (aba only).
 void rollout(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, double dt, Eigen::Ref<RowMat> X) {

@@ -13,8 +13,7 @@
 //   * the Jacobian of a step holding an impact includes how the event time moves with the state.
 // The flat fast path only (nq == nv, q (+) dq = q + dq), as discretization.py's _fast().
 // Arrays are C-contiguous numpy arrays: X (N+1, nq+nv), tau (N, nv), Fx (N*2nv, 2nv), Fu (N*2nv, nu).
-#include <boost/python.hpp>
-#include <eigenpy/eigenpy.hpp>
+#include "common.hpp"
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/constrained-dynamics.hpp>
 #include <pinocchio/algorithm/constrained-dynamics-derivatives.hpp>
@@ -27,22 +26,9 @@
 #include <cmath>
 #include <vector>
 
-namespace bp = boost::python;
-using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using Vec = Eigen::VectorXd;
-using Mat = Eigen::MatrixXd;
-using pinocchio::Data;
-using pinocchio::Model;
 using CModel = pinocchio::RigidConstraintModel;
 using CData = pinocchio::RigidConstraintData;
 using Settings = pinocchio::ProximalSettings;
-
-static void check(bool ok, const char* what) {
-  if (!ok) {
-    PyErr_SetString(PyExc_ValueError, what);
-    bp::throw_error_already_set();
-  }
-}
 
 class HybridSweeps {
  public:

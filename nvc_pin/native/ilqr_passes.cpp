@@ -14,8 +14,7 @@
 // Fu (N*n, nu), lxx and Vxx ((N+1)*n, n), K (N*nu, n); n = 2 nv the tangent dimension.
 // Every buffer is allocated once per call, none per step.
 #define BOOST_PYTHON_MAX_ARITY 20  // forward takes 18 arguments (the default limit is 15)
-#include <boost/python.hpp>
-#include <eigenpy/eigenpy.hpp>
+#include "common.hpp"
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
@@ -25,20 +24,7 @@
 #include <cmath>
 #include <limits>
 
-namespace bp = boost::python;
-using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using Mat = Eigen::MatrixXd;
-using Vec = Eigen::VectorXd;
 using Eigen::Index;
-using pinocchio::Data;
-using pinocchio::Model;
-
-static void check(bool ok, const char* what) {
-  if (!ok) {
-    PyErr_SetString(PyExc_ValueError, what);
-    bp::throw_error_already_set();
-  }
-}
 
 // In-place Cholesky of the leading m x m block of L (lower triangle overwritten); false when
 // that block is not positive definite (a non-positive or NaN pivot).
