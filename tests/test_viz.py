@@ -158,7 +158,7 @@ def test_no_server_survives_a_signalled_parent(sig):
         assert pid > 0, child.stderr.read().decode()
         assert psutil.pid_exists(pid)
         child.send_signal(sig)
-        child.wait(timeout=30)  # a hang guard
+        child.wait(timeout=10)
         assert not _alive(pid), f"meshcat server {pid} outlived its parent after {sig.name}"
     finally:
         if child.poll() is None:
