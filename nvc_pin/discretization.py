@@ -113,12 +113,15 @@ _ABA_CONVENTION = pin.Convention.WORLD
 class SemiImplicitEuler(Discretization):
     """``v' = v + dt a(q, v, u)``, ``q' = q (+) dt v'`` (symplectic Euler).
 
-    The derivative sweep remembers its last call: a call with ``x0`` equal to the previous
-    sweep's ``X[1]`` and ``U[:-1]`` equal to the previous ``U[1:]`` (the receding-horizon
-    shift of an accepted plan under the nominal plant) reuses ``N - 1`` steps of ABA
-    derivatives and computes only the last one, and a repeated call (the next iteration
-    from an accepted candidate) reuses all of it. Equality is exact (bitwise), so the
-    result is the same as a full sweep.
+    The derivative sweep remembers its last two calls (two slots, the older one is
+    overwritten): a call with ``x0`` equal to a remembered sweep's ``X[1]`` and ``U[:-1]``
+    equal to its ``U[1:]`` (the receding-horizon shift of a plan under the nominal plant)
+    reuses ``N - 1`` steps of ABA derivatives and computes only the last one, and a repeated
+    call (the next iteration from an accepted candidate) reuses all of it. Two slots because
+    a controller's step sweeps its default plan and then, speculatively, its first
+    line-search candidate: whichever of the two becomes the plan, the next step finds it.
+    Equality is exact (bitwise), so the result is the same as a full sweep. The arrays
+    returned stay valid until the second call after.
     """
 
     name = "euler"
@@ -128,6 +131,7 @@ class SemiImplicitEuler(Discretization):
     def __init__(self, robot: Robot, dt: float, native: bool = True):
         super().__init__(robot, dt)
         self.memo_hits = 0
+        self._slots: dict[int, list[_Buffers]] = {}
         if native:
             from . import native as _native
 
@@ -197,19 +201,35 @@ class SemiImplicitEuler(Discretization):
         X[:, nq:] = vs
         return X
 
+    def _jacobian_slots(self, N: int) -> list[_Buffers]:
+        """The two memo slots of horizon ``N``, most recently used first."""
+        slots = self._slots.get(N)
+        if slots is None:
+            slots = self._slots[N] = [self.buffers(N), _Buffers(self.robot, N)]
+        return slots
+
     def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
         """Fast sweep with ``pin.computeABADerivatives``; Jacobians assembled in batch
         (or by the compiled sweep, which writes ``F_x``, ``F_u`` directly)."""
         N = U.shape[0]
-        buf = self.buffers(N)
+        slots = self._jacobian_slots(N)
+        for buf in slots:
+            if _same(x0, buf.X_jac[0]) and _same(U, buf.U_jac):
+                # the same sweep again (the next NVC iteration from an accepted first candidate)
+                self.memo_hits += 1
+                if buf is not slots[0]:
+                    slots.reverse()
+                return buf.X_jac, buf.Fx, buf.Fu
+        hit = None
+        if N > 1:
+            hit = next((b for b in slots if _same(x0, b.X_jac[1]) and _same(U[:-1], b.U_jac[1:])), None)
+        buf = hit if hit is not None else slots[1]  # a shift reuses its slot, a new sweep the older one
+        if buf is not slots[0]:
+            slots.reverse()
         X = buf.X_jac
         start = 0
-        if _same(x0, X[0]) and _same(U, buf.U_jac):
-            # the same sweep again (the next NVC iteration from an accepted first candidate)
-            self.memo_hits += 1
-            return X, buf.Fx, buf.Fu
-        if N > 1 and _same(x0, X[1]) and _same(U[:-1], buf.U_jac[1:]):
-            # receding-horizon shift of the previous sweep: reuse its first N - 1 steps
+        if hit is not None:
+            # receding-horizon shift of a remembered sweep: reuse its first N - 1 steps
             X[:-1] = X[1:]
             shifted = (buf.Fx, buf.Fu) if self._native is not None else (buf.dadq, buf.dadv, buf.Minv, buf.Jq, buf.Jv)
             for arr in shifted:

@@ -65,6 +65,35 @@ def test_shift_memo_gives_the_full_sweep():
     assert d.memo_hits == hits + 2
 
 
+def test_memo_remembers_the_default_plan_and_the_candidate():
+    """Two slots: after sweeping a default plan V and a candidate C, the next step's sweep finds
+    either one shifted (the candidate when it was accepted, V after a step without decrease), and
+    a third plan evicts the older slot. Every reuse equals a fresh full sweep."""
+    robot = load_robot("cartpole")
+    rng = np.random.default_rng(5)
+    x0 = StateManifold(robot).random_state(rng, 0.3)
+    V, C, E = (rng.normal(size=(30, 1)) for _ in range(3))
+    for kept in (V, C):
+        d = SemiImplicitEuler(robot, 0.005)
+        XV = d.rollout_jacobians(x0, V)[0].copy()
+        XC = d.rollout_jacobians(x0, C)[0].copy()
+        Xk = XV if kept is V else XC
+        shifted = np.vstack([kept[1:], kept[-1:]])
+        hits = d.memo_hits
+        got = [a.copy() for a in d.rollout_jacobians(Xk[1].copy(), shifted)]
+        assert d.memo_hits == hits + 1
+        ref = [a.copy() for a in SemiImplicitEuler(robot, 0.005).rollout_jacobians(Xk[1].copy(), shifted)]
+        assert all(np.array_equal(a, b) for a, b in zip(got, ref))
+    # slots hold (shifted kept, the other); a new plan evicts the older one
+    other = C if kept is V else V
+    d.rollout_jacobians(x0, E)
+    hits = d.memo_hits
+    d.rollout_jacobians(x0, other)  # evicted: a full sweep, no hit
+    assert d.memo_hits == hits
+    d.rollout_jacobians(x0, E)  # still remembered
+    assert d.memo_hits == hits + 1
+
+
 def test_native_costates_equal_banded_solve(native_module):
     from nvc_pin.problem import CostateRecursion
 
