@@ -99,6 +99,22 @@ class QuadraticCost:
         eN = E[-1]
         return dt * run + 0.5 * float(eN @ self.P @ eN)
 
+    def total_or_inf(self, X: np.ndarray, U: np.ndarray, dt: float) -> float:
+        """``J`` of a trajectory, ``inf`` when ``X`` or ``J`` is not finite (the line search's
+        number; the compiled cost checks the states itself)."""
+        if not self._use_native(X) and not np.isfinite(X).all():
+            return float("inf")
+        J = self.total(X, U, dt)
+        return J if np.isfinite(J) else float("inf")
+
+    def native_state_cost_args(self) -> tuple | None:
+        """The arguments of the compiled state cost after ``(model, X)`` and ``dt`` are set
+        apart: ``(x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)``; ``None`` without the
+        compiled module or with a control cost ``R_u`` (which the compiled passes omit)."""
+        if self._native is None or self.R_u is not None:
+            return None
+        return (self.x_goal, self.Q, self.P, self._diag, self.manifold.is_flat, *self._idx)
+
     def total_and_gradients(self, X: np.ndarray, U: np.ndarray, dt: float):
         """``(J, Gx, Gu)``: ``Gx[k] = dJ/dx_k`` on the tangent space (N+1, 2nv) holding
         ``dt grad l`` for ``k < N`` and ``grad m`` at ``N``; ``Gu[k] = dt R_u u_k`` or ``None``."""

@@ -128,6 +128,7 @@ class ControlProblem:
         self._costates = CostateRecursion(
             self.N, robot.ndx, getattr(self.discretization, "_native", None)
         )
+        self._G = None  # cost gradient buffer of _adjoint_update
 
     # ----------------------------------------------------------- validation
     def check_x0(self, x0: npt.ArrayLike) -> np.ndarray:
@@ -171,20 +172,34 @@ class ControlProblem:
 
     # ------------------------------------------------------ internal (hot)
     def _cost(self, x0: np.ndarray, U: np.ndarray) -> float:
-        X = self.discretization.rollout(x0, U)
-        if not np.isfinite(X).all():
-            return float("inf")
-        J = self.cost_model.total(X, U, self.dt)
-        return J if np.isfinite(J) else float("inf")
+        return self.cost_model.total_or_inf(self.discretization.rollout(x0, U), U, self.dt)
 
     def _cost_via_sweep(self, x0: np.ndarray, U: np.ndarray) -> float:
         """``J`` from a derivative sweep: dearer than :meth:`_cost`, but when ``U`` becomes
         the plan, the next control step's sweep reuses it (the shift memo)."""
-        X = self.discretization.rollout_jacobians(x0, U)[0]
-        if not np.isfinite(X).all():
-            return float("inf")
-        J = self.cost_model.total(X, U, self.dt)
-        return J if np.isfinite(J) else float("inf")
+        return self.cost_model.total_or_inf(self.discretization.rollout_jacobians(x0, U)[0], U, self.dt)
+
+    def _adjoint_update(self, x0: np.ndarray, U: np.ndarray, R_inv: np.ndarray, gamma: float, lo: np.ndarray,
+                        hi: np.ndarray):
+        """NVC's update in one compiled pass after the derivative sweep: the cost, the costates,
+        ``p`` and eq. (8)'s ``w`` with ``alpha_d = -gamma J``, and the first-order decrease of
+        the clipped full step (eq. (12)); the arithmetic of :meth:`_adjoint` and
+        :meth:`NVC.direction <nvc_pin.controllers.nvc.NVC.direction>`. Returns
+        ``(J, p, w, predicted)`` (``p`` and ``w`` fresh (N, nu) arrays; ``J = inf`` when
+        anything is not finite), or ``None`` when the compiled pieces are not all there (no
+        compiled module, a control cost ``R_u``, another cost model); then use :meth:`_adjoint`."""
+        native = self._costates.native
+        args = getattr(self.cost_model, "native_state_cost_args", lambda: None)()
+        if native is None or args is None or not hasattr(native, "adjoint_update"):
+            return None
+        X, Fx, Fu = self.discretization.rollout_jacobians(x0, U)
+        n, nu = Fx.shape[1], Fu.shape[2]
+        if self._G is None:
+            self._G = np.empty((self.N + 1, n))
+        p, w = np.empty((self.N, nu)), np.empty((self.N, nu))
+        J, predicted = native.adjoint_update(self.robot.model, X, Fx.reshape(-1, n), Fu.reshape(-1, nu), args, self.dt,
+                                             self._G, self._costates._rho, p, R_inv, gamma, U, lo, hi, w)
+        return float(J), p, w, float(predicted)
 
     def _adjoint(self, x0: np.ndarray, U: np.ndarray) -> AdjointSolution:
         X, Fx, Fu = self.discretization.rollout_jacobians(x0, U)

@@ -266,3 +266,56 @@ def test_qp_saturation_closed_loop_inverts_the_cartpole():
     res = simulate(ctl, x0, 4.5)
     assert inversion_outcome(res)["success"]
     assert res.status == "completed"
+
+
+@pytest.mark.parametrize("name", ["cartpole", "double_pendulum", "ur5", "solo12"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_compiled_update_equals_the_python_one(name, seed):
+    """``ControlProblem._adjoint_update`` (one compiled pass: cost, costates, eq. (8), eq. (12))
+    against ``_adjoint`` + ``NVC.direction`` + the clipped predicted decrease."""
+    problem, x0, V, rng, lim = make(name, seed, dt=0.002 if name == "solo12" else 0.01)
+    nu = problem.robot.nu
+    R = np.diag(rng.uniform(0.1, 1.0, nu)) if nu > 1 else 0.3
+    lo, hi = -lim * np.ones(nu), lim * np.ones(nu)
+    ctl = NVC(problem, R=R, gamma=0.2, u_min=lo, u_max=hi)
+    fast = problem._adjoint_update(x0, V, ctl.R_inv, 0.2, lo, hi)
+    if fast is None:
+        pytest.skip("the compiled module is not available")
+    J, p, w, predicted = fast
+    sol = problem._adjoint(x0, V)
+    w_ref = ctl.direction(sol, V)
+    pred_ref = -problem.dt * float(np.einsum("ki,ki->", sol.p, np.clip(V + w_ref, lo, hi) - V))
+    assert np.isfinite(sol.J)
+    assert J == sol.J  # the same compiled state cost
+    assert np.array_equal(p, sol.p)  # the same compiled costate pass, then / dt
+    scale = np.abs(w_ref).max()
+    assert scale > 0
+    assert np.abs(w - w_ref).max() <= 1e-14 * scale  # summation order of p^T R^-1 p only
+    assert abs(predicted - pred_ref) <= 1e-12 * abs(pred_ref)
+    if nu == 1:
+        assert np.array_equal(w, w_ref)
+
+
+def test_compiled_update_gives_the_same_closed_loop():
+    """The cart-pole's NVC with the compiled update and with the Python one: the same plans."""
+    p = CartPoleParams()
+    runs = []
+    for fast in (True, False):
+        ctl = cartpole_nvc(p)
+        ctl._fast = fast
+        res = simulate(ctl, initial_state(ctl.problem.robot, np.pi), 0.5, progress=False)
+        runs.append((res.controls.copy(), ctl.plan.copy()))
+    assert np.array_equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])
+
+
+def test_compiled_update_reports_a_diverging_rollout():
+    problem, x0, V, rng, lim = make("cartpole", 0)
+    x0 = x0.copy()
+    x0[-1] = 1e300  # the rollout overflows
+    ctl = NVC(problem, R=0.3, gamma=0.2)
+    fast = problem._adjoint_update(x0, V, ctl.R_inv, 0.2, ctl.u_min, ctl.u_max)
+    if fast is None:
+        pytest.skip("the compiled module is not available")
+    assert fast[0] == float("inf")
+    U, info = ctl.improve(x0, V)
+    assert info.status == "nonfinite" and np.array_equal(U, V)

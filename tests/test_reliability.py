@@ -141,7 +141,19 @@ def test_nonfinite_gradient_falls_back_to_default_control(cartpole, monkeypatch,
         p = np.full_like(sol.p, np.nan) if what in ("p", "both") else sol.p
         return AdjointSolution(J=J, X=sol.X, rho=sol.rho, gradient=p * cartpole.dt, p=p)
 
+    real_fast = cartpole._adjoint_update
+
+    def broken_fast(x0, U, *args):  # the compiled update of the same numbers
+        out = real_fast(x0, U, *args)
+        if out is None:
+            return None
+        J, p, w, predicted = out
+        J = np.nan if what in ("J", "both") else J
+        p = np.full_like(p, np.nan) if what in ("p", "both") else p
+        return J, p, w, predicted
+
     monkeypatch.setattr(cartpole, "_adjoint", broken)
+    monkeypatch.setattr(cartpole, "_adjoint_update", broken_fast)
     x = cartpole.robot.state({"hinge": 2.0})
     for i in range(3):
         u = ctl(i * ctl.dt, x)

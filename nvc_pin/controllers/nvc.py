@@ -103,6 +103,8 @@ class NVC(RecedingHorizonController):
         self._last_ratio = 1.0
         super().__init__(problem, u_min, u_max, U_init)
         self._qp = None
+        #: eq. (8) with alpha_d = -gamma J and clipping: the compiled update applies when it builds
+        self._fast = saturation == "clip" and variant == "update" and alpha == "gamma"
         if saturation == "qp":
             from .box_qp import BoxQP
 
@@ -138,32 +140,41 @@ class NVC(RecedingHorizonController):
         """Algorithm I from the default ``V``."""
         info = UpdateInfo()
         U = V
+        lo, hi = self.u_min, self.u_max
         for it in range(self.iterations):
-            sol = self.problem._adjoint(x0, U)
+            # the paper's setting (eq. (8), alpha_d = -gamma J, clipping) in one compiled pass
+            fast = self._fast and self.problem._adjoint_update(x0, U, self.R_inv, self.gamma, lo, hi)
+            if fast:
+                J, p, w, predicted = fast
+            else:
+                sol = self.problem._adjoint(x0, U)
+                J, p = sol.J, sol.p
             if it == 0:
-                info.J_default = sol.J
-            if not (np.isfinite(sol.J) and np.isfinite(sol.p).all()):
+                info.J_default = J
+            if not (np.isfinite(J) and np.isfinite(p).all()):
                 info.status = "nonfinite"
-                info.J = sol.J
+                info.J = J
                 return V, info
-            w = None
-            if self._qp is not None:
-                try:
-                    w = self._qp.solve(sol.p, self.alpha_d(sol.J, sol.p, U), U, self.u_min, self.u_max)
-                except SolverError as exc:  # keep the loop alive: this update uses clipping (reported)
-                    info.extra["qp_fallback"] = str(exc)
+            if fast:
                 sat = SATURATIONS["clip"]
-            if w is None:
-                w = self.direction(sol, U)
-                sat = SATURATIONS[self.saturation if self._qp is None else "clip"]
-            lo, hi = self.u_min, self.u_max
+            else:
+                w = None
+                if self._qp is not None:
+                    try:
+                        w = self._qp.solve(p, self.alpha_d(J, p, U), U, lo, hi)
+                    except SolverError as exc:  # keep the loop alive: this update uses clipping (reported)
+                        info.extra["qp_fallback"] = str(exc)
+                    sat = SATURATIONS["clip"]
+                if w is None:
+                    w = self.direction(sol, U)
+                    sat = SATURATIONS[self.saturation if self._qp is None else "clip"]
+                # first-order decrease of the full saturated step, dt sum_k p_k^T (u_k - v_k) (eq. (12))
+                predicted = -self.problem.dt * float(np.einsum("ki,ki->", p, sat(U, w, 1.0, lo, hi) - U))
             Uc = U
-            # first-order decrease of the full saturated step, dt sum_k p_k^T (u_k - v_k) (eq. (12));
             # below the floating-point resolution of J no line search can confirm a decrease
-            predicted = -self.problem.dt * float(np.einsum("ki,ki->", sol.p, sat(Uc, w, 1.0, lo, hi) - Uc))
-            if not predicted > self.converged_tol * abs(sol.J):
+            if not predicted > self.converged_tol * abs(J):
                 info.iterations = it + 1
-                info.J = sol.J
+                info.J = J
                 info.status = "converged" if not info.accepted else "ok"
                 break
             beta0 = 0
@@ -172,12 +183,12 @@ class NVC(RecedingHorizonController):
                 beta0 = max(0, self._beta_prev - 1) if grow else self._beta_prev
             info.extra["beta0"] = beta0
             U_new, J_new, beta = self.line_search(
-                x0, Uc, sol.J, lambda s, sat=sat, Uc=Uc, w=w, lo=lo, hi=hi: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks, self.dJ_min, beta0
+                x0, Uc, J, lambda s, sat=sat, Uc=Uc, w=w, lo=lo, hi=hi: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks, self.dJ_min, beta0
             )
             if self.step_memory and beta >= 0:
                 # actual / first-order predicted decrease of the accepted step (eq. (12))
-                pred = -self.problem.dt * float(np.einsum("ki,ki->", sol.p, U_new - Uc))
-                self._last_ratio = (sol.J - J_new) / pred if pred > 0 else 0.0
+                pred = -self.problem.dt * float(np.einsum("ki,ki->", p, U_new - Uc))
+                self._last_ratio = (J - J_new) / pred if pred > 0 else 0.0
                 self._beta_prev = beta
                 info.extra["decrease_ratio"] = self._last_ratio
             info.extra["evaluations"] = info.extra.get("evaluations", 0) + self.evaluations

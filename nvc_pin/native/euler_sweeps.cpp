@@ -51,7 +51,8 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
     Mi.triangularView<Eigen::StrictlyLower>() = Mi.transpose();
     Fv.leftCols(nv) = d.ddq_dq * dt;
     Fv.rightCols(nv) = d.ddq_dv * dt + I;
-    Fuv = (Mi * B) * dt;
+    Fuv.noalias() = Mi * B;  // no temporary: the same numbers as (Mi * B) * dt
+    Fuv *= dt;
     a = d.ddq * dt;
     v = v + a;
     dq = v * dt;
@@ -175,6 +176,55 @@ void costates_gradient(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<cons
   }
 }
 
+// One NVC update from a derivative sweep (Section III, eq. (8) with alpha_d = -gamma J, clip
+// saturation), the arithmetic of ControlProblem._adjoint + NVC.direction in the same order:
+//   J and G = state_cost(X) (gradient on the tangent space), rho and F_u^T rho by
+//   costates_gradient, p_k = (F_u^T rho)_k / dt (h^T rho of the paper),
+//   w_k = (-gamma J) / (1 + p_k^T R^-1 p_k) R^-1 p_k   (Sherman-Morrison form of eq. (8)),
+//   predicted = -dt sum_k p_k^T (clip(u_k + w_k) - u_k)   (eq. (12), first order).
+// cost = (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v), the arguments of state_cost (one
+// tuple: Boost.Python takes at most 15 arguments). Writes G (N+1, n), rho (N+1, n), p (N, nu),
+// W (N, nu). Returns (J, predicted); J = +inf (and predicted NaN) when X, J or p is not finite.
+bp::tuple adjoint_update(const Model& m, Eigen::Ref<const RowMat> X, const Eigen::Ref<const RowMat>& Fx,
+                         const Eigen::Ref<const RowMat>& Fu, const bp::tuple& cost, double dt, Eigen::Ref<RowMat> G,
+                         Eigen::Ref<RowMat> rho, Eigen::Ref<RowMat> p, const Eigen::Ref<const RowMat>& R_inv,
+                         double gamma, const Eigen::Ref<const RowMat>& U, const Eigen::VectorXd& lo,
+                         const Eigen::VectorXd& hi, Eigen::Ref<RowMat> W) {
+  check(bp::len(cost) == 9, "adjoint_update: cost must be (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)");
+  const Eigen::VectorXd xg = bp::extract<Eigen::VectorXd>(cost[0]);
+  const RowMat Q = bp::extract<RowMat>(cost[1]), P = bp::extract<RowMat>(cost[2]);
+  const bool diag = bp::extract<bool>(cost[3]), flat = bp::extract<bool>(cost[4]);
+  const Eigen::VectorXi lin_q = bp::extract<Eigen::VectorXi>(cost[5]), lin_v = bp::extract<Eigen::VectorXi>(cost[6]);
+  const Eigen::VectorXi so2_q = bp::extract<Eigen::VectorXi>(cost[7]), so2_v = bp::extract<Eigen::VectorXi>(cost[8]);
+  const Eigen::Index N = U.rows(), nu = U.cols();
+  check(X.rows() == N + 1 && p.rows() == N && p.cols() == nu && W.rows() == N && W.cols() == nu,
+        "adjoint_update: X (N+1, nx), p and W (N, nu) with U (N, nu)");
+  check(R_inv.rows() == nu && R_inv.cols() == nu && lo.size() == nu && hi.size() == nu,
+        "adjoint_update: R_inv (nu, nu), lo and hi (nu,)");
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+  const double J = state_cost(m, X, xg, Q, P, dt, diag, flat, lin_q, lin_v, so2_q, so2_v, true, G);
+  if (!std::isfinite(J)) return bp::make_tuple(inf, nan);
+  costates_gradient(Fx, Fu, G, rho, p);
+  p /= dt;
+  if (!p.allFinite()) return bp::make_tuple(inf, nan);
+  const double a = -gamma * J;
+  double predicted = 0.0;
+  Eigen::RowVectorXd Rp(nu);
+  for (Eigen::Index k = 0; k < N; ++k) {
+    Rp.noalias() = p.row(k) * R_inv;
+    double s = 0.0;
+    for (Eigen::Index i = 0; i < nu; ++i) s += p(k, i) * Rp(i);
+    s += 1.0;
+    const double c = a / s;
+    for (Eigen::Index i = 0; i < nu; ++i) {
+      const double w = c * Rp(i);
+      W(k, i) = w;
+      predicted += p(k, i) * (std::min(std::max(U(k, i) + w, lo(i)), hi(i)) - U(k, i));
+    }
+  }
+  return bp::make_tuple(J, -dt * predicted);
+}
+
 BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
   eigenpy::enableEigenPy();
   eigenpy::enableEigenPySpecific<RowMat>();
@@ -189,4 +239,8 @@ BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
            bp::arg("grad"), bp::arg("G")));
   bp::def("costates_gradient", &costates_gradient,
           (bp::arg("Fx"), bp::arg("Fu"), bp::arg("G"), bp::arg("rho"), bp::arg("grad")));
+  bp::def("adjoint_update", &adjoint_update,
+          (bp::arg("model"), bp::arg("X"), bp::arg("Fx"), bp::arg("Fu"), bp::arg("cost"), bp::arg("dt"), bp::arg("G"),
+           bp::arg("rho"), bp::arg("p"), bp::arg("R_inv"), bp::arg("gamma"), bp::arg("U"), bp::arg("lo"),
+           bp::arg("hi"), bp::arg("W")));
 }
