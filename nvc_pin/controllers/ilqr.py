@@ -206,7 +206,8 @@ class ILQR(RecedingHorizonController):
         D = cost.manifold.difference_jacobian_batch(cost.x_goal, X)
         W = np.broadcast_to(p.dt * cost.Q, (X.shape[0],) + cost.Q.shape).copy()
         W[-1] = cost.P
-        lxx = W if D is None else np.einsum("kji,kjl,klm->kim", D, W, D)
+        # D^T W D per step as two batched products: O(N n^3) (the three-operand einsum is O(N n^4))
+        lxx = W if D is None else np.matmul(np.matmul(D.transpose(0, 2, 1), W), D)
         if not (np.isfinite(J) and np.all(np.isfinite(Fx)) and np.all(np.isfinite(Fu))):
             J = float("inf")
         return float(J), X, Fx, Fu, Gx, lxx
