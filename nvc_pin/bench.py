@@ -10,7 +10,9 @@ them: the floors, one rollout plus one derivative sweep of the horizon with bare
 calls in a Python loop, and Crocoddyl's ``ShootingProblem.calc + calcDiff`` (C++).
 
 ``scaling``: time per NVC iteration against the horizon N and against model size nv, each
-beside the bare-Pinocchio floor of the same horizon.
+beside the bare-Pinocchio floor of the same horizon and our box-constrained iLQR's time per
+iteration on the same problem (derivative sweep + Riccati backward pass with box QP +
+forward pass(es)), with the ratio NVC/iLQR that the paper claims to be at most 1/2.
 
 Times are wall-clock [ms]; these machines are noisy, so quote ratios from one run.
 """
@@ -210,19 +212,14 @@ def format_cartpole(res: dict) -> str:
 
 
 # --------------------------------------------------------------- scaling
-#: iterations per timed update in :func:`nvc_iteration_ms`
+#: iterations per timed update in :func:`nvc_iteration_ms` and :func:`ilqr_iteration_ms`
 ITERATIONS = 5
 
 
-def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, native: bool = True) -> tuple[float, float]:
-    """``(NVC iteration, Python floor)`` [ms] on a random goal-reaching problem of ``N`` steps.
-
-    One NVC iteration = discrete adjoint + eq. (8) + one line-search candidate (a tiny
-    ``gamma`` makes the full step acceptable, so every iteration does the same work). The
-    candidate is evaluated by a derivative sweep that the next iteration's adjoint reuses,
-    so the time is the mean over ``ITERATIONS`` iterations of one update, the first of which
-    also pays a full adjoint sweep."""
-    from .controllers import NVC
+def scaling_problem(robot, N: int, dt: float, native: bool = True):
+    """``(problem, x0, V)``: the random goal-reaching problem of ``N`` steps of ``dt`` [s] that
+    both :func:`nvc_iteration_ms` and :func:`ilqr_iteration_ms` time (fixed seed: the same
+    goal, ``Q = P = 1``, initial state and default control ``V = 0`` for every call)."""
     from .cost import QuadraticCost
     from .discretization import SemiImplicitEuler
     from .manifold import StateManifold
@@ -235,9 +232,31 @@ def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, native: bool = True
         cost._native = None
     disc = SemiImplicitEuler(robot, dt, native=native)
     problem = ControlProblem(robot, cost, N * dt, dt, discretization=disc)
-    ctl = NVC(problem, R=1.0, gamma=1e-9, max_backtracks=0, iterations=ITERATIONS)
     x0 = S.random_state(rng, 0.1)
     V = np.zeros((N, robot.nu))
+    return problem, x0, V
+
+
+def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, native: bool = True,
+                     setup=None) -> tuple[float, float]:
+    """``(NVC iteration, Python floor)`` [ms] on a random goal-reaching problem of ``N`` steps.
+
+    One NVC iteration = discrete adjoint + eq. (8) + one line-search candidate (a tiny
+    ``gamma`` makes the full step acceptable, so every iteration does the same work). The
+    candidate is evaluated by a derivative sweep that the next iteration's adjoint reuses,
+    so the time is the mean over ``ITERATIONS`` iterations of one update, the first of which
+    also pays a full adjoint sweep.
+
+    Args:
+        setup: ``(problem, x0, V)`` of :func:`scaling_problem` to time on (built here when ``None``).
+
+    Raises:
+        SolverError: the update does not run ``ITERATIONS`` accepted iterations.
+    """
+    from .controllers import NVC
+
+    problem, x0, V = scaling_problem(robot, N, dt, native) if setup is None else setup
+    ctl = NVC(problem, R=1.0, gamma=1e-9, max_backtracks=0, iterations=ITERATIONS)
     _, info = ctl.improve(x0, V)
     if not (info.accepted and info.iterations == ITERATIONS and np.isfinite(info.J)):
         raise SolverError(f"the timed NVC update on {robot.name!r} (N = {N}, dt = {dt} s) did not run "
@@ -245,6 +264,65 @@ def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, native: bool = True
                           "a smaller dt keeps its rollout finite")
     t_it = median_ms(lambda: ctl.improve(x0, V), repeats) / ITERATIONS
     return t_it, python_floor_ms(robot, x0, V, dt, max(3, repeats // 2))
+
+
+def ilqr_iteration_ms(robot, N: int, dt: float, repeats: int, setup=None) -> tuple[float, float]:
+    """``(iLQR iteration [ms], forward passes per iteration)`` of our box-constrained iLQR
+    (:class:`~nvc_pin.controllers.ilqr.ILQR`, compiled passes when they build, the robot's
+    limits) on the problem of :func:`nvc_iteration_ms`.
+
+    One iLQR iteration = derivative sweep of the horizon (step Jacobians and cost derivatives)
+    + Riccati backward pass with the box-QP feedforward + forward pass(es) of the line search.
+    The timed update is ``mode="unlimited"`` with ``tol = 0``, capped at ``ITERATIONS``
+    iterations, from a reset controller (``mu = mu_init``), so every call does the same work;
+    the time is the median update over ``ITERATIONS``.
+
+    Args:
+        setup: ``(problem, x0, V)`` of :func:`scaling_problem` (built here when ``None``).
+
+    Raises:
+        SolverError: an update (the warm-up and every timed one are checked) does not run
+            ``ITERATIONS`` accepted iterations.
+    """
+    from .controllers.ilqr import ILQR
+
+    class CountedILQR(ILQR):
+        """ILQR that counts its accepted iterations and forward passes since :meth:`reset`."""
+
+        def reset(self) -> None:
+            super().reset()
+            self.accepted_iterations = self.forward_passes = 0
+
+        def iterate(self, *args, **kwargs):
+            out = super().iterate(*args, **kwargs)
+            self.accepted_iterations += bool(out[2])
+            return out
+
+        def forward_pass(self, *args, **kwargs):
+            self.forward_passes += 1
+            return super().forward_pass(*args, **kwargs)
+
+    problem, x0, V = scaling_problem(robot, N, dt) if setup is None else setup
+    ctl = CountedILQR(problem, mode="unlimited", max_iterations=ITERATIONS, tol=0.0)
+    runs = []
+
+    def update() -> None:
+        ctl.reset()
+        info = ctl.improve(x0, V)[1]
+        runs.append((ctl.accepted_iterations, ctl.forward_passes, info, ctl.mu))
+
+    def check() -> None:
+        for accepted, _, info, mu in runs:
+            if not (accepted == ITERATIONS == info.iterations and np.isfinite(info.J)):
+                raise SolverError(f"the timed iLQR update on {robot.name!r} (N = {N}, dt = {dt} s) did not run "
+                                  f"{ITERATIONS} accepted iterations ({accepted} accepted of {info.iterations}, "
+                                  f"status {info.status!r}, J = {info.J}, mu = {mu:.3g})")
+
+    update()  # the warm-up, checked before paying for the timed calls
+    check()
+    t_it = median_ms(update, repeats, warmup=0) / ITERATIONS
+    check()
+    return t_it, float(np.median([r[1] for r in runs])) / ITERATIONS
 
 
 #: step of the model-size table [s]
@@ -265,42 +343,87 @@ def _scaling_robot(name: str):
     return Robot.from_example_robot_data(name, load_visuals=False)
 
 
+def _ilqr_columns(robot, N: int, dt: float, repeats: int, setup, nvc_ms: float) -> dict:
+    """The iLQR fields of a scaling row; a refused update is recorded, not raised."""
+    try:
+        t, fp = ilqr_iteration_ms(robot, N, dt, repeats, setup=setup)
+    except SolverError as exc:
+        return {"ilqr_ms": None, "ilqr_forward_per_it": None, "nvc_ilqr_ratio": None, "ilqr_error": str(exc)}
+    return {"ilqr_ms": t, "ilqr_forward_per_it": fp, "nvc_ilqr_ratio": nvc_ms / t, "ilqr_error": None}
+
+
+#: the paper's claim checked in table B: an NVC iteration costs at most this fraction of an iLQR one
+CLAIMED_NVC_ILQR = 0.5
+
+
 def bench_scaling(repeats: int = 20, horizons=(100, 200, 440, 1000, 2000), robots=SCALING_ROBOTS,
-                  python_path: bool = True) -> dict:
-    """NVC per iteration against N (cart-pole) and against nv (N = 200), dt = 5 ms (at 10 ms
-    the zero-torque rollout of talos_arm's light wrist diverges)."""
+                  python_path: bool = True, progress: bool = False) -> dict:
+    """NVC and our iLQR per iteration against N (cart-pole) and against nv (N = 200), on the
+    same problem per row (:func:`scaling_problem`), dt = 5 ms (at 10 ms the zero-torque
+    rollout of talos_arm's light wrist diverges)."""
     cart = _scaling_robot("cartpole")
     by_n = []
     for N in horizons:
-        t, fl = nvc_iteration_ms(cart, N, 0.005, repeats)
+        if progress:
+            print(f"  cartpole N = {N} ...", file=sys.stderr, flush=True)
+        setup = scaling_problem(cart, N, 0.005)
+        t, fl = nvc_iteration_ms(cart, N, 0.005, repeats, setup=setup)
         row = {"N": N, "nvc_ms": t, "floor_ms": fl, "ratio": t / fl, "us_per_step": 1e3 * t / N}
         if python_path:
             row["nvc_python_ms"] = nvc_iteration_ms(cart, N, 0.005, max(3, repeats // 4), native=False)[0]
+        row.update(_ilqr_columns(cart, N, 0.005, repeats, setup, t))
         by_n.append(row)
     by_model = []
     for name in robots:
+        if progress:
+            print(f"  {name} ...", file=sys.stderr, flush=True)
         robot = _scaling_robot(name)
-        t, fl = nvc_iteration_ms(robot, 200, MODEL_DT, max(3, repeats // 2))
-        by_model.append({"robot": name, "nv": robot.nv, "nvc_ms": t, "floor_ms": fl, "ratio": t / fl})
+        setup = scaling_problem(robot, 200, MODEL_DT)
+        t, fl = nvc_iteration_ms(robot, 200, MODEL_DT, max(3, repeats // 2), setup=setup)
+        row = {"robot": name, "nv": robot.nv, "nu": robot.nu, "nvc_ms": t, "floor_ms": fl, "ratio": t / fl}
+        row.update(_ilqr_columns(robot, 200, MODEL_DT, max(3, repeats // 2), setup, t))
+        by_model.append(row)
     slope = np.polyfit([r["N"] for r in by_n], [r["nvc_ms"] for r in by_n], 1)
-    return {"machine": machine_line(), "by_horizon": by_n, "by_model": by_model,
+    return {"machine": machine_line(), "iterations_per_update": ITERATIONS, "by_horizon": by_n,
+            "by_model": by_model, "claimed_nvc_ilqr_max": CLAIMED_NVC_ILQR,
             "linear_fit_ms": {"per_step_us": 1e3 * float(slope[0]), "offset_ms": float(slope[1])}}
 
 
+def _ilqr_cells(r: dict) -> str:
+    if r.get("ilqr_ms") is None:
+        return f" {'failed':>10s} {'-':>6s} {'-':>9s}"
+    return f" {r['ilqr_ms']:10.3f} {r['ilqr_forward_per_it']:6.2f} {r['nvc_ilqr_ratio']:9.3f}"
+
+
 def format_scaling(res: dict) -> str:
-    """The two tables of :func:`bench_scaling`."""
+    """The two tables of :func:`bench_scaling`; failed iLQR rows are listed with their reason."""
+    ilqr_head = f" {'iLQR [ms]':>10s} {'fwd/it':>6s} {'NVC/iLQR':>9s}"
     lines = [f"nvc-pin bench scaling: {res['machine']}",
-             "A. cart-pole, dt = 0.005 s: time per NVC iteration against N"]
+             "A. cart-pole, dt = 0.005 s: time per iteration against N"]
     py = "nvc_python_ms" in res["by_horizon"][0]
     lines.append(f"{'N':>6s} {'NVC [ms]':>10s}" + (f" {'NVC py [ms]':>12s}" if py else "")
-                 + f" {'floor [ms]':>11s} {'NVC/floor':>10s} {'us/step':>8s}")
+                 + f" {'floor [ms]':>11s} {'NVC/floor':>10s} {'us/step':>8s}" + ilqr_head)
     for r in res["by_horizon"]:
         lines.append(f"{r['N']:6d} {r['nvc_ms']:10.3f}" + (f" {r['nvc_python_ms']:12.3f}" if py else "")
-                     + f" {r['floor_ms']:11.3f} {r['ratio']:10.2f} {r['us_per_step']:8.2f}")
+                     + f" {r['floor_ms']:11.3f} {r['ratio']:10.2f} {r['us_per_step']:8.2f}" + _ilqr_cells(r))
     fit = res["linear_fit_ms"]
-    lines.append(f"linear fit: {fit['per_step_us']:.2f} us per step + {fit['offset_ms']:.3f} ms")
-    lines.append(f"B. N = 200, dt = {MODEL_DT} s: time per NVC iteration against model size")
-    lines.append(f"{'robot':>14s} {'nv':>4s} {'NVC [ms]':>10s} {'floor [ms]':>11s} {'NVC/floor':>10s}")
+    lines.append(f"linear fit (NVC): {fit['per_step_us']:.2f} us per step + {fit['offset_ms']:.3f} ms")
+    lines.append(f"B. N = 200, dt = {MODEL_DT} s: time per iteration against model size")
+    lines.append(f"{'robot':>14s} {'nv':>4s} {'nu':>4s} {'NVC [ms]':>10s} {'floor [ms]':>11s} {'NVC/floor':>10s}"
+                 + ilqr_head)
     for r in res["by_model"]:
-        lines.append(f"{r['robot']:>14s} {r['nv']:4d} {r['nvc_ms']:10.3f} {r['floor_ms']:11.3f} {r['ratio']:10.2f}")
+        lines.append(f"{r['robot']:>14s} {r['nv']:4d} {r['nu']:4d} {r['nvc_ms']:10.3f} {r['floor_ms']:11.3f} "
+                     f"{r['ratio']:10.2f}" + _ilqr_cells(r))
+    claim = res.get("claimed_nvc_ilqr_max", CLAIMED_NVC_ILQR)
+    timed = [r for r in res["by_model"] if r.get("nvc_ilqr_ratio") is not None]
+    over = [f"{r['robot']} ({r['nvc_ilqr_ratio']:.2f})" for r in timed if r["nvc_ilqr_ratio"] > claim]
+    lines.append(f"NVC/iLQR <= {claim} (an NVC iteration at most half an iLQR one): holds on "
+                 f"{len(timed) - len(over)} of {len(timed)} timed models" + (f"; not on {', '.join(over)}" if over else ""))
+    lines.append(f"iLQR iteration = derivative sweep + Riccati backward pass with box QP + forward pass(es) "
+                 f"(fwd/it: mean per iteration), {res.get('iterations_per_update', ITERATIONS)} accepted "
+                 "iterations per timed update")
+    for r in res["by_horizon"] + res["by_model"]:
+        if r.get("ilqr_error"):
+            lines.append(f"iLQR failed on {r.get('robot', 'cartpole')}"
+                         + (f" N = {r['N']}" if "N" in r else "") + f": {r['ilqr_error']}")
     return "\n".join(lines)

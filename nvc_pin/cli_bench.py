@@ -1,7 +1,7 @@
 """``nvc-pin bench cartpole|scaling``: the performance tables (:mod:`nvc_pin.bench`).
 
 ``nvc-pin bench cartpole [--duration 6] [--rounds 3] [--crocoddyl-python PATH] [--json F]``
-``nvc-pin bench scaling [--repeats 20] [--json F]``
+``nvc-pin bench scaling [--repeats 20] [--no-python-path] [--json F]``: NVC and our iLQR per iteration
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def _run(args) -> int:
                   "interpreter with crocoddyl; benchmarks/crocoddyl_env.sh makes one)")
         text = bench.format_cartpole(res)
     else:
-        res = bench.bench_scaling(args.repeats, python_path=not args.no_python_path)
+        res = bench.bench_scaling(args.repeats, python_path=not args.no_python_path, progress=not args.quiet)
         text = bench.format_scaling(res)
     print(text)
     if args.json:
