@@ -171,13 +171,23 @@ class ControlProblem:
         return mig
 
     # ------------------------------------------------------ internal (hot)
+    def _total_or_inf(self, X: np.ndarray, U: np.ndarray) -> float:
+        """``J`` of a trajectory, ``inf`` when ``X`` or ``J`` is not finite."""
+        total_or_inf = getattr(self.cost_model, "total_or_inf", None)
+        if total_or_inf is not None:  # QuadraticCost: its compiled cost checks X itself
+            return total_or_inf(X, U, self.dt)
+        if not np.isfinite(X).all():
+            return float("inf")
+        J = self.cost_model.total(X, U, self.dt)
+        return J if np.isfinite(J) else float("inf")
+
     def _cost(self, x0: np.ndarray, U: np.ndarray) -> float:
-        return self.cost_model.total_or_inf(self.discretization.rollout(x0, U), U, self.dt)
+        return self._total_or_inf(self.discretization.rollout(x0, U), U)
 
     def _cost_via_sweep(self, x0: np.ndarray, U: np.ndarray) -> float:
         """``J`` from a derivative sweep: dearer than :meth:`_cost`, but when ``U`` becomes
         the plan, the next control step's sweep reuses it (the shift memo)."""
-        return self.cost_model.total_or_inf(self.discretization.rollout_jacobians(x0, U)[0], U, self.dt)
+        return self._total_or_inf(self.discretization.rollout_jacobians(x0, U)[0], U)
 
     def _adjoint_update(self, x0: np.ndarray, U: np.ndarray, R_inv: np.ndarray, gamma: float, lo: np.ndarray,
                         hi: np.ndarray):

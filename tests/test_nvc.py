@@ -319,3 +319,30 @@ def test_compiled_update_reports_a_diverging_rollout():
     assert fast[0] == float("inf")
     U, info = ctl.improve(x0, V)
     assert info.status == "nonfinite" and np.array_equal(U, V)
+
+
+def test_a_cost_with_only_total_and_gradients_still_runs():
+    """ControlProblem accepts any cost with ``total`` and ``total_and_gradients``: NVC then
+    takes the Python update (no compiled pass) and the line search checks finiteness itself."""
+    problem, x0, V, rng, lim = make("double_pendulum", 0)
+    inner = problem.cost_model
+
+    class PlainCost:
+        robot = inner.robot
+
+        def total(self, X, U, dt):
+            return inner.total(X, U, dt)
+
+        def total_and_gradients(self, X, U, dt):
+            return inner.total_and_gradients(X, U, dt)
+
+    plain = ControlProblem(problem.robot, PlainCost(), problem.horizon, problem.dt)
+    assert plain._adjoint_update(x0, V, np.eye(problem.robot.nu), 0.2, -lim, lim) is None
+    ctl_plain, ctl = NVC(plain, R=0.3, gamma=0.2), NVC(problem, R=0.3, gamma=0.2)
+    U1, info1 = ctl_plain.improve(x0, V.copy())
+    U2, info2 = ctl.improve(x0, V.copy())
+    assert info1.accepted and info1.J < info1.J_default
+    assert info1.J == pytest.approx(info2.J, rel=1e-12) and np.allclose(U1, U2, rtol=0, atol=1e-9)
+    x_bad = x0.copy()
+    x_bad[-1] = 1e300
+    assert plain._cost(x_bad, V) == float("inf")
