@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from nvc_pin import native
+from nvc_pin.cost import QuadraticCost
 from nvc_pin.discretization import SemiImplicitEuler
 from nvc_pin.manifold import StateManifold
 from tests.conftest import ROBOT_NAMES, load_robot
@@ -157,3 +158,31 @@ def test_native_costates_gradient_equals_loop(native_module):
     assert np.abs(grad - g_ref).max() <= 1e-13 * np.abs(g_ref).max()
     with pytest.raises(ValueError, match="shapes"):
         native_module.costates_gradient(Fx.reshape(N * n, n), Fu.reshape(N * n, nu), G, rho[:-1], grad)
+
+
+def test_native_adjoint_update_rejects_inconsistent_arguments(native_module):
+    robot = load_robot("cartpole")
+    rng = np.random.default_rng(7)
+    cost = QuadraticCost(robot, Q=1.0, P=1.0)
+    args = cost.native_state_cost_args()
+    N, n, nu = 20, robot.ndx, robot.nu
+    d = SemiImplicitEuler(robot, 0.01)
+    U = rng.normal(size=(N, nu))
+    X, Fx, Fu = d.rollout_jacobians(StateManifold(robot).random_state(rng, 0.1), U)
+    G, rho, p, W = np.zeros((N + 1, n)), np.zeros((N + 1, n)), np.zeros((N, nu)), np.zeros((N, nu))
+    lim = np.ones(nu)
+
+    def call(**kw):
+        a = dict(model=robot.model, X=X, Fx=Fx.reshape(-1, n), Fu=Fu.reshape(-1, nu), cost=args, dt=0.01, G=G,
+                 rho=rho, p=p, R_inv=np.eye(nu), gamma=0.1, U=U, lo=-lim, hi=lim, W=W)
+        a.update(kw)
+        return native_module.adjoint_update(*a.values())
+
+    J, predicted = call()
+    assert np.isfinite(J) and predicted >= 0.0  # a descent direction, clipped: no increase to first order
+    with pytest.raises(ValueError, match="adjoint_update"):
+        call(p=np.zeros((N - 1, nu)))
+    with pytest.raises(ValueError, match="adjoint_update"):
+        call(R_inv=np.eye(nu + 1))
+    with pytest.raises(ValueError, match="cost must be"):
+        call(cost=args[:-1])
