@@ -261,7 +261,7 @@ def test_native_box_qp_multi_input_matches_python(ilqr_native):
     slow = ILQR(problem, u_min=lo, u_max=hi, native=False)
     n, nu = problem.robot.ndx, problem.robot.nu
     clamped_seen = free_seen = 0
-    for trial in range(20):
+    for _trial in range(20):
         Fx = np.eye(n)[None] + 0.1 * rng.normal(size=(1, n, n))
         Fu = rng.normal(size=(1, n, nu)) * np.logspace(-2, 1, nu)
         lx = 3.0 * rng.normal(size=(2, n))
@@ -310,7 +310,7 @@ def test_native_ilqr_closed_loop_follows_python(ilqr_native, problem, x0):
     slow = ILQR(problem, mode="unlimited", max_iterations=4, u_min=-U_MAX, u_max=U_MAX, native=False)
     xa = x0.copy()
     for _ in range(10):
-        ua, ub = fast(0.0, xa), slow(0.0, xa)
+        ua, _ = fast(0.0, xa), slow(0.0, xa)
         ia, ib = fast.last_info, slow.last_info
         assert (ia.accepted, ia.iterations, ia.backtracks, ia.status) == (ib.accepted, ib.iterations, ib.backtracks, ib.status)
         assert ia.J == pytest.approx(ib.J, rel=1e-10)
