@@ -44,22 +44,33 @@ def _png(page) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def page_and_truth(tmp_path_factory):
+def browser():
+    with sync_api.sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+def _open(browser, path):
+    """A page showing the recording at ``path``, its animation loaded."""
+    page = browser.new_page(viewport={"width": 800, "height": 600})
+    page.goto("file://" + os.path.abspath(path))
+    page.wait_for_function("window.viewer && viewer.animator && viewer.animator.actions.length > 0", timeout=30_000)
+    return page
+
+
+@pytest.fixture(scope="module")
+def page_and_truth(browser, tmp_path_factory):
     robot = Robot.from_urdf(project_urdf("cartpole"), actuated_joints=["slider"])
     t = np.arange(31) / 30.0
     th = np.pi * (1.0 - t)
     qs = np.c_[0.4 * np.sin(2 * t), np.cos(th), np.sin(th)]
     path = record_html(robot, t, qs, tmp_path_factory.mktemp("html") / "cartpole.html", fps=30)
-    with sync_api.sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        try:
-            page = browser.new_page(viewport={"width": 800, "height": 600})
-            page.goto("file://" + os.path.abspath(path))
-            page.wait_for_function("window.viewer && viewer.animator && viewer.animator.actions.length > 0",
-                                   timeout=30_000)
-            yield page, robot, t, qs
-        finally:
-            browser.close()
+    page = _open(browser, path)
+    yield page, robot, t, qs
+    page.close()
 
 
 def test_scene_renders_the_robot(page_and_truth):
@@ -85,3 +96,29 @@ def test_animated_link_matches_forward_kinematics(page_and_truth, frame):
     expected = geometry_transforms(robot.model, robot.visual_model, qs[frame])[3]
     np.testing.assert_allclose(world[:3, 3], expected[:3, 3], atol=1e-5)
     np.testing.assert_allclose(world[:3, :3], expected[:3, :3], atol=1e-5)
+
+
+def test_followed_robot_stays_in_view(browser, tmp_path):
+    """A long drive with ``follow="auto"``: in the page the scene is shifted back by the planned
+    travel, and the robot still covers the image at the end (a view of the whole 20 m would
+    leave it a few pixels, and meshcat's camera always aims at the world origin)."""
+    from nvc_pin.viz.recording import plan_camera, sample_frames
+
+    robot = Robot.from_urdf(project_urdf("cartpole"), actuated_joints=["slider"])
+    t = np.arange(61) / 30.0
+    qs = np.c_[10.0 * t, np.full(t.size, -1.0), np.zeros(t.size)]
+    shifts = plan_camera(robot, sample_frames(robot.model, t, qs, 30.0)).shifts
+    page = _open(browser, record_html(robot, t, qs, tmp_path / "drive.html", fps=30))
+    try:
+        _seek(page, t[-1])
+        m = page.evaluate(MATRIX_OF, ["meshcat"])
+        scene = np.array(m["scene"]).reshape(4, 4).T
+        root = np.linalg.solve(scene, np.array(m["object"]).reshape(4, 4).T)
+        np.testing.assert_allclose(root[:3, 3], -shifts[-1], atol=1e-4)
+        shown = _png(page)
+        page.evaluate("viewer.scene_tree.find(['meshcat', 'robot']).object.visible = false; viewer.set_dirty();")
+        page.wait_for_timeout(400)
+        changed = np.mean(np.abs(shown - _png(page)).sum(axis=2) > 30)
+    finally:
+        page.close()
+    assert changed > 0.002, f"the robot covers only {changed:.4%} of the image at the end of the drive"

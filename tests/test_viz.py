@@ -174,3 +174,62 @@ def test_play_live_runs_and_cleans_up(cartpole):
     assert time.perf_counter() - start >= 0.25  # real speed: 0.3 s of trajectory
     assert shown >= 2
     assert not server._LIVE
+
+
+def drive(n: int = 61, dt: float = 1 / 30, speed: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
+    """The cart drives far (``speed`` [m/s] for 2 s), the pole hanging: a long journey."""
+    t = np.arange(n) * dt
+    return t, np.c_[speed * t, np.full(n, -1.0), np.zeros(n)]
+
+
+def test_camera_follows_a_robot_that_travels_far(cartpole):
+    from nvc_pin.viz.recording import plan_camera
+    from nvc_pin.viz.scene import frame_boxes
+
+    t, q = drive()
+    frames = sample_frames(cartpole.model, t, q, 30.0)
+    plan = plan_camera(cartpole, frames, "auto")
+    assert plan.shifts is not None and plan.shifts.shape == (len(frames.qs), 3)
+    assert np.all(plan.shifts[:, 2] == plan.shifts[0, 2])  # one height for the whole recording
+    # the shift follows the cart (averaged over FOLLOW_WINDOW: it lags at most half a window of travel)
+    assert np.abs(plan.shifts[:, 0] - frames.qs[:, 0]).max() <= 0.5 * 10.0 * 1.0 + 1e-9
+    assert plan.shifts[-1, 0] > 15.0
+    # the framed box is the robot's size, not the 20 m journey, and holds every shifted frame
+    assert (plan.upper - plan.lower)[0] < 12.0
+    lo, hi = frame_boxes(cartpole.model, cartpole.visual_model, frames.qs)
+    assert np.all(lo - plan.shifts >= plan.lower - 1e-9) and np.all(hi - plan.shifts <= plan.upper + 1e-9)
+    fixed = plan_camera(cartpole, frames, False)
+    assert fixed.shifts is None and fixed.upper[0] - fixed.lower[0] > 19.0
+    assert plan_camera(cartpole, frames, True).shifts is not None
+
+
+def test_camera_stays_fixed_for_a_swing_and_rejects_bad_follow(cartpole):
+    from nvc_pin.viz.recording import plan_camera
+
+    t, q = swing()
+    frames = sample_frames(cartpole.model, t, q, 30.0)
+    assert plan_camera(cartpole, frames, "auto").shifts is None
+    with pytest.raises(VisualizationError, match="follow"):
+        plan_camera(cartpole, frames, "yes")
+
+
+def test_following_recording_shifts_the_scene(cartpole, tmp_path):
+    from nvc_pin.viz.recording import GRID_CELL, plan_camera
+
+    t, q = drive()
+    html = open(record_html(cartpole, t, q, tmp_path / "drive.html", fps=30), encoding="utf-8").read()
+    anims = [c for c in html_commands(html) if isinstance(c, dict) and c.get("type") == "set_animation"]
+    clips = {a["path"]: a["clip"] for a in anims[0]["animations"]}
+    shifts = plan_camera(cartpole, sample_frames(cartpole.model, t, q, 30.0), "auto").shifts
+    scene = next(tr for tr in clips["/meshcat"]["tracks"] if tr["name"] == ".position")
+    grid = next(tr for tr in clips["/Grid"]["tracks"] if tr["name"] == ".position")
+    assert len(scene["keys"]) == len(t)
+    np.testing.assert_allclose([k["value"] for k in scene["keys"]], -shifts, atol=1e-9)
+    g = np.array([k["value"] for k in grid["keys"]])
+    assert np.all(g[:, :2] <= 1e-12) and np.all(g[:, :2] > -GRID_CELL)  # the grid scrolls within one cell
+    np.testing.assert_allclose(g[:, 2], -shifts[:, 2], atol=1e-12)  # and stays under the robot
+    # a swing keeps the fixed view: no scene track
+    t, q = swing()
+    html = open(record_html(cartpole, t, q, tmp_path / "swing.html", fps=30), encoding="utf-8").read()
+    anims = [c for c in html_commands(html) if isinstance(c, dict) and c.get("type") == "set_animation"]
+    assert "/meshcat" not in {a["path"] for a in anims[0]["animations"]}

@@ -13,11 +13,12 @@ from .server import MeshcatServer
 
 
 def _play(viewer: meshcat.Visualizer, robot: object, times: npt.ArrayLike, qs: npt.ArrayLike, loop: bool,
-          fps: float, speed: float, markers: Markers | None, to_display_q: DisplayMap | None) -> int:
+          fps: float, speed: float, markers: Markers | None, to_display_q: DisplayMap | None,
+          follow: bool | str = "auto") -> int:
     t, q = check_trajectory(robot, times, qs)
     frames = sample_frames(robot.model, t, q, fps, to_display_q)
     values = _marker_values(markers, frames, len(t))
-    loaded = build_scene(viewer, robot, frames, markers)
+    loaded, camera = build_scene(viewer, robot, frames, markers, follow=follow)
     shown = 0
     while True:
         start = time.perf_counter()
@@ -27,7 +28,7 @@ def _play(viewer: meshcat.Visualizer, robot: object, times: npt.ArrayLike, qs: n
                 time.sleep(delay)
             elif delay < -1.0 / fps and f + 1 < len(frames.times):
                 continue  # behind real time: drop this frame
-            show_frame(viewer, loaded, frames, f, markers, values)
+            show_frame(viewer, loaded, frames, f, markers, values, camera)
             shown += 1
         if not loop:
             return shown
@@ -36,7 +37,7 @@ def _play(viewer: meshcat.Visualizer, robot: object, times: npt.ArrayLike, qs: n
 def play_live(robot: object, times: npt.ArrayLike, qs: npt.ArrayLike, loop: bool = False, *, fps: float = 30.0,
               speed: float = 1.0, markers: Markers | None = None, to_display_q: DisplayMap | None = None,
               viewer: meshcat.Visualizer | None = None, wait_for_browser: bool = True,
-              verbose: bool = True) -> int:
+              verbose: bool = True, follow: bool | str = "auto") -> int:
     """Play a trajectory in a live Meshcat viewer at real speed.
 
     Without ``viewer`` a private server bound to 127.0.0.1 is started (and killed when
@@ -55,6 +56,9 @@ def play_live(robot: object, times: npt.ArrayLike, qs: npt.ArrayLike, loop: bool
         viewer: draw into this visualizer instead of starting a server.
         wait_for_browser: block until a browser tab is connected before playing.
         verbose: print the viewer URL.
+        follow: the camera follows the robot (``True``), stays on the whole swept scene
+            (``False``) or follows a robot that travels far (``"auto"``; see
+            :func:`nvc_pin.viz.recording.plan_camera`).
 
     Returns:
         The number of frames sent.
@@ -67,13 +71,13 @@ def play_live(robot: object, times: npt.ArrayLike, qs: npt.ArrayLike, loop: bool
     if viewer is not None:
         if wait_for_browser:
             viewer.wait()
-        return _play(viewer, robot, times, qs, loop, fps, speed, markers, to_display_q)
+        return _play(viewer, robot, times, qs, loop, fps, speed, markers, to_display_q, follow)
     with MeshcatServer() as (live, url):
         if verbose:
             print(f"Meshcat viewer: {url}" + (" (waiting for a browser to connect)" if wait_for_browser else ""))
         if wait_for_browser:
             live.wait()
         try:
-            return _play(live, robot, times, qs, loop, fps, speed, markers, to_display_q)
+            return _play(live, robot, times, qs, loop, fps, speed, markers, to_display_q, follow)
         except KeyboardInterrupt:
             return 0

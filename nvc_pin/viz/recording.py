@@ -14,18 +14,27 @@ from dataclasses import dataclass
 
 import meshcat
 import meshcat.animation as manim
+import meshcat.transformations as mtf
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
 from ..exceptions import VisualizationError
 from .markers import Markers, load_markers, marker_frames, marker_series
-from .scene import LoadedRobot, frame_camera, load_robot, scene_bounds, visual_model_of
+from .scene import LoadedRobot, frame_boxes, frame_camera, load_robot, scene_bounds, visual_model_of
 from .server import MeshcatServer
 
 #: ``to_display_q(t, q) -> q``: map a stored configuration to the one to draw, e.g. undo a
 #: biped's stance/swing relabelling so each physical leg keeps its colour.
 DisplayMap = Callable[[float, np.ndarray], np.ndarray]
+
+#: ``follow="auto"`` follows the robot when the box it sweeps is this many times wider
+#: (horizontally) than the robot's own box in any frame (a long walk, not a cart-pole)
+FOLLOW_RATIO = 3.0
+#: the followed point is the centre of the robot's box averaged over this window [s]
+FOLLOW_WINDOW = 1.0
+#: at most this many frames' boxes are computed for following (the rest interpolated)
+FOLLOW_SAMPLES = 2000
 
 
 @dataclass
@@ -96,10 +105,79 @@ def sample_frames(model: pin.Model, times: np.ndarray, qs: np.ndarray, fps: floa
     return Frames(tf, q_f, k, alpha)
 
 
-def build_scene(viewer: meshcat.Visualizer, robot: object, frames: Frames, markers: Markers | None,
-                root: str = "robot") -> LoadedRobot:
-    """Load robot, ghost and markers, place them at the first frame and frame the camera."""
+@dataclass
+class CameraPlan:
+    """What the camera frames and, when following, how far the scene is shifted per frame.
+
+    meshcat 0.3.2's orbit controls always aim at the world origin, so a moving camera rig would
+    look back there: a followed robot is kept in view by shifting the scene instead. Every node
+    under ``/meshcat`` (robot, ghost, markers) moves back by ``shifts[f]`` and the ground grid by
+    the same amount modulo its cell (and the same height), so the ground scrolls under a robot
+    that stays in view.
+
+    Attributes:
+        lower, upper: corners of the box framed by the (fixed) camera [m], ``(3,)``.
+        shifts: ``(F, 3)`` position of the followed point [m], drawn at the world origin where
+            meshcat's camera aims: the centre of the robot's box averaged over
+            :data:`FOLLOW_WINDOW` horizontally, its mean height over all frames vertically (the
+            grid moves down with the scene, so the ground stays under the robot); or ``None``
+            for a fixed view of the whole swept scene.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    shifts: np.ndarray | None = None
+
+
+#: meshcat's root of everything nvc_pin draws, and its ground grid (a 20 m GridHelper, 40 cells)
+SCENE_NODE, GRID_NODE, GRID_CELL = "/meshcat", "/Grid", 0.5
+
+
+def plan_camera(robot: object, frames: Frames, follow: bool | str = "auto") -> CameraPlan:
+    """A fixed view of the whole swept scene, or one that follows the robot.
+
+    Args:
+        follow: ``True`` (follow), ``False`` (fixed) or ``"auto"``: follow when the swept box
+            is more than :data:`FOLLOW_RATIO` times wider than the robot in any one frame.
+            A followed view frames the robot's largest single-frame box plus how far the
+            robot strays from the averaged point, so the robot stays in view.
+    """
+    if follow not in (True, False, "auto"):
+        raise VisualizationError(f"follow = {follow!r} is invalid; expected True, False or 'auto'")
     visual = visual_model_of(robot)
+    if follow is False:
+        return CameraPlan(*scene_bounds(robot.model, visual, frames.qs))
+    n = len(frames.qs)
+    idx = np.unique(np.linspace(0, n - 1, min(n, FOLLOW_SAMPLES)).round().astype(int))
+    blo, bhi = frame_boxes(robot.model, visual, frames.qs[idx])
+    lo, hi = blo.min(axis=0), bhi.max(axis=0)
+    robot_width = float((bhi - blo)[:, :2].max())
+    if follow == "auto" and not float((hi - lo)[:2].max()) > FOLLOW_RATIO * max(robot_width, 1e-6):
+        return CameraPlan(lo, hi)
+    fps = 1.0 / (frames.times[1] - frames.times[0]) if n > 1 else 1.0
+    centres = 0.5 * (blo + bhi)
+    allc = np.column_stack([np.interp(np.arange(n), idx, centres[:, i]) for i in range(3)])
+    w = max(1, int(round(FOLLOW_WINDOW * fps)))
+    padded = np.pad(allc, ((w // 2, w - 1 - w // 2), (0, 0)), mode="edge")
+    kernel = np.ones(w) / w
+    followed = np.column_stack([np.convolve(padded[:, i], kernel, mode="valid") for i in range(3)])
+    shifts = followed.copy()  # the followed point is drawn at the world origin, where meshcat aims
+    shifts[:, 2] = followed[:, 2].mean()  # one height for all frames: the robot's bounce stays visible
+    # every sampled frame's box, shifted back, stays inside the framed box
+    slo, shi = blo - shifts[idx], bhi - shifts[idx]
+    return CameraPlan(slo.min(axis=0), shi.max(axis=0), shifts)
+
+
+def _scene_shift(shift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Transforms of the scene root and of the grid for a followed travel ``shift`` [m]."""
+    grid = np.array([np.mod(shift[0], GRID_CELL), np.mod(shift[1], GRID_CELL), shift[2]])
+    return mtf.translation_matrix(-shift), mtf.translation_matrix(-grid)
+
+
+def build_scene(viewer: meshcat.Visualizer, robot: object, frames: Frames, markers: Markers | None,
+                root: str = "robot", follow: bool | str = "auto") -> tuple[LoadedRobot, CameraPlan]:
+    """Load robot, ghost and markers, place them at the first frame and aim the camera
+    (:func:`plan_camera`)."""
     loaded = load_robot(viewer, robot, root)
     loaded.display(frames.qs[0])
     if markers is not None:
@@ -109,9 +187,9 @@ def build_scene(viewer: meshcat.Visualizer, robot: object, frames: Frames, marke
                 raise VisualizationError(f"goal_q has shape {goal.shape}; expected ({robot.model.nq},)")
             load_robot(viewer, robot, f"{root}_goal", color=markers.goal_color, show_fixed=False).display(goal)
         load_markers(viewer, markers)
-    lo, hi = scene_bounds(robot.model, visual, frames.qs)
-    frame_camera(viewer, lo, hi)
-    return loaded
+    plan = plan_camera(robot, frames, follow)
+    frame_camera(viewer, plan.lower, plan.upper)
+    return loaded, plan
 
 
 def _marker_values(markers: Markers | None, frames: Frames, n_samples: int) -> dict[str, np.ndarray]:
@@ -121,9 +199,13 @@ def _marker_values(markers: Markers | None, frames: Frames, n_samples: int) -> d
 
 
 def show_frame(viewer: meshcat.Visualizer, loaded: LoadedRobot, frames: Frames, f: int,
-               markers: Markers | None, values: dict[str, np.ndarray]) -> None:
-    """Place robot and markers at frame ``f`` in a live viewer."""
+               markers: Markers | None, values: dict[str, np.ndarray], camera: CameraPlan | None = None) -> None:
+    """Place robot and markers at frame ``f`` in a live viewer (the scene shifted when following)."""
     loaded.display(frames.qs[f])
+    if camera is not None and camera.shifts is not None:
+        scene, grid = _scene_shift(camera.shifts[f])
+        viewer[SCENE_NODE].set_transform(scene)
+        viewer[GRID_NODE].set_transform(grid)
     if markers is not None:
         for path, T, props in marker_frames(markers, values, f):
             if T is not None:
@@ -133,13 +215,20 @@ def show_frame(viewer: meshcat.Visualizer, loaded: LoadedRobot, frames: Frames, 
 
 
 def build_animation(viewer: meshcat.Visualizer, loaded: LoadedRobot, frames: Frames, fps: float,
-                    markers: Markers | None = None, values: dict[str, np.ndarray] | None = None) -> manim.Animation:
-    """A Meshcat animation with one key per frame (frame ``f`` at ``f / fps`` seconds)."""
+                    markers: Markers | None = None, values: dict[str, np.ndarray] | None = None,
+                    camera: CameraPlan | None = None) -> manim.Animation:
+    """A Meshcat animation with one key per frame (frame ``f`` at ``f / fps`` seconds); the
+    scene's shift is keyed too when ``camera`` follows the robot (:class:`CameraPlan`)."""
     anim = manim.Animation(default_framerate=fps)
+    shifts = None if camera is None else camera.shifts
     for f, q in enumerate(frames.qs):
         with anim.at_frame(viewer, f) as frame:
             for path, T in zip(loaded.paths, loaded.transforms(q)):
                 frame[path].set_transform(T)
+            if shifts is not None:
+                scene, grid = _scene_shift(shifts[f])
+                frame[SCENE_NODE].set_transform(scene)
+                frame[GRID_NODE].set_transform(grid)
             if markers is not None:
                 for path, T, props in marker_frames(markers, values or {}, f):
                     if T is not None:
@@ -151,7 +240,7 @@ def build_animation(viewer: meshcat.Visualizer, loaded: LoadedRobot, frames: Fra
 
 def record_html(robot: object, times: npt.ArrayLike, qs: npt.ArrayLike, path: str | os.PathLike,
                 fps: float = 30.0, markers: Markers | None = None, to_display_q: DisplayMap | None = None,
-                loop: bool = False, verbose: bool = False) -> str:
+                loop: bool = False, verbose: bool = False, follow: bool | str = "auto") -> str:
     """Write a self-contained HTML animation of a trajectory that plays offline at real speed.
 
     Args:
@@ -164,6 +253,9 @@ def record_html(robot: object, times: npt.ArrayLike, qs: npt.ArrayLike, path: st
         to_display_q: optional map ``(t, q) -> q`` applied to every sample before drawing.
         loop: repeat the animation instead of playing it once when the page opens.
         verbose: print the temporary server's URL and log.
+        follow: the camera follows the robot (``True``), looks at the whole swept scene
+            (``False``), or follows only when the robot travels far compared with its size
+            (``"auto"``: a long walk; see :func:`plan_camera`).
 
     Returns:
         The path written, as a string.
@@ -172,8 +264,8 @@ def record_html(robot: object, times: npt.ArrayLike, qs: npt.ArrayLike, path: st
     frames = sample_frames(robot.model, t, q, fps, to_display_q)
     values = _marker_values(markers, frames, len(t))
     with MeshcatServer(verbose=verbose) as (viewer, _url):
-        loaded = build_scene(viewer, robot, frames, markers)
-        anim = build_animation(viewer, loaded, frames, fps, markers, values)
+        loaded, camera = build_scene(viewer, robot, frames, markers, follow=follow)
+        anim = build_animation(viewer, loaded, frames, fps, markers, values, camera)
         viewer.set_animation(anim, play=True, repetitions=1_000_000 if loop else 1)
         html = viewer.static_html()
     path = os.fspath(path)

@@ -138,6 +138,30 @@ def _local_corners(g: pin.GeometryObject) -> np.ndarray:
     return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
 
 
+def frame_boxes(model: pin.Model, visual_model: pin.GeometryModel, qs: np.ndarray,
+                moving_only: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """World bounding box of the visual geometry at each configuration of ``qs`` ``(T, nq)``.
+
+    Args:
+        moving_only: ignore geometry fixed to the world (a 6 m rail should not set the
+            zoom) unless nothing moves.
+
+    Returns:
+        ``(lower, upper)`` corners [m], each shape ``(T, 3)``.
+    """
+    objs = list(visual_model.geometryObjects)
+    keep = [i for i, g in enumerate(objs) if g.parentJoint != 0] if moving_only else []
+    keep = keep or list(range(len(objs)))
+    corners = [_local_corners(objs[i]) for i in keep]
+    data, geom_data = model.createData(), visual_model.createData()
+    lo, hi = np.empty((len(qs), 3)), np.empty((len(qs), 3))
+    for k, q in enumerate(qs):
+        Ts = geometry_transforms(model, visual_model, q, data, geom_data)
+        pts = np.vstack([c @ Ts[i][:3, :3].T + Ts[i][:3, 3] for i, c in zip(keep, corners)])
+        lo[k], hi[k] = pts.min(axis=0), pts.max(axis=0)
+    return lo, hi
+
+
 def scene_bounds(model: pin.Model, visual_model: pin.GeometryModel, qs: np.ndarray,
                  moving_only: bool = True, max_samples: int = 200) -> tuple[np.ndarray, np.ndarray]:
     """World bounding box swept by the visual geometry over configurations ``qs``.
@@ -145,25 +169,14 @@ def scene_bounds(model: pin.Model, visual_model: pin.GeometryModel, qs: np.ndarr
     Args:
         model, visual_model: the robot.
         qs: configurations, shape ``(T, nq)``; at most ``max_samples`` evenly spaced are used.
-        moving_only: ignore geometry fixed to the world (a 6 m rail should not set the
-            zoom) unless nothing moves.
+        moving_only: see :func:`frame_boxes`.
 
     Returns:
         ``(lower, upper)`` corners [m], each shape ``(3,)``.
     """
-    objs = list(visual_model.geometryObjects)
-    keep = [i for i, g in enumerate(objs) if g.parentJoint != 0] if moving_only else []
-    keep = keep or list(range(len(objs)))
-    corners = [_local_corners(objs[i]) for i in keep]
-    data, geom_data = model.createData(), visual_model.createData()
     idx = np.unique(np.linspace(0, len(qs) - 1, min(len(qs), max_samples)).round().astype(int))
-    pts = []
-    for k in idx:
-        Ts = geometry_transforms(model, visual_model, qs[k], data, geom_data)
-        for i, c in zip(keep, corners):
-            pts.append(c @ Ts[i][:3, :3].T + Ts[i][:3, 3])
-    allpts = np.vstack(pts)
-    return allpts.min(axis=0), allpts.max(axis=0)
+    lo, hi = frame_boxes(model, visual_model, qs[idx], moving_only)
+    return lo.min(axis=0), hi.max(axis=0)
 
 
 def frame_camera(viewer: meshcat.Visualizer, lower: npt.ArrayLike, upper: npt.ArrayLike,
