@@ -99,13 +99,10 @@ class QuadraticCost:
         eN = E[-1]
         return dt * run + 0.5 * float(eN @ self.P @ eN)
 
-    def total_or_inf(self, X: np.ndarray, U: np.ndarray, dt: float) -> float:
-        """``J`` of a trajectory, ``inf`` when ``X`` or ``J`` is not finite (the line search's
-        number; the compiled cost checks the states itself)."""
-        if not self._use_native(X) and not np.isfinite(X).all():
-            return float("inf")
-        J = self.total(X, U, dt)
-        return J if np.isfinite(J) else float("inf")
+    def checks_finite_states(self, X: np.ndarray) -> bool:
+        """Whether :meth:`total` of ``X`` is itself ``inf`` when ``X`` is not finite (the compiled
+        cost checks the states), so a caller need not check ``X`` first."""
+        return self._use_native(X)
 
     def native_state_cost_args(self) -> tuple | None:
         """The arguments of the compiled state cost after ``(model, X)`` and ``dt`` are set

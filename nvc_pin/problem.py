@@ -173,10 +173,8 @@ class ControlProblem:
     # ------------------------------------------------------ internal (hot)
     def _total_or_inf(self, X: np.ndarray, U: np.ndarray) -> float:
         """``J`` of a trajectory, ``inf`` when ``X`` or ``J`` is not finite."""
-        total_or_inf = getattr(self.cost_model, "total_or_inf", None)
-        if total_or_inf is not None:  # QuadraticCost: its compiled cost checks X itself
-            return total_or_inf(X, U, self.dt)
-        if not np.isfinite(X).all():
+        checks = getattr(self.cost_model, "checks_finite_states", None)  # QuadraticCost's compiled cost does
+        if not (checks is not None and checks(X)) and not np.isfinite(X).all():
             return float("inf")
         J = self.cost_model.total(X, U, self.dt)
         return J if np.isfinite(J) else float("inf")
@@ -200,7 +198,7 @@ class ControlProblem:
         compiled module, a control cost ``R_u``, another cost model); then use :meth:`_adjoint`."""
         native = self._costates.native
         args = getattr(self.cost_model, "native_state_cost_args", lambda: None)()
-        if native is None or args is None or not hasattr(native, "adjoint_update"):
+        if native is None or args is None:
             return None
         X, Fx, Fu = self.discretization.rollout_jacobians(x0, U)
         n, nu = Fx.shape[1], Fu.shape[2]

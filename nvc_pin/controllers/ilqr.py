@@ -167,6 +167,7 @@ class ILQR(RecedingHorizonController):
         self._manifold = cost.manifold
         nu = problem.robot.nu
         self._luu = np.zeros((nu, nu)) if cost.R_u is None else problem.dt * cost.R_u
+        self._weights: dict[int, np.ndarray] = {}  # _cost_weights per horizon
         if native:
             from .. import native as _native
 
@@ -204,13 +205,24 @@ class ILQR(RecedingHorizonController):
         cost = p.cost_model
         J, Gx, _ = cost.total_and_gradients(X, U, p.dt)
         D = cost.manifold.difference_jacobian_batch(cost.x_goal, X)
-        W = np.broadcast_to(p.dt * cost.Q, (X.shape[0],) + cost.Q.shape).copy()
-        W[-1] = cost.P
+        W = self._cost_weights(X.shape[0])
         # D^T W D per step as two batched products: O(N n^3) (the three-operand einsum is O(N n^4))
         lxx = W if D is None else np.matmul(np.matmul(D.transpose(0, 2, 1), W), D)
         if not (np.isfinite(J) and np.all(np.isfinite(Fx)) and np.all(np.isfinite(Fu))):
             J = float("inf")
         return float(J), X, Fx, Fu, Gx, lxx
+
+    def _cost_weights(self, K: int) -> np.ndarray:
+        """``dt Q`` at the ``K - 1`` running steps and ``P`` at the last, (K, 2nv, 2nv): made once
+        per horizon (read only, also returned as ``lxx`` on flat models)."""
+        W = self._weights.get(K)
+        if W is None:
+            cost, dt = self.problem.cost_model, self.problem.dt
+            W = np.broadcast_to(dt * cost.Q, (K,) + cost.Q.shape).copy()
+            W[-1] = cost.P
+            W.flags.writeable = False
+            self._weights[K] = W
+        return W
 
     def backward_pass(self, U: np.ndarray, Fx: np.ndarray, Fu: np.ndarray, lx: np.ndarray, lxx: np.ndarray,
                       mu: float, second_order: bool = True) -> BackwardPass | None:
@@ -393,8 +405,7 @@ class ILQR(RecedingHorizonController):
                                           c(goal, dtype=float), Q, R, J_stop)
             if status != 0:  # 1: not finite, 2: stopped, the running cost exceeded J_reject
                 return Un, float("inf")
-            J = p.cost_model.total(Xn, Un, p.dt)
-            return Un, float(J) if np.isfinite(J) else float("inf")
+            return Un, float(p._total_or_inf(Xn, Un))
         step = p.discretization.step
         model, nq = self.problem.robot.model, self.problem.robot.nq
         flat = self._manifold.is_flat and nq == self.problem.robot.nv

@@ -1,7 +1,7 @@
 """Fig. 5: final cost over a log grid of the theta and x_c weights of Q, NVC beside iLQR.
 
 Controllers can be run separately and their JSONs merged into one figure:
-``python -m nvc_pin.experiments.sweep merge nvc.json ilqr.json --json both.json --plot both.png``.
+``nvc-pin sweep-merge nvc.json ilqr.json --json both.json --plot both.png`` (:func:`merge_sweeps`).
 """
 
 from __future__ import annotations
@@ -113,29 +113,3 @@ def merge_sweeps(datas: list[dict]) -> dict:
         out["cells"].extend(d["cells"])
     return out
 
-
-def _main(argv=None) -> int:
-    import argparse
-    import json
-
-    ap = argparse.ArgumentParser(prog="python -m nvc_pin.experiments.sweep", description=merge_sweeps.__doc__)
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    m = sub.add_parser("merge", help="merge sweep JSONs into one figure")
-    m.add_argument("inputs", nargs="+", help="sweep JSON files")
-    m.add_argument("--json", help="write the merged sweep here")
-    m.add_argument("--plot", help="write the figure (PNG) here")
-    args = ap.parse_args(argv)
-    datas = []
-    for path in args.inputs:
-        with open(path, encoding="utf-8") as fh:
-            datas.append(json.load(fh))
-    data = merge_sweeps(datas)
-    write_json(args.json, data)
-    if args.plot:
-        plot_sweep(data, args.plot)
-    print(json.dumps(data["summary"], indent=2))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(_main())

@@ -60,10 +60,10 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
     auto Fuk = Fu.middleRows(k * n, n);
     Fxk.bottomRows(nv) = Fv;
     Fuk.bottomRows(nv) = Fuv;
+    Fxk.topRows(nv) = Fv * dt;
+    Fuk.topRows(nv) = Fuv * dt;
     if (flat) {
-      Fxk.topRows(nv) = Fv * dt;
       Fxk.topLeftCorner(nv, nv) += I;
-      Fuk.topRows(nv) = Fuv * dt;
     } else {
       // Jq and Jv are block diagonal, one block per joint, and the identity for joints on a
       // vector space: multiply only the blocks of the others (free flyer, spherical, ...)
@@ -71,8 +71,6 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
       Jv.setZero();
       pinocchio::dIntegrate(m, q, dq, Jq, pinocchio::ARG0);
       pinocchio::dIntegrate(m, q, dq, Jv, pinocchio::ARG1);
-      Fxk.topRows(nv) = Fv * dt;
-      Fuk.topRows(nv) = Fuv * dt;
       for (std::size_t j = 1; j < m.joints.size(); ++j) {
         const int iv = m.joints[j].idx_v(), nvj = m.joints[j].nv();
         const auto Jvj = Jv.block(iv, iv, nvj, nvj);
@@ -116,7 +114,7 @@ double state_cost(const Model& m, Eigen::Ref<const RowMat> X, const Eigen::Vecto
   check(Q.rows() == n && Q.cols() == n && P.rows() == n && P.cols() == n, "state_cost: Q and P must be (2nv, 2nv)");
   check(!grad || (G.rows() == N + 1 && G.cols() == n), "state_cost: G must be (N+1, 2nv)");
   check(lin_q.size() == lin_v.size() && so2_q.size() == so2_v.size(), "state_cost: index lists");
-  Eigen::VectorXd e(n), we(n), qg = xg.head(nq);
+  Eigen::VectorXd e(n), we(n), qg = xg.head(nq), qk(nq), dq(nv);  // scratch, none allocated per state
   Eigen::MatrixXd D(nv, nv);
   double run = 0.0, J = 0.0;
   for (Eigen::Index k = 0; k <= N; ++k) {
@@ -130,8 +128,7 @@ double state_cost(const Model& m, Eigen::Ref<const RowMat> X, const Eigen::Vecto
         e[so2_v[i]] = std::atan2(cg * s - sg * c, cg * c + sg * s);
       }
     } else {
-      Eigen::VectorXd qk = x.head(nq).transpose();
-      Eigen::VectorXd dq(nv);
+      qk = x.head(nq).transpose();
       pinocchio::difference(m, qg, qk, dq);
       e.head(nv) = dq;
     }
@@ -150,8 +147,7 @@ double state_cost(const Model& m, Eigen::Ref<const RowMat> X, const Eigen::Vecto
       if (flat) {
         G.row(k) = we.transpose();
       } else {
-        Eigen::VectorXd qk = x.head(nq).transpose();
-        D.setZero();
+        D.setZero();  // qk holds this state's configuration (set above)
         pinocchio::dDifference(m, qg, qk, D, pinocchio::ARG1);
         G.row(k).head(nv).noalias() = (D.transpose() * we.head(nv)).transpose();
         G.row(k).tail(nv) = we.tail(nv).transpose();
