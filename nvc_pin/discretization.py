@@ -201,6 +201,13 @@ class SemiImplicitEuler(Discretization):
         X[:, nq:] = vs
         return X
 
+    def forget(self) -> None:
+        """Drop the remembered sweeps: the next :meth:`rollout_jacobians` computes all of its
+        steps (for timing a sweep, or after changing the model in place)."""
+        for slots in self._slots.values():
+            for buf in slots:
+                buf.U_jac[:] = np.nan
+
     def _jacobian_slots(self, N: int) -> list[_Buffers]:
         """The two memo slots of horizon ``N``, most recently used first."""
         slots = self._slots.get(N)

@@ -95,6 +95,19 @@ def test_memo_remembers_the_default_plan_and_the_candidate():
     assert d.memo_hits == hits + 1
 
 
+def test_forget_makes_the_next_sweep_a_full_one():
+    robot = load_robot("cartpole")
+    rng = np.random.default_rng(8)
+    d = SemiImplicitEuler(robot, 0.005)
+    x0, U = StateManifold(robot).random_state(rng, 0.3), rng.normal(size=(30, 1))
+    ref = [a.copy() for a in d.rollout_jacobians(x0, U)]
+    d.forget()
+    hits = d.memo_hits
+    again = d.rollout_jacobians(x0, U)
+    assert d.memo_hits == hits  # recomputed, not reused
+    assert all(np.array_equal(a, b) for a, b in zip(ref, again))
+
+
 def test_native_costates_equal_banded_solve(native_module):
     from nvc_pin.problem import CostateRecursion
 
