@@ -85,21 +85,26 @@ def python_floor_ms(robot, x0: np.ndarray, U: np.ndarray, dt: float, repeats: in
 # ------------------------------------------------------------- cart-pole
 def cartpole_update_ms(name: str, duration: float, u_max: float = 20.0) -> dict:
     """Closed loop of controller ``name`` (``"nvc"``, ``"nvc-verbatim"`` = Algorithm I without
-    the step memory, or ``"ilqr"``) on Table II from
-    theta0 = pi for ``duration`` [s]: per-update median / p90 [ms] and whether it inverted."""
+    the step memory, or ``"ilqr"``; ``"<name>@pinocchio"``: the same on Pinocchio's compiled
+    algorithms instead of the generated step) on Table II from theta0 = pi for ``duration``
+    [s]: per-update median / p90 [ms], whether it inverted and which step it used."""
     from .cartpole import CartPoleParams, initial_state, inversion_outcome
     from .experiments.common import make_cartpole_controller
     from .simulate import simulate
 
-    p = CartPoleParams(u_max=u_max)
-    ctl = (make_cartpole_controller("nvc", p, step_memory=False) if name == "nvc-verbatim"
-           else make_cartpole_controller(name, p))
+    base, _, backend = name.partition("@")
+    if backend not in ("", "pinocchio"):
+        raise InvalidParameter("controller", name, 'a name, or a name + "@pinocchio"')
+    p = CartPoleParams(u_max=u_max, generated=False if backend else "auto")
+    ctl = (make_cartpole_controller("nvc", p, step_memory=False) if base == "nvc-verbatim"
+           else make_cartpole_controller(base, p))
     x0 = initial_state(ctl.problem.robot, np.pi)
     res = simulate(ctl, x0, duration, progress=False)
     c = 1e3 * res.compute_times
     out = inversion_outcome(res) if duration >= 2.0 else {"success": None, "converged_at": None}
     return {"median_ms": float(np.median(c)), "p90_ms": float(np.percentile(c, 90)), "steps": int(c.size),
-            "inverted": out["success"], "converged_at": out["converged_at"]}
+            "inverted": out["success"], "converged_at": out["converged_at"],
+            "generated_step": bool(getattr(ctl.problem.discretization, "uses_generated", False))}
 
 
 def crocoddyl_python(explicit: str | None = None) -> str | None:
@@ -143,7 +148,11 @@ def crocoddyl_round(python: str, duration: float, u_max: float = 20.0) -> dict:
             "versions": info["versions"]}
 
 
-def bench_cartpole(duration: float = 6.0, rounds: int = 3, controllers=("nvc", "nvc-verbatim", "ilqr"),
+#: the controllers of ``nvc-pin bench cartpole`` (see :func:`cartpole_update_ms`)
+CARTPOLE_CONTROLLERS = ("nvc", "nvc-verbatim", "ilqr", "nvc@pinocchio", "ilqr@pinocchio")
+
+
+def bench_cartpole(duration: float = 6.0, rounds: int = 3, controllers=CARTPOLE_CONTROLLERS,
                    croc_python: str | None = None, repeats: int = 100, progress: bool = True) -> dict:
     """The cart-pole comparison (see the module docstring); a JSON-ready dict."""
     from .cartpole import CartPoleParams, cartpole_nvc, initial_state
@@ -172,13 +181,19 @@ def bench_cartpole(duration: float = 6.0, rounds: int = 3, controllers=("nvc", "
         meds = [r["median_ms"] for r in per_round[n]]
         rows[n] = {"median_ms": float(np.median(meds)), "round_medians_ms": meds,
                    "p90_ms": float(np.median([r["p90_ms"] for r in per_round[n]])),
-                   "inverted": per_round[n][0]["inverted"], "converged_at": per_round[n][0]["converged_at"]}
+                   "inverted": per_round[n][0]["inverted"], "converged_at": per_round[n][0]["converged_at"],
+                   "generated_step": per_round[n][0].get("generated_step")}
     ratios = {}
-    if "nvc" in names:
-        for n in names:
-            if n != "nvc":
-                ratios[f"{n}/nvc"] = float(np.median([a["median_ms"] / b["median_ms"]
-                                                      for a, b in zip(per_round[n], per_round["nvc"])]))
+
+    def ratio(a: str, b: str) -> None:
+        if a in names and b in names:
+            ratios[f"{a}/{b}"] = float(np.median([x["median_ms"] / y["median_ms"]
+                                                  for x, y in zip(per_round[a], per_round[b])]))
+
+    for n in names:
+        if n != "nvc":
+            ratio(n, "nvc")
+    ratio("ilqr@pinocchio", "nvc@pinocchio")
     out = {"machine": machine_line(), "problem": {"N": N, "dt_s": dt, "u_max_N": p.u_max, "duration_s": duration},
            "rounds": rounds, "controllers": rows, "ratios": ratios,
            "floor_python_ms": float(np.median(floors))}
@@ -198,7 +213,12 @@ def format_cartpole(res: dict) -> str:
              f"{res['rounds']} alternating rounds",
              f"{'per control update':34s} {'median [ms]':>12s} {'p90 [ms]':>9s} {'rounds [ms]':>24s} {'inverted':>9s}"]
     label = {"nvc": "NVC (step memory)", "nvc-verbatim": "NVC (Algorithm I verbatim)", "ilqr": "iLQR limited (ours)",
+             "nvc@pinocchio": "NVC, Pinocchio's algorithms", "ilqr@pinocchio": "iLQR, Pinocchio's algorithms",
              "crocoddyl": "Crocoddyl BoxFDDP MPC (C++)"}
+    gen = [label.get(n, n) for n, row in res["controllers"].items() if row.get("generated_step")]
+    if gen:
+        lines.insert(2, "on the generated step (nvc_pin.generated): " + ", ".join(gen) + "; the others on "
+                     "Pinocchio's compiled algorithms (or Crocoddyl's)")
     for n, row in res["controllers"].items():
         rounds = " ".join(f"{m:.2f}" for m in row["round_medians_ms"])
         inv = "-" if row["inverted"] is None else ("yes" if row["inverted"] else "no")
@@ -216,10 +236,11 @@ def format_cartpole(res: dict) -> str:
 ITERATIONS = 5
 
 
-def scaling_problem(robot, N: int, dt: float, native: bool = True):
+def scaling_problem(robot, N: int, dt: float, native: bool = True, generated: bool | str = "auto"):
     """``(problem, x0, V)``: the random goal-reaching problem of ``N`` steps of ``dt`` [s] that
     both :func:`nvc_iteration_ms` and :func:`ilqr_iteration_ms` time (fixed seed: the same
-    goal, ``Q = P = 1``, initial state and default control ``V = 0`` for every call)."""
+    goal, ``Q = P = 1``, initial state and default control ``V = 0`` for every call), on the
+    model's generated step where it can be made (``generated``, see :class:`SemiImplicitEuler`)."""
     from .cost import QuadraticCost
     from .discretization import SemiImplicitEuler
     from .manifold import StateManifold
@@ -230,7 +251,7 @@ def scaling_problem(robot, N: int, dt: float, native: bool = True):
     cost = QuadraticCost(robot, Q=1.0, x_goal=S.random_state(rng, 0.0), P=1.0)
     if not native:
         cost._native = None
-    disc = SemiImplicitEuler(robot, dt, native=native)
+    disc = SemiImplicitEuler(robot, dt, native=native, generated=generated)
     problem = ControlProblem(robot, cost, N * dt, dt, discretization=disc)
     x0 = S.random_state(rng, 0.1)
     V = np.zeros((N, robot.nu))
@@ -368,7 +389,8 @@ def bench_scaling(repeats: int = 20, horizons=(100, 200, 440, 1000, 2000), robot
             print(f"  cartpole N = {N} ...", file=sys.stderr, flush=True)
         setup = scaling_problem(cart, N, 0.005)
         t, fl = nvc_iteration_ms(cart, N, 0.005, repeats, setup=setup)
-        row = {"N": N, "nvc_ms": t, "floor_ms": fl, "ratio": t / fl, "us_per_step": 1e3 * t / N}
+        row = {"N": N, "nvc_ms": t, "floor_ms": fl, "ratio": t / fl, "us_per_step": 1e3 * t / N,
+               "generated_step": setup[0].discretization.uses_generated}
         if python_path:
             row["nvc_python_ms"] = nvc_iteration_ms(cart, N, 0.005, max(3, repeats // 4), native=False)[0]
         row.update(_ilqr_columns(cart, N, 0.005, repeats, setup, t))
@@ -380,7 +402,8 @@ def bench_scaling(repeats: int = 20, horizons=(100, 200, 440, 1000, 2000), robot
         robot = _scaling_robot(name)
         setup = scaling_problem(robot, 200, MODEL_DT)
         t, fl = nvc_iteration_ms(robot, 200, MODEL_DT, max(3, repeats // 2), setup=setup)
-        row = {"robot": name, "nv": robot.nv, "nu": robot.nu, "nvc_ms": t, "floor_ms": fl, "ratio": t / fl}
+        row = {"robot": name, "nv": robot.nv, "nu": robot.nu, "nvc_ms": t, "floor_ms": fl, "ratio": t / fl,
+               "generated_step": setup[0].discretization.uses_generated}
         row.update(_ilqr_columns(robot, 200, MODEL_DT, max(3, repeats // 2), setup, t))
         by_model.append(row)
     slope = np.polyfit([r["N"] for r in by_n], [r["nvc_ms"] for r in by_n], 1)
@@ -390,14 +413,15 @@ def bench_scaling(repeats: int = 20, horizons=(100, 200, 440, 1000, 2000), robot
 
 
 def _ilqr_cells(r: dict) -> str:
+    step = {True: "gen", False: "pin"}.get(r.get("generated_step"), "-")
     if r.get("ilqr_ms") is None:
-        return f" {'failed':>10s} {'-':>6s} {'-':>9s}"
-    return f" {r['ilqr_ms']:10.3f} {r['ilqr_forward_per_it']:6.2f} {r['nvc_ilqr_ratio']:9.3f}"
+        return f" {'failed':>10s} {'-':>6s} {'-':>9s} {step:>5s}"
+    return f" {r['ilqr_ms']:10.3f} {r['ilqr_forward_per_it']:6.2f} {r['nvc_ilqr_ratio']:9.3f} {step:>5s}"
 
 
 def format_scaling(res: dict) -> str:
     """The two tables of :func:`bench_scaling`; failed iLQR rows are listed with their reason."""
-    ilqr_head = f" {'iLQR [ms]':>10s} {'fwd/it':>6s} {'NVC/iLQR':>9s}"
+    ilqr_head = f" {'iLQR [ms]':>10s} {'fwd/it':>6s} {'NVC/iLQR':>9s} {'step':>5s}"
     lines = [f"nvc-pin bench scaling: {res['machine']}",
              "A. cart-pole, dt = 0.005 s: time per iteration against N"]
     py = "nvc_python_ms" in res["by_horizon"][0]
@@ -422,6 +446,9 @@ def format_scaling(res: dict) -> str:
     lines.append(f"iLQR iteration = derivative sweep + Riccati backward pass with box QP + forward pass(es) "
                  f"(fwd/it: mean per iteration), {res.get('iterations_per_update', ITERATIONS)} accepted "
                  "iterations per timed update")
+    lines.append("step: gen = NVC and iLQR both on the model's generated step (nvc_pin.generated: NVC's costates by "
+                 "vector-Jacobian products, iLQR's Jacobians), pin = both on Pinocchio's compiled algorithms; "
+                 "the floor is bare Pinocchio calls in either case")
     for r in res["by_horizon"] + res["by_model"]:
         if r.get("ilqr_error"):
             lines.append(f"iLQR failed on {r.get('robot', 'cartpole')}"

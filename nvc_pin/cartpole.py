@@ -34,6 +34,9 @@ class CartPoleParams:
         step_memory, grow_ratio: start each line search at the last accepted step, one step
             longer when that step achieved at least ``grow_ratio`` of its predicted decrease
             (:class:`~nvc_pin.controllers.NVC`); ``step_memory=False`` is Algorithm I verbatim.
+        generated: the discretization's ``generated`` (:class:`~nvc_pin.SemiImplicitEuler`):
+            ``"auto"`` runs the plant, the rollouts and the derivatives on the cart-pole's
+            generated step (compiled once, about a second) when it can be made.
     """
 
     Q_paper: tuple = (2e4, 0.0, 3e4, 0.0)
@@ -48,6 +51,7 @@ class CartPoleParams:
     max_backtracks: int = 12
     step_memory: bool = True
     grow_ratio: float = 0.6
+    generated: bool | str = "auto"
 
     def as_dict(self) -> dict:
         """JSON-ready parameters."""
@@ -72,7 +76,7 @@ def cartpole_problem(params: CartPoleParams | None = None, robot: Robot | None =
     p = params or CartPoleParams()
     robot = robot or cartpole_robot(p.u_max)
     cost = QuadraticCost(robot, Q=tangent_weights(p.Q_paper), x_goal=robot.state({"hinge": 0.0}))
-    return ControlProblem(robot, cost, p.horizon, p.ts)
+    return ControlProblem(robot, cost, p.horizon, p.ts, generated=p.generated)
 
 
 def cartpole_nvc(params: CartPoleParams | None = None, **overrides) -> NVC:

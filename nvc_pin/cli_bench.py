@@ -29,9 +29,11 @@ def _run(args) -> int:
         if not args.duration > 0:
             raise InvalidParameter("duration", args.duration, "a time > 0 [s]")
         names = [s.strip() for s in args.controllers.split(",") if s.strip()]
+        valid = [b + s for b in ("nvc", "nvc-verbatim", "ilqr") for s in ("", "@pinocchio")]
         for n in names:
-            if n not in ("nvc", "nvc-verbatim", "ilqr"):
-                raise InvalidParameter("controllers", n, "a comma-separated list of nvc, nvc-verbatim, ilqr")
+            if n not in valid:
+                raise InvalidParameter("controllers", n, "a comma-separated list of " + ", ".join(valid)
+                                       + " (@pinocchio: Pinocchio's compiled algorithms, not the generated step)")
         croc = None if args.no_crocoddyl else bench.crocoddyl_python(args.crocoddyl_python)
         res = bench.bench_cartpole(args.duration, args.rounds, names, croc, progress=not args.quiet)
         if croc is None and not args.quiet:
@@ -55,8 +57,9 @@ def register(sub, run_sub) -> None:
     p.add_argument("what", choices=("cartpole", "scaling"))
     p.add_argument("--duration", type=float, default=6.0, help="cartpole: closed-loop length per round [s]")
     p.add_argument("--rounds", type=_positive_int, default=3, help="cartpole: alternating rounds")
-    p.add_argument("--controllers", default="nvc,nvc-verbatim,ilqr",
-                   help="cartpole: ours to time (nvc, nvc-verbatim, ilqr)")
+    p.add_argument("--controllers", default="nvc,nvc-verbatim,ilqr,nvc@pinocchio,ilqr@pinocchio",
+                   help="cartpole: ours to time (nvc, nvc-verbatim, ilqr; name@pinocchio: on Pinocchio's compiled "
+                        "algorithms instead of the generated step)")
     p.add_argument("--crocoddyl-python", metavar="PATH", help="cartpole: an interpreter that has crocoddyl")
     p.add_argument("--no-crocoddyl", action="store_true", help="cartpole: skip the Crocoddyl peer")
     p.add_argument("--repeats", type=_positive_int, default=20, help="scaling: repeats per measurement")

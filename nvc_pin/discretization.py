@@ -15,10 +15,14 @@ buffers; tests check the two agree.
 
 from __future__ import annotations
 
+import os
+import warnings
+
 import numpy as np
 import pinocchio as pin
 
 from .dynamics import Dynamics
+from .exceptions import InvalidParameter, NativeUnavailable
 from .robot import Robot
 from .validation import positive_float
 
@@ -122,14 +126,31 @@ class SemiImplicitEuler(Discretization):
     line-search candidate: whichever of the two becomes the plan, the next step finds it.
     Equality is exact (bitwise), so the result is the same as a full sweep. The arrays
     returned stay valid until the second call after.
+
+    Args:
+        robot: the robot; dt: step [s].
+        native: use the compiled loops (:mod:`nvc_pin.native`) when they build.
+        generated: use the model's generated step (:mod:`nvc_pin.generated`) for every
+            step, rollout and sweep, and (in :class:`~nvc_pin.problem.ControlProblem`) NVC's
+            costates by its vector-Jacobian products. ``False`` (default): Pinocchio's compiled
+            algorithms; ``"auto"``: the generated step when it can be made (flat models up to
+            ``MAX_NV``, the compiled loops and CppADCodeGen present), else Pinocchio's;
+            ``True``: the generated step or :class:`~nvc_pin.exceptions.NativeUnavailable`.
+            The first use per model generates and compiles C (about a second for the
+            cart-pole, a minute or more for nv = 6, cached in ``$NVC_PIN_CACHE``), hence off by
+            default; ``NVC_PIN_GENERATED=0`` turns ``"auto"`` off. Both give the same numbers
+            to rounding; within one discretization every path uses the same one, so the
+            plant, the rollouts and the sweeps stay bitwise consistent (the memo relies on it).
     """
 
     name = "euler"
     #: the derivative sweep reuses a shifted previous sweep (see the class docstring)
     shift_memo = True
 
-    def __init__(self, robot: Robot, dt: float, native: bool = True):
+    def __init__(self, robot: Robot, dt: float, native: bool = True, generated: bool | str = False):
         super().__init__(robot, dt)
+        if generated not in ("auto", True, False):
+            raise InvalidParameter("generated", generated, '"auto", True or False')
         self.memo_hits = 0
         self._slots: dict[int, list[_Buffers]] = {}
         if native:
@@ -138,6 +159,19 @@ class SemiImplicitEuler(Discretization):
             self._native = _native.load()
         else:
             self._native = None
+        self._generated = None
+        self._jacobian_failed = False
+        if generated == "auto" and os.environ.get("NVC_PIN_GENERATED", "1") == "0":
+            generated = False
+        if generated and self._native is not None:
+            from .generated import generated_step
+
+            self._generated = generated_step(robot.model, robot.is_flat)
+        if generated is True and self._generated is None:
+            from .generated import status
+
+            reason = status() if native and self._native is not None else "the compiled sweeps are off or did not build"
+            raise NativeUnavailable(f"the generated step of robot {robot.name!r} is not available: {reason}")
         self._empty = np.zeros((0, robot.nv))
 
     @property
@@ -145,8 +179,17 @@ class SemiImplicitEuler(Discretization):
         """Whether the compiled sweeps (:mod:`nvc_pin.native`) are in use."""
         return self._native is not None
 
+    @property
+    def uses_generated(self) -> bool:
+        """Whether the model's generated step (:mod:`nvc_pin.generated`) is in use: then the
+        steps, rollouts and sweeps call it, and NVC's adjoint uses its vector-Jacobian product."""
+        return self._generated is not None
+
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """One step from ``x`` (nq+nv,) with ``u`` (nu,)."""
+        if self._generated is not None:
+            return self._native.step_generated(self._generated.step, np.ascontiguousarray(x, dtype=float),
+                                               self.B @ u, self.dt)
         nq = self.model.nq
         q, v = x[:nq].copy(), x[nq:].copy()
         a = pin.aba(self.model, self.data, q, v, self.B @ u, _ABA_CONVENTION)
@@ -185,7 +228,10 @@ class SemiImplicitEuler(Discretization):
         tau = np.dot(U, self.B.T, out=buf.tau)
         if self._native is not None and X.flags.c_contiguous:
             X[0] = x0
-            self._native.rollout(model, data, tau, dt, X)
+            if self._generated is not None:
+                self._native.rollout_generated(self._generated.step, tau, dt, X)
+            else:
+                self._native.rollout(model, data, tau, dt, X)
             return X
         q, v = x0[:nq].copy(), x0[nq:].copy()
         qs, vs = [q], [v]
@@ -200,6 +246,22 @@ class SemiImplicitEuler(Discretization):
         X[:, :nq] = qs
         X[:, nq:] = vs
         return X
+
+    def _generated_jacobian(self) -> int | None:
+        """The generated Jacobian's address (compiled on the first sweep), or ``None``: no
+        generated step, a Jacobian too large to pay (:data:`~nvc_pin.generated.JAC_MAX_BYTES`),
+        or its compilation failed (with a warning once). Without it the sweep takes
+        Pinocchio's analytic derivatives at the generated step's states."""
+        gen = self._generated
+        if gen is None or self._jacobian_failed:
+            return None
+        try:
+            return gen.jac
+        except Exception as exc:  # the sweep still works, on Pinocchio's algorithms
+            self._jacobian_failed = True
+            warnings.warn(f"nvc_pin: the generated Jacobian did not compile ({type(exc).__name__}: {exc}); "
+                          "derivative sweeps use Pinocchio's algorithms", RuntimeWarning, stacklevel=3)
+            return None
 
     def forget(self) -> None:
         """Drop the remembered sweeps: the next :meth:`rollout_jacobians` computes all of its
@@ -250,8 +312,14 @@ class SemiImplicitEuler(Discretization):
         if self._native is not None:
             n, nu = self.robot.ndx, self.robot.nu
             tau = np.dot(U, self.B.T, out=buf.tau)
-            self._native.sweep(self.model, self.data, tau, self.B, self.dt, start, X, buf.Fx.reshape(N * n, n),
-                               buf.Fu.reshape(N * n, nu), self.robot.is_flat)
+            Fx, Fu = buf.Fx.reshape(N * n, n), buf.Fu.reshape(N * n, nu)
+            jac = self._generated_jacobian()
+            if jac is not None:
+                self._native.sweep_generated(self._generated.step, jac, tau, self.B, self.dt, start, X, Fx, Fu)
+            else:  # Pinocchio's derivatives (at the generated step's states, when there is one)
+                step = self._generated.step if self._generated is not None else 0
+                self._native.sweep(self.model, self.data, tau, self.B, self.dt, start, X, Fx, Fu, self.robot.is_flat,
+                                   step)
         else:
             self._sweep(buf, U, start)
             self._assemble(buf)
@@ -388,13 +456,15 @@ def assemble_euler_jacobians(buf, dt: float, B: np.ndarray) -> None:
 SCHEMES = {"euler": SemiImplicitEuler, "rk4": RK4}
 
 
-def make_discretization(robot: Robot, dt: float, scheme: str = "euler", native: bool = True) -> Discretization:
+def make_discretization(robot: Robot, dt: float, scheme: str = "euler", native: bool = True,
+                        generated: bool | str = False) -> Discretization:
     """A discretization by name: ``"euler"`` (semi-implicit; ``native`` uses the compiled
-    sweeps when they build) or ``"rk4"``."""
+    sweeps when they build, ``generated`` the model's generated step, see
+    :class:`SemiImplicitEuler`) or ``"rk4"``."""
     if scheme not in SCHEMES:
         from .exceptions import InvalidParameter
 
         raise InvalidParameter("scheme", scheme, f"one of {sorted(SCHEMES)}")
     if scheme == "euler":
-        return SemiImplicitEuler(robot, dt, native=native)
+        return SemiImplicitEuler(robot, dt, native=native, generated=generated)
     return SCHEMES[scheme](robot, dt)

@@ -105,3 +105,8 @@ class VisualizationError(NvcError):
 
 class PeerError(NvcError):
     """An optional peer benchmark (e.g. Crocoddyl in its own interpreter) failed."""
+
+
+class NativeUnavailable(NvcError, RuntimeError):
+    """A compiled path that was asked for explicitly (e.g. ``generated=True``) is not available;
+    the message says why."""

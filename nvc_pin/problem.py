@@ -98,6 +98,9 @@ class ControlProblem:
         horizon: ``T`` [s].
         dt: step [s]; ``horizon / dt`` must be a whole number.
         scheme: ``"euler"`` (semi-implicit, default) or ``"rk4"``; or pass ``discretization``.
+        generated: ``"euler"`` only: the model's generated step (``False``, ``"auto"`` or
+            ``True``, see :class:`~nvc_pin.discretization.SemiImplicitEuler`); with it NVC's
+            compiled update computes the costates by vector-Jacobian products, without ``F_x``.
     """
 
     def __init__(
@@ -108,6 +111,7 @@ class ControlProblem:
         dt: float,
         scheme: str = "euler",
         discretization: Discretization | None = None,
+        generated: bool | str = False,
     ):
         self.robot = robot
         other = getattr(cost, "robot", robot)
@@ -124,7 +128,7 @@ class ControlProblem:
         if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 1:
             raise InvalidParameter("horizon / dt", n, "a whole number of steps >= 1")
         self.N = int(round(n))
-        self.discretization = discretization or make_discretization(robot, self.dt, scheme)
+        self.discretization = discretization or make_discretization(robot, self.dt, scheme, generated=generated)
         self._costates = CostateRecursion(
             self.N, robot.ndx, getattr(self.discretization, "_native", None)
         )
@@ -200,14 +204,31 @@ class ControlProblem:
         args = getattr(self.cost_model, "native_state_cost_args", lambda: None)()
         if native is None or args is None:
             return None
-        X, Fx, Fu = self.discretization.rollout_jacobians(x0, U)
-        n, nu = Fx.shape[1], Fu.shape[2]
+        disc = self.discretization
+        nu = self.robot.nu
         if self._G is None:
-            self._G = np.empty((self.N + 1, n))
+            self._G = np.empty((self.N + 1, self.robot.ndx))
         p, w = np.empty((self.N, nu)), np.empty((self.N, nu))
+        if self.adjoint_by_vjp:
+            # no Jacobians: a rollout, then one generated vector-Jacobian product per step
+            X = disc.rollout(x0, U)
+            dyn = (disc._generated.vjp, disc.buffers(self.N).tau, disc.B)  # tau: the rollout's B u
+            J, predicted = native.adjoint_update_vjp(self.robot.model, X, dyn, args, self.dt, self._G,
+                                                     self._costates._rho, p, R_inv, gamma, U, lo, hi, w)
+            return float(J), p, w, float(predicted)
+        X, Fx, Fu = disc.rollout_jacobians(x0, U)
+        n = Fx.shape[1]
         J, predicted = native.adjoint_update(self.robot.model, X, Fx.reshape(-1, n), Fu.reshape(-1, nu), args, self.dt,
                                              self._G, self._costates._rho, p, R_inv, gamma, U, lo, hi, w)
         return float(J), p, w, float(predicted)
+
+    @property
+    def adjoint_by_vjp(self) -> bool:
+        """Whether :meth:`_adjoint_update` computes the costates by the generated step's
+        vector-Jacobian products (no ``F_x``, no derivative sweep; :mod:`nvc_pin.generated`)
+        rather than from the derivative sweep's Jacobians."""
+        return (getattr(self.discretization, "_generated", None) is not None and self._costates.native is not None
+                and getattr(self.cost_model, "native_state_cost_args", lambda: None)() is not None)
 
     def _adjoint(self, x0: np.ndarray, U: np.ndarray) -> AdjointSolution:
         X, Fx, Fu = self.discretization.rollout_jacobians(x0, U)

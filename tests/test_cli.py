@@ -9,6 +9,7 @@ import sys
 
 import pytest
 
+from nvc_pin import native
 from nvc_pin.cli import main
 
 
@@ -86,7 +87,19 @@ def test_bench_cartpole_writes_its_table(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "NVC" in text and "iLQR" in text and "floor" in text
     res = json.loads(out.read_text())
-    assert set(res["controllers"]) == {"nvc", "nvc-verbatim", "ilqr"}
+    assert set(res["controllers"]) == {"nvc", "nvc-verbatim", "ilqr", "nvc@pinocchio", "ilqr@pinocchio"}
     for row in res["controllers"].values():
         assert row["median_ms"] > 0 and len(row["round_medians_ms"]) == 1
-    assert res["ratios"]["ilqr/nvc"] > 0 and res["floor_python_ms"] > 0
+    gen = {n: row["generated_step"] for n, row in res["controllers"].items()}
+    assert not gen["nvc@pinocchio"] and not gen["ilqr@pinocchio"]  # "@pinocchio": Pinocchio's algorithms
+    if native.load() is not None:
+        assert gen["nvc"] and gen["ilqr"] and gen["nvc-verbatim"]
+        assert "on the generated step" in text
+    assert res["ratios"]["ilqr/nvc"] > 0 and res["ratios"]["ilqr@pinocchio/nvc@pinocchio"] > 0
+    assert res["floor_python_ms"] > 0
+
+
+def test_bench_cartpole_rejects_an_unknown_backend(capsys):
+    assert main(["bench", "cartpole", "--controllers", "nvc@cuda", "--no-crocoddyl", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "nvc@cuda" in err and "nvc@pinocchio" in err

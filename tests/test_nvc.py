@@ -297,8 +297,10 @@ def test_compiled_update_equals_the_python_one(name, seed):
 
 
 def test_compiled_update_gives_the_same_closed_loop():
-    """The cart-pole's NVC with the compiled update and with the Python one: the same plans."""
-    p = CartPoleParams()
+    """The cart-pole's NVC with the compiled update and with the Python one: the same plans
+    (on Pinocchio's algorithms; the update by the generated step's vector-Jacobian products
+    equals the Jacobian one to rounding, tests/test_generated.py)."""
+    p = CartPoleParams(generated=False)
     runs = []
     for fast in (True, False):
         ctl = cartpole_nvc(p)

@@ -110,15 +110,18 @@ class RecedingHorizonController:
         raise NotImplementedError
 
     # helpers for subclasses ---------------------------------------------------
-    def line_search(self, x0, V, J_v, candidate, k: float, max_backtracks: int, dJ_min: float, beta0: int = 0):
+    def line_search(self, x0, V, J_v, candidate, k: float, max_backtracks: int, dJ_min: float, beta0: int = 0,
+                    speculate: bool | None = None):
         """Algorithm I's backtracking: ``u = candidate(k^beta)`` for ``beta = 0, 1, ...``
         until ``J(v) - J(u) > dJ_min``; returns ``(U, J, beta)`` or ``(V, J_v, -1)``.
         ``beta0 > 0`` starts the search at a smaller step (the step memory of :class:`NVC`).
 
         With a discretization that has the shift memo, the first candidate is evaluated by a
         derivative sweep: when it is accepted (most steps), the next control step's
-        derivative sweep costs one step instead of ``N``. The cost values are the same."""
-        speculate = getattr(self.problem.discretization, "shift_memo", False)
+        derivative sweep costs one step instead of ``N``. The cost values are the same.
+        ``speculate=False`` turns that off (a controller that needs no derivative sweep)."""
+        if speculate is None:
+            speculate = getattr(self.problem.discretization, "shift_memo", False)
         self.evaluations = 0
         for beta in range(beta0, max_backtracks + 1):
             U = candidate(k**beta)

@@ -391,6 +391,7 @@ class ILQR(RecedingHorizonController):
         p = self.problem
         if self._native_forward:
             disc = p.discretization
+            gen = getattr(disc, "_generated", None)  # the model's generated step, as in every rollout
             N, nu, n = U.shape[0], U.shape[1], bp.K.shape[2]
             Un = np.empty_like(U)
             Xn = np.empty_like(X)
@@ -402,7 +403,7 @@ class ILQR(RecedingHorizonController):
                 goal, Q, R, J_stop = np.zeros(X.shape[1]), np.zeros((n, n)), np.zeros((nu, nu)), float("inf")
             status = self._passes.forward(disc.model, disc.data, disc.B, disc.dt, c(x0), c(U), c(X), c(bp.k),
                                           c(bp.K).reshape(N * nu, n), float(alpha), self.u_min, self.u_max, Un, Xn,
-                                          c(goal, dtype=float), Q, R, J_stop)
+                                          c(goal, dtype=float), Q, R, J_stop, gen.step if gen is not None else 0)
             if status != 0:  # 1: not finite, 2: stopped, the running cost exceeded J_reject
                 return Un, float("inf")
             return Un, float(p._total_or_inf(Xn, Un))

@@ -182,8 +182,11 @@ class NVC(RecedingHorizonController):
                 grow = self._last_ratio >= self.grow_ratio
                 beta0 = max(0, self._beta_prev - 1) if grow else self._beta_prev
             info.extra["beta0"] = beta0
+            # the compiled update by vector-Jacobian products needs no derivative sweep to remember
+            speculate = False if (fast and self.problem.adjoint_by_vjp) else None
             U_new, J_new, beta = self.line_search(
-                x0, Uc, J, lambda s, sat=sat, Uc=Uc, w=w, lo=lo, hi=hi: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks, self.dJ_min, beta0
+                x0, Uc, J, lambda s, sat=sat, Uc=Uc, w=w, lo=lo, hi=hi: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks,
+                self.dJ_min, beta0, speculate,
             )
             if self.step_memory and beta >= 0:
                 # actual / first-order predicted decrease of the accepted step (eq. (12))

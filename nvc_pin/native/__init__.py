@@ -3,8 +3,9 @@
 Each ``<name>.cpp`` in this folder is one Boost.Python module ``_nvc_<name>``:
 ``euler_sweeps`` holds the semi-implicit Euler rollout and derivative sweep, which call
 Pinocchio's C++ algorithms directly instead of one Python call per step (~10x faster on the
-cart-pole). A source is compiled once per Pinocchio version and Python, against the headers
-the ``pin`` wheel ships (plus ``cmeel-eigen``), into ``$NVC_PIN_CACHE`` (default
+cart-pole); ``codegen`` writes C for one model's Euler step (:mod:`nvc_pin.generated`, with
+CppADCodeGen from ``cmeel-cppadcodegen``). A source is compiled once per Pinocchio version and
+Python, against the headers the ``pin`` wheel ships (plus ``cmeel-eigen``), into ``$NVC_PIN_CACHE`` (default
 ``~/.cache/nvc_pin``). If anything is missing or the build fails, :func:`load` returns
 ``None`` and nvc_pin uses its pure-Python path, which computes the same numbers.
 ``NVC_PIN_NATIVE=0`` disables every module.
@@ -29,6 +30,11 @@ DEFINES = [
     "BOOST_FUSION_INVOKE_MAX_ARITY=12", "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "NDEBUG",
 ]
 
+#: extra compiler arguments per module: the code generator needs CppAD's library
+#: (``cmeel-cppadcodegen``, which brings ``cmeel-cppad``) and is optimized less, to build faster
+#: (its speed matters only when a model's code is generated, once per model)
+EXTRA_ARGS = {"codegen": ["-O1", "-lcppad_lib"]}
+
 _status: dict[str, dict] = {}
 
 
@@ -49,7 +55,7 @@ def _prefix() -> str | None:
     return None
 
 
-def _build(source: str, target: str, prefix: str) -> None:
+def _build(source: str, target: str, prefix: str, extra: list[str] | None = None) -> None:
     import numpy
 
     inc = sysconfig.get_paths()["include"]
@@ -58,7 +64,7 @@ def _build(source: str, target: str, prefix: str) -> None:
         *[f"-D{d}" for d in DEFINES], source,
         f"-I{HERE}", f"-I{prefix}/include", f"-I{prefix}/include/eigen3", f"-I{inc}", f"-I{numpy.get_include()}",
         f"-L{prefix}/lib", "-lpinocchio_default", f"-lboost_python{sys.version_info.major}{sys.version_info.minor}",
-        "-leigenpy", f"-Wl,-rpath,{prefix}/lib", "-o", target + ".tmp",
+        "-leigenpy", *(extra or []), f"-Wl,-rpath,{prefix}/lib", "-o", target + ".tmp",
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
     if proc.returncode != 0:
@@ -103,7 +109,7 @@ def load(name: str = "euler_sweeps"):
                 fcntl.flock(lock, fcntl.LOCK_EX)  # one build at a time across processes
                 if not os.path.isfile(target):
                     print(f"nvc_pin: compiling {name}.cpp once (a few minutes)...", file=sys.stderr)
-                    _build(source, target, prefix)
+                    _build(source, target, prefix, EXTRA_ARGS.get(name))
         spec = importlib.util.spec_from_file_location(f"_nvc_{name}", target)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)

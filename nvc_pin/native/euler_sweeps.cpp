@@ -33,8 +33,11 @@ void rollout(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, double dt, E
 //   F_x = [[Jq + dt Jv dv'/dq, dt Jv dv'/dv], [dv'/dq, dv'/dv]],  dv'/dq = dt da/dq,
 //   dv'/dv = I + dt da/dv,  F_u = [[dt Jv dv'/du], [dv'/du]],  dv'/du = dt Minv B,
 // with Jq, Jv the Jacobians of q (+) dq (identity for flat models). Fx (N*2nv, 2nv), Fu (N*2nv, nu).
+// With step_fn != 0 (a generated step, see rollout_generated) the states come from it, the
+// Jacobians from Pinocchio's analytic derivatives at those states.
 void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::Ref<const RowMat>& B, double dt,
-           int start, Eigen::Ref<RowMat> X, Eigen::Ref<RowMat> Fx, Eigen::Ref<RowMat> Fu, bool flat) {
+           int start, Eigen::Ref<RowMat> X, Eigen::Ref<RowMat> Fx, Eigen::Ref<RowMat> Fu, bool flat,
+           std::size_t step_fn) {
   const Eigen::Index N = tau.rows(), nq = m.nq, nv = m.nv, nu = B.cols(), n = 2 * nv;
   check(tau.cols() == nv && X.rows() == N + 1 && X.cols() == nq + nv, "sweep: inconsistent state shapes");
   check(B.rows() == nv && Fx.rows() == N * n && Fx.cols() == n && Fu.rows() == N * n && Fu.cols() == nu,
@@ -44,8 +47,16 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
   Eigen::VectorXd qn(nq), t(nv), a(nv), dq(nv);
   Eigen::MatrixXd Mi(nv, nv), Jq(nv, nv), Jv(nv, nv), Fv(nv, n), Fuv(nv, nu);
   const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(nv, nv);
+  Eigen::VectorXd gen_in(nq + 2 * nv + 1);
   for (Eigen::Index k = start; k < N; ++k) {
     t = tau.row(k).transpose();
+    if (step_fn != 0) {
+      gen_in.head(nq) = q;
+      gen_in.segment(nq, nv) = v;
+      gen_in.segment(nq + nv, nv) = t;
+      gen_in[nq + 2 * nv] = dt;
+      reinterpret_cast<void (*)(const double*, double*)>(step_fn)(gen_in.data(), X.row(k + 1).data());
+    }
     pinocchio::computeABADerivatives(m, d, q, v, t);
     Mi = d.Minv;
     Mi.triangularView<Eigen::StrictlyLower>() = Mi.transpose();
@@ -53,8 +64,12 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
     Fv.rightCols(nv) = d.ddq_dv * dt + I;
     Fuv.noalias() = Mi * B;  // no temporary: the same numbers as (Mi * B) * dt
     Fuv *= dt;
-    a = d.ddq * dt;
-    v = v + a;
+    if (step_fn != 0) {
+      v = X.row(k + 1).segment(nq, nv).transpose();
+    } else {
+      a = d.ddq * dt;
+      v = v + a;
+    }
     dq = v * dt;
     auto Fxk = Fx.middleRows(k * n, n);
     auto Fuk = Fu.middleRows(k * n, n);
@@ -79,6 +94,10 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
         Fuk.block(iv, 0, nvj, nu).noalias() = (Jvj * Fuv.middleRows(iv, nvj)) * dt;
       }
       Fxk.topLeftCorner(nv, nv) += Jq;
+    }
+    if (step_fn != 0) {
+      q = X.row(k + 1).head(nq).transpose();
+      continue;
     }
     pinocchio::integrate(m, q, dq, qn);
     q = qn;
@@ -172,6 +191,30 @@ void costates_gradient(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<cons
   }
 }
 
+// Eq. (8) in Sherman-Morrison form with alpha_d = -gamma J, and eq. (12)'s first-order decrease
+// of the clipped full step (see adjoint_update). Writes W (N, nu), returns the decrease.
+double nvc_direction(double J, const Eigen::Ref<const RowMat>& p, const Eigen::Ref<const RowMat>& R_inv, double gamma,
+                     const Eigen::Ref<const RowMat>& U, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, double dt,
+                     Eigen::Ref<RowMat> W) {
+  const Eigen::Index N = U.rows(), nu = U.cols();
+  const double a = -gamma * J;
+  double predicted = 0.0;
+  Eigen::RowVectorXd Rp(nu);
+  for (Eigen::Index k = 0; k < N; ++k) {
+    Rp.noalias() = p.row(k) * R_inv;
+    double s = 0.0;
+    for (Eigen::Index i = 0; i < nu; ++i) s += p(k, i) * Rp(i);
+    s += 1.0;
+    const double c = a / s;
+    for (Eigen::Index i = 0; i < nu; ++i) {
+      const double w = c * Rp(i);
+      W(k, i) = w;
+      predicted += p(k, i) * (std::min(std::max(U(k, i) + w, lo(i)), hi(i)) - U(k, i));
+    }
+  }
+  return -dt * predicted;
+}
+
 // One NVC update from a derivative sweep (Section III, eq. (8) with alpha_d = -gamma J, clip
 // saturation), the arithmetic of ControlProblem._adjoint + NVC.direction in the same order:
 //   J and G = state_cost(X) (gradient on the tangent space), rho and F_u^T rho by
@@ -203,22 +246,116 @@ bp::tuple adjoint_update(const Model& m, Eigen::Ref<const RowMat> X, const Eigen
   costates_gradient(Fx, Fu, G, rho, p);
   p /= dt;
   if (!p.allFinite()) return bp::make_tuple(inf, nan);
-  const double a = -gamma * J;
-  double predicted = 0.0;
-  Eigen::RowVectorXd Rp(nu);
+  return bp::make_tuple(J, nvc_direction(J, p, R_inv, gamma, U, lo, hi, dt, W));
+}
+
+
+// ---------------------------------------------------------------------------------------------
+// The same loops over a generated step (nvc_pin/native/codegen.cpp, compiled per model by
+// nvc_pin/generated.py): functions void f(const double* x, double* y) passed by address.
+using GeneratedFn = void (*)(const double*, double*);
+
+inline GeneratedFn generated(std::size_t address) {
+  check(address != 0, "generated step: null function address");
+  return reinterpret_cast<GeneratedFn>(address);
+}
+
+// rollout() with the generated nvc_step. x = [q, v, tau, dt] -> y = [q', v'] (written into X[k+1]).
+void rollout_generated(std::size_t step_fn, Eigen::Ref<const RowMat> tau, double dt, Eigen::Ref<RowMat> X) {
+  const GeneratedFn step = generated(step_fn);
+  const Eigen::Index N = tau.rows(), nv = tau.cols(), nx = X.cols(), nq = nx - nv;
+  check(X.rows() == N + 1 && nq >= nv, "rollout_generated: inconsistent shapes");
+  Eigen::VectorXd in(nx + nv + 1);
+  in[nx + nv] = dt;
   for (Eigen::Index k = 0; k < N; ++k) {
-    Rp.noalias() = p.row(k) * R_inv;
-    double s = 0.0;
-    for (Eigen::Index i = 0; i < nu; ++i) s += p(k, i) * Rp(i);
-    s += 1.0;
-    const double c = a / s;
-    for (Eigen::Index i = 0; i < nu; ++i) {
-      const double w = c * Rp(i);
-      W(k, i) = w;
-      predicted += p(k, i) * (std::min(std::max(U(k, i) + w, lo(i)), hi(i)) - U(k, i));
-    }
+    in.head(nx) = X.row(k).transpose();
+    in.segment(nx, nv) = tau.row(k).transpose();
+    step(in.data(), X.row(k + 1).data());
   }
-  return bp::make_tuple(J, -dt * predicted);
+}
+
+// One generated step from x (nq+nv,) under tau (nv,): x' (nq+nv,) (the plant's step).
+Eigen::VectorXd step_generated(std::size_t step_fn, const Eigen::VectorXd& x, const Eigen::VectorXd& tau, double dt) {
+  const GeneratedFn step = generated(step_fn);
+  const Eigen::Index nx = x.size(), nv = tau.size();
+  check(nx > nv && nx - nv >= nv, "step_generated: x (nq+nv,) and tau (nv,)");
+  Eigen::VectorXd in(nx + nv + 1), out(nx);
+  in.head(nx) = x;
+  in.segment(nx, nv) = tau;
+  in[nx + nv] = dt;
+  step(in.data(), out.data());
+  return out;
+}
+
+// sweep() with the generated nvc_step and nvc_jac: states and F_x, F_u = F_tau B of steps
+// start..N-1 from X[start]. Fx (N*2nv, 2nv), Fu (N*2nv, nu).
+void sweep_generated(std::size_t step_fn, std::size_t jac_fn, Eigen::Ref<const RowMat> tau,
+                     const Eigen::Ref<const RowMat>& B, double dt, int start, Eigen::Ref<RowMat> X,
+                     Eigen::Ref<RowMat> Fx, Eigen::Ref<RowMat> Fu) {
+  const GeneratedFn step = generated(step_fn), jac = generated(jac_fn);
+  const Eigen::Index N = tau.rows(), nv = tau.cols(), nx = X.cols(), nq = nx - nv, n = 2 * nv, nu = B.cols();
+  check(X.rows() == N + 1 && nq >= nv && B.rows() == nv, "sweep_generated: inconsistent state shapes");
+  check(Fx.rows() == N * n && Fx.cols() == n && Fu.rows() == N * n && Fu.cols() == nu,
+        "sweep_generated: inconsistent Jacobian shapes");
+  check(start >= 0 && start <= N, "sweep_generated: start out of range");
+  Eigen::VectorXd in(nx + nv + 1 + nq);
+  Eigen::VectorXd y(n * n + n * nv);
+  for (Eigen::Index k = start; k < N; ++k) {
+    in.head(nx) = X.row(k).transpose();
+    in.segment(nx, nv) = tau.row(k).transpose();
+    in[nx + nv] = dt;
+    step(in.data(), X.row(k + 1).data());
+    in.tail(nq) = X.row(k + 1).head(nq).transpose();
+    jac(in.data(), y.data());
+    Fx.middleRows(k * n, n) = Eigen::Map<const RowMat>(y.data(), n, n);
+    Fu.middleRows(k * n, n).noalias() = Eigen::Map<const RowMat>(y.data() + n * n, n, nv) * B;
+  }
+}
+
+// adjoint_update() without F_x: the costates by the generated vector-Jacobian product nvc_vjp,
+//   rho[N] = G[N],  (a, b) = vjp(x_k, tau_k, x_{k+1}; rho[k+1]),  rho[k] = G[k] + a,
+//   p_k = B^T b / dt  (= F_u[k]^T rho[k+1] / dt),
+// one reverse sweep per step instead of the Jacobians. dyn = (vjp address, tau (N, nv), B (nv, nu));
+// the other arguments and the result are those of adjoint_update.
+bp::tuple adjoint_update_vjp(const Model& m, Eigen::Ref<const RowMat> X, const bp::tuple& dyn, const bp::tuple& cost,
+                             double dt, Eigen::Ref<RowMat> G, Eigen::Ref<RowMat> rho, Eigen::Ref<RowMat> p,
+                             const Eigen::Ref<const RowMat>& R_inv, double gamma, const Eigen::Ref<const RowMat>& U,
+                             const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, Eigen::Ref<RowMat> W) {
+  check(bp::len(dyn) == 3, "adjoint_update_vjp: dyn must be (vjp address, tau, B)");
+  check(bp::len(cost) == 9, "adjoint_update_vjp: cost must be (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)");
+  const GeneratedFn vjp = generated(bp::extract<std::size_t>(dyn[0]));
+  const RowMat tau = bp::extract<RowMat>(dyn[1]), B = bp::extract<RowMat>(dyn[2]);
+  const Eigen::VectorXd xg = bp::extract<Eigen::VectorXd>(cost[0]);
+  const RowMat Q = bp::extract<RowMat>(cost[1]), P = bp::extract<RowMat>(cost[2]);
+  const bool diag = bp::extract<bool>(cost[3]), flat = bp::extract<bool>(cost[4]);
+  const Eigen::VectorXi lin_q = bp::extract<Eigen::VectorXi>(cost[5]), lin_v = bp::extract<Eigen::VectorXi>(cost[6]);
+  const Eigen::VectorXi so2_q = bp::extract<Eigen::VectorXi>(cost[7]), so2_v = bp::extract<Eigen::VectorXi>(cost[8]);
+  const Eigen::Index N = U.rows(), nu = U.cols(), nq = m.nq, nv = m.nv, nx = nq + nv, n = 2 * nv;
+  check(X.rows() == N + 1 && X.cols() == nx && p.rows() == N && p.cols() == nu && W.rows() == N && W.cols() == nu,
+        "adjoint_update_vjp: X (N+1, nx), p and W (N, nu) with U (N, nu)");
+  check(tau.rows() == N && tau.cols() == nv && B.rows() == nv && B.cols() == nu,
+        "adjoint_update_vjp: tau (N, nv) and B (nv, nu)");
+  check(rho.rows() == N + 1 && rho.cols() == n && R_inv.rows() == nu && R_inv.cols() == nu && lo.size() == nu &&
+            hi.size() == nu,
+        "adjoint_update_vjp: rho (N+1, 2nv), R_inv (nu, nu), lo and hi (nu,)");
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+  const double J = state_cost(m, X, xg, Q, P, dt, diag, flat, lin_q, lin_v, so2_q, so2_v, true, G);
+  if (!std::isfinite(J)) return bp::make_tuple(inf, nan);
+  Eigen::VectorXd in(nx + nv + 1 + nq + n), out(n + nv);
+  in[nx + nv] = dt;
+  rho.row(N) = G.row(N);
+  for (Eigen::Index k = N - 1; k >= 0; --k) {
+    in.head(nx) = X.row(k).transpose();
+    in.segment(nx, nv) = tau.row(k).transpose();
+    in.segment(nx + nv + 1, nq) = X.row(k + 1).head(nq).transpose();
+    in.tail(n) = rho.row(k + 1).transpose();
+    vjp(in.data(), out.data());
+    rho.row(k) = G.row(k) + out.head(n).transpose();
+    p.row(k).noalias() = out.tail(nv).transpose() * B;
+  }
+  p /= dt;
+  if (!p.allFinite()) return bp::make_tuple(inf, nan);
+  return bp::make_tuple(J, nvc_direction(J, p, R_inv, gamma, U, lo, hi, dt, W));
 }
 
 BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
@@ -227,7 +364,7 @@ BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
   bp::def("rollout", &rollout, (bp::arg("model"), bp::arg("data"), bp::arg("tau"), bp::arg("dt"), bp::arg("X")));
   bp::def("sweep", &sweep,
           (bp::arg("model"), bp::arg("data"), bp::arg("tau"), bp::arg("B"), bp::arg("dt"), bp::arg("start"),
-           bp::arg("X"), bp::arg("Fx"), bp::arg("Fu"), bp::arg("flat")));
+           bp::arg("X"), bp::arg("Fx"), bp::arg("Fu"), bp::arg("flat"), bp::arg("step") = 0));
   bp::def("costates", &costates, (bp::arg("Fx"), bp::arg("G"), bp::arg("rho")));
   bp::def("state_cost", &state_cost,
           (bp::arg("model"), bp::arg("X"), bp::arg("x_goal"), bp::arg("Q"), bp::arg("P"), bp::arg("dt"),
@@ -239,4 +376,12 @@ BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
           (bp::arg("model"), bp::arg("X"), bp::arg("Fx"), bp::arg("Fu"), bp::arg("cost"), bp::arg("dt"), bp::arg("G"),
            bp::arg("rho"), bp::arg("p"), bp::arg("R_inv"), bp::arg("gamma"), bp::arg("U"), bp::arg("lo"),
            bp::arg("hi"), bp::arg("W")));
+  bp::def("rollout_generated", &rollout_generated, (bp::arg("step"), bp::arg("tau"), bp::arg("dt"), bp::arg("X")));
+  bp::def("step_generated", &step_generated, (bp::arg("step"), bp::arg("x"), bp::arg("tau"), bp::arg("dt")));
+  bp::def("sweep_generated", &sweep_generated,
+          (bp::arg("step"), bp::arg("jac"), bp::arg("tau"), bp::arg("B"), bp::arg("dt"), bp::arg("start"), bp::arg("X"),
+           bp::arg("Fx"), bp::arg("Fu")));
+  bp::def("adjoint_update_vjp", &adjoint_update_vjp,
+          (bp::arg("model"), bp::arg("X"), bp::arg("dyn"), bp::arg("cost"), bp::arg("dt"), bp::arg("G"), bp::arg("rho"),
+           bp::arg("p"), bp::arg("R_inv"), bp::arg("gamma"), bp::arg("U"), bp::arg("lo"), bp::arg("hi"), bp::arg("W")));
 }

@@ -13,7 +13,7 @@
 // Arrays are C-contiguous numpy arrays, per-step matrices stacked by rows: Fx (N*n, n),
 // Fu (N*n, nu), lxx and Vxx ((N+1)*n, n), K (N*nu, n); n = 2 nv the tangent dimension.
 // Every buffer is allocated once per call, none per step.
-#define BOOST_PYTHON_MAX_ARITY 20  // forward takes 18 arguments (the default limit is 15)
+#define BOOST_PYTHON_MAX_ARITY 20  // forward takes 19 arguments (the default limit is 15)
 #include "common.hpp"
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
@@ -285,7 +285,7 @@ int forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double d
             const Eigen::Ref<const RowMat>& K, double alpha, const Eigen::Ref<const Vec>& lo,
             const Eigen::Ref<const Vec>& hi, Eigen::Ref<RowMat> Un, Eigen::Ref<RowMat> Xn,
             const Eigen::Ref<const Vec>& x_goal, const Eigen::Ref<const RowMat>& Q,
-            const Eigen::Ref<const RowMat>& Ru, double J_reject) {
+            const Eigen::Ref<const RowMat>& Ru, double J_reject, std::size_t step_fn) {
   const Index nq = m.nq, nv = m.nv, nu = U.cols(), N = U.rows(), n = 2 * nv;
   check(B.rows() == nv && B.cols() == nu, "forward: B must be (nv, nu)");
   check(x0.size() == nq + nv && x_goal.size() == nq + nv, "forward: x0 and x_goal must have nq + nv entries");
@@ -298,6 +298,7 @@ int forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double d
   check(Q.rows() == n && Q.cols() == n && Ru.rows() == nu && Ru.cols() == nu,
         "forward: Q must be (2nv, 2nv) and R_u (nu, nu)");
   Vec q(nq), v(nv), qn(nq), qref(nq), dq(nv), dv(nv), a(nv), tau(nv), u(nu), step(nv), e(n), Qe(n), Ru_u(nu);
+  Vec gen_in(nq + 2 * nv + 1);
   const Vec lov = lo, hiv = hi, qg = x_goal.head(nq), vg = x_goal.tail(nv);
   const bool early = std::isfinite(J_reject), with_ru = Ru.cwiseAbs().maxCoeff() > 0.0;
   const double limit = J_reject + 1e-9 * std::abs(J_reject);
@@ -336,7 +337,17 @@ int forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double d
       }
     }
     tau.noalias() = B * u;
-    nvc_native::euler_step(m, d, q, v, tau, dt, a, step, qn, Xn.row(k + 1));
+    if (step_fn != 0) {  // the generated step (nvc_pin/generated.py): x = [q, v, tau, dt] -> [q', v']
+      gen_in.head(nq) = q;
+      gen_in.segment(nq, nv) = v;
+      gen_in.segment(nq + nv, nv) = tau;
+      gen_in[nq + 2 * nv] = dt;
+      reinterpret_cast<void (*)(const double*, double*)>(step_fn)(gen_in.data(), Xn.row(k + 1).data());
+      q = Xn.row(k + 1).head(nq).transpose();
+      v = Xn.row(k + 1).segment(nq, nv).transpose();
+    } else {
+      nvc_native::euler_step(m, d, q, v, tau, dt, a, step, qn, Xn.row(k + 1));
+    }
     if (!(q.allFinite() && v.allFinite())) {
       Xn.bottomRows(N - k).setConstant(nan);
       Un.bottomRows(N - 1 - k).setConstant(nan);
@@ -356,5 +367,5 @@ BOOST_PYTHON_MODULE(_nvc_ilqr_passes) {
   bp::def("forward", &forward,
           (bp::arg("model"), bp::arg("data"), bp::arg("B"), bp::arg("dt"), bp::arg("x0"), bp::arg("U"), bp::arg("X"),
            bp::arg("k"), bp::arg("K"), bp::arg("alpha"), bp::arg("lo"), bp::arg("hi"), bp::arg("Un"), bp::arg("Xn"),
-           bp::arg("x_goal"), bp::arg("Q"), bp::arg("R_u"), bp::arg("J_reject")));
+           bp::arg("x_goal"), bp::arg("Q"), bp::arg("R_u"), bp::arg("J_reject"), bp::arg("step") = 0));
 }
