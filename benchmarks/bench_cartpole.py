@@ -118,7 +118,7 @@ def main():
             # forget(): time the sweep itself, not the memo's reuse of the previous call
             (f"rollout + Jacobians, N steps, {tag} [ms]",
              median_ms(lambda disc=disc: (disc.forget(), disc.rollout_jacobians(x, U)), args.repeats)),
-            (f"NVC's compiled update (adjoint_update), {tag} [ms]",
+            (f"NVC's compiled update, {tag} [ms]",
              median_ms(lambda prob=prob, disc=disc: (disc.forget(), prob._adjoint_update(
                  x, U, np.eye(1) / params.R, params.gamma, robot.u_min, robot.u_max)), args.repeats)),
         ]

@@ -446,9 +446,11 @@ def format_scaling(res: dict) -> str:
     lines.append(f"iLQR iteration = derivative sweep + Riccati backward pass with box QP + forward pass(es) "
                  f"(fwd/it: mean per iteration), {res.get('iterations_per_update', ITERATIONS)} accepted "
                  "iterations per timed update")
-    lines.append("step: gen = NVC and iLQR both on the model's generated step (nvc_pin.generated: NVC's costates by "
-                 "vector-Jacobian products, iLQR's Jacobians), pin = both on Pinocchio's compiled algorithms; "
-                 "the floor is bare Pinocchio calls in either case")
+    lines.append("step: gen = NVC and iLQR both on the model's generated step (nvc_pin.generated): NVC's costates by "
+                 "its vector-Jacobian products, iLQR's Jacobians generated where their C is small enough "
+                 "(generated.JAC_MAX_BYTES), else Pinocchio's derivatives at the generated states; pin = both on "
+                 "Pinocchio's compiled algorithms (a model the generator does not take); the floor is bare Pinocchio "
+                 "calls in either case")
     for r in res["by_horizon"] + res["by_model"]:
         if r.get("ilqr_error"):
             lines.append(f"iLQR failed on {r.get('robot', 'cartpole')}"

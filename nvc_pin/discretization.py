@@ -156,6 +156,8 @@ class SemiImplicitEuler(Discretization):
         if native:
             from . import native as _native
 
+            if generated and os.environ.get("NVC_PIN_GENERATED", "1") != "0" or generated is True:
+                _native.load_together(["euler_sweeps", "codegen"])  # a first use builds both at once
             self._native = _native.load()
         else:
             self._native = None

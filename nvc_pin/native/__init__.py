@@ -72,6 +72,16 @@ def _build(source: str, target: str, prefix: str, extra: list[str] | None = None
     os.replace(target + ".tmp", target)
 
 
+def load_together(names) -> list:
+    """:func:`load` of each name, the missing ones compiled at the same time (one compiler
+    process each: threads suffice); the first use of the generated step needs two modules."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    names = list(names)
+    with ThreadPoolExecutor(max_workers=max(1, len(names))) as pool:
+        return list(pool.map(load, names))
+
+
 @cache
 def load(name: str = "euler_sweeps"):
     """The compiled module ``_nvc_<name>`` from ``<name>.cpp``, or ``None`` (see
