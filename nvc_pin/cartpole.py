@@ -74,6 +74,10 @@ def tangent_weights(Q_paper) -> np.ndarray:
 def cartpole_problem(params: CartPoleParams | None = None, robot: Robot | None = None) -> ControlProblem:
     """The Table II problem: ``Q`` on the upright goal, horizon ``T``, ``dt = ts``."""
     p = params or CartPoleParams()
+    if p.generated:
+        from . import native
+
+        native.load_together(["euler_sweeps", "codegen"])  # a first run compiles both at the same time
     robot = robot or cartpole_robot(p.u_max)
     cost = QuadraticCost(robot, Q=tangent_weights(p.Q_paper), x_goal=robot.state({"hinge": 0.0}))
     return ControlProblem(robot, cost, p.horizon, p.ts, generated=p.generated)

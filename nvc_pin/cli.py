@@ -78,6 +78,8 @@ def _run_cartpole(args) -> int:
         params.gamma = args.gamma
     if args.no_step_memory:
         params.step_memory = False
+    if args.no_generated:
+        params.generated = False
     ctl = cartpole_nvc(params, saturation=args.saturation)
     robot = ctl.problem.robot
     x0 = initial_state(robot, params.theta0)
@@ -93,6 +95,7 @@ def _run_cartpole(args) -> int:
                                             paper_state(result.states[-1])[0].tolist()))
     summary["params"] = params.as_dict()
     summary["saturation"] = args.saturation
+    summary["generated_step"] = ctl.problem.discretization.uses_generated
     markers = None
     if args.html or args.meshcat:
         from .viz import Markers
@@ -119,7 +122,8 @@ def format_cartpole_summary(s: dict) -> str:
         f"  final state   : x_c = {fs['x_c']:+.4f} m, theta = {fs['theta']:+.4f} rad, "
         f"xdot_c = {fs['xdot_c']:+.4f} m/s, thetadot = {fs['thetadot']:+.4f} rad/s",
         f"  max |u|       : {max(s['max_abs_u']):.3f} N",
-        f"  compute/step  : median {ms['median']:.2f} ms, p90 {ms['p90']:.2f} ms, max {ms['max']:.2f} ms",
+        f"  compute/step  : median {ms['median']:.2f} ms, p90 {ms['p90']:.2f} ms, max {ms['max']:.2f} ms"
+        + (" (generated step)" if s.get("generated_step") else " (Pinocchio's algorithms)"),
         f"  realtime x    : {s['realtime_factor']:.2f} (ts / compute)",
     ]
     return "\n".join(lines)
@@ -147,6 +151,9 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--saturation", choices=("clip", "stretch", "scale", "qp"), default="clip")
     cp.add_argument("--no-step-memory", action="store_true",
                     help="Algorithm I verbatim: every line search starts at beta = 0")
+    cp.add_argument("--no-generated", action="store_true",
+                    help="Pinocchio's compiled algorithms instead of the cart-pole's generated step (the same "
+                         "numbers to rounding; a closed loop follows its rounding)")
     add_output_options(cp)
     cp.set_defaults(func=_run_cartpole)
     for name in SUBCOMMAND_MODULES:

@@ -35,6 +35,8 @@ def _parallel_options(p: argparse.ArgumentParser) -> None:
 def _files(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-step-memory", action="store_true",
                    help="NVC runs Algorithm I verbatim (every line search starts at beta = 0)")
+    p.add_argument("--no-generated", action="store_true",
+                   help="Pinocchio's compiled algorithms instead of the cart-pole's generated step")
     p.add_argument("--json", metavar="FILE", help="write the results here")
     p.add_argument("--plot", metavar="FILE", help="write the figure (PNG) here")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
@@ -50,6 +52,8 @@ def _params(args):
         p.u_max = float(args.u_max)
     if getattr(args, "no_step_memory", False):
         p.step_memory = False
+    if getattr(args, "no_generated", False):
+        p.generated = False
     return p
 
 

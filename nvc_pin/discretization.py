@@ -469,4 +469,9 @@ def make_discretization(robot: Robot, dt: float, scheme: str = "euler", native: 
         raise InvalidParameter("scheme", scheme, f"one of {sorted(SCHEMES)}")
     if scheme == "euler":
         return SemiImplicitEuler(robot, dt, native=native, generated=generated)
+    if generated is True:
+        from .exceptions import InvalidParameter
+
+        raise InvalidParameter("generated", generated, f'False or "auto" with scheme {scheme!r} (the generated step '
+                               'is semi-implicit Euler\'s)')
     return SCHEMES[scheme](robot, dt)

@@ -103,3 +103,13 @@ def test_bench_cartpole_rejects_an_unknown_backend(capsys):
     assert main(["bench", "cartpole", "--controllers", "nvc@cuda", "--no-crocoddyl", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "nvc@cuda" in err and "nvc@pinocchio" in err
+
+
+def test_run_cartpole_on_pinocchio_or_the_generated_step(tmp_path, capsys):
+    runs = {}
+    for flag in ([], ["--no-generated"]):
+        out = tmp_path / f"run{len(flag)}.json"
+        main(["run", "cartpole", "--duration", "0.05", "--quiet", "--json", str(out), *flag])
+        runs[bool(flag)] = json.loads(out.read_text())
+    assert runs[True]["generated_step"] is False and runs[True]["params"]["generated"] is False
+    assert runs[False]["generated_step"] is (native.load() is not None)

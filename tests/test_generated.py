@@ -13,7 +13,7 @@ from nvc_pin import native
 from nvc_pin.biped import make_robot as make_biped
 from nvc_pin.controllers.ilqr import ILQR
 from nvc_pin.cost import QuadraticCost
-from nvc_pin.discretization import SemiImplicitEuler
+from nvc_pin.discretization import SemiImplicitEuler, make_discretization
 from nvc_pin.exceptions import InvalidParameter, NativeUnavailable
 from nvc_pin.generated import _check_temporaries, generated_step, status
 from nvc_pin.manifold import StateManifold
@@ -185,6 +185,8 @@ def test_models_without_a_generated_step_keep_pinocchio():
         SemiImplicitEuler(solo, 0.01, generated=True)
     with pytest.raises(InvalidParameter, match="generated"):
         SemiImplicitEuler(flat_robot("cartpole"), 0.01, generated="yes")
+    with pytest.raises(InvalidParameter, match="rk4"):
+        make_discretization(flat_robot("cartpole"), 0.01, "rk4", generated=True)
     assert generated_step(solo.model, solo.is_flat) is None
 
 
