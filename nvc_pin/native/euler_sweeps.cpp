@@ -191,6 +191,27 @@ void costates_gradient(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<cons
   }
 }
 
+// The arguments of state_cost after X, passed as one tuple (Boost.Python takes at most 15
+// arguments): (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v).
+struct StateCostArgs {
+  Eigen::VectorXd xg;
+  RowMat Q, P;
+  bool diag, flat;
+  Eigen::VectorXi lin_q, lin_v, so2_q, so2_v;
+  explicit StateCostArgs(const bp::tuple& cost) {
+    check(bp::len(cost) == 9, "cost must be (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)");
+    xg = bp::extract<Eigen::VectorXd>(cost[0]);
+    Q = bp::extract<RowMat>(cost[1]);
+    P = bp::extract<RowMat>(cost[2]);
+    diag = bp::extract<bool>(cost[3]);
+    flat = bp::extract<bool>(cost[4]);
+    lin_q = bp::extract<Eigen::VectorXi>(cost[5]);
+    lin_v = bp::extract<Eigen::VectorXi>(cost[6]);
+    so2_q = bp::extract<Eigen::VectorXi>(cost[7]);
+    so2_v = bp::extract<Eigen::VectorXi>(cost[8]);
+  }
+};
+
 // Eq. (8) in Sherman-Morrison form with alpha_d = -gamma J, and eq. (12)'s first-order decrease
 // of the clipped full step (see adjoint_update). Writes W (N, nu), returns the decrease.
 double nvc_direction(double J, const Eigen::Ref<const RowMat>& p, const Eigen::Ref<const RowMat>& R_inv, double gamma,
@@ -229,19 +250,14 @@ bp::tuple adjoint_update(const Model& m, Eigen::Ref<const RowMat> X, const Eigen
                          Eigen::Ref<RowMat> rho, Eigen::Ref<RowMat> p, const Eigen::Ref<const RowMat>& R_inv,
                          double gamma, const Eigen::Ref<const RowMat>& U, const Eigen::VectorXd& lo,
                          const Eigen::VectorXd& hi, Eigen::Ref<RowMat> W) {
-  check(bp::len(cost) == 9, "adjoint_update: cost must be (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)");
-  const Eigen::VectorXd xg = bp::extract<Eigen::VectorXd>(cost[0]);
-  const RowMat Q = bp::extract<RowMat>(cost[1]), P = bp::extract<RowMat>(cost[2]);
-  const bool diag = bp::extract<bool>(cost[3]), flat = bp::extract<bool>(cost[4]);
-  const Eigen::VectorXi lin_q = bp::extract<Eigen::VectorXi>(cost[5]), lin_v = bp::extract<Eigen::VectorXi>(cost[6]);
-  const Eigen::VectorXi so2_q = bp::extract<Eigen::VectorXi>(cost[7]), so2_v = bp::extract<Eigen::VectorXi>(cost[8]);
+  const StateCostArgs c(cost);
   const Eigen::Index N = U.rows(), nu = U.cols();
   check(X.rows() == N + 1 && p.rows() == N && p.cols() == nu && W.rows() == N && W.cols() == nu,
         "adjoint_update: X (N+1, nx), p and W (N, nu) with U (N, nu)");
   check(R_inv.rows() == nu && R_inv.cols() == nu && lo.size() == nu && hi.size() == nu,
         "adjoint_update: R_inv (nu, nu), lo and hi (nu,)");
   const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
-  const double J = state_cost(m, X, xg, Q, P, dt, diag, flat, lin_q, lin_v, so2_q, so2_v, true, G);
+  const double J = state_cost(m, X, c.xg, c.Q, c.P, dt, c.diag, c.flat, c.lin_q, c.lin_v, c.so2_q, c.so2_v, true, G);
   if (!std::isfinite(J)) return bp::make_tuple(inf, nan);
   costates_gradient(Fx, Fu, G, rho, p);
   p /= dt;
@@ -322,14 +338,9 @@ bp::tuple adjoint_update_vjp(const Model& m, Eigen::Ref<const RowMat> X, const b
                              const Eigen::Ref<const RowMat>& R_inv, double gamma, const Eigen::Ref<const RowMat>& U,
                              const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, Eigen::Ref<RowMat> W) {
   check(bp::len(dyn) == 3, "adjoint_update_vjp: dyn must be (vjp address, tau, B)");
-  check(bp::len(cost) == 9, "adjoint_update_vjp: cost must be (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)");
   const GeneratedFn vjp = generated(bp::extract<std::size_t>(dyn[0]));
   const RowMat tau = bp::extract<RowMat>(dyn[1]), B = bp::extract<RowMat>(dyn[2]);
-  const Eigen::VectorXd xg = bp::extract<Eigen::VectorXd>(cost[0]);
-  const RowMat Q = bp::extract<RowMat>(cost[1]), P = bp::extract<RowMat>(cost[2]);
-  const bool diag = bp::extract<bool>(cost[3]), flat = bp::extract<bool>(cost[4]);
-  const Eigen::VectorXi lin_q = bp::extract<Eigen::VectorXi>(cost[5]), lin_v = bp::extract<Eigen::VectorXi>(cost[6]);
-  const Eigen::VectorXi so2_q = bp::extract<Eigen::VectorXi>(cost[7]), so2_v = bp::extract<Eigen::VectorXi>(cost[8]);
+  const StateCostArgs c(cost);
   const Eigen::Index N = U.rows(), nu = U.cols(), nq = m.nq, nv = m.nv, nx = nq + nv, n = 2 * nv;
   check(X.rows() == N + 1 && X.cols() == nx && p.rows() == N && p.cols() == nu && W.rows() == N && W.cols() == nu,
         "adjoint_update_vjp: X (N+1, nx), p and W (N, nu) with U (N, nu)");
@@ -339,7 +350,7 @@ bp::tuple adjoint_update_vjp(const Model& m, Eigen::Ref<const RowMat> X, const b
             hi.size() == nu,
         "adjoint_update_vjp: rho (N+1, 2nv), R_inv (nu, nu), lo and hi (nu,)");
   const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
-  const double J = state_cost(m, X, xg, Q, P, dt, diag, flat, lin_q, lin_v, so2_q, so2_v, true, G);
+  const double J = state_cost(m, X, c.xg, c.Q, c.P, dt, c.diag, c.flat, c.lin_q, c.lin_v, c.so2_q, c.so2_v, true, G);
   if (!std::isfinite(J)) return bp::make_tuple(inf, nan);
   Eigen::VectorXd in(nx + nv + 1 + nq + n), out(n + nv);
   in[nx + nv] = dt;
