@@ -12,7 +12,12 @@ calls in a Python loop, and Crocoddyl's ``ShootingProblem.calc + calcDiff`` (C++
 ``scaling``: time per NVC iteration against the horizon N and against model size nv, each
 beside the bare-Pinocchio floor of the same horizon and our box-constrained iLQR's time per
 iteration on the same problem (derivative sweep + Riccati backward pass with box QP +
-forward pass(es)), with the ratio NVC/iLQR that the paper claims to be at most 1/2.
+forward pass(es)), timed in alternation, with the ratio NVC/iLQR that the paper claims to be
+at most 1/2.
+
+Our controllers run on the model's generated step where it can be made
+(:mod:`nvc_pin.generated`; NVC's costates by vector-Jacobian products), both NVC and iLQR
+alike; ``cartpole`` also times both on Pinocchio's algorithms alone (``name@pinocchio``).
 
 Times are wall-clock [ms]; these machines are noisy, so quote ratios from one run.
 """
@@ -57,6 +62,18 @@ def median_ms(f, repeats: int, warmup: int = 1) -> float:
         f()
         ts[i] = time.perf_counter() - t0
     return 1e3 * float(np.median(ts))
+
+
+def alternating_medians_ms(fs, repeats: int) -> list[float]:
+    """Median wall time [ms] of each of ``fs`` over ``repeats`` rounds that call them in turn,
+    so that a change of the machine's speed during the measurement hits all of them alike."""
+    ts = np.empty((repeats, len(fs)))
+    for i in range(repeats):
+        for j, f in enumerate(fs):
+            t0 = time.perf_counter()
+            f()
+            ts[i, j] = time.perf_counter() - t0
+    return [1e3 * float(m) for m in np.median(ts, axis=0)]
 
 
 # ------------------------------------------------------------------ floors
@@ -263,10 +280,11 @@ def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, native: bool = True
     """``(NVC iteration, Python floor)`` [ms] on a random goal-reaching problem of ``N`` steps.
 
     One NVC iteration = discrete adjoint + eq. (8) + one line-search candidate (a tiny
-    ``gamma`` makes the full step acceptable, so every iteration does the same work). The
-    candidate is evaluated by a derivative sweep that the next iteration's adjoint reuses,
-    so the time is the mean over ``ITERATIONS`` iterations of one update, the first of which
-    also pays a full adjoint sweep.
+    ``gamma`` makes the full step acceptable, so every iteration does the same work). On
+    Pinocchio's algorithms the candidate is evaluated by a derivative sweep that the next
+    iteration's adjoint reuses; on the generated step by a rollout, and the next iteration's
+    adjoint rolls out again and runs the vector-Jacobian products. The time is the mean over
+    ``ITERATIONS`` iterations of one update, the first of which also pays a full adjoint.
 
     Args:
         setup: ``(problem, x0, V)`` of :func:`scaling_problem` to time on (built here when ``None``).
@@ -274,17 +292,25 @@ def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, native: bool = True
     Raises:
         SolverError: the update does not run ``ITERATIONS`` accepted iterations.
     """
+    problem, x0, V = scaling_problem(robot, N, dt, native) if setup is None else setup
+    update = nvc_update(robot, N, dt, (problem, x0, V))
+    t_it = median_ms(update, repeats) / ITERATIONS
+    return t_it, python_floor_ms(robot, x0, V, dt, max(3, repeats // 2))
+
+
+def nvc_update(robot, N: int, dt: float, setup):
+    """The timed NVC update of :func:`nvc_iteration_ms` as a function of no argument, checked
+    once (:class:`SolverError` when it does not run ``ITERATIONS`` accepted iterations)."""
     from .controllers import NVC
 
-    problem, x0, V = scaling_problem(robot, N, dt, native) if setup is None else setup
+    problem, x0, V = setup
     ctl = NVC(problem, R=1.0, gamma=1e-9, max_backtracks=0, iterations=ITERATIONS)
     _, info = ctl.improve(x0, V)
     if not (info.accepted and info.iterations == ITERATIONS and np.isfinite(info.J)):
         raise SolverError(f"the timed NVC update on {robot.name!r} (N = {N}, dt = {dt} s) did not run "
                           f"{ITERATIONS} accepted iterations (status {info.status!r}, J = {info.J}): "
                           "a smaller dt keeps its rollout finite")
-    t_it = median_ms(lambda: ctl.improve(x0, V), repeats) / ITERATIONS
-    return t_it, python_floor_ms(robot, x0, V, dt, max(3, repeats // 2))
+    return lambda: ctl.improve(x0, V)
 
 
 def ilqr_iteration_ms(robot, N: int, dt: float, repeats: int, setup=None) -> tuple[float, float]:
@@ -305,6 +331,17 @@ def ilqr_iteration_ms(robot, N: int, dt: float, repeats: int, setup=None) -> tup
         SolverError: an update (the warm-up and every timed one are checked) does not run
             ``ITERATIONS`` accepted iterations.
     """
+    setup = scaling_problem(robot, N, dt) if setup is None else setup
+    update, finish = ilqr_update(robot, N, dt, setup)
+    t_it = median_ms(update, repeats, warmup=0) / ITERATIONS
+    return t_it, finish()
+
+
+def ilqr_update(robot, N: int, dt: float, setup):
+    """``(update, finish)``: the timed iLQR update of :func:`ilqr_iteration_ms` as a function
+    of no argument (its warm-up run and checked here), and ``finish()``, which checks every
+    run since and returns the forward passes per iteration (:class:`SolverError` when an
+    update did not run ``ITERATIONS`` accepted iterations)."""
     from .controllers.ilqr import ILQR
 
     class CountedILQR(ILQR):
@@ -323,7 +360,7 @@ def ilqr_iteration_ms(robot, N: int, dt: float, repeats: int, setup=None) -> tup
             self.forward_passes += 1
             return super().forward_pass(*args, **kwargs)
 
-    problem, x0, V = scaling_problem(robot, N, dt) if setup is None else setup
+    problem, x0, V = setup
     ctl = CountedILQR(problem, mode="unlimited", max_iterations=ITERATIONS, tol=0.0)
     runs = []
 
@@ -332,18 +369,17 @@ def ilqr_iteration_ms(robot, N: int, dt: float, repeats: int, setup=None) -> tup
         info = ctl.improve(x0, V)[1]
         runs.append((ctl.accepted_iterations, ctl.forward_passes, info, ctl.mu))
 
-    def check() -> None:
+    def finish() -> float:
         for accepted, _, info, mu in runs:
             if not (accepted == ITERATIONS == info.iterations and np.isfinite(info.J)):
                 raise SolverError(f"the timed iLQR update on {robot.name!r} (N = {N}, dt = {dt} s) did not run "
                                   f"{ITERATIONS} accepted iterations ({accepted} accepted of {info.iterations}, "
                                   f"status {info.status!r}, J = {info.J}, mu = {mu:.3g})")
+        return float(np.median([r[1] for r in runs])) / ITERATIONS
 
     update()  # the warm-up, checked before paying for the timed calls
-    check()
-    t_it = median_ms(update, repeats, warmup=0) / ITERATIONS
-    check()
-    return t_it, float(np.median([r[1] for r in runs])) / ITERATIONS
+    finish()
+    return update, finish
 
 
 #: step of the model-size table [s]
@@ -364,13 +400,24 @@ def _scaling_robot(name: str):
     return Robot.from_example_robot_data(name, load_visuals=False)
 
 
-def _ilqr_columns(robot, N: int, dt: float, repeats: int, setup, nvc_ms: float) -> dict:
-    """The iLQR fields of a scaling row; a refused update is recorded, not raised."""
+def _timed_row(robot, N: int, dt: float, repeats: int, setup) -> dict:
+    """NVC's and iLQR's iterations on one problem, timed in alternation
+    (:func:`alternating_medians_ms`), and the floor; a refused iLQR update is recorded, not raised."""
+    nvc = nvc_update(robot, N, dt, setup)
+    floor = python_floor_ms(robot, setup[1], setup[2], dt, max(3, repeats // 2))
     try:
-        t, fp = ilqr_iteration_ms(robot, N, dt, repeats, setup=setup)
+        ilqr, finish = ilqr_update(robot, N, dt, setup)
     except SolverError as exc:
-        return {"ilqr_ms": None, "ilqr_forward_per_it": None, "nvc_ilqr_ratio": None, "ilqr_error": str(exc)}
-    return {"ilqr_ms": t, "ilqr_forward_per_it": fp, "nvc_ilqr_ratio": nvc_ms / t, "ilqr_error": None}
+        t = median_ms(nvc, repeats) / ITERATIONS
+        return {"nvc_ms": t, "floor_ms": floor, "ratio": t / floor, "ilqr_ms": None, "ilqr_forward_per_it": None,
+                "nvc_ilqr_ratio": None, "ilqr_error": str(exc)}
+    t, t_ilqr = (m / ITERATIONS for m in alternating_medians_ms([nvc, ilqr], repeats))
+    row = {"nvc_ms": t, "floor_ms": floor, "ratio": t / floor}
+    try:
+        fp = finish()
+    except SolverError as exc:
+        return {**row, "ilqr_ms": None, "ilqr_forward_per_it": None, "nvc_ilqr_ratio": None, "ilqr_error": str(exc)}
+    return {**row, "ilqr_ms": t_ilqr, "ilqr_forward_per_it": fp, "nvc_ilqr_ratio": t / t_ilqr, "ilqr_error": None}
 
 
 #: the paper's claim checked in table B: an NVC iteration costs at most this fraction of an iLQR one
@@ -388,12 +435,11 @@ def bench_scaling(repeats: int = 20, horizons=(100, 200, 440, 1000, 2000), robot
         if progress:
             print(f"  cartpole N = {N} ...", file=sys.stderr, flush=True)
         setup = scaling_problem(cart, N, 0.005)
-        t, fl = nvc_iteration_ms(cart, N, 0.005, repeats, setup=setup)
-        row = {"N": N, "nvc_ms": t, "floor_ms": fl, "ratio": t / fl, "us_per_step": 1e3 * t / N,
+        row = {"N": N, **_timed_row(cart, N, 0.005, repeats, setup),
                "generated_step": setup[0].discretization.uses_generated}
+        row["us_per_step"] = 1e3 * row["nvc_ms"] / N
         if python_path:
             row["nvc_python_ms"] = nvc_iteration_ms(cart, N, 0.005, max(3, repeats // 4), native=False)[0]
-        row.update(_ilqr_columns(cart, N, 0.005, repeats, setup, t))
         by_n.append(row)
     by_model = []
     for name in robots:
@@ -401,10 +447,8 @@ def bench_scaling(repeats: int = 20, horizons=(100, 200, 440, 1000, 2000), robot
             print(f"  {name} ...", file=sys.stderr, flush=True)
         robot = _scaling_robot(name)
         setup = scaling_problem(robot, 200, MODEL_DT)
-        t, fl = nvc_iteration_ms(robot, 200, MODEL_DT, max(3, repeats // 2), setup=setup)
-        row = {"robot": name, "nv": robot.nv, "nu": robot.nu, "nvc_ms": t, "floor_ms": fl, "ratio": t / fl,
+        row = {"robot": name, "nv": robot.nv, "nu": robot.nu, **_timed_row(robot, 200, MODEL_DT, max(3, repeats // 2), setup),
                "generated_step": setup[0].discretization.uses_generated}
-        row.update(_ilqr_columns(robot, 200, MODEL_DT, max(3, repeats // 2), setup, t))
         by_model.append(row)
     slope = np.polyfit([r["N"] for r in by_n], [r["nvc_ms"] for r in by_n], 1)
     return {"machine": machine_line(), "iterations_per_update": ITERATIONS, "by_horizon": by_n,
@@ -445,7 +489,7 @@ def format_scaling(res: dict) -> str:
                  f"{len(timed) - len(over)} of {len(timed)} timed models" + (f"; not on {', '.join(over)}" if over else ""))
     lines.append(f"iLQR iteration = derivative sweep + Riccati backward pass with box QP + forward pass(es) "
                  f"(fwd/it: mean per iteration), {res.get('iterations_per_update', ITERATIONS)} accepted "
-                 "iterations per timed update")
+                 "iterations per timed update; NVC and iLQR updates timed in alternation")
     lines.append("step: gen = NVC and iLQR both on the model's generated step (nvc_pin.generated): NVC's costates by "
                  "its vector-Jacobian products, iLQR's Jacobians generated where their C is small enough "
                  "(generated.JAC_MAX_BYTES), else Pinocchio's derivatives at the generated states; pin = both on "

@@ -44,10 +44,10 @@ def test_ilqr_iteration_times_the_shared_problem():
 def test_a_refused_ilqr_row_is_shown_not_raised(monkeypatch):
     """A failing iLQR update leaves its reason in the row and the table, the bench goes on."""
 
-    def refuse(robot, N, dt, repeats, setup=None):
+    def refuse(robot, N, dt, setup):
         raise SolverError(f"the timed iLQR update on {robot.name!r} did not run 5 accepted iterations")
 
-    monkeypatch.setattr(bench, "ilqr_iteration_ms", refuse)
+    monkeypatch.setattr(bench, "ilqr_update", refuse)
     res = bench.bench_scaling(repeats=1, horizons=(20, 40), robots=("cartpole",), python_path=False)
     row = res["by_model"][0]
     assert row["ilqr_ms"] is None and row["nvc_ilqr_ratio"] is None and "accepted iterations" in row["ilqr_error"]
@@ -65,3 +65,9 @@ def test_ilqr_iteration_refuses_to_time_a_failing_update():
 def test_crocoddyl_python_must_be_an_interpreter(tmp_path):
     with pytest.raises(InvalidParameter, match="crocoddyl-python"):
         bench.crocoddyl_python(str(tmp_path / "missing"))
+
+
+def test_alternating_medians_call_each_function_in_turn():
+    calls = []
+    meds = bench.alternating_medians_ms([lambda: calls.append("a"), lambda: calls.append("b")], 3)
+    assert calls == ["a", "b"] * 3 and len(meds) == 2 and all(m >= 0 for m in meds)
