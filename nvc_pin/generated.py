@@ -16,6 +16,9 @@ serialization and the generator's build. The values equal Pinocchio's to roundin
 the step, the Jacobians and the vector-Jacobian product against ``pin.aba``,
 ``pin.computeABADerivatives`` and central finite differences on the manifold).
 
+The code holds the model's parameters as constants: a model changed in place after its step was
+generated needs a new discretization (its serialization, hence its key, changes with it).
+
 Models: those on a flat manifold (vector spaces and SO(2), ``Robot.is_flat``) with
 ``nv <= MAX_NV``; other models keep Pinocchio's compiled sweeps. A step that cannot be
 generated or compiled leaves ``None`` and a reason in :func:`status`.
