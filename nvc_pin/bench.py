@@ -405,19 +405,20 @@ def _timed_row(robot, N: int, dt: float, repeats: int, setup) -> dict:
     (:func:`alternating_medians_ms`), and the floor; a refused iLQR update is recorded, not raised."""
     nvc = nvc_update(robot, N, dt, setup)
     floor = python_floor_ms(robot, setup[1], setup[2], dt, max(3, repeats // 2))
+
+    def row(t: float, t_ilqr=None, fp=None, error=None) -> dict:
+        return {"nvc_ms": t, "floor_ms": floor, "ratio": t / floor, "ilqr_ms": t_ilqr, "ilqr_forward_per_it": fp,
+                "nvc_ilqr_ratio": None if t_ilqr is None else t / t_ilqr, "ilqr_error": error}
+
     try:
         ilqr, finish = ilqr_update(robot, N, dt, setup)
     except SolverError as exc:
-        t = median_ms(nvc, repeats) / ITERATIONS
-        return {"nvc_ms": t, "floor_ms": floor, "ratio": t / floor, "ilqr_ms": None, "ilqr_forward_per_it": None,
-                "nvc_ilqr_ratio": None, "ilqr_error": str(exc)}
+        return row(median_ms(nvc, repeats) / ITERATIONS, error=str(exc))
     t, t_ilqr = (m / ITERATIONS for m in alternating_medians_ms([nvc, ilqr], repeats))
-    row = {"nvc_ms": t, "floor_ms": floor, "ratio": t / floor}
     try:
-        fp = finish()
+        return row(t, t_ilqr, finish())
     except SolverError as exc:
-        return {**row, "ilqr_ms": None, "ilqr_forward_per_it": None, "nvc_ilqr_ratio": None, "ilqr_error": str(exc)}
-    return {**row, "ilqr_ms": t_ilqr, "ilqr_forward_per_it": fp, "nvc_ilqr_ratio": t / t_ilqr, "ilqr_error": None}
+        return row(t, error=str(exc))
 
 
 #: the paper's claim checked in table B: an NVC iteration costs at most this fraction of an iLQR one

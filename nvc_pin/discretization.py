@@ -151,20 +151,20 @@ class SemiImplicitEuler(Discretization):
         super().__init__(robot, dt)
         if generated not in ("auto", True, False):
             raise InvalidParameter("generated", generated, '"auto", True or False')
+        if generated == "auto" and os.environ.get("NVC_PIN_GENERATED", "1") == "0":
+            generated = False
         self.memo_hits = 0
         self._slots: dict[int, list[_Buffers]] = {}
         if native:
             from . import native as _native
 
-            if generated and os.environ.get("NVC_PIN_GENERATED", "1") != "0" or generated is True:
+            if generated:
                 _native.load_together(["euler_sweeps", "codegen"])  # a first use builds both at once
             self._native = _native.load()
         else:
             self._native = None
         self._generated = None
         self._jacobian_failed = False
-        if generated == "auto" and os.environ.get("NVC_PIN_GENERATED", "1") == "0":
-            generated = False
         if generated and self._native is not None:
             from .generated import generated_step
 

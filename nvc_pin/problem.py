@@ -209,7 +209,7 @@ class ControlProblem:
         if self._G is None:
             self._G = np.empty((self.N + 1, self.robot.ndx))
         p, w = np.empty((self.N, nu)), np.empty((self.N, nu))
-        if self.adjoint_by_vjp:
+        if getattr(disc, "_generated", None) is not None:  # adjoint_by_vjp (native and args checked above)
             # no Jacobians: a rollout, then one generated vector-Jacobian product per step
             X = disc.rollout(x0, U)
             dyn = (disc._generated.vjp, disc.buffers(self.N).tau, disc.B)  # tau: the rollout's B u

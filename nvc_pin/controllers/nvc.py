@@ -183,7 +183,7 @@ class NVC(RecedingHorizonController):
                 beta0 = max(0, self._beta_prev - 1) if grow else self._beta_prev
             info.extra["beta0"] = beta0
             # the compiled update by vector-Jacobian products needs no derivative sweep to remember
-            speculate = False if (fast and self.problem.adjoint_by_vjp) else None
+            speculate = False if (fast and getattr(self.problem.discretization, "uses_generated", False)) else None
             U_new, J_new, beta = self.line_search(
                 x0, Uc, J, lambda s, sat=sat, Uc=Uc, w=w, lo=lo, hi=hi: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks,
                 self.dJ_min, beta0, speculate,

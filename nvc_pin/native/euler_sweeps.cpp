@@ -47,16 +47,10 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
   Eigen::VectorXd qn(nq), t(nv), a(nv), dq(nv);
   Eigen::MatrixXd Mi(nv, nv), Jq(nv, nv), Jv(nv, nv), Fv(nv, n), Fuv(nv, nu);
   const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(nv, nv);
-  Eigen::VectorXd gen_in(nq + 2 * nv + 1);
+  nvc_native::GeneratedEulerStep gen(step_fn, nq, nv);
   for (Eigen::Index k = start; k < N; ++k) {
     t = tau.row(k).transpose();
-    if (step_fn != 0) {
-      gen_in.head(nq) = q;
-      gen_in.segment(nq, nv) = v;
-      gen_in.segment(nq + nv, nv) = t;
-      gen_in[nq + 2 * nv] = dt;
-      reinterpret_cast<void (*)(const double*, double*)>(step_fn)(gen_in.data(), X.row(k + 1).data());
-    }
+    if (gen) gen(q, v, t, dt, X.row(k + 1).data());
     pinocchio::computeABADerivatives(m, d, q, v, t);
     Mi = d.Minv;
     Mi.triangularView<Eigen::StrictlyLower>() = Mi.transpose();
@@ -64,7 +58,7 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
     Fv.rightCols(nv) = d.ddq_dv * dt + I;
     Fuv.noalias() = Mi * B;  // no temporary: the same numbers as (Mi * B) * dt
     Fuv *= dt;
-    if (step_fn != 0) {
+    if (gen) {
       v = X.row(k + 1).segment(nq, nv).transpose();
     } else {
       a = d.ddq * dt;
@@ -95,7 +89,7 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
       }
       Fxk.topLeftCorner(nv, nv) += Jq;
     }
-    if (step_fn != 0) {
+    if (gen) {
       q = X.row(k + 1).head(nq).transpose();
       continue;
     }
@@ -271,35 +265,30 @@ bp::tuple adjoint_update(const Model& m, Eigen::Ref<const RowMat> X, const Eigen
 // nvc_pin/generated.py): functions void f(const double* x, double* y) passed by address.
 using GeneratedFn = void (*)(const double*, double*);
 
-inline GeneratedFn generated(std::size_t address) {
+// The address of a generated function that must be there (ValueError when 0).
+inline std::size_t generated_address(std::size_t address) {
   check(address != 0, "generated step: null function address");
-  return reinterpret_cast<GeneratedFn>(address);
+  return address;
 }
+inline GeneratedFn generated(std::size_t address) { return reinterpret_cast<GeneratedFn>(generated_address(address)); }
 
 // rollout() with the generated nvc_step. x = [q, v, tau, dt] -> y = [q', v'] (written into X[k+1]).
 void rollout_generated(std::size_t step_fn, Eigen::Ref<const RowMat> tau, double dt, Eigen::Ref<RowMat> X) {
-  const GeneratedFn step = generated(step_fn);
   const Eigen::Index N = tau.rows(), nv = tau.cols(), nx = X.cols(), nq = nx - nv;
   check(X.rows() == N + 1 && nq >= nv, "rollout_generated: inconsistent shapes");
-  Eigen::VectorXd in(nx + nv + 1);
-  in[nx + nv] = dt;
-  for (Eigen::Index k = 0; k < N; ++k) {
-    in.head(nx) = X.row(k).transpose();
-    in.segment(nx, nv) = tau.row(k).transpose();
-    step(in.data(), X.row(k + 1).data());
-  }
+  nvc_native::GeneratedEulerStep step(generated_address(step_fn), nq, nv);
+  for (Eigen::Index k = 0; k < N; ++k)
+    step(X.row(k).head(nq).transpose(), X.row(k).tail(nv).transpose(), tau.row(k).transpose(), dt,
+         X.row(k + 1).data());
 }
 
 // One generated step from x (nq+nv,) under tau (nv,): x' (nq+nv,) (the plant's step).
 Eigen::VectorXd step_generated(std::size_t step_fn, const Eigen::VectorXd& x, const Eigen::VectorXd& tau, double dt) {
-  const GeneratedFn step = generated(step_fn);
-  const Eigen::Index nx = x.size(), nv = tau.size();
-  check(nx > nv && nx - nv >= nv, "step_generated: x (nq+nv,) and tau (nv,)");
-  Eigen::VectorXd in(nx + nv + 1), out(nx);
-  in.head(nx) = x;
-  in.segment(nx, nv) = tau;
-  in[nx + nv] = dt;
-  step(in.data(), out.data());
+  const Eigen::Index nx = x.size(), nv = tau.size(), nq = nx - nv;
+  check(nx > nv && nq >= nv, "step_generated: x (nq+nv,) and tau (nv,)");
+  nvc_native::GeneratedEulerStep step(generated_address(step_fn), nq, nv);
+  Eigen::VectorXd out(nx);
+  step(x.head(nq), x.tail(nv), tau, dt, out.data());
   return out;
 }
 
@@ -308,19 +297,19 @@ Eigen::VectorXd step_generated(std::size_t step_fn, const Eigen::VectorXd& x, co
 void sweep_generated(std::size_t step_fn, std::size_t jac_fn, Eigen::Ref<const RowMat> tau,
                      const Eigen::Ref<const RowMat>& B, double dt, int start, Eigen::Ref<RowMat> X,
                      Eigen::Ref<RowMat> Fx, Eigen::Ref<RowMat> Fu) {
-  const GeneratedFn step = generated(step_fn), jac = generated(jac_fn);
+  const GeneratedFn jac = generated(jac_fn);
   const Eigen::Index N = tau.rows(), nv = tau.cols(), nx = X.cols(), nq = nx - nv, n = 2 * nv, nu = B.cols();
   check(X.rows() == N + 1 && nq >= nv && B.rows() == nv, "sweep_generated: inconsistent state shapes");
   check(Fx.rows() == N * n && Fx.cols() == n && Fu.rows() == N * n && Fu.cols() == nu,
         "sweep_generated: inconsistent Jacobian shapes");
   check(start >= 0 && start <= N, "sweep_generated: start out of range");
-  Eigen::VectorXd in(nx + nv + 1 + nq);
+  nvc_native::GeneratedEulerStep step(generated_address(step_fn), nq, nv);
+  Eigen::VectorXd in(nx + nv + 1 + nq);  // the Jacobian's input: the step's, then q'
   Eigen::VectorXd y(n * n + n * nv);
   for (Eigen::Index k = start; k < N; ++k) {
-    in.head(nx) = X.row(k).transpose();
-    in.segment(nx, nv) = tau.row(k).transpose();
-    in[nx + nv] = dt;
-    step(in.data(), X.row(k + 1).data());
+    step(X.row(k).head(nq).transpose(), X.row(k).tail(nv).transpose(), tau.row(k).transpose(), dt,
+         X.row(k + 1).data());
+    in.head(nx + nv + 1) = step.input();
     in.tail(nq) = X.row(k + 1).head(nq).transpose();
     jac(in.data(), y.data());
     Fx.middleRows(k * n, n) = Eigen::Map<const RowMat>(y.data(), n, n);

@@ -298,7 +298,7 @@ int forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double d
   check(Q.rows() == n && Q.cols() == n && Ru.rows() == nu && Ru.cols() == nu,
         "forward: Q must be (2nv, 2nv) and R_u (nu, nu)");
   Vec q(nq), v(nv), qn(nq), qref(nq), dq(nv), dv(nv), a(nv), tau(nv), u(nu), step(nv), e(n), Qe(n), Ru_u(nu);
-  Vec gen_in(nq + 2 * nv + 1);
+  nvc_native::GeneratedEulerStep gen(step_fn, nq, nv);  // the generated step (nvc_pin/generated.py), if any
   const Vec lov = lo, hiv = hi, qg = x_goal.head(nq), vg = x_goal.tail(nv);
   const bool early = std::isfinite(J_reject), with_ru = Ru.cwiseAbs().maxCoeff() > 0.0;
   const double limit = J_reject + 1e-9 * std::abs(J_reject);
@@ -337,12 +337,8 @@ int forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double d
       }
     }
     tau.noalias() = B * u;
-    if (step_fn != 0) {  // the generated step (nvc_pin/generated.py): x = [q, v, tau, dt] -> [q', v']
-      gen_in.head(nq) = q;
-      gen_in.segment(nq, nv) = v;
-      gen_in.segment(nq + nv, nv) = tau;
-      gen_in[nq + 2 * nv] = dt;
-      reinterpret_cast<void (*)(const double*, double*)>(step_fn)(gen_in.data(), Xn.row(k + 1).data());
+    if (gen) {
+      gen(q, v, tau, dt, Xn.row(k + 1).data());
       q = Xn.row(k + 1).head(nq).transpose();
       v = Xn.row(k + 1).segment(nq, nv).transpose();
     } else {
