@@ -136,9 +136,9 @@ class SemiImplicitEuler(Discretization):
             algorithms; ``"auto"``: the generated step when it can be made (flat models up to
             ``MAX_NV``, the compiled loops and CppADCodeGen present), else Pinocchio's;
             ``True``: the generated step or :class:`~nvc_pin.exceptions.NativeUnavailable`.
-            The first use per model generates and compiles C (about a second for the
-            cart-pole, a minute or more for nv = 6, cached in ``$NVC_PIN_CACHE``), hence off by
-            default; ``NVC_PIN_GENERATED=0`` turns ``"auto"`` off. Both give the same numbers
+            The first use per model generates and compiles C (0.3 s for the cart-pole, 5 s
+            for ur5: ``python benchmarks/bench_generated.py``; cached in ``$NVC_PIN_CACHE``),
+            hence off by default; ``NVC_PIN_GENERATED=0`` turns ``"auto"`` off. Both give the same numbers
             to rounding; within one discretization every path uses the same one, so the
             plant, the rollouts and the sweeps stay bitwise consistent (the memo relies on it).
     """

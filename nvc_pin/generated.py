@@ -41,8 +41,9 @@ from . import native
 #: largest model generated: the Jacobian's code grows as nv^3 and compiles slowly beyond
 MAX_NV = 12
 #: a generated Jacobian above this size of C is not compiled: it would run slower than
-#: Pinocchio's analytic derivatives (ur5, 714 KB: 30 against 6.4 us per step; the biped, 66 KB:
-#: 2.4 against 6.6 us) and take about a minute to compile
+#: Pinocchio's analytic derivatives and take about a minute to compile (ur5, 714 KB: a sweep of
+#: 30.1 against 7.8 us per step, 53 s to compile; the biped, 66 KB: 2.8 against 6.5 us, 1.1 s;
+#: ``python benchmarks/bench_generated.py``)
 JAC_MAX_BYTES = 200_000
 
 _status: dict[str, str] = {}

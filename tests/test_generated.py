@@ -159,7 +159,8 @@ def test_ilqr_forward_pass_uses_the_generated_step():
     for disc in (gen, ref):
         problem = _problem(robot, disc, N=40)
         ctrl = ILQR(problem, max_iterations=1, u_min=robot.u_min, u_max=robot.u_max)
-        if disc is gen and ctrl.uses_native:
+        if disc is gen:
+            assert ctrl.uses_native, native.status("ilqr_passes")  # the compiled forward pass is what is tested
             U = _controls(robot, rng, problem.N)
             X = disc.rollout(x0, U).copy()
             from nvc_pin.controllers.ilqr import BackwardPass
