@@ -29,9 +29,10 @@ class CartPoleParams:
     The defaults are the *robust* setting, the one that inverts on plants other than the
     controller's model (a finer integrator, MuJoCo, changed masses, sensor noise):
     ``T = 1 s`` with an LQR terminal value (:mod:`nvc_pin.terminal_value`), a control cost
-    ``R_u``, eq. (8) with ``gamma = 0.1`` on the pre-stabilised rollout
-    (:mod:`nvc_pin.controllers.feedback_rollout`), three iterations per control step and a line
-    search of up to 25 halvings. :meth:`paper` is Table II's setting (``T = 2.2 s``, no terminal
+    ``R_u``, eq. (8) with ``gamma = 1`` on the pre-stabilised rollout
+    (:mod:`nvc_pin.controllers.feedback_rollout`), up to three iterations per control step
+    (stopping once the first-order model held on an accepted step) and a line search of up to 25
+    halvings whose second candidate is interpolated. :meth:`paper` is Table II's setting (``T = 2.2 s``, no terminal
     or control cost, open-loop rollout), which inverts only when the plant is its own model.
 
     Attributes:
@@ -41,7 +42,9 @@ class CartPoleParams:
         u_max: force limit [N]; theta0: initial angle [rad].
         gamma, k, max_backtracks: eq. (8) and Algorithm I (not given by the paper for the
             cart-pole; chosen on measurements).
-        iterations: NVC iterations per control step.
+        iterations: NVC iterations per control step (at most).
+        iterate, fit_ratio, first_step: when NVC stops iterating within a control step and how its
+            line search continues after a failed first candidate (:class:`~nvc_pin.controllers.NVC`).
         step_memory, grow_ratio: start each line search at the last accepted step, one step
             longer when that step achieved at least ``grow_ratio`` of its predicted decrease
             (:class:`~nvc_pin.controllers.NVC`); ``step_memory=False`` is Algorithm I verbatim.
@@ -63,10 +66,13 @@ class CartPoleParams:
     duration: float = 15.0
     u_max: float = 20.0
     theta0: float = np.pi
-    gamma: float = 0.1
+    gamma: float = 1.0
     k: float = 0.5
     max_backtracks: int = 25
     iterations: int = 3
+    iterate: str = "until_fit"
+    fit_ratio: float = 0.5
+    first_step: str = "interpolate"
     step_memory: bool = False
     grow_ratio: float = 0.6
     R_u: float | None = 0.2
@@ -82,14 +88,14 @@ class CartPoleParams:
         parameters chosen for it: ``gamma = 0.003``, ``k = 0.5``, 12 halvings, one iteration and
         the step memory."""
         base = dict(horizon=2.2, gamma=0.003, max_backtracks=12, iterations=1, step_memory=True, R_u=None,
-                    terminal_R=None, rollout="open")
+                    terminal_R=None, rollout="open", iterate="always", first_step="full")
         base.update(changes)
         return cls(**base)
 
     def nvc_options(self) -> dict:
         """The :class:`~nvc_pin.controllers.NVC` arguments of these settings (limits ``+-u_max``)."""
         return dict(R=self.R, gamma=self.gamma, k=self.k, max_backtracks=self.max_backtracks,
-                    iterations=self.iterations, u_min=-self.u_max, u_max=self.u_max, step_memory=self.step_memory,
+                    iterations=self.iterations, iterate=self.iterate, fit_ratio=self.fit_ratio, first_step=self.first_step, u_min=-self.u_max, u_max=self.u_max, step_memory=self.step_memory,
                     grow_ratio=self.grow_ratio, rollout=self.rollout, feedback_weight=self.feedback_weight,
                     gain_every=self.gain_every)
 

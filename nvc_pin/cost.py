@@ -112,6 +112,15 @@ class QuadraticCost:
             return None
         return (self.x_goal, self.Q, self.P, self._diag, self.manifold.is_flat, *self._idx)
 
+    def native_cost_args(self) -> tuple | None:
+        """``(state_args, R_u)`` for a compiled pass that charges the control cost itself:
+        :meth:`native_state_cost_args`'s tuple (whatever ``R_u``) and ``R_u`` (nu, nu) (zeros
+        without one); ``None`` without the compiled module."""
+        if self._native is None:
+            return None
+        R_u = np.zeros((self.robot.nu, self.robot.nu)) if self.R_u is None else self.R_u
+        return (self.x_goal, self.Q, self.P, self._diag, self.manifold.is_flat, *self._idx), R_u
+
     def total_and_gradients(self, X: np.ndarray, U: np.ndarray, dt: float):
         """``(J, Gx, Gu)``: ``Gx[k] = dJ/dx_k`` on the tangent space (N+1, 2nv) holding
         ``dt grad l`` for ``k < N`` and ``grad m`` at ``N``; ``Gu[k] = dt R_u u_k`` or ``None``."""

@@ -175,3 +175,69 @@ def test_robust_nvc_inverts_on_mujoco():
     res = simulate(ctl, initial_state(robot, np.pi), 12.0, plant=plant)
     out = inversion_outcome(res)
     assert out["success"], out
+
+
+def _nvc_pair(**changes) -> tuple[NVC, NVC]:
+    """The robust cart-pole NVC twice (``changes`` applied): one on the compiled update, one on the
+    Python loop over the same compiled rollouts."""
+    from dataclasses import replace
+
+    p = replace(CartPoleParams(), **changes)
+    fast, slow = cartpole_nvc(p), cartpole_nvc(p)
+    slow.use_compiled_update = False
+    return fast, slow
+
+
+@pytest.mark.parametrize("changes", [{}, {"iterate": "always", "first_step": "full", "gamma": 0.1},
+                                     {"step_memory": True}, {"u_max": 5.0}])
+def test_compiled_update_equals_the_python_loop(changes):
+    """The update in one compiled call takes the same decisions as the Python loop (same
+    iterations, backtracks, evaluations, status), and its plan and costs agree to rounding, over
+    a closed loop from hanging on an RK4 plant (swing-up and balance; several settings)."""
+    require_native("euler_sweeps", "ilqr_passes")
+    fast, slow = _nvc_pair(**changes)
+    robot = fast.problem.robot
+    plant = ModelPlant(robot, fast.dt, "rk4", 5)
+    x = initial_state(robot, np.pi)
+    compared = 0
+    for i in range(160):
+        uf = fast(i * fast.dt, x)
+        us = slow(i * slow.dt, x)
+        a, b = fast.last_info, slow.last_info
+        assert bool(a.extra.get("compiled")) == (i > 0) and not b.extra.get("compiled")  # step 0: no nominal yet
+        assert (a.iterations, a.backtracks, a.status, a.accepted) == (b.iterations, b.backtracks, b.status, b.accepted)
+        assert a.extra["evaluations"] == b.extra["evaluations"]
+        assert a.J == pytest.approx(b.J, rel=1e-9, abs=1e-12)
+        assert np.max(np.abs(fast.plan - slow.plan)) <= 1e-8 * (1.0 + np.abs(slow.plan).max())
+        assert np.max(np.abs(uf - us)) <= 1e-8 * (1.0 + np.abs(us).max())
+        compared += a.iterations
+        slow.plan, slow.feedback.Xbar, slow.feedback.K[:] = fast.plan.copy(), fast.feedback.Xbar.copy(), fast.feedback.K
+        x = plant.step(x, uf)
+    assert compared > 160  # several iterations per step happened (the swing-up)
+
+
+def test_interpolated_beta_skips_the_halvings_the_parabola_rules_out():
+    """phi(s) = J - pred s + c s^2 through the failed full step: the next beta is the first whose
+    k^beta is at most the minimiser; no skip without a convex model or a finite cost."""
+    from nvc_pin.controllers.nvc import interpolated_beta
+
+    J, pred = 10.0, 4.0
+    # J(1) = 30: c = 30 - 10 + 4 = 24, s* = 4 / 48 = 1/12: 0.5^4 = 0.0625 <= 1/12 < 0.5^3
+    assert interpolated_beta(J, pred, 1.0, 30.0, 0.5, 1) == 4
+    # a mild failure (J(1) = 10.5, c = 4.5, s* = 0.44) keeps the plain next halving
+    assert interpolated_beta(J, pred, 1.0, 10.5, 0.5, 1) == 2
+    assert interpolated_beta(J, pred, 1.0, 5.0, 0.5, 1) == 1  # not convex (c < 0)
+    assert interpolated_beta(J, pred, 1.0, float("inf"), 0.5, 1) == 1
+    assert interpolated_beta(J, 0.0, 1.0, 30.0, 0.5, 1) == 1
+
+
+def test_nvc_iteration_options_are_checked():
+    cp = cartpole_problem(CartPoleParams(generated=False))
+    with pytest.raises(InvalidParameter, match="iterate"):
+        NVC(cp, rollout="feedback", iterate="forever")
+    with pytest.raises(InvalidParameter, match="first_step"):
+        NVC(cp, rollout="feedback", first_step="guess")
+    with pytest.raises(InvalidParameter, match="rollout='feedback'"):
+        NVC(cp, iterate="until_fit")
+    with pytest.raises(InvalidParameter, match="fit_ratio"):
+        NVC(cp, rollout="feedback", fit_ratio=1.5)

@@ -190,6 +190,31 @@ class FeedbackRollout:
             J = float("inf")
         return AdjointSolution(J=float(J), X=X, rho=rho, gradient=grad, p=grad / p.dt), U
 
+    def compiled_nvc_update(self, x0: np.ndarray, V: np.ndarray, options: dict, memory: tuple[int, float]):
+        """NVC's update on this rollout in one compiled call (eq. (8) with ``alpha_d = -gamma J``,
+        clipping, Algorithm I): ``(V_new, X, U, record)`` as
+        :meth:`~nvc_pin.discretization.SemiImplicitEuler.feedback_nvc_update` returns it, or ``None``
+        when it does not apply (no nominal yet, no generated step, a cost without compiled
+        arguments, the Python reference asked for). Does not change the nominal: call :meth:`update`.
+
+        Args:
+            options: NVC's ``R_inv, gamma, k, max_backtracks, dJ_min, iterations, converged_tol,
+                until_fit, fit_ratio, step_memory, grow_ratio, interpolate`` by name.
+            memory: the step memory ``(beta_prev, last_ratio)``.
+        """
+        p = self.problem
+        args = p.cost_model.native_cost_args() if self.compiled and self.Xbar is not None else None
+        if args is None:
+            return None
+        state_args, R_u = args
+        o = options
+        settings = (p.discretization.B, self.u_min, self.u_max, p.dt, o["R_inv"], float(o["gamma"]), float(o["k"]),
+                    int(o["max_backtracks"]), float(o["dJ_min"]), int(o["iterations"]), float(o["converged_tol"]),
+                    np.ascontiguousarray(R_u, dtype=float), bool(o["until_fit"]), float(o["fit_ratio"]),
+                    bool(o["step_memory"]), float(o["grow_ratio"]), bool(o["interpolate"]))
+        return p.discretization.feedback_nvc_update(x0, V, self.K, self.Xbar, settings, state_args,
+                                                    (int(memory[0]), float(memory[1])))
+
     def _costates_by_jacobians(self, x0, U, S, G, Gu):
         """``(rho, dJ/dV)`` from the step Jacobians (the reference; any discretization)."""
         _, Fx, Fu = self.problem.discretization.rollout_jacobians(x0, U)

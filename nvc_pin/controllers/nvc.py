@@ -31,6 +31,40 @@ from .feedback_rollout import FeedbackRollout
 from .saturation import SATURATIONS
 
 ROLLOUTS = ("open", "feedback")
+#: when NVC stops iterating within a control step (see ``iterate``)
+ITERATE = ("always", "until_fit")
+#: the second candidate of a line search (see ``first_step``)
+FIRST_STEPS = ("full", "interpolate")
+
+
+def interpolated_beta(J: float, predicted: float, step: float, J_step: float, k: float, following: int) -> int:
+    """The next ``beta`` of a line search whose first candidate, at ``step = k^beta0``, failed.
+
+    The parabola ``phi(s) = J - predicted s + c s^2`` has eq. (12)'s slope at ``s = 0``
+    (``predicted``: the full step's first-order decrease) and passes through ``J_step`` at ``step``;
+    the result is the first ``beta >= following`` with ``k^beta`` at most its minimiser
+    ``predicted / (2 c)``, or ``following`` when ``phi`` is not convex or ``J_step`` not finite:
+    the halvings the model says would fail are skipped (the same formula as the compiled loop).
+    """
+    if not (np.isfinite(J_step) and predicted > 0.0):
+        return following
+    c = (J_step - J + predicted * step) / (step * step)
+    if not c > 0.0:
+        return following
+    s_star = predicted / (2.0 * c)
+    if not s_star > 0.0:
+        return following
+    beta = np.ceil(np.log(s_star) / np.log(k) - 1e-9)
+    return int(min(beta, 1e6)) if beta > following else following
+
+
+def decrease_ratio(p: np.ndarray, dt: float, U_new: np.ndarray, U: np.ndarray, J: float, J_new: float) -> float:
+    """The actual decrease ``J - J_new`` over eq. (12)'s first-order one ``-dt sum_k p_k^T (u_k - v_k)``
+    (0 when that is not positive)."""
+    pred = -dt * float(np.einsum("ki,ki->", p, U_new - U))
+    return (J - J_new) / pred if pred > 0 else 0.0
+#: the statuses of the compiled update on the feedback rollout, by its code
+COMPILED_STATUS = ("ok", "converged", "no_decrease", "nonfinite")
 
 
 class NVC(RecedingHorizonController):
@@ -61,6 +95,16 @@ class NVC(RecedingHorizonController):
         grow_ratio: see ``step_memory``; ``0`` always tries one step longer.
         converged_tol: skip the line search when the predicted first-order decrease of the
             full step is below ``converged_tol * J`` (nothing measurable to gain).
+        iterate: ``"always"`` runs all ``iterations``; ``"until_fit"`` stops once an accepted step
+            achieved at least ``fit_ratio`` of its first-order predicted decrease (eq. (12)): the
+            linear model behind eq. (8) held, so the rest is left to the next control step, and
+            the iterations are spent where the model is poor (a swing-up). ``rollout="feedback"`` only.
+        fit_ratio: see ``iterate``, in (0, 1].
+        first_step: ``"full"`` (Algorithm I: ``beta = 0, 1, 2, ...``) or ``"interpolate"``: when
+            the first candidate fails, the next ``beta`` is the one the parabola through ``J``,
+            eq. (12)'s slope and the failed candidate's cost points at
+            (:func:`interpolated_beta`), then halvings again; the acceptance test is Algorithm I's.
+            ``rollout="feedback"`` only.
         rollout: ``"open"`` (the paper: ``x[k+1] = F(x_k, v_k)``) or ``"feedback"``: the
             pre-stabilised rollout ``u_k = sat(v_k + K_k (x_k (-) xbar_k))`` around the last
             nominal trajectory (:class:`~nvc_pin.controllers.feedback_rollout.FeedbackRollout`);
@@ -89,6 +133,9 @@ class NVC(RecedingHorizonController):
         iterations: int = 1,
         qp_solver: str = "proxqp",
         converged_tol: float = 1e-12,
+        iterate: str = "always",
+        fit_ratio: float = 0.5,
+        first_step: str = "full",
         step_memory: bool = False,
         grow_ratio: float = 0.0,
         U_init: npt.ArrayLike | None = None,
@@ -117,6 +164,18 @@ class NVC(RecedingHorizonController):
         self.dJ_min = positive_float(dJ_min, "dJ_min", allow_zero=True)
         self.qp_solver = qp_solver
         self.converged_tol = positive_float(converged_tol, "converged_tol", allow_zero=True)
+        if iterate not in ITERATE:
+            raise InvalidParameter("iterate", iterate, f"one of {list(ITERATE)}")
+        if first_step not in FIRST_STEPS:
+            raise InvalidParameter("first_step", first_step, f"one of {list(FIRST_STEPS)}")
+        for name, value, default in (("iterate", iterate, "always"), ("first_step", first_step, "full")):
+            if value != default and rollout != "feedback":
+                raise InvalidParameter(name, value, f"{default!r} with rollout={rollout!r} (the others need "
+                                       "rollout='feedback')")
+        self.iterate, self.first_step = iterate, first_step
+        self.fit_ratio = positive_float(fit_ratio, "fit_ratio")
+        if self.fit_ratio > 1.0:
+            raise InvalidParameter("fit_ratio", fit_ratio, "a number in (0, 1]")
         self.step_memory = bool(step_memory)
         self.grow_ratio = positive_float(grow_ratio, "grow_ratio", allow_zero=True)
         self._beta_prev = 0
@@ -127,6 +186,11 @@ class NVC(RecedingHorizonController):
         self._qp = None
         #: eq. (8) with alpha_d = -gamma J and clipping: the compiled update applies when it builds
         self._fast = saturation == "clip" and variant == "update" and alpha == "gamma" and rollout == "open"
+        #: the same setting on the feedback rollout: one compiled call per update when it builds
+        #: (``False``: the Python loop over the same rollouts, the reference)
+        self.use_compiled_update = True
+        self._compiled_feedback = (saturation == "clip" and variant == "update" and alpha == "gamma"
+                                   and rollout == "feedback")
         if saturation == "qp":
             from .box_qp import BoxQP
 
@@ -198,14 +262,12 @@ class NVC(RecedingHorizonController):
         info.extra["beta0"] = beta0
         return beta0
 
-    def _remember(self, beta: int, p: np.ndarray, U_new: np.ndarray, Uc: np.ndarray, J: float, J_new: float,
-                  info: UpdateInfo) -> None:
-        """The step memory: the accepted ``beta`` and its actual / predicted decrease (eq. (12))."""
+    def _remember(self, beta: int, ratio: float, info: UpdateInfo) -> None:
+        """The step memory: the accepted ``beta`` and its actual / predicted decrease
+        (:func:`decrease_ratio`, eq. (12))."""
         if self.step_memory and beta >= 0:
-            pred = -self.problem.dt * float(np.einsum("ki,ki->", p, U_new - Uc))
-            self._last_ratio = (J - J_new) / pred if pred > 0 else 0.0
-            self._beta_prev = beta
-            info.extra["decrease_ratio"] = self._last_ratio
+            self._last_ratio, self._beta_prev = ratio, beta
+            info.extra["decrease_ratio"] = ratio
 
     def improve(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
         """Algorithm I from the default ``V``."""
@@ -246,7 +308,8 @@ class NVC(RecedingHorizonController):
                 x0, Uc, J, lambda s, sat=sat, Uc=Uc, w=w, lo=lo, hi=hi: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks,
                 self.dJ_min, beta0, speculate,
             )
-            self._remember(beta, p, U_new, Uc, J, J_new, info)
+            if self.step_memory and beta >= 0:
+                self._remember(beta, decrease_ratio(p, self.problem.dt, U_new, Uc, J, J_new), info)
             info.extra["evaluations"] = info.extra.get("evaluations", 0) + self.evaluations
             info.iterations = it + 1
             info.J = J_new
@@ -258,11 +321,35 @@ class NVC(RecedingHorizonController):
             U = U_new
         return U, info
 
+    def _compiled_feedback_result(self, V_new: np.ndarray, X: np.ndarray, U: np.ndarray, record: tuple):
+        """``(plan, info)`` of the compiled update on the feedback rollout (the nominal updated)."""
+        status, J_default, J, iterations, accepted, backtracks, evaluations, beta_prev, ratio, beta0 = record
+        info = UpdateInfo(J_default=J_default, J=J, accepted=bool(accepted), backtracks=backtracks,
+                          iterations=iterations, status=COMPILED_STATUS[status])
+        info.extra.update(evaluations=evaluations, compiled=True)
+        if info.status == "nonfinite":
+            return V_new, info
+        info.extra["beta0"] = beta0
+        if self.step_memory and accepted:
+            self._beta_prev, self._last_ratio = beta_prev, ratio
+            info.extra["decrease_ratio"] = ratio
+        self._feedback.update(X, U)
+        return U, info
+
     def _improve_on_feedback_rollout(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
         """Algorithm I on the pre-stabilised rollout: eq. (8) updates the feedforward ``V``, every
         cost is that of the closed-loop rollout; returns its applied controls as the plan. The next
         iteration's costates reuse the accepted candidate's rollout."""
         fb = self._feedback
+        if self._compiled_feedback and self.use_compiled_update:
+            options = dict(R_inv=self.R_inv, gamma=self.gamma, k=self.k, max_backtracks=self.max_backtracks,
+                           dJ_min=self.dJ_min, iterations=self.iterations, converged_tol=self.converged_tol,
+                           until_fit=self.iterate == "until_fit", fit_ratio=self.fit_ratio,
+                           step_memory=self.step_memory, grow_ratio=self.grow_ratio,
+                           interpolate=self.first_step == "interpolate")
+            out = fb.compiled_nvc_update(x0, V, options, (self._beta_prev, self._last_ratio))
+            if out is not None:
+                return self._compiled_feedback_result(*out)
         info = UpdateInfo()
         lo, hi = self.u_min, self.u_max
         sol, U = fb.adjoint(x0, V)
@@ -279,23 +366,28 @@ class NVC(RecedingHorizonController):
             if not predicted > self.converged_tol * abs(J):
                 info.status = "converged" if not info.accepted else "ok"
                 break
-            beta, found = self._first_beta(info), None
+            beta0 = self._first_beta(info)
+            beta, found = beta0, None
             while beta <= self.max_backtracks:
-                Vc = sat(V, w, self.k**beta, lo, hi)
+                step = self.k**beta
+                Vc = sat(V, w, step, lo, hi)
                 evaluations += 1
                 candidate = fb.cost(x0, Vc)
                 if np.isfinite(candidate.J) and J - candidate.J > self.dJ_min:
                     found = candidate
                     break
-                beta += 1
+                interpolate = self.first_step == "interpolate" and beta == beta0
+                beta = interpolated_beta(J, predicted, step, candidate.J, self.k, beta + 1) if interpolate else beta + 1
             if found is None:
                 info.status = "no_decrease" if not info.accepted else "ok"
                 break
-            self._remember(beta, sol.p, Vc, V, J, found.J, info)
+            ratio = decrease_ratio(sol.p, self.problem.dt, Vc, V, J, found.J)
+            self._remember(beta, ratio, info)
             V, X, U = Vc, found.X, found.U
             info.J, info.accepted, info.backtracks = found.J, True, beta
-            if it + 1 < self.iterations:
-                sol, _ = fb.adjoint(x0, V, found)
+            if it + 1 == self.iterations or (self.iterate == "until_fit" and ratio >= self.fit_ratio):
+                break  # the last iteration, or the first-order model held on this step
+            sol, _ = fb.adjoint(x0, V, found)
         info.extra["evaluations"] = evaluations
         fb.update(X, U)
         return U, info

@@ -13,6 +13,7 @@
 
 #include "euler_step.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -431,6 +432,310 @@ bp::tuple adjoint_update_vjp(const Model& m, Eigen::Ref<const RowMat> X, const b
   return bp::make_tuple(J, nvc_direction(J, p, R_inv, gamma, U, lo, hi, dt, W));
 }
 
+// ---------------------------------------------------------------------------------------------
+// NVC on the pre-stabilised rollout in one call: the loop of NVC._improve_on_feedback_rollout
+// (nvc_pin/controllers/nvc.py) for its compiled case (eq. (8) with alpha_d = -gamma J, clip
+// saturation, Algorithm I's backtracking from beta = 0), flat models on the generated step. The
+// arithmetic is that of the Python loop's pieces: feedback_rollout, state_cost + 1/2 dt u^T R_u u,
+// feedback_costates_vjp and nvc_direction; only the order of a few sums differs (rounding).
+
+// The settings tuple: (B (nv, nu), lo, hi (nu,), dt, R_inv (nu, nu), gamma, k, max_backtracks,
+// dJ_min, iterations, converged_tol, R_u (nu, nu); all zeros: no control cost, until_fit, fit_ratio,
+// step_memory, grow_ratio, interpolate).
+struct FeedbackNvcSettings {
+  RowMat B, R_inv, Ru;
+  Eigen::VectorXd lo, hi;
+  double dt, gamma, k, dJ_min, converged_tol, fit_ratio, grow_ratio;
+  int max_backtracks, iterations;
+  bool control_cost, until_fit, step_memory, interpolate;
+  explicit FeedbackNvcSettings(const bp::tuple& s) {
+    check(bp::len(s) == 17, "feedback_nvc_update: settings must be (B, lo, hi, dt, R_inv, gamma, k, max_backtracks, "
+                            "dJ_min, iterations, converged_tol, R_u, until_fit, fit_ratio, step_memory, grow_ratio, "
+                            "interpolate)");
+    B = bp::extract<RowMat>(s[0]);
+    lo = bp::extract<Eigen::VectorXd>(s[1]);
+    hi = bp::extract<Eigen::VectorXd>(s[2]);
+    dt = bp::extract<double>(s[3]);
+    R_inv = bp::extract<RowMat>(s[4]);
+    gamma = bp::extract<double>(s[5]);
+    k = bp::extract<double>(s[6]);
+    max_backtracks = bp::extract<int>(s[7]);
+    dJ_min = bp::extract<double>(s[8]);
+    iterations = bp::extract<int>(s[9]);
+    converged_tol = bp::extract<double>(s[10]);
+    Ru = bp::extract<RowMat>(s[11]);
+    until_fit = bp::extract<bool>(s[12]);
+    fit_ratio = bp::extract<double>(s[13]);
+    step_memory = bp::extract<bool>(s[14]);
+    grow_ratio = bp::extract<double>(s[15]);
+    interpolate = bp::extract<bool>(s[16]);
+    control_cost = Ru.size() > 0 && (Ru.array() != 0.0).any();
+  }
+};
+
+// One closed-loop trajectory of the pre-stabilised rollout and what the update needs of it.
+struct ClosedLoop {
+  RowMat X, U, S;
+  double J = 0.0;
+  ClosedLoop(Eigen::Index N, Eigen::Index nx, Eigen::Index nu) : X(N + 1, nx), U(N, nu), S(N, nu) {}
+};
+
+// y = A x for the small dense matrices of this loop (A row-major r x c, no temporaries); with
+// transpose, y = A^T x. Eigen's general kernels cost more than the arithmetic at these sizes.
+inline void small_matvec(const double* A, Eigen::Index r, Eigen::Index c, const double* x, double* y,
+                         bool transpose = false) {
+  if (!transpose) {
+    for (Eigen::Index i = 0; i < r; ++i) {
+      double acc = 0.0;
+      for (Eigen::Index j = 0; j < c; ++j) acc += A[i * c + j] * x[j];
+      y[i] = acc;
+    }
+  } else {
+    for (Eigen::Index j = 0; j < c; ++j) y[j] = 0.0;
+    for (Eigen::Index i = 0; i < r; ++i)
+      for (Eigen::Index j = 0; j < c; ++j) y[j] += A[i * c + j] * x[i];
+  }
+}
+
+// The rollout, cost and costates of the pre-stabilised loop with fixed gains K around Xbar
+// (flat models), reusing its scratch vectors: no allocation per step.
+class FeedbackLoop {
+ public:
+  FeedbackLoop(std::size_t step_fn, std::size_t vjp_fn, Eigen::Index nq, Eigen::Index nv, const StateCostArgs& cost,
+               const FeedbackNvcSettings& s, const Eigen::Ref<const RowMat>& K, const Eigen::Ref<const RowMat>& Xbar)
+      : step_(generated_address(step_fn), nq, nv), vjp_(generated(vjp_fn)), c_(cost), s_(s), K_(K), Xbar_(Xbar),
+        nq_(nq), nv_(nv), nu_(s.B.cols()), n_(2 * nv), N_(Xbar.rows() - 1), Q_(cost.Q), P_(cost.P), Ru_(s.Ru),
+        B_(s.B), BT_(s.B.transpose()), dx_(n_), e_(n_), we_(n_), raw_(nu_), tau_(nv_), g_(nu_),
+        in_(nq_ + nv_ + nv_ + 1 + nq_ + n_), out_(n_ + nv_), rho_(n_), G_(N_ + 1, n_), Gu_(N_, nu_) {
+    q_diagonal_ = (Q_.array() - Eigen::MatrixXd(Q_.diagonal().asDiagonal()).array()).abs().maxCoeff() == 0.0;
+  }
+
+  // out = x (-) xbar on the flat tangent space (the formulas of state_cost).
+  void difference(const double* x, const double* xb, double* out) const {
+    for (Eigen::Index i = 0; i < nv_; ++i) out[nv_ + i] = x[nq_ + i] - xb[nq_ + i];
+    for (Eigen::Index i = 0; i < c_.lin_q.size(); ++i) out[c_.lin_v[i]] = x[c_.lin_q[i]] - xb[c_.lin_q[i]];
+    for (Eigen::Index i = 0; i < c_.so2_q.size(); ++i) {
+      const int j = c_.so2_q[i];
+      const double cs = x[j], sn = x[j + 1], cb = xb[j], sb = xb[j + 1];
+      out[c_.so2_v[i]] = std::atan2(cb * sn - sb * cs, cb * cs + sb * sn);
+    }
+  }
+
+  // u_k = clamp(V_k + K_k (x_k (-) xbar_k)), x_{k+1} = F(x_k, u_k) from out.X[0]; then out.J.
+  void rollout(const RowMat& V, ClosedLoop& out) {
+    for (Eigen::Index k = 0; k < N_; ++k) {
+      difference(out.X.row(k).data(), Xbar_.row(k).data(), dx_.data());
+      small_matvec(K_.row(k * nu_).data(), nu_, n_, dx_.data(), raw_.data());
+      for (Eigen::Index i = 0; i < nu_; ++i) {
+        const double r = V(k, i) + raw_[i];
+        const double u = std::min(std::max(r, s_.lo[i]), s_.hi[i]);
+        out.U(k, i) = u;
+        out.S(k, i) = u == r ? 1.0 : 0.0;
+      }
+      small_matvec(B_.data(), nv_, nu_, out.U.row(k).data(), tau_.data());
+      step_(out.X.row(k).head(nq_).transpose(), out.X.row(k).tail(nv_).transpose(), tau_, s_.dt,
+            out.X.row(k + 1).data());
+    }
+    out.J = cost(out, false);
+  }
+
+  // J of the trajectory, (2) with the control term (+inf when not finite); with grad also
+  // G[k] = dt Q e_k, G[N] = P e_N and Gu[k] = dt R_u u_k.
+  double cost(const ClosedLoop& t, bool grad) {
+    double run = 0.0, J = 0.0;
+    for (Eigen::Index k = 0; k <= N_; ++k) {
+      difference(t.X.row(k).data(), c_.xg.data(), e_.data());
+      if (k < N_ && q_diagonal_) {
+        for (Eigen::Index i = 0; i < n_; ++i) we_[i] = Q_(i, i) * e_[i];
+      } else {
+        small_matvec((k < N_ ? Q_ : P_).data(), n_, n_, e_.data(), we_.data());
+      }
+      double quad = 0.0;
+      for (Eigen::Index i = 0; i < n_; ++i) quad += e_[i] * we_[i];
+      if (k < N_) {
+        run += 0.5 * quad;
+        if (grad)
+          for (Eigen::Index i = 0; i < n_; ++i) G_(k, i) = s_.dt * we_[i];
+      } else {
+        J = s_.dt * run + 0.5 * quad;
+        if (grad)
+          for (Eigen::Index i = 0; i < n_; ++i) G_(k, i) = we_[i];
+      }
+    }
+    if (s_.control_cost) {
+      double uRu = 0.0;
+      for (Eigen::Index k = 0; k < N_; ++k) {
+        small_matvec(Ru_.data(), nu_, nu_, t.U.row(k).data(), g_.data());  // R_u symmetric
+        for (Eigen::Index i = 0; i < nu_; ++i) {
+          uRu += t.U(k, i) * g_[i];
+          if (grad) Gu_(k, i) = s_.dt * g_[i];
+        }
+      }
+      J += 0.5 * s_.dt * uRu;
+    } else if (grad) {
+      Gu_.setZero();
+    }
+    return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
+  }
+
+  // J and p = (dJ/dv) / dt of the trajectory by the costates of the closed-loop step (the
+  // recursion of feedback_costates_vjp); false when J or p is not finite.
+  bool sensitivity(const ClosedLoop& t, double& J, RowMat& p) {
+    J = cost(t, true);
+    if (!std::isfinite(J)) return false;
+    const Eigen::Index nx = nq_ + nv_;
+    double* in = in_.data();
+    const double* out = out_.data();
+    for (Eigen::Index i = 0; i < n_; ++i) rho_[i] = G_(N_, i);
+    in[nx + nv_] = s_.dt;
+    for (Eigen::Index k = N_ - 1; k >= 0; --k) {
+      std::copy_n(t.X.row(k).data(), nx, in);
+      small_matvec(B_.data(), nv_, nu_, t.U.row(k).data(), in + nx);
+      std::copy_n(t.X.row(k + 1).data(), nq_, in + nx + nv_ + 1);
+      std::copy_n(rho_.data(), n_, in + nx + nv_ + 1 + nq_);
+      vjp_(in, out_.data());
+      small_matvec(BT_.data(), nu_, nv_, out + n_, g_.data());
+      for (Eigen::Index i = 0; i < nu_; ++i) {
+        g_[i] = (g_[i] + Gu_(k, i)) * t.S(k, i);
+        p(k, i) = g_[i] / s_.dt;
+      }
+      small_matvec(K_.row(k * nu_).data(), nu_, n_, g_.data(), we_.data(), true);  // K_k^T g_k
+      for (Eigen::Index i = 0; i < n_; ++i) rho_[i] = G_(k, i) + out[i] + we_[i];
+    }
+    return p.allFinite();
+  }
+
+ private:
+  nvc_native::GeneratedEulerStep step_;
+  GeneratedFn vjp_;
+  const StateCostArgs& c_;
+  const FeedbackNvcSettings& s_;
+  const Eigen::Ref<const RowMat>& K_;
+  const Eigen::Ref<const RowMat>& Xbar_;
+  Eigen::Index nq_, nv_, nu_, n_, N_;
+  RowMat Q_, P_, Ru_, B_, BT_;
+  bool q_diagonal_ = false;
+  Eigen::VectorXd dx_, e_, we_, raw_, tau_, g_, in_, out_, rho_;  // rho_: rho_{k+1}, then rho_k
+  RowMat G_, Gu_;
+};
+
+// After the first candidate of a line search failed: the parabola phi(s) = J - pred s + c s^2
+// through J at s = 0 with eq. (12)'s slope -pred (the full step's first-order decrease) and
+// J_s at the failed step s; the first beta >= next with k^beta <= its minimiser (next when
+// phi is not convex or J_s is not finite): the halvings the model says would fail are skipped.
+inline int interpolated_beta(double J, double pred, double s, double J_s, double k, int next) {
+  if (!std::isfinite(J_s) || !(pred > 0.0)) return next;
+  const double c = (J_s - J + pred * s) / (s * s);
+  if (!(c > 0.0)) return next;
+  const double s_star = pred / (2.0 * c);
+  if (!(s_star > 0.0)) return next;
+  const double beta = std::ceil(std::log(s_star) / std::log(k) - 1e-9);
+  return beta > next ? static_cast<int>(std::min(beta, 1e6)) : next;
+}
+
+// Status codes of feedback_nvc_update (UpdateInfo.status in nvc.py).
+enum FeedbackNvcStatus { kOk = 0, kConverged = 1, kNoDecrease = 2, kNonfinite = 3 };
+
+// The whole update: from the plan V, the rollout and p, then up to `iterations` times eq. (8)
+// (nvc_direction) and Algorithm I (u = clip(v + k^beta w), beta = beta0, beta0 + 1, ..., accept
+// when J - J(u) > dJ_min), every J that of the closed-loop rollout from x0. With until_fit, no
+// further iteration once an accepted step achieved at least fit_ratio of its first-order
+// predicted decrease (eq. (12)); with interpolate, the second candidate of a search is the one
+// interpolated_beta() gives instead of beta0 + 1. beta0 = 0 (Algorithm I), or
+// with step_memory NVC's trust-region start from memory = (beta_prev, last_ratio): beta_prev - 1
+// when last_ratio >= grow_ratio, else beta_prev; each accepted step updates the memory with its
+// beta and its actual / first-order predicted decrease (eq. (12)). Writes the accepted plan Vout
+// (N, nu), its closed-loop states X (N+1, nx) and applied controls U (N, nu) (the first
+// rollout's when nothing was accepted). Returns (status, J_default, J, iterations, accepted,
+// backtracks, evaluations, beta_prev, last_ratio, beta0 of the last search); status kNonfinite
+// leaves Vout = V and X, U undefined.
+bp::tuple feedback_nvc_update(const Model& m, std::size_t step_fn, std::size_t vjp_fn, const Eigen::VectorXd& x0,
+                              const Eigen::Ref<const RowMat>& V, const Eigen::Ref<const RowMat>& K,
+                              const Eigen::Ref<const RowMat>& Xbar, const bp::tuple& settings, const bp::tuple& cost,
+                              const bp::tuple& memory, Eigen::Ref<RowMat> Vout, Eigen::Ref<RowMat> X,
+                              Eigen::Ref<RowMat> U) {
+  const FeedbackNvcSettings s(settings);
+  const StateCostArgs c(cost);
+  check(bp::len(memory) == 2, "feedback_nvc_update: memory must be (beta_prev, last_ratio)");
+  int beta_prev = bp::extract<int>(memory[0]);
+  double last_ratio = bp::extract<double>(memory[1]);
+  const Eigen::Index N = V.rows(), nu = V.cols(), nq = m.nq, nv = m.nv, nx = nq + nv;
+  check(c.flat, "feedback_nvc_update: flat models only");
+  check(x0.size() == nx && Xbar.rows() == N + 1 && Xbar.cols() == nx && K.rows() == N * nu && K.cols() == 2 * nv,
+        "feedback_nvc_update: x0 (nx,), Xbar (N+1, nx), K (N*nu, 2nv) with V (N, nu)");
+  check(s.B.rows() == nv && s.B.cols() == nu && s.lo.size() == nu && s.hi.size() == nu && s.R_inv.rows() == nu &&
+            s.R_inv.cols() == nu && (s.Ru.size() == 0 || (s.Ru.rows() == nu && s.Ru.cols() == nu)),
+        "feedback_nvc_update: B (nv, nu), lo, hi (nu,), R_inv and R_u (nu, nu)");
+  check(Vout.rows() == N && Vout.cols() == nu && X.rows() == N + 1 && X.cols() == nx && U.rows() == N &&
+            U.cols() == nu,
+        "feedback_nvc_update: Vout and U (N, nu), X (N+1, nx)");
+  check(s.iterations >= 1 && s.max_backtracks >= 0 && s.k > 0.0 && s.k < 1.0 && beta_prev >= 0,
+        "feedback_nvc_update: settings");
+  check(K.outerStride() == K.cols() && Xbar.outerStride() == Xbar.cols() && V.outerStride() == V.cols(),
+        "feedback_nvc_update: K, Xbar and V must be C-contiguous");
+  FeedbackLoop loop(step_fn, vjp_fn, nq, nv, c, s, K, Xbar);
+  ClosedLoop cur(N, nx, nu), cand(N, nx, nu);
+  cur.X.row(0) = x0.transpose();
+  cand.X.row(0) = x0.transpose();
+  RowMat plan = V, trial(N, nu), p(N, nu), W(N, nu);
+  const RowMat lo = s.lo.transpose().replicate(N, 1), hi = s.hi.transpose().replicate(N, 1);
+  loop.rollout(plan, cur);
+  double J = 0.0;
+  const bool finite = loop.sensitivity(cur, J, p);
+  const double J_default = finite ? J : std::numeric_limits<double>::infinity();
+  Vout = V;
+  if (!finite)
+    return bp::make_tuple(int(kNonfinite), J_default, J_default, 0, false, -1, 0, beta_prev, last_ratio, 0);
+  int status = kOk, iterations = 0, backtracks = -1, evaluations = 0, beta0 = 0;
+  bool accepted = false;
+  for (int it = 0; it < s.iterations; ++it) {
+    const double predicted = nvc_direction(J, p, s.R_inv, s.gamma, plan, s.lo, s.hi, s.dt, W);
+    iterations = it + 1;
+    if (!(predicted > s.converged_tol * std::abs(J))) {
+      status = accepted ? kOk : kConverged;
+      break;
+    }
+    beta0 = !s.step_memory ? 0 : (last_ratio >= s.grow_ratio ? std::max(0, beta_prev - 1) : beta_prev);
+    int beta = beta0;
+    bool found = false;
+    while (beta <= s.max_backtracks) {
+      const double step = std::pow(s.k, beta);  // k**beta as in the Python loop
+      trial = (plan + step * W).cwiseMax(lo).cwiseMin(hi);
+      ++evaluations;
+      loop.rollout(trial, cand);
+      if (std::isfinite(cand.J) && J - cand.J > s.dJ_min) {
+        found = true;
+        break;
+      }
+      const int next = beta + 1;
+      beta = (s.interpolate && beta == beta0) ? interpolated_beta(J, predicted, step, cand.J, s.k, next) : next;
+    }
+    if (!found) {
+      status = accepted ? kOk : kNoDecrease;
+      break;
+    }
+    // the actual against eq. (12)'s first-order decrease of the accepted step
+    const double pred = -s.dt * (p.array() * (trial - plan).array()).sum();
+    const double ratio = pred > 0.0 ? (J - cand.J) / pred : 0.0;
+    if (s.step_memory) {
+      last_ratio = ratio;
+      beta_prev = beta;
+    }
+    plan.swap(trial);
+    std::swap(cur, cand);
+    accepted = true;
+    backtracks = beta;
+    if (it + 1 == s.iterations || (s.until_fit && ratio >= s.fit_ratio)) break;  // the first-order model held
+    if (!loop.sensitivity(cur, J, p)) break;  // no finite direction: keep this plan
+  }
+  J = cur.J;
+  Vout = plan;
+  X = cur.X;
+  U = cur.U;
+  return bp::make_tuple(status, J_default, J, iterations, accepted, backtracks, evaluations, beta_prev, last_ratio,
+                        beta0);
+}
+
 BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
   eigenpy::enableEigenPy();
   eigenpy::enableEigenPySpecific<RowMat>();
@@ -460,6 +765,9 @@ BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
   bp::def("sweep_generated", &sweep_generated,
           (bp::arg("step"), bp::arg("jac"), bp::arg("tau"), bp::arg("B"), bp::arg("dt"), bp::arg("start"), bp::arg("X"),
            bp::arg("Fx"), bp::arg("Fu")));
+  bp::def("feedback_nvc_update", &feedback_nvc_update,
+          (bp::arg("model"), bp::arg("step"), bp::arg("vjp"), bp::arg("x0"), bp::arg("V"), bp::arg("K"), bp::arg("Xbar"),
+           bp::arg("settings"), bp::arg("cost"), bp::arg("memory"), bp::arg("Vout"), bp::arg("X"), bp::arg("U")));
   bp::def("adjoint_update_vjp", &adjoint_update_vjp,
           (bp::arg("model"), bp::arg("X"), bp::arg("dyn"), bp::arg("cost"), bp::arg("dt"), bp::arg("G"), bp::arg("rho"),
            bp::arg("p"), bp::arg("R_inv"), bp::arg("gamma"), bp::arg("U"), bp::arg("lo"), bp::arg("hi"), bp::arg("W")));

@@ -58,6 +58,10 @@ class ReachCost(QuadraticCost):
         """``None``: the compiled state cost knows neither the reference nor the wall."""
         return None
 
+    def native_cost_args(self) -> None:
+        """``None``: no compiled pass knows the reference or the wall."""
+        return None
+
     def _wall(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per row the wall's cost (K,) and its gradient on the bounded joints (K, nb)."""
         if self._iq.size == 0:
