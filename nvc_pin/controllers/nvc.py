@@ -37,6 +37,28 @@ ITERATE = ("always", "until_fit")
 FIRST_STEPS = ("full", "interpolate")
 
 
+def check_iteration_options(iterate: str, first_step: str, fit_ratio: float, rollout: str) -> tuple[str, str, float]:
+    """``(iterate, first_step, fit_ratio)`` checked (see :class:`NVC`); the non-default ones need
+    ``rollout="feedback"``.
+
+    Raises:
+        InvalidParameter: an unknown option, ``fit_ratio`` outside (0, 1], or a feedback-only
+            option with the open rollout.
+    """
+    if iterate not in ITERATE:
+        raise InvalidParameter("iterate", iterate, f"one of {list(ITERATE)}")
+    if first_step not in FIRST_STEPS:
+        raise InvalidParameter("first_step", first_step, f"one of {list(FIRST_STEPS)}")
+    for name, value, default in (("iterate", iterate, "always"), ("first_step", first_step, "full")):
+        if value != default and rollout != "feedback":
+            raise InvalidParameter(name, value, f"{default!r} with rollout={rollout!r} (the others need "
+                                   "rollout='feedback')")
+    ratio = positive_float(fit_ratio, "fit_ratio")
+    if ratio > 1.0:
+        raise InvalidParameter("fit_ratio", fit_ratio, "a number in (0, 1]")
+    return iterate, first_step, ratio
+
+
 def interpolated_beta(J: float, predicted: float, step: float, J_step: float, k: float, following: int) -> int:
     """The next ``beta`` of a line search whose first candidate, at ``step = k^beta0``, failed.
 
@@ -164,18 +186,7 @@ class NVC(RecedingHorizonController):
         self.dJ_min = positive_float(dJ_min, "dJ_min", allow_zero=True)
         self.qp_solver = qp_solver
         self.converged_tol = positive_float(converged_tol, "converged_tol", allow_zero=True)
-        if iterate not in ITERATE:
-            raise InvalidParameter("iterate", iterate, f"one of {list(ITERATE)}")
-        if first_step not in FIRST_STEPS:
-            raise InvalidParameter("first_step", first_step, f"one of {list(FIRST_STEPS)}")
-        for name, value, default in (("iterate", iterate, "always"), ("first_step", first_step, "full")):
-            if value != default and rollout != "feedback":
-                raise InvalidParameter(name, value, f"{default!r} with rollout={rollout!r} (the others need "
-                                       "rollout='feedback')")
-        self.iterate, self.first_step = iterate, first_step
-        self.fit_ratio = positive_float(fit_ratio, "fit_ratio")
-        if self.fit_ratio > 1.0:
-            raise InvalidParameter("fit_ratio", fit_ratio, "a number in (0, 1]")
+        self.iterate, self.first_step, self.fit_ratio = check_iteration_options(iterate, first_step, fit_ratio, rollout)
         self.step_memory = bool(step_memory)
         self.grow_ratio = positive_float(grow_ratio, "grow_ratio", allow_zero=True)
         self._beta_prev = 0
