@@ -132,7 +132,7 @@ class ControlProblem:
         self._costates = CostateRecursion(
             self.N, robot.ndx, getattr(self.discretization, "_native", None)
         )
-        self._G = None  # cost gradient buffer of _adjoint_update
+        self._G = None  # cost gradient buffer of evaluate_nvc_update
 
     # ----------------------------------------------------------- validation
     def check_x0(self, x0: npt.ArrayLike) -> np.ndarray:
@@ -150,7 +150,7 @@ class ControlProblem:
 
     def cost(self, x0: npt.ArrayLike, U: npt.ArrayLike) -> float:
         """``J(x0, U)``; ``inf`` when the rollout is not finite."""
-        return self._cost(self.check_x0(x0), self.check_controls(U))
+        return self.evaluate_cost(self.check_x0(x0), self.check_controls(U))
 
     def value_and_gradient(self, x0: npt.ArrayLike, U: npt.ArrayLike) -> tuple[float, np.ndarray]:
         """``(J, dJ/dU)`` with the gradient (N, nu) from the discrete adjoint."""
@@ -159,7 +159,7 @@ class ControlProblem:
 
     def adjoint(self, x0: npt.ArrayLike, U: npt.ArrayLike) -> AdjointSolution:
         """One forward sweep with derivatives and the backward costate recursion."""
-        return self._adjoint(self.check_x0(x0), self.check_controls(U))
+        return self.evaluate_adjoint(self.check_x0(x0), self.check_controls(U))
 
     def mode_insertion_gradient(self, x0: npt.ArrayLike, V: npt.ArrayLike, U_ins: npt.ArrayLike) -> np.ndarray:
         """Eq. (5) along the trajectory of the default ``V``: ``dJ/dlambda`` at each step (N,)
@@ -167,15 +167,17 @@ class ControlProblem:
         V = self.check_controls(V, "V")
         U_ins = np.broadcast_to(np.asarray(U_ins, dtype=float), V.shape)
         U_ins = self.check_controls(U_ins, "U_ins")
-        sol = self._adjoint(self.check_x0(x0), V)
+        sol = self.evaluate_adjoint(self.check_x0(x0), V)
         mig = np.einsum("ki,ki->k", sol.p, U_ins - V)
         c = self.cost_model
         if getattr(c, "R_u", None) is not None:
             mig += c.running(sol.X[:-1], U_ins) - c.running(sol.X[:-1], V)
         return mig
 
-    # ------------------------------------------------------ internal (hot)
-    def _total_or_inf(self, X: np.ndarray, U: np.ndarray) -> float:
+    # ------------------------------------------------ the controllers' hot path
+    # No input checks (the public cost / adjoint above check theirs): x0 (nx,) and U (N, nu)
+    # float arrays that the caller already validated.
+    def trajectory_cost(self, X: np.ndarray, U: np.ndarray) -> float:
         """``J`` of a trajectory, ``inf`` when ``X`` or ``J`` is not finite."""
         checks = getattr(self.cost_model, "checks_finite_states", None)  # QuadraticCost's compiled cost does
         if not (checks is not None and checks(X)) and not np.isfinite(X).all():
@@ -183,23 +185,24 @@ class ControlProblem:
         J = self.cost_model.total(X, U, self.dt)
         return J if np.isfinite(J) else float("inf")
 
-    def _cost(self, x0: np.ndarray, U: np.ndarray) -> float:
-        return self._total_or_inf(self.discretization.rollout(x0, U), U)
+    def evaluate_cost(self, x0: np.ndarray, U: np.ndarray) -> float:
+        """``J`` of the rollout of ``U`` from ``x0`` (``inf`` when not finite)."""
+        return self.trajectory_cost(self.discretization.rollout(x0, U), U)
 
-    def _cost_via_sweep(self, x0: np.ndarray, U: np.ndarray) -> float:
-        """``J`` from a derivative sweep: dearer than :meth:`_cost`, but when ``U`` becomes
+    def evaluate_cost_by_sweep(self, x0: np.ndarray, U: np.ndarray) -> float:
+        """``J`` from a derivative sweep: dearer than :meth:`evaluate_cost`, but when ``U`` becomes
         the plan, the next control step's sweep reuses it (the shift memo)."""
-        return self._total_or_inf(self.discretization.rollout_jacobians(x0, U)[0], U)
+        return self.trajectory_cost(self.discretization.rollout_jacobians(x0, U)[0], U)
 
-    def _adjoint_update(self, x0: np.ndarray, U: np.ndarray, R_inv: np.ndarray, gamma: float, lo: np.ndarray,
-                        hi: np.ndarray):
+    def evaluate_nvc_update(self, x0: np.ndarray, U: np.ndarray, R_inv: np.ndarray, gamma: float, lo: np.ndarray,
+                            hi: np.ndarray):
         """NVC's update in one compiled pass after the derivative sweep: the cost, the costates,
         ``p`` and eq. (8)'s ``w`` with ``alpha_d = -gamma J``, and the first-order decrease of
-        the clipped full step (eq. (12)); the arithmetic of :meth:`_adjoint` and
+        the clipped full step (eq. (12)); the arithmetic of :meth:`evaluate_adjoint` and
         :meth:`NVC.direction <nvc_pin.controllers.nvc.NVC.direction>`. Returns
         ``(J, p, w, predicted)`` (``p`` and ``w`` fresh (N, nu) arrays; ``J = inf`` when
         anything is not finite), or ``None`` when the compiled pieces are not all there (no
-        compiled module, a control cost ``R_u``, another cost model); then use :meth:`_adjoint`."""
+        compiled module, a control cost ``R_u``, another cost model); then use :meth:`evaluate_adjoint`."""
         native = self._costates.native
         args = getattr(self.cost_model, "native_state_cost_args", lambda: None)()
         if native is None or args is None:
@@ -224,13 +227,13 @@ class ControlProblem:
 
     @property
     def adjoint_by_vjp(self) -> bool:
-        """Whether :meth:`_adjoint_update` computes the costates by the generated step's
+        """Whether :meth:`evaluate_nvc_update` computes the costates by the generated step's
         vector-Jacobian products (no ``F_x``, no derivative sweep; :mod:`nvc_pin.generated`)
         rather than from the derivative sweep's Jacobians."""
         return (getattr(self.discretization, "_generated", None) is not None and self._costates.native is not None
                 and getattr(self.cost_model, "native_state_cost_args", lambda: None)() is not None)
 
-    def _adjoint(self, x0: np.ndarray, U: np.ndarray) -> AdjointSolution:
+    def evaluate_adjoint(self, x0: np.ndarray, U: np.ndarray) -> AdjointSolution:
         X, Fx, Fu = self.discretization.rollout_jacobians(x0, U)
         J, Gx, Gu = self.cost_model.total_and_gradients(X, U, self.dt)
         native = self._costates.native

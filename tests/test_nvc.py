@@ -35,7 +35,7 @@ def test_eq8_matches_explicit_inverse(name):
     problem, x0, V, rng, lim = make(name, 0)
     R = np.diag(rng.uniform(0.1, 1.0, problem.robot.nu))
     ctl = NVC(problem, R=R, gamma=0.2)
-    sol = problem._adjoint(x0, V)
+    sol = problem.evaluate_adjoint(x0, V)
     w = ctl.direction(sol, V)
     a = -0.2 * sol.J
     for k in range(problem.N):
@@ -51,7 +51,7 @@ def test_any_positive_diagonal_scaling_is_descent(name, seed):
     """Proposition 2: w_s = Gamma(t) w keeps dJ < 0, to first order and for a small step."""
     problem, x0, V, rng, _ = make(name, seed)
     ctl = NVC(problem, R=0.3, gamma=0.1)
-    sol = problem._adjoint(x0, V)
+    sol = problem.evaluate_adjoint(x0, V)
     w = ctl.direction(sol, V)
     Gamma = rng.uniform(0.01, 10.0, size=w.shape)
     ws = Gamma * w
@@ -69,7 +69,7 @@ def test_each_saturation_keeps_limits_and_small_steps_reduce_cost(mode, name):
     problem, x0, V, rng, lim = make(name, 3)
     lo, hi = -lim * np.ones(problem.robot.nu), lim * np.ones(problem.robot.nu)
     ctl = NVC(problem, R=0.3, gamma=0.5)
-    sol = problem._adjoint(x0, V)
+    sol = problem.evaluate_adjoint(x0, V)
     w = ctl.direction(sol, V) * 1e3  # large enough that the limits bind
     sat = SATURATIONS[mode]
     U = sat(V, w, 1.0, lo, hi)
@@ -88,7 +88,7 @@ def test_variant15_with_eq16_equals_steepest_descent(name):
     """Propositions 3 and 4: with R = I and alpha_d from (16), (15) equals (14) w = -R v - p."""
     problem, x0, V, rng, _ = make(name, 4)
     ctl = NVC(problem, R=1.0, gamma=0.1, variant="control", alpha="eq16")
-    sol = problem._adjoint(x0, V)
+    sol = problem.evaluate_adjoint(x0, V)
     w = ctl.direction(sol, V)
     steepest = -V - sol.p
     # equal to rounding: (15) forms alpha_d p with |alpha_d| ~ |p|^2, so its rounding
@@ -104,7 +104,7 @@ def test_box_qp_equals_clipping_for_one_input():
     clipped unconstrained minimiser, i.e. eq. (8) clipped."""
     problem, x0, V, rng, lim = make("cartpole", 5, u_lim=3.0)
     ctl = NVC(problem, R=0.2, gamma=0.5)
-    sol = problem._adjoint(x0, V)
+    sol = problem.evaluate_adjoint(x0, V)
     w = ctl.direction(sol, V)
     lo, hi = np.array([-lim]), np.array([lim])
     qp = BoxQP(problem.N, 1, ctl.R)
@@ -141,7 +141,7 @@ def _box_qp_2d_by_enumeration(p, alpha, R, lo, hi):
 def test_box_qp_is_exact_and_descends_with_two_inputs():
     problem, x0, V, rng, lim = make("double_pendulum", 6, u_lim=1.0)
     ctl = NVC(problem, R=[0.2, 0.5], gamma=0.5)
-    sol = problem._adjoint(x0, V)
+    sol = problem.evaluate_adjoint(x0, V)
     alpha = np.full(problem.N, -0.5 * sol.J)
     lo, hi = -0.2 * np.ones(2), 0.2 * np.ones(2)
     Vs = np.clip(V, lo, hi)
@@ -274,18 +274,18 @@ def test_qp_saturation_closed_loop_inverts_the_cartpole():
 @pytest.mark.parametrize("name", ["cartpole", "double_pendulum", "ur5", "solo12"])
 @pytest.mark.parametrize("seed", [0, 1])
 def test_compiled_update_equals_the_python_one(name, seed):
-    """``ControlProblem._adjoint_update`` (one compiled pass: cost, costates, eq. (8), eq. (12))
-    against ``_adjoint`` + ``NVC.direction`` + the clipped predicted decrease."""
+    """``ControlProblem.evaluate_nvc_update`` (one compiled pass: cost, costates, eq. (8), eq. (12))
+    against ``evaluate_adjoint`` + ``NVC.direction`` + the clipped predicted decrease."""
     problem, x0, V, rng, lim = make(name, seed, dt=0.002 if name == "solo12" else 0.01)
     nu = problem.robot.nu
     R = np.diag(rng.uniform(0.1, 1.0, nu)) if nu > 1 else 0.3
     lo, hi = -lim * np.ones(nu), lim * np.ones(nu)
     ctl = NVC(problem, R=R, gamma=0.2, u_min=lo, u_max=hi)
     require_native("euler_sweeps")
-    fast = problem._adjoint_update(x0, V, ctl.R_inv, 0.2, lo, hi)
+    fast = problem.evaluate_nvc_update(x0, V, ctl.R_inv, 0.2, lo, hi)
     assert fast is not None  # the compiled update ran
     J, p, w, predicted = fast
-    sol = problem._adjoint(x0, V)
+    sol = problem.evaluate_adjoint(x0, V)
     w_ref = ctl.direction(sol, V)
     pred_ref = -problem.dt * float(np.einsum("ki,ki->", sol.p, np.clip(V + w_ref, lo, hi) - V))
     assert np.isfinite(sol.J)
@@ -300,17 +300,17 @@ def test_compiled_update_equals_the_python_one(name, seed):
 
 
 def _count_compiled_updates(monkeypatch, problem) -> list:
-    """A one-element list counting the calls of ``problem._adjoint_update`` that ran the
+    """A one-element list counting the calls of ``problem.evaluate_nvc_update`` that ran the
     compiled update (those that did not return ``None``)."""
     count = [0]
-    original = problem._adjoint_update
+    original = problem.evaluate_nvc_update
 
     def counting(*args, **kwargs):
         out = original(*args, **kwargs)
         count[0] += out is not None
         return out
 
-    monkeypatch.setattr(problem, "_adjoint_update", counting)
+    monkeypatch.setattr(problem, "evaluate_nvc_update", counting)
     return count
 
 
@@ -340,7 +340,7 @@ def test_compiled_update_reports_a_diverging_rollout():
     x0[-1] = 1e300  # the rollout overflows
     ctl = NVC(problem, R=0.3, gamma=0.2)
     require_native("euler_sweeps")
-    fast = problem._adjoint_update(x0, V, ctl.R_inv, 0.2, ctl.u_min, ctl.u_max)
+    fast = problem.evaluate_nvc_update(x0, V, ctl.R_inv, 0.2, ctl.u_min, ctl.u_max)
     assert fast is not None  # the compiled update ran
     assert fast[0] == float("inf")
     U, info = ctl.improve(x0, V)
@@ -363,7 +363,7 @@ def test_a_cost_with_only_total_and_gradients_still_runs():
             return inner.total_and_gradients(X, U, dt)
 
     plain = ControlProblem(problem.robot, PlainCost(), problem.horizon, problem.dt)
-    assert plain._adjoint_update(x0, V, np.eye(problem.robot.nu), 0.2, -lim, lim) is None
+    assert plain.evaluate_nvc_update(x0, V, np.eye(problem.robot.nu), 0.2, -lim, lim) is None
     ctl_plain, ctl = NVC(plain, R=0.3, gamma=0.2), NVC(problem, R=0.3, gamma=0.2)
     U1, info1 = ctl_plain.improve(x0, V.copy())
     U2, info2 = ctl.improve(x0, V.copy())
@@ -371,4 +371,4 @@ def test_a_cost_with_only_total_and_gradients_still_runs():
     assert info1.J == pytest.approx(info2.J, rel=1e-12) and np.allclose(U1, U2, rtol=0, atol=1e-9)
     x_bad = x0.copy()
     x_bad[-1] = 1e300
-    assert plain._cost(x_bad, V) == float("inf")
+    assert plain.evaluate_cost(x_bad, V) == float("inf")

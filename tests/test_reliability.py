@@ -133,7 +133,7 @@ def _default_first(ctl, U_init, call_index):
 def test_nonfinite_gradient_falls_back_to_default_control(cartpole, monkeypatch, what):
     U_init = np.linspace(-3.0, 3.0, cartpole.N)[:, None]
     ctl = _nvc(cartpole, u_min=-20.0, u_max=20.0, U_init=U_init)
-    real = cartpole._adjoint
+    real = cartpole.evaluate_adjoint
 
     def broken(x0, U):
         sol = real(x0, U)
@@ -141,7 +141,7 @@ def test_nonfinite_gradient_falls_back_to_default_control(cartpole, monkeypatch,
         p = np.full_like(sol.p, np.nan) if what in ("p", "both") else sol.p
         return AdjointSolution(J=J, X=sol.X, rho=sol.rho, gradient=p * cartpole.dt, p=p)
 
-    real_fast = cartpole._adjoint_update
+    real_fast = cartpole.evaluate_nvc_update
 
     def broken_fast(x0, U, *args):  # the compiled update of the same numbers
         out = real_fast(x0, U, *args)
@@ -152,8 +152,8 @@ def test_nonfinite_gradient_falls_back_to_default_control(cartpole, monkeypatch,
         p = np.full_like(p, np.nan) if what in ("p", "both") else p
         return J, p, w, predicted
 
-    monkeypatch.setattr(cartpole, "_adjoint", broken)
-    monkeypatch.setattr(cartpole, "_adjoint_update", broken_fast)
+    monkeypatch.setattr(cartpole, "evaluate_adjoint", broken)
+    monkeypatch.setattr(cartpole, "evaluate_nvc_update", broken_fast)
     x = cartpole.robot.state({"hinge": 2.0})
     for i in range(3):
         u = ctl(i * ctl.dt, x)
@@ -166,9 +166,9 @@ def test_nonfinite_line_search_cost_is_never_accepted(cartpole, monkeypatch):
     """A candidate whose rollout is not finite (here: every candidate) is rejected: the default is kept."""
     U_init = np.full((cartpole.N, 1), 1.5)
     ctl = _nvc(cartpole, u_min=-20.0, u_max=20.0, U_init=U_init)
-    monkeypatch.setattr(cartpole, "_cost", lambda x0, U: float("nan"))
-    if hasattr(cartpole, "_cost_via_sweep"):
-        monkeypatch.setattr(cartpole, "_cost_via_sweep", lambda x0, U: float("nan"))
+    monkeypatch.setattr(cartpole, "evaluate_cost", lambda x0, U: float("nan"))
+    if hasattr(cartpole, "evaluate_cost_by_sweep"):
+        monkeypatch.setattr(cartpole, "evaluate_cost_by_sweep", lambda x0, U: float("nan"))
     u = ctl(0.0, cartpole.robot.state({"hinge": 2.0}))
     assert ctl.last_info.status == "no_decrease"
     assert not ctl.last_info.accepted

@@ -126,7 +126,7 @@ class RecedingHorizonController:
         for beta in range(beta0, max_backtracks + 1):
             U = candidate(k**beta)
             self.evaluations += 1
-            J_u = self.problem._cost_via_sweep(x0, U) if (speculate and beta == beta0) else self.problem._cost(x0, U)
+            J_u = self.problem.evaluate_cost_by_sweep(x0, U) if (speculate and beta == beta0) else self.problem.evaluate_cost(x0, U)
             if np.isfinite(J_u) and J_v - J_u > dJ_min:
                 return U, J_u, beta
         return V, J_v, -1

@@ -77,7 +77,7 @@ class GradientDescent(RecedingHorizonController):
         U = V
         lo, hi = self.u_min, self.u_max
         for it in range(self.iterations):
-            sol = self.problem._adjoint(x0, U)
+            sol = self.problem.evaluate_adjoint(x0, U)
             if it == 0:
                 info.J_default = sol.J
             info.iterations = it + 1

@@ -406,7 +406,7 @@ class ILQR(RecedingHorizonController):
                                           c(goal, dtype=float), Q, R, J_stop, gen.step if gen is not None else 0)
             if status != 0:  # 1: not finite, 2: stopped, the running cost exceeded J_reject
                 return Un, float("inf")
-            return Un, float(p._total_or_inf(Xn, Un))
+            return Un, float(p.trajectory_cost(Xn, Un))
         step = p.discretization.step
         model, nq = self.problem.robot.model, self.problem.robot.nq
         flat = self._manifold.is_flat and nq == self.problem.robot.nv

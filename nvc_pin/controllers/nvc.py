@@ -289,11 +289,11 @@ class NVC(RecedingHorizonController):
         lo, hi = self.u_min, self.u_max
         for it in range(self.iterations):
             # the paper's setting (eq. (8), alpha_d = -gamma J, clipping) in one compiled pass
-            fast = self._fast and self.problem._adjoint_update(x0, U, self.R_inv, self.gamma, lo, hi)
+            fast = self._fast and self.problem.evaluate_nvc_update(x0, U, self.R_inv, self.gamma, lo, hi)
             if fast:
                 J, p, w, predicted = fast
             else:
-                sol = self.problem._adjoint(x0, U)
+                sol = self.problem.evaluate_adjoint(x0, U)
                 J, p = sol.J, sol.p
             if it == 0:
                 info.J_default = J

@@ -104,7 +104,7 @@ class SAC(RecedingHorizonController):
         """One SAC cycle (Fig. 1) from the default ``V``."""
         info = UpdateInfo()
         V = self.default_control(V)
-        sol = self.problem._adjoint(x0, V)
+        sol = self.problem.evaluate_adjoint(x0, V)
         info.J_default = info.J = sol.J
         info.iterations = 1
         if not (np.isfinite(sol.J) and np.all(np.isfinite(sol.p))):
@@ -124,7 +124,7 @@ class SAC(RecedingHorizonController):
             b = min(N, a + steps)
             U = V.copy()
             U[a:b] = U2[ka]
-            J_u = self.problem._cost(x0, U)
+            J_u = self.problem.evaluate_cost(x0, U)
             if np.isfinite(J_u) and J_u < sol.J:
                 info.accepted, info.backtracks, info.J = True, beta, J_u
                 info.extra["lambda"] = (b - a) * self.dt
