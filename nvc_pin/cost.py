@@ -57,7 +57,7 @@ class QuadraticCost:
 
         self._native = native.load()
         m = self.manifold
-        self._idx = tuple(np.ascontiguousarray(a, dtype=np.int32) for a in (m._lin_q, m._lin_v, m._so2_q, m._so2_v))
+        self._idx = tuple(np.ascontiguousarray(a, dtype=np.int32) for a in m.index_lists)
         self._no_grad = np.zeros((0, ndx))
 
     def _state_cost(self, X: np.ndarray, dt: float, G: np.ndarray | None) -> float:

@@ -197,6 +197,12 @@ class SemiImplicitEuler(Discretization):
         return self._native is not None
 
     @property
+    def generated(self):
+        """The model's generated step (:class:`~nvc_pin.generated.GeneratedStep`: addresses of its
+        compiled step, Jacobian and vector-Jacobian product) or ``None``."""
+        return self._generated
+
+    @property
     def uses_generated(self) -> bool:
         """Whether the model's generated step (:mod:`nvc_pin.generated`) is in use: then the
         steps, rollouts and sweeps call it, and NVC's adjoint uses its vector-Jacobian product."""

@@ -34,6 +34,12 @@ class StateManifold:
         self._lin_q, self._lin_v = np.array(lin_q, int), np.array(lin_v, int)
         self._so2_q, self._so2_v = np.array(so2_q, int), np.array(so2_v, int)
 
+    @property
+    def index_lists(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(lin_q, lin_v, so2_q, so2_v)``: the ``q`` and ``v`` indices of the plain coordinates and
+        of the continuous joints' (cos, sin) pairs (flat models; what the compiled costs take)."""
+        return self._lin_q, self._lin_v, self._so2_q, self._so2_v
+
     def difference(self, x0: np.ndarray, x1: np.ndarray) -> np.ndarray:
         """Tangent vector ``x1 (-) x0`` of size ``2 nv``."""
         nq = self.nq

@@ -61,7 +61,8 @@ class CostateRecursion:
         self.N, self.n = N, ndx
         self.native = native  # the compiled recursion (nvc_pin.native), when available
         self.banded = native is None and ndx <= self.BANDED_MAX_NDX
-        self._rho = np.zeros((N + 1, ndx))
+        #: the costates' buffer (N+1, ndx): every solve writes it (compiled passes too)
+        self.rho = np.zeros((N + 1, ndx))
         if self.banded:
             n = ndx
             self.upper = 2 * n - 1
@@ -75,14 +76,14 @@ class CostateRecursion:
     def solve(self, Fx: np.ndarray, G: np.ndarray) -> np.ndarray:
         """Costates (N+1, ndx), an internal buffer."""
         if self.native is not None:
-            self.native.costates(Fx.reshape(self.N * self.n, self.n), np.ascontiguousarray(G), self._rho)
-            return self._rho
+            self.native.costates(Fx.reshape(self.N * self.n, self.n), np.ascontiguousarray(G), self.rho)
+            return self.rho
         if self.banded:
             self._ab[self._band, self._cols] = -Fx.transpose(0, 2, 1)
             sol = solve_banded((0, self.upper), self._ab, G.reshape(-1), check_finite=False)
-            self._rho[:] = sol.reshape(self.N + 1, self.n)
-            return self._rho
-        rho = self._rho
+            self.rho[:] = sol.reshape(self.N + 1, self.n)
+            return self.rho
+        rho = self.rho
         rho[-1] = G[-1]
         for k in range(self.N - 1, -1, -1):
             rho[k] = Fx[k].T @ rho[k + 1] + G[k]
@@ -215,14 +216,14 @@ class ControlProblem:
         if getattr(disc, "_generated", None) is not None:  # adjoint_by_vjp (native and args checked above)
             # no Jacobians: a rollout, then one generated vector-Jacobian product per step
             X = disc.rollout(x0, U)
-            dyn = (disc._generated.vjp, disc.buffers(self.N).tau, disc.B)  # tau: the rollout's B u
+            dyn = (disc.generated.vjp, disc.buffers(self.N).tau, disc.B)  # tau: the rollout's B u
             J, predicted = native.adjoint_update_vjp(self.robot.model, X, dyn, args, self.dt, self._G,
-                                                     self._costates._rho, p, R_inv, gamma, U, lo, hi, w)
+                                                     self._costates.rho, p, R_inv, gamma, U, lo, hi, w)
             return float(J), p, w, float(predicted)
         X, Fx, Fu = disc.rollout_jacobians(x0, U)
         n = Fx.shape[1]
         J, predicted = native.adjoint_update(self.robot.model, X, Fx.reshape(-1, n), Fu.reshape(-1, nu), args, self.dt,
-                                             self._G, self._costates._rho, p, R_inv, gamma, U, lo, hi, w)
+                                             self._G, self._costates.rho, p, R_inv, gamma, U, lo, hi, w)
         return float(J), p, w, float(predicted)
 
     @property
@@ -239,7 +240,7 @@ class ControlProblem:
         native = self._costates.native
         if native is not None:  # costates and F_u^T rho in one compiled pass
             n, nu = Fx.shape[1], Fu.shape[2]
-            rho, grad = self._costates._rho, np.empty((self.N, nu))
+            rho, grad = self._costates.rho, np.empty((self.N, nu))
             native.costates_gradient(Fx.reshape(-1, n), Fu.reshape(-1, nu), np.ascontiguousarray(Gx), rho, grad)
         else:
             rho = self._costates.solve(Fx, Gx)

@@ -219,7 +219,7 @@ def test_compiled_update_equals_the_python_loop(changes):
 def test_interpolated_beta_skips_the_halvings_the_parabola_rules_out():
     """phi(s) = J - pred s + c s^2 through the failed full step: the next beta is the first whose
     k^beta is at most the minimiser; no skip without a convex model or a finite cost."""
-    from nvc_pin.controllers.nvc import interpolated_beta
+    from nvc_pin.controllers.line_search import interpolated_beta
 
     J, pred = 10.0, 4.0
     # J(1) = 30: c = 30 - 10 + 4 = 24, s* = 4 / 48 = 1/12: 0.5^4 = 0.0625 <= 1/12 < 0.5^3
