@@ -41,7 +41,7 @@ SCENARIOS = {
 #: row name -> changes to the robust default (``"paper"``: CartPoleParams.paper())
 ROWS = {
     "robust default": {},
-    "open-loop rollout": {"rollout": "open"},
+    "open-loop rollout": {"rollout": "open", "iterate": "always", "first_step": "full"},
     "gains every step": {"gain_every": 1},
     "2 iterations per step": {"iterations": 2},
     "1 iteration per step": {"iterations": 1},

@@ -166,12 +166,28 @@ def _seconds(x) -> str:
 
 
 # ------------------------------------------------------------------ one table per kind
+def _limit_value(smallest) -> float | None:
+    """Fig. 3's smallest inverting limit [N]: a number (older files) or ``{"u_max": ..., ...}``."""
+    return smallest.get("u_max") if isinstance(smallest, dict) else smallest
+
+
+def _iteration_setting(p: dict) -> str:
+    """``", up to N iterations until the model fits, interpolated first step"``-like text for the
+    NVC iteration options a cart-pole JSON records ('' for files from before they existed)."""
+    if "iterate" not in p:
+        return ""
+    how = "until the first-order model fits" if p["iterate"] == "until_fit" else "always"
+    step = ", interpolated second candidate" if p.get("first_step") == "interpolate" else ""
+    return f", {p.get('iterations')} iterations ({how}){step}"
+
+
 def _cartpole_run(d: dict) -> str:
     p = d.get("params", {})
     ms = d.get("compute_ms_per_step", {})
     setting = "Table II (`--paper`)" if d.get("paper_setting") else "robust (default)"
     rows = [
-        ["setting", f"{setting}: T = {p.get('horizon')} s, gamma = {p.get('gamma')}, rollout {p.get('rollout', '-')}"],
+        ["setting", f"{setting}: T = {p.get('horizon')} s, gamma = {p.get('gamma')}, rollout {p.get('rollout', '-')}"
+                    + _iteration_setting(p)],
         ["plant", _plant(d)],
         ["limit, start", f"|u| <= {p.get('u_max')} N, theta0 = {_num(p.get('theta0'), '.3f')} rad, "
                          f"{_num(d.get('duration'), 'g')} s"],
@@ -212,7 +228,7 @@ def _fig3(d: dict) -> str:
             limit = r.get("u_max", r.get("limit"))
             rows.append([f"nvc at {limit} N ({_num(s.get('limit_duration'), 'g')} s)",
                          "inverted" if r.get("success") else "not inverted", _seconds(r.get("converged_at"))])
-    smallest = s.get("smallest_limit")
+    smallest = _limit_value(s.get("smallest_limit"))
     rows.append(["smallest limit that inverts", "none of those tried" if smallest is None else f"{smallest:g} N", ""])
     paper = s.get("paper", {})
     tail = ("\n\nPaper: " + "; ".join(f"{k}: {v}" for k, v in paper.items())) if paper else ""
@@ -365,7 +381,8 @@ def _summary_row(r: Result) -> str | None:
         nvc, sac = s.get("nvc", {}), s.get("sac", {})
         return (f"{_plant(d)}: at {s.get('u_max')} N NVC {'inverts' if nvc.get('success') else 'does not invert'}, "
                 f"SAC {'inverts' if sac.get('success') else 'does not'}; smallest limit that inverts: "
-                + ("none of those tried" if s.get("smallest_limit") is None else f"{s['smallest_limit']:g} N"))
+                + ("none of those tried" if _limit_value(s.get("smallest_limit")) is None
+                   else f"{_limit_value(s['smallest_limit']):g} N"))
     if r.kind == "fig4a":
         return f"{_plant(d)}: " + "; ".join(
             f"{n} {'inverted at ' + _seconds(s.get('converged_at')) if s.get('success') else 'not inverted'}"
