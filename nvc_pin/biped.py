@@ -74,10 +74,12 @@ def make_robot(urdf: str | os.PathLike | None = None, u_max: float = 30.0) -> Ro
     return robot
 
 
-def make_system(robot: Robot, min_lead: float = 0.05) -> LeggedHybridSystem:
-    """Stance contact at ``toe1``, touchdown of ``toe2`` on ``z = 0``, legs swapped at impact."""
+def make_system(robot: Robot, min_lead: float = 0.05, backward: bool = False) -> LeggedHybridSystem:
+    """Stance contact at ``toe1``, touchdown of ``toe2`` on ``z = 0``, legs swapped at impact;
+    ``backward``: a backward step counts as a touchdown too (:class:`~nvc_pin.hybrid.guard.FootGuard`)."""
     return LeggedHybridSystem(
-        robot.model, robot.actuation, STANCE_FRAME, SWING_FRAME, [LEG_JOINTS], ground_height=0.0, min_lead=min_lead
+        robot.model, robot.actuation, STANCE_FRAME, SWING_FRAME, [LEG_JOINTS], ground_height=0.0, min_lead=min_lead,
+        backward=backward,
     )
 
 
@@ -88,11 +90,13 @@ def make_discretization(
     substeps: int = 1,
     min_lead: float = 0.05,
     native: bool = True,
+    backward: bool = False,
 ) -> HybridDiscretization:
     """The hybrid step map: ``"euler"`` for the controller's model, ``"rk4"`` for a plant;
-    ``native`` uses the compiled loops when they build (same numbers to rounding)."""
+    ``native`` uses the compiled loops when they build (same numbers to rounding);
+    ``backward``: backward steps count as touchdowns (:func:`make_system`)."""
     return HybridDiscretization(
-        robot, dt, make_system(robot, min_lead), scheme=scheme, substeps=substeps, native=native
+        robot, dt, make_system(robot, min_lead, backward), scheme=scheme, substeps=substeps, native=native
     )
 
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import biped
-from .biped_startup import DEFAULT_KICKS, FALL_HIP_HEIGHT, FALL_TORSO_ANGLE, StartupChoice, choose_kick, fall_reason
+from .biped_startup import BACKWARD_KICKS, DEFAULT_KICKS, FALL_HIP_HEIGHT, FALL_TORSO_ANGLE, StartupChoice, choose_kick, fall_reason
 from .controllers.nvc import NVC
 from .exceptions import InvalidParameter
 from .plants.mujoco_biped import FootContact
@@ -70,9 +70,17 @@ class BipedParams:
         startup: ``"none"`` (the paper's loop) or ``"predict"``: the first plan gets the kick
             that :func:`~nvc_pin.biped_startup.choose_kick` predicts to walk (no kick when the
             paper's loop is predicted to walk).
+        backward_steps: the touchdown guard (controller's model, hybrid plant and start-up
+            predictions) also counts a backward step, the swing foot landing behind the stance
+            foot while moving backward (:class:`~nvc_pin.hybrid.guard.FootGuard`): a start that
+            falls backward can catch itself. Hybrid plant only.
         startup_predict: longest start-up prediction [s]; startup_touchdowns: the steps a
             prediction must make to count as walking; startup_scheme, startup_substeps: how the
-            prediction integrates the controller's hybrid model.
+            prediction integrates the controller's hybrid model (default RK4 on 2 substeps, as the
+            hybrid plant does: the prediction then tells how the plant starts, which the
+            controller's Euler step at ``ts`` did not. On the nominal hybrid plant it is an exact
+            replay of the plant's first seconds, an idealisation; the stance-rate margin of
+            :func:`~nvc_pin.biped_startup.choose_kick` keeps the choice from relying on it).
     """
 
     horizon: float = 1.0
@@ -94,8 +102,9 @@ class BipedParams:
     startup: str = "none"
     startup_predict: float = 5.0
     startup_touchdowns: int = 4
-    startup_scheme: str = "euler"
-    startup_substeps: int = 1
+    startup_scheme: str = "rk4"
+    startup_substeps: int = 2
+    backward_steps: bool = False
 
     def __post_init__(self) -> None:
         if self.plant not in PLANTS:
@@ -104,6 +113,8 @@ class BipedParams:
             raise InvalidParameter("startup", self.startup, f"one of {', '.join(STARTUPS)}")
         if not (np.isfinite(self.torso_mass_scale) and self.torso_mass_scale > 0):
             raise InvalidParameter("torso_mass_scale", self.torso_mass_scale, "a finite factor > 0")
+        if self.backward_steps and self.plant != "hybrid":
+            raise InvalidParameter("backward_steps", self.backward_steps, "False on the MuJoCo plant (hybrid only)")
 
     def record(self) -> dict:
         """JSON-ready copy of the settings."""
@@ -165,7 +176,7 @@ class BipedLoop:
     def __init__(self, params: BipedParams | None = None):
         self.params = p = params or BipedParams()
         self.robot = biped.make_robot(u_max=p.u_max)
-        model = biped.make_discretization(self.robot, p.ts, native=p.native)
+        model = biped.make_discretization(self.robot, p.ts, native=p.native, backward=p.backward_steps)
         self.problem = biped.make_problem(self.robot, horizon=p.horizon, dt=p.ts, discretization=model)
         self.controller = self.make_controller()
         self.plant = self._make_plant()
@@ -194,7 +205,7 @@ class BipedLoop:
 
             robot = dataclasses.replace(robot, model=scaled_model(robot.model, scale))
         return biped.make_discretization(robot, p.ts, scheme=p.plant_scheme, substeps=p.plant_substeps,
-                                         native=p.native)
+                                         native=p.native, backward=p.backward_steps)
 
     def plant_record(self) -> dict:
         """What the loop drives: the plant's kind and settings (MuJoCo: its contact record too)."""
@@ -265,11 +276,14 @@ class BipedLoop:
         return accepted
 
     def choose_startup(self, x: np.ndarray) -> StartupChoice:
-        """Kick the first plan as :func:`~nvc_pin.biped_startup.choose_kick` predicts (the robot held at ``x``)."""
+        """Kick the first plan as :func:`~nvc_pin.biped_startup.choose_kick` predicts (the robot held at
+        ``x``); with :attr:`BipedParams.backward_steps` the backward-step kicks are candidates too."""
         p = self.params
-        choice = choose_kick(self.make_controller, self.robot, x, p.ts, p.u_max, DEFAULT_KICKS,
+        kicks = DEFAULT_KICKS + BACKWARD_KICKS if p.backward_steps else DEFAULT_KICKS
+        choice = choose_kick(self.make_controller, self.robot, x, p.ts, p.u_max, kicks,
                              seconds=p.startup_predict, touchdowns=p.startup_touchdowns, native=p.native,
-                             scheme=p.startup_scheme, substeps=p.startup_substeps)
+                             scheme=p.startup_scheme, substeps=p.startup_substeps,
+                             backward=p.backward_steps)
         c = self.controller
         c.plan = choice.kick.apply(c.plan, p.ts, p.u_max)
         self.startup = choice

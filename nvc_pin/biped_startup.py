@@ -19,8 +19,14 @@ prediction makes ``touchdowns`` steps without a fall, from ``x0`` and from ``x0`
 leg's rate ``+-margin``, is used; when none does, the one that stepped most and stayed up longest.
 The first candidate is no kick (the paper's loop), so a start that walks as it is keeps the
 paper's behaviour. A start that falls backward (its capture point behind the stance toe) is
-caught only if a kick turns the stance leg forward in time; a start whose robot cannot step
-backward (the guard counts forward touchdowns only) is lost otherwise.
+caught either by a kick that turns the stance leg forward in time or, when the touchdown guard
+counts backward steps (``backward=True``, :class:`~nvc_pin.hybrid.guard.FootGuard`), by a
+kick of :data:`BACKWARD_KICKS` that swings the swing leg back so that it lands behind the
+stance foot (a backward step), after which the robot tips forward over that foot. Only
+*forward progress* counts as walking in a prediction: a touchdown counts when it puts the
+stance toe more than the guard's ``min_lead`` ahead of every stance toe before it, so a
+backward step, or both feet chattering in double support, is not a step towards
+``touchdowns`` (it is not a fall either).
 
 :func:`fall_reason` is the fall criterion every biped experiment uses.
 """
@@ -93,6 +99,14 @@ DEFAULT_KICKS: tuple[StartupKick, ...] = (
 )
 
 
+#: backward-step kicks (tried after :data:`DEFAULT_KICKS` when the guard counts backward steps):
+#: the swing leg swung back (5-15 N m, 0.1-0.3 s), the stance motor idle or +-10 N m, for starts
+#: that fall backward
+BACKWARD_KICKS: tuple[StartupKick, ...] = tuple(
+    StartupKick(us, um, d) for d in (0.1, 0.15, 0.3) for um in (5.0, 10.0, 15.0) for us in (0.0, -10.0, 10.0)
+)
+
+
 @dataclass
 class StartupChoice:
     """The kick chosen for a start and what the predictions said.
@@ -118,21 +132,32 @@ def predict(make_controller: Callable, model, x0: np.ndarray, kick: StartupKick,
             seconds: float = 4.0, touchdowns: int = 3) -> dict:
     """Closed loop of a fresh controller (``make_controller()``, its first plan kicked) on the hybrid
     step ``model`` (a discretization not shared with the controller) from ``x0``: whether it makes
-    ``touchdowns`` steps within ``seconds`` [s] without a fall."""
+    ``touchdowns`` forward steps within ``seconds`` [s] without a fall. A touchdown counts when the
+    new stance toe is more than ``min_lead`` ahead of every stance toe before it (see the module
+    notes); ``"all_touchdowns"`` counts every touchdown."""
     ctl = make_controller()
     ctl.plan = kick.apply(ctl.plan, ts, u_max)
     x = np.asarray(x0, float).copy()
-    n = 0
+    guard = model.system.guard
+    toe_max = guard.feet(x[: guard.model.nq])[1][0]
+    n = n_all = 0
     for i in range(int(round(seconds / ts))):
         u = ctl(i * ts, x)
         model.events = []
         x = model.step(x, u)
-        n += len(model.events)
+        if model.events:
+            n_all += len(model.events)
+            toe = guard.feet(x[: guard.model.nq])[1][0]
+            if toe > toe_max + guard.min_lead:
+                n += 1
+            toe_max = max(toe_max, toe)
         if fall_reason(x) is not None:
-            return {"kick": asdict(kick), "walked": False, "touchdowns": n, "time_s": (i + 1) * ts}
+            return {"kick": asdict(kick), "walked": False, "touchdowns": n, "all_touchdowns": n_all,
+                    "time_s": (i + 1) * ts}
         if n >= touchdowns:
-            return {"kick": asdict(kick), "walked": True, "touchdowns": n, "time_s": (i + 1) * ts}
-    return {"kick": asdict(kick), "walked": False, "touchdowns": n, "time_s": seconds}
+            return {"kick": asdict(kick), "walked": True, "touchdowns": n, "all_touchdowns": n_all,
+                    "time_s": (i + 1) * ts}
+    return {"kick": asdict(kick), "walked": False, "touchdowns": n, "all_touchdowns": n_all, "time_s": seconds}
 
 
 def with_stance_rate(x: np.ndarray, delta: float) -> np.ndarray:
@@ -147,7 +172,8 @@ def with_stance_rate(x: np.ndarray, delta: float) -> np.ndarray:
 
 def choose_kick(make_controller: Callable, robot, x0: np.ndarray, ts: float, u_max: float,
                 kicks: Sequence[StartupKick] = DEFAULT_KICKS, seconds: float = 4.0, touchdowns: int = 3,
-                margin: float = 0.03, native: bool = True, scheme: str = "euler", substeps: int = 1) -> StartupChoice:
+                margin: float = 0.03, native: bool = True, scheme: str = "euler", substeps: int = 1,
+                backward: bool = False) -> StartupChoice:
     """The first kick of ``kicks`` whose :func:`predict` walks, else the one that stayed up longest.
 
     A kick walks when its prediction from ``x0`` walks and so do its predictions from ``x0`` with
@@ -166,11 +192,12 @@ def choose_kick(make_controller: Callable, robot, x0: np.ndarray, ts: float, u_m
         native: compiled hybrid loops for the prediction's plant.
         scheme, substeps: how the prediction integrates the hybrid model (``"euler"``, 1: the
             controller's own step; ``"rk4"``, 2: the model integrated as the hybrid plant is).
+        backward: the prediction's guard counts backward steps (as the controller's model does).
     """
     if not kicks:
         raise InvalidParameter("kicks", kicks, "at least one StartupKick")
     t0 = time.perf_counter()
-    model = biped.make_discretization(robot, ts, scheme=scheme, substeps=substeps, native=native)
+    model = biped.make_discretization(robot, ts, scheme=scheme, substeps=substeps, native=native, backward=backward)
     out = StartupChoice(kick=kicks[0])
     best = None
     for kick in kicks:

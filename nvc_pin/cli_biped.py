@@ -27,6 +27,8 @@ def _params(args, **changes):
     kw = {"horizon": args.horizon, "gamma": args.gamma, "plant": args.plant, "torso_mass_scale": args.torso_mass}
     if getattr(args, "startup", None) is not None:
         kw["startup"] = args.startup
+    if getattr(args, "backward_steps", None) is not None:
+        kw["backward_steps"] = args.backward_steps == "on"
     kw.update(changes)
     return BipedParams(**kw)
 
@@ -120,6 +122,8 @@ def register(sub, run_sub) -> None:
     _shared(b, _positive_float, "NVC horizon T [s] (Table II and default: 1.0)")
     b.add_argument("--startup", choices=STARTUPS, default="none",
                    help="none: the paper's loop; predict: a start-up kick chosen by prediction (default none)")
+    b.add_argument("--backward-steps", choices=("on", "off"), default="off",
+                   help="on: the touchdown guard counts a backward step too (hybrid plant only; default off)")
     b.add_argument("--torso-kick", type=_finite_float, default=None, help="torso rate jump [rad/s], e.g. -0.15")
     b.add_argument("--every", type=_positive_float, default=None, help="kick period [s], e.g. 8")
     add_output_options(b)
@@ -139,6 +143,9 @@ def register(sub, run_sub) -> None:
     _shared(s, _positive_float, "NVC horizon T [s] (default 1.0)")
     s.add_argument("--startup", choices=STARTUPS, default="predict",
                    help="start-up plan: predict (default) or none (the paper's loop)")
+    s.add_argument("--backward-steps", choices=("on", "off"), default="on",
+                   help="on (default): the touchdown guard counts a backward step too, and the start-up "
+                        "search tries kicks that step backward (starts that fall backward); off: forward only")
     s.add_argument("--jobs", type=int, default=2, help="parallel workers (default 2)")
     s.add_argument("--json", metavar="FILE")
     s.add_argument("--plot", metavar="FILE")

@@ -18,8 +18,9 @@ Trial ``i`` of seed ``s`` draws from ``numpy.random.default_rng([s, i])``. Each 
 :func:`~nvc_pin.experiments.parallel.parallel_map`. Besides the start, each record holds its
 capture coordinate ``xi = theta_s + thetadot_s / sqrt(g / l)`` [rad] (``l = 1 m``): for a
 point-foot biped without ankle torque a start with ``xi < 0`` falls backward unless the torso
-and the swing leg can move the centre of mass ahead of the toe in time, and a forward-only
-touchdown guard cannot catch it with a backward step.
+and the swing leg can move the centre of mass ahead of the toe in time, or it steps backward
+(the default here: ``backward_steps=True``, the guard counts a backward step); a forward-only
+touchdown guard cannot catch it that way.
 """
 
 from __future__ import annotations
@@ -119,7 +120,8 @@ def biped_starts(trials: int = 20, seed: int = 0, duration: float = 30.0, params
         trials: number of starts; seed: their seed (trial ``i`` uses ``[seed, i]``).
         duration: simulated time of each walk [s].
         params: :class:`~nvc_pin.biped_experiments.BipedParams` (default: Table II with the
-            predicted start-up kick, ``startup="predict"``).
+            predicted start-up kick, ``startup="predict"``, and backward steps,
+            ``backward_steps=True``).
         starts: the distribution (default :class:`StandingStarts`).
         jobs: parallel workers (:func:`~nvc_pin.experiments.parallel.parallel_map`).
         json_path, plot_path: where to write the result and its figure.
@@ -132,7 +134,7 @@ def biped_starts(trials: int = 20, seed: int = 0, duration: float = 30.0, params
 
     if int(trials) != trials or trials < 1:
         raise InvalidParameter("trials", trials, "an integer >= 1")
-    params = params or BipedParams(startup="predict")
+    params = params or BipedParams(startup="predict", backward_steps=True)
     starts = starts or StandingStarts()
     items = [(i, starts.sample(seed, i)) for i in range(int(trials))]
     t0 = time.perf_counter()

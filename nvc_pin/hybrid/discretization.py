@@ -116,11 +116,16 @@ class HybridDiscretization(Discretization):
             return None
         sys_ = self.system
         sd, guard, imp, rel = sys_.stance, sys_.guard, sys_.impact, sys_.relabel
-        return mod.HybridSweeps(
+        hs = mod.HybridSweeps(
             self.model, sd.cmodels[0], imp.cmodels[0], sd.settings, imp.settings,
             np.ascontiguousarray(self.B, dtype=float), self.dt, guard.swing_id, guard.stance_id,
             guard.ground_height, guard.min_lead, rel.perm_x.astype(float), rel.perm_dx.astype(float),
         )  # fmt: skip
+        if guard.backward:
+            if not hasattr(hs, "set_backward"):
+                return None  # a module built before backward steps: the Python path
+            hs.set_backward(True)
+        return hs
 
     @property
     def uses_native(self) -> bool:

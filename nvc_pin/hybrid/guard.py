@@ -8,6 +8,12 @@ second condition makes the guard ignore the swing foot scuffing the ground at mi
 (beside or behind the stance foot), as in every compass-gait style model: a point foot
 of a kneeless leg necessarily passes through the ground there.
 
+With ``backward=True`` a *backward step* counts too: the crossing with the swing foot
+behind the stance foot by more than ``min_lead`` while the swing foot moves backward
+(``xdot_swing < 0``). A robot falling backward catches itself that way; in a forward gait the
+swing foot moves forward whenever it is behind the stance foot, so the extra condition never
+arms there.
+
 ``gradient`` is ``D phi`` (2nv,) on the tangent space: the ``z`` row of the swing frame's
 world-aligned Jacobian, zero on the velocities.
 """
@@ -29,10 +35,12 @@ class FootGuard:
         ground_height: ground level ``z`` [m].
         min_lead: how far ahead of the stance foot (``x_swing - x_stance``) the swing foot
             must be for a touchdown to count [m].
+        backward: also count a backward step (see the module notes).
     """
 
     def __init__(
-        self, model: pin.Model, swing_frame: str, stance_frame: str, ground_height: float = 0.0, min_lead: float = 0.05
+        self, model: pin.Model, swing_frame: str, stance_frame: str, ground_height: float = 0.0,
+        min_lead: float = 0.05, backward: bool = False,
     ):
         self.model = model
         self.data = model.createData()
@@ -41,6 +49,7 @@ class FootGuard:
         self.swing_frame, self.stance_frame = swing_frame, stance_frame
         self.ground_height = float(ground_height)
         self.min_lead = float(min_lead)
+        self.backward = bool(backward)
 
     def _fk(self, q: np.ndarray) -> None:
         pin.forwardKinematics(self.model, self.data, q)
@@ -58,9 +67,21 @@ class FootGuard:
         return float(self.data.oMf[self.swing_id].translation[2] - self.ground_height)
 
     def armed(self, x: np.ndarray) -> bool:
-        """Whether a crossing at ``x`` is a touchdown (swing foot ahead of the stance foot)."""
+        """Whether a crossing at ``x`` is a touchdown: the swing foot ahead of the stance foot by
+        more than ``min_lead`` or, with :attr:`backward`, behind it by more and moving backward."""
         sw, st = self.feet(x[: self.model.nq])
-        return bool(sw[0] - st[0] > self.min_lead)
+        lead = sw[0] - st[0]
+        if lead > self.min_lead:
+            return True
+        if not (self.backward and lead < -self.min_lead):
+            return False
+        return bool(self.swing_velocity(x)[0] < 0.0)
+
+    def swing_velocity(self, x: np.ndarray) -> np.ndarray:
+        """World-aligned linear velocity (3,) [m/s] of the swing foot at ``x``."""
+        nq = self.model.nq
+        pin.forwardKinematics(self.model, self.data, x[:nq], x[nq:])
+        return pin.getFrameVelocity(self.model, self.data, self.swing_id, pin.LOCAL_WORLD_ALIGNED).linear.copy()
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
         """``D phi`` (2nv,) on the tangent space [m per unit of dx]."""

@@ -31,6 +31,7 @@ class LeggedHybridSystem:
         stance_frame, swing_frame: contact frames of the stance and the swing foot.
         swap_joints: joint pairs swapped at touchdown, e.g. ``[("leg1", "leg2")]``.
         ground_height: ground level [m]; min_lead: see :class:`FootGuard` [m].
+        backward: count backward steps too (:class:`FootGuard`).
     """
 
     def __init__(
@@ -42,10 +43,11 @@ class LeggedHybridSystem:
         swap_joints: Sequence[tuple[str, str]],
         ground_height: float = 0.0,
         min_lead: float = 0.05,
+        backward: bool = False,
     ):
         self.model = model
         self.stance = StanceDynamics(model, B, stance_frame)
-        self.guard = FootGuard(model, swing_frame, stance_frame, ground_height, min_lead)
+        self.guard = FootGuard(model, swing_frame, stance_frame, ground_height, min_lead, backward)
         self.impact = PlasticImpact(model, swing_frame)
         self.relabel = Relabelling(model, swap_joints)
 

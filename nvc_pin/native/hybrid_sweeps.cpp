@@ -8,7 +8,8 @@
 //     settings of contact.py; derivatives from computeConstraintDynamicsDerivatives;
 //   * semi-implicit Euler v' = v + h a, q' = q (+) h v'; RK4 (values only, the plant);
 //   * guard phi = z_swing - z_ground crossing from above, armed when the swing foot leads the stance
-//     foot by more than min_lead [m]; the crossing located by the safeguarded secant of events.py;
+//     foot by more than min_lead [m] (or, after set_backward(true), trails it by more than min_lead
+//     while moving backward: a backward step); the crossing located by the safeguarded secant of events.py;
 //   * reset: plastic impulseDynamics at the swing toe, then the leg relabelling permutation;
 //   * the Jacobian of a step holding an impact includes how the event time moves with the state.
 // The flat fast path only (nq == nv, q (+) dq = q + dq), as discretization.py's _fast().
@@ -76,8 +77,13 @@ class HybridSweeps {
   }
   bool armed(const Vec& x) {  // FootGuard.armed
     guard(x);
-    return dg_.oMf[sw_].translation()[0] - dg_.oMf[stn_].translation()[0] > lead_;
+    const double lead = dg_.oMf[sw_].translation()[0] - dg_.oMf[stn_].translation()[0];
+    if (lead > lead_) return true;
+    if (!back_ || !(lead < -lead_)) return false;
+    pinocchio::forwardKinematics(m_, dg_, x.head(nq_), x.tail(nv_));
+    return pinocchio::getFrameVelocity(m_, dg_, sw_, pinocchio::LOCAL_WORLD_ALIGNED).linear()[0] < 0.0;
   }
+  void set_backward(bool on) { back_ = on; }  // FootGuard.backward
   void from_acc(const Vec& x, const Vec& a, double h, Vec& out) {  // EulerFlow.from_acceleration
     out.resize(nq_ + nv_);
     Vec vn = x.tail(nv_) + h * a;
@@ -376,6 +382,7 @@ class HybridSweeps {
   double dt_;
   pinocchio::FrameIndex sw_, stn_;
   double z0_, lead_;
+  bool back_ = false;
   int nq_, nv_, n_, nu_;
   std::vector<int> px_, pdx_;
   Mat I_;
@@ -399,5 +406,6 @@ BOOST_PYTHON_MODULE(_nvc_hybrid_sweeps) {
       .def("rollout", &HybridSweeps::rollout, (bp::arg("self"), bp::arg("tau"), bp::arg("X")))
       .def("sweep", &HybridSweeps::sweep, (bp::arg("self"), bp::arg("tau"), bp::arg("X"), bp::arg("Fx"), bp::arg("Fu")))
       .def("step", &HybridSweeps::step, (bp::arg("self"), bp::arg("x"), bp::arg("tau"), bp::arg("substeps"), bp::arg("rk4")))
-      .def("last_impact", &HybridSweeps::last_impact, bp::arg("self"));
+      .def("last_impact", &HybridSweeps::last_impact, bp::arg("self"))
+      .def("set_backward", &HybridSweeps::set_backward, (bp::arg("self"), bp::arg("on")));
 }

@@ -1,0 +1,138 @@
+"""Backward steps: the touchdown guard's ``backward`` option (a start falling backward catches
+itself with its swing foot behind the stance foot), on the Python and the compiled path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nvc_pin import biped
+from tests.conftest import require_native
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return biped.make_robot()
+
+
+def _behind(q2dot: float, q1dot: float = 0.0) -> np.ndarray:
+    """Stance leg leaning back (``q1 = -0.05``, toe at the origin) and turning at ``q1dot``
+    [rad/s], the swing leg's toe 0.25 m behind the stance toe and 19 mm above the ground, the
+    swing leg turning at ``q2dot`` [rad/s]."""
+    x = np.zeros(10)
+    q1, q2 = -0.05, 0.2
+    x[0], x[1], x[2], x[3] = np.sin(q1), np.cos(q1), q1, q2
+    x[7], x[8] = q1dot, q2dot
+    x[5], x[6] = np.cos(q1) * q1dot, -np.sin(q1) * q1dot
+    return x
+
+
+def test_guard_arms_a_backward_step_only_when_asked_and_moving_back(robot):
+    on = biped.make_system(robot, backward=True).guard
+    off = biped.make_system(robot).guard
+    back, fwd = _behind(1.0), _behind(-1.0)
+    sw, st = on.feet(back[:5])
+    assert sw[0] - st[0] < -0.2 and sw[2] > 0.0
+    assert on.swing_velocity(back)[0] < 0 < on.swing_velocity(fwd)[0]
+    assert on.armed(back) and not off.armed(back)
+    assert not on.armed(fwd) and not off.armed(fwd)  # behind but moving forward: a forward gait's swing
+
+
+def _first_event(disc, x, u, steps=60):
+    for i in range(steps):
+        disc.events = []
+        x = disc.step(x, u)
+        if disc.events:
+            return i, x
+    return None, x
+
+
+@pytest.mark.parametrize("native", [False, True])
+def test_a_backward_step_is_a_touchdown_with_backward_steps(robot, native):
+    """Falling backward (stance rate -1 rad/s, no torque), the swing foot comes down behind: a
+    touchdown (legs relabelled, the new stance toe behind the hip) with ``backward=True``, none
+    without (the foot passes through the ground)."""
+    if native:
+        require_native("hybrid_sweeps")
+    u = np.zeros(2)
+    on = biped.make_discretization(robot, 0.01, native=native, backward=True)
+    off = biped.make_discretization(robot, 0.01, native=native)
+    assert on.uses_native == off.uses_native == native
+    i, x = _first_event(on, _behind(0.0, -1.0), u)
+    assert i is not None
+    stance, swing = biped.feet(robot, x)
+    assert abs(stance[2]) < 1e-4 and stance[0] < x[0]  # new stance toe on the ground, behind the hip
+    j, _ = _first_event(off, _behind(0.0, -1.0), u)
+    assert j is None
+
+
+def test_compiled_backward_step_equals_the_python_path(robot):
+    require_native("hybrid_sweeps")
+    u = np.zeros(2)
+    fast = biped.make_discretization(robot, 0.01, native=True, backward=True)
+    slow = biped.make_discretization(robot, 0.01, native=False, backward=True)
+    (i, xf), (j, xs) = _first_event(fast, _behind(0.0, -1.0), u), _first_event(slow, _behind(0.0, -1.0), u)
+    assert i == j is not None and np.abs(xf - xs).max() < 1e-9
+
+
+def _leaning(lean: float, rate: float) -> np.ndarray:
+    """Legs together, the stance leg at ``lean`` [rad] turning at ``rate`` [rad/s], toe at the origin."""
+    x = np.zeros(10)
+    x[2:4] = lean
+    x[0], x[1] = np.sin(lean), np.cos(lean)
+    x[7:9] = rate
+    x[5], x[6] = np.cos(lean) * rate, -np.sin(lean) * rate
+    return x
+
+
+def test_a_backward_fall_walks_in_the_prediction_only_by_a_backward_step(robot):
+    """Falling backward (xi = -0.02 - 0.15 / sqrt(9.81) = -0.068 rad), the paper's loop falls; a kick
+    that swings the swing leg back walks (forward steps after a backward one) when the guard
+    counts backward steps, and does not with the forward-only guard."""
+    from nvc_pin.biped_experiments import BipedLoop, BipedParams
+    from nvc_pin.biped_startup import BACKWARD_KICKS, StartupKick, predict
+
+    x0 = _leaning(-0.02, -0.15)
+    kick = StartupKick(-10.0, 15.0, 0.1)
+    assert kick in BACKWARD_KICKS
+    out = {}
+    for back in (True, False):
+        loop = BipedLoop(BipedParams(backward_steps=back))
+        model = biped.make_discretization(robot, 0.01, backward=back)
+        out[back] = [predict(loop.make_controller, model, x0, k, 0.01, 30.0, seconds=5.0, touchdowns=3)
+                     for k in (StartupKick(), kick)]  # fmt: skip
+    assert not out[True][0]["walked"] and not out[False][0]["walked"]
+    assert out[True][1]["walked"] and out[True][1]["all_touchdowns"] > out[True][1]["touchdowns"]
+    assert not out[False][1]["walked"] and out[False][1]["all_touchdowns"] == out[False][1]["touchdowns"]
+
+
+def test_backward_steps_default_on_for_standing_starts_off_for_the_walk():
+    """``run biped`` keeps the forward-only guard (the figures of the walk); ``biped-starts``
+    counts backward steps and tries the backward kicks; MuJoCo refuses backward steps."""
+    from nvc_pin.biped_experiments import BipedParams
+    from nvc_pin.cli import build_parser
+    from nvc_pin.cli_biped import _params
+    from nvc_pin.exceptions import InvalidParameter
+
+    parser = build_parser()
+    assert not _params(parser.parse_args(["run", "biped"])).backward_steps
+    starts = _params(parser.parse_args(["biped-starts"]))
+    assert starts.backward_steps and starts.startup == "predict"
+    assert (starts.startup_scheme, starts.startup_substeps) == ("rk4", 2)  # as the hybrid plant integrates
+    assert not _params(parser.parse_args(["biped-starts", "--backward-steps", "off"])).backward_steps
+    assert BipedParams().backward_steps is False
+    with pytest.raises(InvalidParameter, match="backward_steps"):
+        BipedParams(plant="mujoco", backward_steps=True)
+
+
+def test_forward_only_prediction_counts_as_before(robot):
+    """With the forward-only guard every touchdown advances the stance toe: the forward-progress
+    count equals the touchdown count (the old criterion)."""
+    from nvc_pin.biped_experiments import BipedLoop, BipedParams
+    from nvc_pin.biped_startup import StartupKick, predict
+
+    loop = BipedLoop(BipedParams())
+    model = biped.make_discretization(robot, 0.01)
+    x0 = _leaning(0.1, 0.0)
+    p = predict(loop.make_controller, model, x0, StartupKick(0.0, -30.0, 0.15), 0.01, 30.0, seconds=2.5, touchdowns=2)
+    assert p["walked"] and p["touchdowns"] == p["all_touchdowns"] == 2
