@@ -33,6 +33,7 @@ SECTIONS = {
     "bench-scaling": "Speed: one iteration against horizon and model size (`nvc-pin bench scaling`)",
     "biped-run": "Biped: walking from rest (`nvc-pin run biped`, Figs. 6-7)",
     "biped-pushes": "Biped: torso pushes over the gait cycle (Fig. 8)",
+    "biped-starts": "Biped: perturbed standing starts (`nvc-pin biped-starts`)",
     "urdf-run": "Any URDF to a goal posture (`nvc-pin urdf`)",
     "other": "Other results",
 }
@@ -45,6 +46,7 @@ PAPER = {
     "sweep": "NVC robust over almost two decades of Q; iLQG less so",
     "biped-run": "walks from rest, quasi-periodic gait",
     "biped-pushes": "tolerates -32 N to +18 N",
+    "biped-starts": "- (walks from rest only)",
 }
 #: the experiment column of the README's table
 LABELS = {
@@ -55,6 +57,7 @@ LABELS = {
     "sweep": "sweep over the weights of Q (Fig. 5)",
     "biped-run": "biped walk from rest (Figs. 6-7)",
     "biped-pushes": "biped torso pushes (Fig. 8)",
+    "biped-starts": "biped perturbed standing starts",
 }
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 
@@ -86,6 +89,8 @@ def kind_of(data: dict) -> str:
         return "biped-run"
     if "phases" in data and "range_N" in data:
         return "biped-pushes"
+    if "runs" in data and "failed_xi_rad" in data:
+        return "biped-starts"
     if "reached" in data:
         return "urdf-run"
     if data.get("robot") == "cartpole" and "converged_at" in data:
@@ -296,9 +301,21 @@ def _biped_pushes(d: dict) -> str:
              _num(ph.get("negative", {}).get("force_N"), "+.0f")] for ph in d.get("phases", [])]
     lo, hi = (d.get("range_N") or [None, None])[:2]
     head = (f"Pulses of {_num(d.get('pulse_s'), 'g')} s on the torso after {_num(d.get('settle_s'), 'g')} s of "
-            f"walking, bisection to {_num(d.get('tol_N'), 'g')} N; range {_num(lo, '+.0f')} to {_num(hi, '+.0f')} N "
-            f"(paper: -32 to +18 N).\n\n")
+            f"walking, forces on a grid of {_num(d.get('df_N'), 'g')} N; range {_num(lo, '+.0f')} to "
+            f"{_num(hi, '+.0f')} N (paper: -32 to +18 N).\n\n")
     return head + _table(["phase of the cycle", "largest forward push [N]", "largest backward push [N]"], rows)
+
+
+def _biped_starts(d: dict) -> str:
+    p = d.get("params", {})
+    head = (f"{d.get('walked')} of {d.get('trials')} starts walk {_num(d.get('duration_s'), 'g')} s (seed "
+            f"{d.get('seed')}, T = {p.get('horizon')} s, start-up {p.get('startup')}, backward steps "
+            f"{'on' if p.get('backward_steps') else 'off'}); xi of the starts that fell [rad]: "
+            f"{', '.join(_num(x, '+.3f') for x in d.get('failed_xi_rad', [])) or 'none'}.\n\n")
+    rows = [[r.get("index"), _num(r.get("xi_rad"), "+.3f"), "walked" if r.get("walked") else "fell", r.get("steps"),
+             ", ".join(f"{_num(v, 'g')}" for v in (r.get("startup") or {}).get("kick", {}).values()) or "-",
+             r.get("status")] for r in d.get("runs", [])]
+    return head + _table(["start", "xi [rad]", "", "steps", "kick (u_s, u_m, duration)", "status"], rows)
 
 
 def _urdf_run(d: dict) -> str:
@@ -318,7 +335,8 @@ def _generic(d: dict) -> str:
 RENDERERS = {
     "cartpole-run": _cartpole_run, "montecarlo": _montecarlo, "fig3": _fig3, "fig4a": _fig4a, "sweep": _sweep,
     "bench-cartpole": lambda d: _bench(d, "bench-cartpole"), "bench-scaling": lambda d: _bench(d, "bench-scaling"),
-    "biped-run": _biped_run, "biped-pushes": _biped_pushes, "urdf-run": _urdf_run, "other": _generic,
+    "biped-run": _biped_run, "biped-pushes": _biped_pushes, "biped-starts": _biped_starts,
+    "urdf-run": _urdf_run, "other": _generic,
 }
 
 
@@ -377,9 +395,18 @@ def _summary_row(r: Result) -> str | None:
         fell = "fell" if d.get("fell") else "no fall"
         return (f"{_biped_plant(d)}, T = {d.get('params', {}).get('horizon')} s, {_num(d.get('duration'), 'g')} s: {fell}, "
                 f"{d.get('steps')} steps, {_num(d.get('mean_speed'), '.2f')} m/s")
+    if r.kind == "biped-starts":
+        p = d.get("params", {})
+        return (f"T = {p.get('horizon')} s, seed {d.get('seed')}: {d.get('walked')} of {d.get('trials')} walk "
+                f"{_num(d.get('duration_s'), 'g')} s (backward steps {'on' if p.get('backward_steps') else 'off'})")
     if r.kind == "biped-pushes":
         lo, hi = (d.get("range_N") or [None, None])[:2]
-        return f"{_num(lo, '+.0f')} N to {_num(hi, '+.0f')} N"
+        every = d.get("tolerated_everywhere_N") or [None, None]
+        per = "; ".join(f"{_num(ph.get('phase'), '.1f')}: {_num((ph.get('contiguous_range_N') or [None])[0], '+.0f')}"
+                        f" to {_num((ph.get('contiguous_range_N') or [None, None])[1], '+.0f')}"
+                        for ph in d.get("phases", []))
+        return (f"{_num(lo, '+.0f')} N to {_num(hi, '+.0f')} N; at every phase {_num(every[0], '+.0f')} to "
+                f"{_num(every[1], '+.0f')} N; per phase of the cycle [N]: {per}")
     return None
 
 
@@ -447,6 +474,8 @@ def _group(r: Result) -> tuple:
         return (_paper(r.data), _plant_kind(r.data))
     if r.kind == "biped-run":
         return (_plant_kind(r.data),)
+    if r.kind == "biped-starts":
+        return (r.data.get("seed"),)
     return ()
 
 

@@ -46,8 +46,16 @@ SAMPLES = {
               "step_length": {"mean": 0.45, "std": 0.02, "n": 36}, "step_time": {"mean": float("nan"), "n": 0},
               "compute_ms_per_step": {"median": 0.9, "p90": 4.6}, "realtime_factor": 5.1,
               "realtime_factor_with_plant": 2.4, "contact": {"normal_force_N": {"min": 259.0, "max": 368.0}}},
-    "pushes": {"phases": [{"phase": 0.0, "positive": {"force_N": 281.0}, "negative": {"force_N": -205.0}}],
-               "range_N": [-205.0, 281.0], "pulse_s": 0.02, "settle_s": 20.0, "tol_N": 10.0},
+    "pushes": {"phases": [{"phase": 0.0, "positive": {"force_N": 281.0}, "negative": {"force_N": -205.0},
+                           "contiguous_range_N": [-205.0, 281.0]},
+                          {"phase": 0.5, "positive": {"force_N": 50.0}, "negative": {"force_N": -100.0},
+                           "contiguous_range_N": [-100.0, 50.0]}],
+               "range_N": [-205.0, 281.0], "tolerated_everywhere_N": [-100.0, 50.0], "pulse_s": 0.02,
+               "settle_s": 20.0, "df_N": 50.0},
+    "starts": {"walked": 19, "trials": 20, "seed": 2, "duration_s": 30.0, "failed_xi_rad": [-0.2],
+               "params": {"horizon": 1.0, "startup": "predict", "backward_steps": True},
+               "runs": [{"index": 0, "xi_rad": -0.2, "walked": False, "steps": 0, "status": "fell",
+                         "startup": {"kick": {"u_stance": 0.0, "u_swing": 5.0, "duration": 0.1}}}]},
     "ur5": {"robot": "ur5", "reached": True, "duration": 2.0, "final_position_error": 1e-3, "plant": PLANT,
             "compute_ms_per_step": {"median": 0.4, "p90": 0.5}, "realtime_factor": 7.0},
     "odd": {"answer": 42, "note": "a | b"},
@@ -67,7 +75,8 @@ def folder(tmp_path):
 def test_each_kind_is_recognised(folder):
     kinds = {r.name: r.kind for r in report.load_results(str(folder))}
     assert kinds == {"mc": "montecarlo", "run": "cartpole-run", "fig3": "fig3", "fig4a": "fig4a", "sweep": "sweep",
-                     "biped": "biped-run", "pushes": "biped-pushes", "ur5": "urdf-run", "odd": "other"}
+                     "biped": "biped-run", "pushes": "biped-pushes", "starts": "biped-starts", "ur5": "urdf-run",
+                     "odd": "other"}
 
 
 def test_the_page_has_a_table_per_file_with_its_provenance(folder, tmp_path):
@@ -100,7 +109,11 @@ def test_the_readme_block_is_replaced_and_links_to_the_page(folder, tmp_path):
     assert "robust setting, 20.0 N, Pinocchio's model by RK4" in text
     assert "[mc](docs/results.md#mc)" in text
     assert "| biped walk (Pinocchio by RK4), whole closed loop | real-time factor 2.40 | [biped](docs/results.md#biped) |" in text
-    assert "9 tables in all" in text
+    assert "10 tables in all" in text
+    assert "-205 N to +281 N; at every phase -100 to +50 N; per phase of the cycle [N]: 0.0: -205 to +281; " \
+           "0.5: -100 to +50" in text  # the push map's row: the tolerated range per phase
+    assert "| biped perturbed standing starts | - (walks from rest only) | T = 1.0 s, seed 2: 19 of 20 walk 30 s " \
+           "(backward steps on) |" in text
     readme.write_text("no block\n")
     with pytest.raises(SystemExit):
         report.main([str(folder), "--out", str(out), "--readme", str(readme)])
