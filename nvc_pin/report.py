@@ -472,8 +472,8 @@ def _group(r: Result) -> tuple:
         return (_paper(r.data), _plant_kind(r.data) == "model")
     if r.kind == "montecarlo":
         return (_paper(r.data), _plant_kind(r.data))
-    if r.kind == "biped-run":
-        return (_plant_kind(r.data),)
+    if r.kind == "biped-run":  # Table II's T = 1.0 s and another horizon are different stories
+        return (_plant_kind(r.data), r.data.get("params", {}).get("horizon"))
     if r.kind == "biped-starts":
         return (r.data.get("seed"),)
     return ()
