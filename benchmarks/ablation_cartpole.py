@@ -48,7 +48,7 @@ ROWS = {
     "always 3 iterations": {"iterate": "always"},
     "no interpolated step": {"first_step": "full"},
     "gamma 0.1": {"gamma": 0.1},
-    "gamma 0.1, always 3 iterations, no interpolation": {"gamma": 0.1, "iterate": "always", "first_step": "full"},
+    "gamma 0.1 + always 3 iterations + no interpolation": {"gamma": 0.1, "iterate": "always", "first_step": "full"},
     "no terminal value": {"terminal_R": None},
     "no control cost": {"R_u": None},
     "paper (Table II)": "paper",
