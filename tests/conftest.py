@@ -183,3 +183,14 @@ def pytest_make_collect_report(collector):
     report = outcome.get_result()
     excinfo = getattr(report, "call", None)
     _fail_unexpected_skip(report, excinfo.excinfo if excinfo is not None else None)
+
+
+def leaning_state(lean: float, rate: float = 0.0) -> np.ndarray:
+    """The biped standing with its legs together, the stance leg leaning forward by ``lean`` [rad]
+    and turning at ``rate`` [rad/s], the stance toe at the origin (our state order)."""
+    x = np.zeros(10)
+    x[2:4] = lean
+    x[0], x[1] = np.sin(lean), np.cos(lean)
+    x[7:9] = rate
+    x[5], x[6] = np.cos(lean) * rate, -np.sin(lean) * rate
+    return x

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from nvc_pin import biped
-from tests.conftest import require_native
+from tests.conftest import leaning_state, require_native
+
 
 
 @pytest.fixture(scope="module")
@@ -75,16 +76,6 @@ def test_compiled_backward_step_equals_the_python_path(robot):
     assert i == j is not None and np.abs(xf - xs).max() < 1e-9
 
 
-def _leaning(lean: float, rate: float) -> np.ndarray:
-    """Legs together, the stance leg at ``lean`` [rad] turning at ``rate`` [rad/s], toe at the origin."""
-    x = np.zeros(10)
-    x[2:4] = lean
-    x[0], x[1] = np.sin(lean), np.cos(lean)
-    x[7:9] = rate
-    x[5], x[6] = np.cos(lean) * rate, -np.sin(lean) * rate
-    return x
-
-
 def test_a_backward_fall_walks_in_the_prediction_only_by_a_backward_step(robot):
     """Falling backward (xi = -0.02 - 0.15 / sqrt(9.81) = -0.068 rad), the paper's loop falls; a kick
     that swings the swing leg back walks (forward steps after a backward one) when the guard
@@ -92,7 +83,7 @@ def test_a_backward_fall_walks_in_the_prediction_only_by_a_backward_step(robot):
     from nvc_pin.biped_experiments import BipedLoop, BipedParams
     from nvc_pin.biped_startup import BACKWARD_KICKS, StartupKick, predict
 
-    x0 = _leaning(-0.02, -0.15)
+    x0 = leaning_state(-0.02, -0.15)
     kick = StartupKick(-10.0, 15.0, 0.1)
     assert kick in BACKWARD_KICKS
     out = {}
@@ -133,6 +124,6 @@ def test_forward_only_prediction_counts_as_before(robot):
 
     loop = BipedLoop(BipedParams())
     model = biped.make_discretization(robot, 0.01)
-    x0 = _leaning(0.1, 0.0)
+    x0 = leaning_state(0.1, 0.0)
     p = predict(loop.make_controller, model, x0, StartupKick(0.0, -30.0, 0.15), 0.01, 30.0, seconds=2.5, touchdowns=2)
     assert p["walked"] and p["touchdowns"] == p["all_touchdowns"] == 2

@@ -14,7 +14,8 @@ from nvc_pin.biped_startup import DEFAULT_KICKS, StartupKick, choose_kick, fall_
 from nvc_pin.exceptions import InvalidParameter
 from nvc_pin.experiments.biped_pushes import _summarize, biped_push_map, plot_push_map, push_trial
 from nvc_pin.experiments.biped_starts import StandingStarts, biped_starts, capture_coordinate
-from tests.conftest import require_native
+from tests.conftest import leaning_state, require_native
+
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -22,16 +23,6 @@ mujoco = pytest.importorskip("mujoco")
 @pytest.fixture(scope="module")
 def robot():
     return biped.make_robot()
-
-
-def _leaning(lean: float, rate: float = 0.0) -> np.ndarray:
-    """Legs together, leaning forward by ``lean`` [rad] at ``rate`` [rad/s], the stance toe at the origin."""
-    x = np.zeros(10)
-    x[2:4] = lean
-    x[0], x[1] = np.sin(lean), np.cos(lean)
-    x[7:9] = rate
-    x[5], x[6] = np.cos(lean) * rate, -np.sin(lean) * rate
-    return x
 
 
 # ------------------------------------------------------------------ Table II is the default
@@ -103,8 +94,8 @@ def test_standing_starts_follow_their_distribution(robot):
 
 
 def test_capture_coordinate_sign():
-    assert capture_coordinate(_leaning(0.05)) > 0 > capture_coordinate(_leaning(0.0, -0.1))
-    assert capture_coordinate(_leaning(0.02, -0.1)) == pytest.approx(0.02 - 0.1 / np.sqrt(9.81))
+    assert capture_coordinate(leaning_state(0.05)) > 0 > capture_coordinate(leaning_state(0.0, -0.1))
+    assert capture_coordinate(leaning_state(0.02, -0.1)) == pytest.approx(0.02 - 0.1 / np.sqrt(9.81))
 
 
 def test_kicks_validate_and_apply():
@@ -114,7 +105,7 @@ def test_kicks_validate_and_apply():
     assert DEFAULT_KICKS[0] == StartupKick()  # the paper's loop is tried first
     with pytest.raises(InvalidParameter, match="duration"):
         StartupKick(0.0, 0.0, -1.0)
-    y = with_stance_rate(_leaning(0.1), 0.2)
+    y = with_stance_rate(leaning_state(0.1), 0.2)
     assert y[7] == pytest.approx(0.2) and np.allclose(y[5:7], [np.cos(0.1) * 0.2, -np.sin(0.1) * 0.2])
 
 
@@ -122,7 +113,7 @@ def test_a_forward_fall_gets_a_kick_that_walks_in_the_prediction(robot):
     """Leaning 0.1 rad forward, the paper's loop keeps the swing foot below the ground and falls
     over it (no touchdown); a swing-leg kick steps in the prediction, and the choice says so."""
     loop = BipedLoop(BipedParams())
-    x0 = _leaning(0.1)
+    x0 = leaning_state(0.1)
     model = biped.make_discretization(robot, 0.01)
     plain = predict(loop.make_controller, model, x0, StartupKick(), 0.01, 30.0, seconds=2.0, touchdowns=2)
     assert not plain["walked"] and plain["touchdowns"] == 0
