@@ -361,9 +361,7 @@ def scaling_problem(robot, N: int, dt: float, native: bool = True, generated: bo
 
     rng = np.random.default_rng(0)
     S = StateManifold(robot)
-    cost = QuadraticCost(robot, Q=1.0, x_goal=S.random_state(rng, 0.0), P=1.0)
-    if not native:
-        cost._native = None
+    cost = QuadraticCost(robot, Q=1.0, x_goal=S.random_state(rng, 0.0), P=1.0, native=native)
     disc = SemiImplicitEuler(robot, dt, native=native, generated=generated)
     problem = ControlProblem(robot, cost, N * dt, dt, discretization=disc)
     x0 = S.random_state(rng, 0.1)

@@ -223,12 +223,12 @@ class BipedLoop:
     def snapshot(self, x: np.ndarray) -> dict:
         """What a replay needs: the state and the controller's plan (hybrid plant only)."""
         c = self.controller
-        return {"x": x.copy(), "plan": c.plan.copy(), "started": c._started}
+        return {"x": x.copy(), "plan": c.plan.copy(), "started": c.started}
 
     def restore(self, snap: dict) -> np.ndarray:
         c = self.controller
         c.plan = snap["plan"].copy()
-        c._started = snap["started"]
+        c.started = snap["started"]
         return snap["x"].copy()
 
     def set_push(self, force_x: float | None, x: np.ndarray | None = None, held: bool = True) -> None:
@@ -295,7 +295,7 @@ class BipedLoop:
         :meth:`warm_start` (``params.start_iterations``); their time counts in that period's
         compute time."""
         t0, c0 = time.perf_counter(), time.process_time()
-        if not self.controller._started:
+        if not self.controller.started:
             if self.params.startup == "predict":
                 self.choose_startup(x)
             if self.params.start_iterations:

@@ -32,6 +32,7 @@ class QuadraticCost:
         x_goal: goal state (nq+nv,); default the neutral configuration at rest.
         P: terminal weight, same forms as ``Q``; default 0.
         R_u: running control weight (nu,) or (nu, nu); default 0.
+        native: use the compiled cost when it builds; ``False``: always the numpy path.
     """
 
     def __init__(
@@ -41,6 +42,7 @@ class QuadraticCost:
         x_goal: npt.ArrayLike | None = None,
         P: npt.ArrayLike | None = None,
         R_u: npt.ArrayLike | None = None,
+        native: bool = True,
     ):
         self.robot = robot
         self.manifold = StateManifold(robot)
@@ -53,9 +55,9 @@ class QuadraticCost:
         self.x_goal = robot.neutral_state() if x_goal is None else robot.validate_state(x_goal, "x_goal")
         self._Q_diag = np.diag(self.Q).copy() if np.count_nonzero(self.Q - np.diag(np.diag(self.Q))) == 0 else None
         self._diag = bool(self._Q_diag is not None and np.count_nonzero(self.P - np.diag(np.diag(self.P))) == 0)
-        from . import native
+        from . import native as native_module
 
-        self._native = native.load()
+        self._native = native_module.load() if native else None
         m = self.manifold
         self._idx = tuple(np.ascontiguousarray(a, dtype=np.int32) for a in m.index_lists)
         self._no_grad = np.zeros((0, ndx))

@@ -84,6 +84,16 @@ class RecedingHorizonController:
         self._started = False
         self.last_info = UpdateInfo()
 
+    @property
+    def started(self) -> bool:
+        """Whether a control step has run since :meth:`reset` (the next call shifts the plan first).
+        Settable, to restore a snapshot of the loop."""
+        return self._started
+
+    @started.setter
+    def started(self, value: bool) -> None:
+        self._started = bool(value)
+
     def shift(self) -> None:
         """Default control of the next step: the plan shifted by one step."""
         self.plan[:-1] = self.plan[1:]
