@@ -110,9 +110,8 @@ class QuadraticCost:
         """The arguments of the compiled state cost after ``(model, X)`` and ``dt`` are set
         apart: ``(x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)``; ``None`` without the
         compiled module or with a control cost ``R_u`` (which the compiled passes omit)."""
-        if self._native is None or self.R_u is not None:
-            return None
-        return (self.x_goal, self.Q, self.P, self._diag, self.manifold.is_flat, *self._idx)
+        args = self.native_cost_args()
+        return None if args is None or self.R_u is not None else args[0]
 
     def native_cost_args(self) -> tuple | None:
         """``(state_args, R_u)`` for a compiled pass that charges the control cost itself:
