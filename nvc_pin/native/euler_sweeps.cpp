@@ -111,21 +111,6 @@ void costates(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<const RowMat>
 }
 
 
-// out = x (-) xb on a flat model's tangent space (2nv): velocities and the q entries listed in
-// lin_q/lin_v subtract; SO(2) pairs (cos, sin) at so2_q give atan2(cb s - sb c, cb c + sb s) at so2_v
-// (the Python flat path's formulas, so both agree to rounding).
-inline void flat_difference(const Eigen::VectorXi& lin_q, const Eigen::VectorXi& lin_v, const Eigen::VectorXi& so2_q,
-                            const Eigen::VectorXi& so2_v, Eigen::Index nq, Eigen::Index nv, const double* x,
-                            const double* xb, double* out) {
-  for (Eigen::Index i = 0; i < nv; ++i) out[nv + i] = x[nq + i] - xb[nq + i];
-  for (Eigen::Index i = 0; i < lin_q.size(); ++i) out[lin_v[i]] = x[lin_q[i]] - xb[lin_q[i]];
-  for (Eigen::Index i = 0; i < so2_q.size(); ++i) {
-    const int j = so2_q[i];
-    const double cs = x[j], sn = x[j + 1], cb = xb[j], sb = xb[j + 1];
-    out[so2_v[i]] = std::atan2(cb * sn - sb * cs, cb * cs + sb * sn);
-  }
-}
-
 // Quadratic state cost of (2) sampled on the grid and its tangent gradient:
 //   e_k = X[k] (-) xg,  J = dt sum_{k<N} 1/2 e_k^T Q e_k + 1/2 e_N^T P e_N,
 //   G[k] = dt D_k^T Q e_k (k < N), G[N] = D_N^T P e_N,  D_k = d(e_k)/d(x_k) on the tangent space.
@@ -145,21 +130,24 @@ double state_cost(const Model& m, Eigen::Ref<const RowMat> X, const Eigen::Vecto
   check(lin_q.size() == lin_v.size() && so2_q.size() == so2_v.size(), "state_cost: index lists");
   Eigen::VectorXd e(n), we(n), qg = xg.head(nq), qk(nq), dq(nv);  // scratch, none allocated per state
   Eigen::MatrixXd D(nv, nv);
-  // a diagonal Q (with a full P, e.g. an LQR terminal value) needs no mat-vec per running state
-  const bool q_diag = diag || (Q.array() - Eigen::MatrixXd(Q.diagonal().asDiagonal()).array()).abs().maxCoeff() == 0.0;
   double run = 0.0, J = 0.0;
   for (Eigen::Index k = 0; k <= N; ++k) {
     auto x = X.row(k);
+    e.tail(nv) = (x.segment(nq, nv) - xg.tail(nv).transpose()).transpose();
     if (flat) {
-      flat_difference(lin_q, lin_v, so2_q, so2_v, nq, nv, x.data(), xg.data(), e.data());
+      for (Eigen::Index i = 0; i < lin_q.size(); ++i) e[lin_v[i]] = x[lin_q[i]] - xg[lin_q[i]];
+      for (Eigen::Index i = 0; i < so2_q.size(); ++i) {
+        const int j = so2_q[i];
+        const double c = x[j], s = x[j + 1], cg = xg[j], sg = xg[j + 1];
+        e[so2_v[i]] = std::atan2(cg * s - sg * c, cg * c + sg * s);
+      }
     } else {
-      e.tail(nv) = (x.segment(nq, nv) - xg.tail(nv).transpose()).transpose();
       qk = x.head(nq).transpose();
       pinocchio::difference(m, qg, qk, dq);
       e.head(nv) = dq;
     }
     const auto& W = (k < N) ? Q : P;
-    if ((k < N) ? q_diag : diag)
+    if (diag)
       we = W.diagonal().cwiseProduct(e);
     else
       we.noalias() = W * e;
@@ -513,17 +501,30 @@ inline void small_matvec(const double* A, Eigen::Index r, Eigen::Index c, const 
 // (flat models), reusing its scratch vectors: no allocation per step.
 class FeedbackLoop {
  public:
-  FeedbackLoop(const Model& m, std::size_t step_fn, std::size_t vjp_fn, const StateCostArgs& cost,
+  FeedbackLoop(std::size_t step_fn, std::size_t vjp_fn, Eigen::Index nq, Eigen::Index nv, const StateCostArgs& cost,
                const FeedbackNvcSettings& s, const Eigen::Ref<const RowMat>& K, const Eigen::Ref<const RowMat>& Xbar)
-      : m_(m), step_(generated_address(step_fn), m.nq, m.nv), vjp_fn_(vjp_fn), c_(cost), s_(s), K_(K), Xbar_(Xbar),
-        nq_(m.nq), nv_(m.nv), nu_(s.B.cols()), n_(2 * m.nv), N_(Xbar.rows() - 1), Ru_(s.Ru), B_(s.B), dx_(n_),
-        raw_(nu_), tau_(nv_), g_(nu_), G_(N_ + 1, n_), Gu_(N_, nu_), taus_(N_, nv_), rho_(N_ + 1, n_) {}
+      : step_(generated_address(step_fn), nq, nv), vjp_(generated(vjp_fn)), c_(cost), s_(s), K_(K), Xbar_(Xbar),
+        nq_(nq), nv_(nv), nu_(s.B.cols()), n_(2 * nv), N_(Xbar.rows() - 1), Q_(cost.Q), P_(cost.P), Ru_(s.Ru),
+        B_(s.B), BT_(s.B.transpose()), dx_(n_), e_(n_), we_(n_), raw_(nu_), tau_(nv_), g_(nu_),
+        in_(nq_ + nv_ + nv_ + 1 + nq_ + n_), out_(n_ + nv_), rho_(n_), G_(N_ + 1, n_), Gu_(N_, nu_) {
+    q_diagonal_ = (Q_.array() - Eigen::MatrixXd(Q_.diagonal().asDiagonal()).array()).abs().maxCoeff() == 0.0;
+  }
+
+  // out = x (-) xbar on the flat tangent space (the formulas of state_cost).
+  void difference(const double* x, const double* xb, double* out) const {
+    for (Eigen::Index i = 0; i < nv_; ++i) out[nv_ + i] = x[nq_ + i] - xb[nq_ + i];
+    for (Eigen::Index i = 0; i < c_.lin_q.size(); ++i) out[c_.lin_v[i]] = x[c_.lin_q[i]] - xb[c_.lin_q[i]];
+    for (Eigen::Index i = 0; i < c_.so2_q.size(); ++i) {
+      const int j = c_.so2_q[i];
+      const double cs = x[j], sn = x[j + 1], cb = xb[j], sb = xb[j + 1];
+      out[c_.so2_v[i]] = std::atan2(cb * sn - sb * cs, cb * cs + sb * sn);
+    }
+  }
 
   // u_k = clamp(V_k + K_k (x_k (-) xbar_k)), x_{k+1} = F(x_k, u_k) from out.X[0]; then out.J.
   void rollout(const RowMat& V, ClosedLoop& out) {
     for (Eigen::Index k = 0; k < N_; ++k) {
-      flat_difference(c_.lin_q, c_.lin_v, c_.so2_q, c_.so2_v, nq_, nv_, out.X.row(k).data(), Xbar_.row(k).data(),
-                      dx_.data());
+      difference(out.X.row(k).data(), Xbar_.row(k).data(), dx_.data());
       small_matvec(K_.row(k * nu_).data(), nu_, n_, dx_.data(), raw_.data());
       for (Eigen::Index i = 0; i < nu_; ++i) {
         const double r = V(k, i) + raw_[i];
@@ -538,11 +539,29 @@ class FeedbackLoop {
     out.J = cost(out, false);
   }
 
-  // J of the trajectory, (2) with the control term (+inf when not finite): state_cost plus
-  // 1/2 dt u^T R_u u; with grad also G (state_cost's) and Gu[k] = dt R_u u_k.
+  // J of the trajectory, (2) with the control term (+inf when not finite); with grad also
+  // G[k] = dt Q e_k, G[N] = P e_N and Gu[k] = dt R_u u_k.
   double cost(const ClosedLoop& t, bool grad) {
-    double J = state_cost(m_, t.X, c_.xg, c_.Q, c_.P, s_.dt, c_.diag, c_.flat, c_.lin_q, c_.lin_v, c_.so2_q,
-                          c_.so2_v, grad, G_);
+    double run = 0.0, J = 0.0;
+    for (Eigen::Index k = 0; k <= N_; ++k) {
+      difference(t.X.row(k).data(), c_.xg.data(), e_.data());
+      if (k < N_ && q_diagonal_) {
+        for (Eigen::Index i = 0; i < n_; ++i) we_[i] = Q_(i, i) * e_[i];
+      } else {
+        small_matvec((k < N_ ? Q_ : P_).data(), n_, n_, e_.data(), we_.data());
+      }
+      double quad = 0.0;
+      for (Eigen::Index i = 0; i < n_; ++i) quad += e_[i] * we_[i];
+      if (k < N_) {
+        run += 0.5 * quad;
+        if (grad)
+          for (Eigen::Index i = 0; i < n_; ++i) G_(k, i) = s_.dt * we_[i];
+      } else {
+        J = s_.dt * run + 0.5 * quad;
+        if (grad)
+          for (Eigen::Index i = 0; i < n_; ++i) G_(k, i) = we_[i];
+      }
+    }
     if (s_.control_cost) {
       double uRu = 0.0;
       for (Eigen::Index k = 0; k < N_; ++k) {
@@ -559,29 +578,45 @@ class FeedbackLoop {
     return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
   }
 
-  // J and p = (dJ/dv) / dt of the trajectory by feedback_costates_vjp (the closed-loop costates);
-  // false when J or p is not finite.
+  // J and p = (dJ/dv) / dt of the trajectory by the costates of the closed-loop step (the
+  // recursion of feedback_costates_vjp); false when J or p is not finite.
   bool sensitivity(const ClosedLoop& t, double& J, RowMat& p) {
     J = cost(t, true);
     if (!std::isfinite(J)) return false;
-    taus_.noalias() = t.U * B_.transpose();
-    feedback_costates_vjp(vjp_fn_, t.X, taus_, B_, t.S, K_, G_, Gu_, s_.dt, rho_, p);
-    p /= s_.dt;
+    const Eigen::Index nx = nq_ + nv_;
+    double* in = in_.data();
+    const double* out = out_.data();
+    for (Eigen::Index i = 0; i < n_; ++i) rho_[i] = G_(N_, i);
+    in[nx + nv_] = s_.dt;
+    for (Eigen::Index k = N_ - 1; k >= 0; --k) {
+      std::copy_n(t.X.row(k).data(), nx, in);
+      small_matvec(B_.data(), nv_, nu_, t.U.row(k).data(), in + nx);
+      std::copy_n(t.X.row(k + 1).data(), nq_, in + nx + nv_ + 1);
+      std::copy_n(rho_.data(), n_, in + nx + nv_ + 1 + nq_);
+      vjp_(in, out_.data());
+      small_matvec(BT_.data(), nu_, nv_, out + n_, g_.data());
+      for (Eigen::Index i = 0; i < nu_; ++i) {
+        g_[i] = (g_[i] + Gu_(k, i)) * t.S(k, i);
+        p(k, i) = g_[i] / s_.dt;
+      }
+      small_matvec(K_.row(k * nu_).data(), nu_, n_, g_.data(), we_.data(), true);  // K_k^T g_k
+      for (Eigen::Index i = 0; i < n_; ++i) rho_[i] = G_(k, i) + out[i] + we_[i];
+    }
     return p.allFinite();
   }
 
  private:
-  const Model& m_;
   nvc_native::GeneratedEulerStep step_;
-  std::size_t vjp_fn_;
+  GeneratedFn vjp_;
   const StateCostArgs& c_;
   const FeedbackNvcSettings& s_;
   const Eigen::Ref<const RowMat>& K_;
   const Eigen::Ref<const RowMat>& Xbar_;
   Eigen::Index nq_, nv_, nu_, n_, N_;
-  RowMat Ru_, B_;
-  Eigen::VectorXd dx_, raw_, tau_, g_;
-  RowMat G_, Gu_, taus_, rho_;
+  RowMat Q_, P_, Ru_, B_, BT_;
+  bool q_diagonal_ = false;
+  Eigen::VectorXd dx_, e_, we_, raw_, tau_, g_, in_, out_, rho_;  // rho_: rho_{k+1}, then rho_k
+  RowMat G_, Gu_;
 };
 
 // After the first candidate of a line search failed: the parabola phi(s) = J - pred s + c s^2
@@ -638,7 +673,7 @@ bp::tuple feedback_nvc_update(const Model& m, std::size_t step_fn, std::size_t v
         "feedback_nvc_update: settings");
   check(K.outerStride() == K.cols() && Xbar.outerStride() == Xbar.cols() && V.outerStride() == V.cols(),
         "feedback_nvc_update: K, Xbar and V must be C-contiguous");
-  FeedbackLoop loop(m, step_fn, vjp_fn, c, s, K, Xbar);
+  FeedbackLoop loop(step_fn, vjp_fn, nq, nv, c, s, K, Xbar);
   ClosedLoop cur(N, nx, nu), cand(N, nx, nu);
   cur.X.row(0) = x0.transpose();
   cand.X.row(0) = x0.transpose();
