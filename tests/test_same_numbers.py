@@ -1,0 +1,156 @@
+"""Closed loops against recorded states: a change of structure must not change a number.
+
+``tests/data/closed_loop_reference.npz`` holds the states and controls of short closed loops of
+every kind the figures use (the cart-pole's robust and Table II NVC, the Python reference loop,
+the baselines, noise and delay, MuJoCo; the biped on the hybrid plant, with a torso kick and on
+MuJoCo; a UR5 reach), recorded by this module::
+
+    python tests/test_same_numbers.py --record
+
+On the machine and library versions that recorded them (the file keeps a fingerprint) the runs
+must match bit for bit. Elsewhere, BLAS kernels and compilers round differently, and the runs
+must match to ``OTHER_MACHINE_RTOL`` (a few hundred steps of an unstable closed loop amplify a
+last-digit difference by about 1e3; any change of the algorithm moves these states by far more).
+Re-record only when a change of numbers is meant, and say so in the commit.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REFERENCE = Path(__file__).parent / "data" / "closed_loop_reference.npz"
+
+#: relative tolerance (of each array's largest entry) off the recording machine
+OTHER_MACHINE_RTOL = 1e-9
+
+
+def fingerprint() -> dict:
+    """What decides the last digits: the CPU, the Python and the numeric libraries."""
+    import pinocchio
+
+    cpu = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        cpu = platform.processor()
+    try:
+        import mujoco
+
+        mj = mujoco.__version__
+    except ImportError:
+        mj = None
+    return {"cpu": cpu, "python": platform.python_version(), "numpy": np.__version__,
+            "pinocchio": pinocchio.__version__, "mujoco": mj}
+
+
+# ------------------------------------------------------------------ the runs
+
+
+def _cartpole(name: str, seconds: float, plant: str = "rk4", paper: bool = False, noise=None, delay: int = 0,
+              compiled: bool = True, **overrides) -> dict:
+    from nvc_pin.cartpole import CartPoleParams, initial_state
+    from nvc_pin.experiments.common import make_cartpole_controller
+    from nvc_pin.plants import make_plant
+    from nvc_pin.simulate import simulate
+
+    p = CartPoleParams.paper() if paper else CartPoleParams()
+    ctl = make_cartpole_controller(name, p, **overrides)
+    if not compiled:
+        ctl.use_compiled_update = False
+    robot = ctl.problem.robot
+    built = make_plant(plant, robot, ctl.dt)
+    res = simulate(ctl, initial_state(robot, np.pi), seconds, plant=built, noise=noise, noise_seed=3, delay=delay)
+    return {"states": res.states, "controls": res.controls, "costs": res.costs}
+
+
+def _biped(seconds: float, **params) -> dict:
+    from nvc_pin.biped_experiments import BipedParams, run_biped
+
+    kick = params.pop("torso_kick", None)
+    every = params.pop("every", None)
+    run, _ = run_biped(seconds, torso_kick=kick, every=every, params=BipedParams(**params), progress=False)
+    return {"states": run.states, "controls": run.controls, "contact_forces": run.contact_forces}
+
+
+def _reach(seconds: float) -> dict:
+    from nvc_pin.reach.run import run_reach
+    from nvc_pin.robot import Robot
+
+    robot = Robot.from_example_robot_data("ur5", load_visuals=False)
+    run = run_reach(robot, [0.3, -1.2, 1.0, -0.5, 0.8, 0.2], duration=seconds)
+    return {"states": run.result.states, "controls": run.result.controls}
+
+
+#: name -> the run (short: the whole file runs in about a minute)
+RUNS = {
+    "cartpole_nvc": lambda: _cartpole("nvc", 2.5),
+    "cartpole_nvc_python_loop": lambda: _cartpole("nvc", 0.3, compiled=False),
+    "cartpole_nvc_paper": lambda: _cartpole("nvc", 0.5, paper=True),
+    "cartpole_nvc_5N": lambda: _cartpole("nvc", 0.5, u_max=5.0),
+    "cartpole_nvc_noise_delay": lambda: _cartpole("nvc", 0.5, noise=[0.001, 0.002, 0.01, 0.02], delay=1),
+    "cartpole_nvc_mujoco": lambda: _cartpole("nvc", 0.5, plant="mujoco"),
+    "cartpole_ilqr": lambda: _cartpole("ilqr", 0.5),
+    "cartpole_sac": lambda: _cartpole("sac", 0.3, paper=True),
+    "cartpole_gd": lambda: _cartpole("gd", 0.2, paper=True),
+    "cartpole_cg": lambda: _cartpole("cg", 0.2, paper=True),
+    "biped": lambda: _biped(2.5),
+    "biped_kick": lambda: _biped(1.5, torso_kick=-0.15, every=0.5, horizon=0.7),
+    "biped_start": lambda: _biped(1.0, startup="predict", backward_steps=True, startup_predict=1.0, startup_touchdowns=1),
+    "biped_mujoco": lambda: _biped(1.0, plant="mujoco"),
+    "reach_ur5": lambda: _reach(0.3),
+}
+
+
+def record() -> None:
+    arrays = {}
+    for name, run in RUNS.items():
+        for key, value in run().items():
+            arrays[f"{name}/{key}"] = np.asarray(value)
+        print(f"recorded {name}", flush=True)
+    arrays["fingerprint"] = np.array(json.dumps(fingerprint()))
+    REFERENCE.parent.mkdir(exist_ok=True)
+    np.savez_compressed(REFERENCE, **arrays)
+
+
+# ------------------------------------------------------------------ the test
+
+
+@pytest.fixture(scope="module")
+def reference():
+    with np.load(REFERENCE) as ref:
+        return {k: ref[k] for k in ref.files}
+
+
+@pytest.mark.parametrize("name", list(RUNS))
+def test_closed_loop_states_are_the_recorded_ones(name, reference):
+    from nvc_pin import native
+
+    if name.startswith(("cartpole_nvc_mujoco", "biped_mujoco")):
+        pytest.importorskip("mujoco")
+    got = RUNS[name]()
+    assert native.load("euler_sweeps") is not None, "the reference was recorded with the compiled modules"
+    same_machine = json.loads(str(reference["fingerprint"])) == fingerprint()
+    for key, value in got.items():
+        want = reference[f"{name}/{key}"]
+        assert value.shape == want.shape, f"{name}/{key}: {value.shape} steps, recorded {want.shape}"
+        if same_machine:
+            diff = np.flatnonzero(np.asarray(value) != want)
+            assert diff.size == 0, f"{name}/{key}: {diff.size} entries differ, first at {diff[:5]}"
+        else:
+            scale = float(np.abs(want).max(initial=1.0))
+            np.testing.assert_allclose(value, want, rtol=0, atol=OTHER_MACHINE_RTOL * scale, err_msg=f"{name}/{key}")
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--record"]:
+        sys.exit("usage: python tests/test_same_numbers.py --record")
+    record()
