@@ -1,6 +1,6 @@
 """What makes the cart-pole NVC follow a plant that is not its model: one change at a time.
 
-Each row is the robust default (:class:`nvc_pin.cartpole.CartPoleParams`) with one ingredient
+Each row is the robust default (:class:`nvc_pin.systems.cartpole.CartPoleParams`) with one ingredient
 taken away, or the paper's setting (``CartPoleParams.paper()``); each column a scenario on a
 plant that differs from the controller's semi-implicit Euler model: RK4 with 5 substeps or
 MuJoCo (RK4, 1 ms) loading the same URDF, the pole's mass scaled, from hanging (theta0 = pi) or
@@ -23,10 +23,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from nvc_pin.cartpole import CartPoleParams, cartpole_nvc, initial_state, inversion_outcome
 from nvc_pin.experiments.parallel import parallel_map
-from nvc_pin.plants import make_plant
-from nvc_pin.simulate import simulate
+from nvc_pin.sim.closed_loop import simulate
+from nvc_pin.sim.plants import make_plant
+from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc, initial_state, inversion_outcome
 
 #: scenario name -> (theta0 [rad], force limit [N], pole mass factor of the plant, duration [s])
 SCENARIOS = {

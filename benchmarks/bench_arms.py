@@ -1,18 +1,18 @@
-"""Every fixed-base arm of example-robot-data reaches a goal with the defaults of ``nvc_pin.reach``.
+"""Every fixed-base arm of example-robot-data reaches a goal with the defaults of ``nvc_pin.systems.reach``.
 
 The arms are found by scanning the installed example-robot-data robots folder
-(:func:`nvc_pin.robots.fixed_base_arms`: only revolute, continuous and prismatic joints, a serial
+(:func:`nvc_pin.model.catalogue.fixed_base_arms`: only revolute, continuous and prismatic joints, a serial
 chain of at least three rotations from the root, then at most finger branches of two joints;
 the flying arms, which example-robot-data loads with a free-flyer, are left out). Each arm,
 all joints actuated (grippers included), starts at its neutral posture moved a margin inside
 the position limits and goes to the goal 0.4 rad away on every joint (prismatic: 0.04 m; the
-other sign where +0.4 leaves the limits; :func:`nvc_pin.reach.offset_goal`), on each plant:
+other sign where +0.4 leaves the limits; :func:`nvc_pin.systems.reach.offset_goal`), on each plant:
 ``rk4`` (Pinocchio's model by RK4, 5 substeps per period: the CLI's default, not the controller's
 own model) and ``mujoco`` (MuJoCo 1 ms RK4 on the same URDF).
 
 "Reached": from ``t_goal`` to the end of the run every joint error < 0.02 rad (2 mm) and every
 speed < 0.1 rad/s (10 mm/s), without divergence. "Real time": the median controller time per
-control step (wall clock, as :func:`nvc_pin.simulate` records it) below the control period; the
+control step (wall clock, as :func:`nvc_pin.sim.closed_loop` records it) below the control period; the
 median CPU time of the controller's calls and the load average are printed beside it, since on a
 shared machine the wall time includes the time other processes held the core. One process, one
 arm at a time.
@@ -32,10 +32,11 @@ import time
 
 import numpy as np
 
-from nvc_pin import Robot, simulate
-from nvc_pin.plants import PlantSpec
-from nvc_pin.reach import offset_goal, reach_outcome, reach_problem, start_posture
-from nvc_pin.robots import fixed_base_arms
+from nvc_pin import Robot
+from nvc_pin.model.catalogue import fixed_base_arms
+from nvc_pin.sim import closed_loop as simulate
+from nvc_pin.sim.plants import PlantSpec
+from nvc_pin.systems.reach import offset_goal, reach_outcome, reach_problem, start_posture
 
 
 class CpuTimed:

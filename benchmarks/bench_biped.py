@@ -1,7 +1,7 @@
 """Three-link biped closed loop (NVC, Table II: T = 1.0 s, ts = 0.01 s, N = 100): time per control step.
 
 Walks from rest for ``--duration`` seconds twice in one run, with the compiled loops
-(``nvc_pin/native/hybrid_sweeps.cpp`` and the other native modules) and with the pure-Python
+(``nvc_pin/backends/native/hybrid_sweeps.cpp`` and the other native modules) and with the pure-Python
 path (a child process under ``NVC_PIN_NATIVE=0``), and prints medians per 10 ms control step: the controller, the
 plant (RK4, 2 substeps), the whole period (controller + plant + bookkeeping), and the
 real-time factors of the whole loop (simulated time / wall time, and / this process's CPU
@@ -23,8 +23,8 @@ import sys
 import numpy as np
 import pinocchio as pin
 
-from nvc_pin import native
-from nvc_pin.biped_experiments import BipedParams, run_biped
+from nvc_pin.backends import native
+from nvc_pin.experiments.biped.walk import BipedParams, run_biped
 
 
 def measure(duration: float) -> dict:

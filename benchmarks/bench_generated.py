@@ -6,7 +6,7 @@ Prints one table measured in one run. Run:
 
 The step and its vector-Jacobian product are compiled into a temporary cache (so the times are
 those of a first use). The Jacobian is compiled even when its C exceeds
-``nvc_pin.generated.JAC_MAX_BYTES``, to show why such a Jacobian is not used: the sweep with it
+``nvc_pin.backends.generated.JAC_MAX_BYTES``, to show why such a Jacobian is not used: the sweep with it
 is timed beside Pinocchio's (``computeABADerivatives`` per step).
 """
 
@@ -23,10 +23,10 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from nvc_pin import generated, native
-from nvc_pin.bench import _scaling_robot, median_ms
-from nvc_pin.discretization import SemiImplicitEuler
-from nvc_pin.manifold import StateManifold
+from nvc_pin.backends import generated, native
+from nvc_pin.dynamics.discretization import SemiImplicitEuler
+from nvc_pin.experiments.bench.cartpole import _scaling_robot, median_ms
+from nvc_pin.model.manifold import StateManifold
 
 
 def measure(name: str, N: int, repeats: int) -> dict:

@@ -1,7 +1,7 @@
 """Our iLQR per control step: the compiled passes against the pure-Python passes.
 
 Table II cart-pole in closed loop from theta0 = pi, one controller with ``native=True``
-(``nvc_pin/native/ilqr_passes.cpp``) and one with ``native=False`` (Python backward and
+(``nvc_pin/backends/native/ilqr_passes.cpp``) and one with ``native=False`` (Python backward and
 forward passes; both use the same compiled derivative sweep). At every step both start from
 the compiled one's default plan and regularisation and the same state, one right after the
 other, so they see the same load. Prints the medians and their ratio.
@@ -15,8 +15,8 @@ import time
 
 import numpy as np
 
-from nvc_pin.cartpole import CartPoleParams, cartpole_problem, initial_state
-from nvc_pin.controllers.ilqr import ILQR
+from nvc_pin.control.baselines.ilqr import ILQR
+from nvc_pin.systems.cartpole import CartPoleParams, cartpole_problem, initial_state
 
 
 def main():

@@ -1,11 +1,11 @@
 """NVC and our iLQR per iteration against horizon N and model size nv, beside the bare-Pinocchio floor.
 
-The same as ``nvc-pin bench scaling`` (:func:`nvc_pin.bench.bench_scaling`), on one problem
+The same as ``nvc-pin bench scaling`` (:func:`nvc_pin.experiments.bench.cartpole.bench_scaling`), on one problem
 per row (same robot, cost, x0, horizon, dt, default control V = 0, the robot's limits):
 
 - one NVC iteration = discrete adjoint (its derivative sweep reused from the previous
   iteration's line-search candidate) + eq. (8) + one line-search candidate;
-- one iLQR iteration (:class:`nvc_pin.controllers.ilqr.ILQR`, compiled passes, ``mode =
+- one iLQR iteration (:class:`nvc_pin.control.baselines.ilqr.ILQR`, compiled passes, ``mode =
   "unlimited"``, ``tol = 0``) = derivative sweep of the horizon (step Jacobians + cost
   derivatives) + Riccati backward pass with the box-QP feedforward + forward pass(es) of the
   line search ("fwd/it" in the table);
@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import argparse
 
-from nvc_pin.bench import bench_scaling, format_scaling
+from nvc_pin.experiments.bench.cartpole import bench_scaling, format_scaling
 
 
 def main():

@@ -2,7 +2,7 @@
 # Create (or check) the separate virtual environment for the Crocoddyl peer benchmark.
 #
 #   bash benchmarks/crocoddyl_env.sh [VENV_DIR]        # default /work/venv-croc
-#   VENV_DIR/bin/python nvc_pin/peers/crocoddyl_cartpole.py --json croc.json      # the peer alone
+#   VENV_DIR/bin/python benchmarks/peers/crocoddyl_cartpole.py --json croc.json      # the peer alone
 #   nvc-pin bench cartpole --crocoddyl-python VENV_DIR/bin/python                 # beside NVC and iLQR
 #
 # Why a separate venv: the crocoddyl 3.2.1 wheel is binary-incompatible with pin 4.1 (which nvc_pin

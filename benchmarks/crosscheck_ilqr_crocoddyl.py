@@ -12,7 +12,7 @@ Two processes, because the crocoddyl 3.2.1 wheel needs pin 4.0.0 and nvc_pin run
 
 * this script, in nvc_pin's environment: our iLQR (``mode="unlimited"`` to convergence), then
   the Crocoddyl half as a subprocess in ``--croc-python`` (default ``/work/venv-croc/bin/python``)
-  with ``--croc-part``, which builds the problem with ``benchmarks/peer_crocoddyl.build_problem``
+  with ``--croc-part``, which builds the problem with ``benchmarks/peers/crocoddyl_cartpole.build_problem``
   (full actuation, hinge torque boxed to ``[0, 0]``) and never imports nvc_pin;
 * each solution is then evaluated by the other side's cost (``J_ours(U_croc)`` with nvc_pin,
   ``J_croc(U_ours)`` with Crocoddyl), and each solver is warm-started from the other's solution,
@@ -47,8 +47,8 @@ def croc_part(inp: str, out: str) -> None:
     import crocoddyl
     import pinocchio as pin
 
-    sys.path.insert(0, str(HERE))
-    import peer_crocoddyl as peer
+    sys.path.insert(0, str(HERE / "peers"))
+    import crocoddyl_cartpole as peer
 
     cfg = json.load(open(inp))
     model = peer.load_model(Path(cfg["urdf"]))
@@ -113,9 +113,9 @@ def main(argv=None) -> int:
         croc_part(*args.croc_part)
         return 0
 
-    from nvc_pin.cartpole import CartPoleParams, cartpole_problem, initial_state
-    from nvc_pin.controllers.ilqr import ILQR
-    from nvc_pin.robots import project_urdf
+    from nvc_pin.control.baselines.ilqr import ILQR
+    from nvc_pin.model.catalogue import project_urdf
+    from nvc_pin.systems.cartpole import CartPoleParams, cartpole_problem, initial_state
 
     params = CartPoleParams(u_max=args.u_max)
     problem = cartpole_problem(params)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from nvc_pin.biped_experiments import BipedParams, run_biped
+from nvc_pin.experiments.biped.walk import BipedParams, run_biped
 
 
 def main(argv=None) -> dict:

@@ -1,6 +1,6 @@
 """A cost you write yourself: the UR5's tool frame to a point in space, with its exact gradient.
 
-NVC needs three things of a cost (the protocol :class:`~nvc_pin.problem.ControlProblem` calls):
+NVC needs three things of a cost (the protocol :class:`~nvc_pin.ocp.problem.ControlProblem` calls):
 
 * ``robot``: the :class:`~nvc_pin.Robot` it is for;
 * ``total(X, U, dt)``: ``J`` of states ``X`` (N+1, nq+nv) under controls ``U`` (N, nu);
@@ -26,8 +26,9 @@ import argparse
 import numpy as np
 import pinocchio as pin
 
-from nvc_pin import NVC, ControlProblem, Robot, simulate
-from nvc_pin.plants import make_plant
+from nvc_pin import NVC, ControlProblem, Robot
+from nvc_pin.sim import closed_loop as simulate
+from nvc_pin.sim.plants import make_plant
 
 
 class ToolPositionCost:

@@ -1,10 +1,10 @@
 """NVC on MuJoCo: the cart-pole swung up and balanced in MuJoCo's simulation of the same URDF.
 
 The controller plans on its own model (semi-implicit Euler on Pinocchio's cart-pole) and acts on
-another simulator: :class:`~nvc_pin.plants.MujocoPlant` loads ``nvc_pin/urdf/cartpole.urdf`` into
+another simulator: :class:`~nvc_pin.sim.plants.MujocoPlant` loads ``nvc_pin/urdf/cartpole.urdf`` into
 MuJoCo (1 ms steps), applies the force through ``qfrc_applied`` over each 5 ms control period and
 maps its state back by joint name. The controller is the robust setting,
-:class:`~nvc_pin.cartpole.CartPoleParams` (eq. (8) and Algorithm I on a pre-stabilised rollout
+:class:`~nvc_pin.systems.cartpole.CartPoleParams` (eq. (8) and Algorithm I on a pre-stabilised rollout
 with an LQR terminal value); ``--paper`` uses Table II's setting instead, which does not invert
 off its own model.
 
@@ -22,9 +22,9 @@ import argparse
 
 import numpy as np
 
-from nvc_pin import simulate
-from nvc_pin.cartpole import CartPoleParams, cartpole_nvc, initial_state, inversion_outcome, paper_state
-from nvc_pin.plants import make_plant
+from nvc_pin.sim import closed_loop as simulate
+from nvc_pin.sim.plants import make_plant
+from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc, initial_state, inversion_outcome, paper_state
 
 
 def main(argv=None) -> dict:

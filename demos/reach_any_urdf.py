@@ -4,7 +4,7 @@ Give a URDF file (``my_arm.urdf``), a robot of ``example-robot-data`` (``ur5``, 
 ``talos_arm``, ...) or nvc_pin's own (``cartpole``). The goal is ``--goal-q`` (one position per
 joint [rad or m]) or, by default, every joint 0.4 rad from the start posture. The weights, the
 control period, the horizon and the terminal value come from the model
-(:func:`nvc_pin.reach.reach_problem`), and the script prints each with the reason for it.
+(:func:`nvc_pin.systems.reach.reach_problem`), and the script prints each with the reason for it.
 
 What you see (headless): the settings, then the outcome: whether every joint reached the goal
 (within 0.01 rad and 0.05 rad/s), when, the final error and the compute per step::
@@ -21,17 +21,18 @@ import os
 
 import numpy as np
 
-from nvc_pin import Robot, simulate
-from nvc_pin.plants import make_plant
-from nvc_pin.reach import configuration, offset_goal, reach_outcome, reach_problem, start_posture
-from nvc_pin.robots import example_robot_urdf
+from nvc_pin import Robot
+from nvc_pin.model.catalogue import example_robot_urdf
+from nvc_pin.sim import closed_loop as simulate
+from nvc_pin.sim.plants import make_plant
+from nvc_pin.systems.reach import configuration, offset_goal, reach_outcome, reach_problem, start_posture
 
 
 def load(name_or_path: str) -> Robot:
     """A URDF file, else a robot of nvc_pin or example-robot-data by name."""
     if os.path.isfile(name_or_path):
         return Robot.from_urdf(name_or_path)
-    from nvc_pin.robots import bundled_robot_names, project_urdf
+    from nvc_pin.model.catalogue import bundled_robot_names, project_urdf
 
     if name_or_path in bundled_robot_names():
         return Robot.from_urdf(project_urdf(name_or_path))

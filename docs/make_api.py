@@ -17,7 +17,7 @@ import warnings
 from pathlib import Path
 
 #: packages left out: the benchmark's glue to Crocoddyl, whose script runs in another interpreter
-SKIP = ("nvc_pin.peers",)
+SKIP: tuple[str, ...] = ()
 
 
 def modules() -> list[str]:

@@ -1,23 +1,27 @@
 """nvc_pin: the Needle Variation Controller for any robot Pinocchio can load.
 
-Data flow: :class:`Robot` (URDF + actuation + limits) -> :mod:`~nvc_pin.dynamics` (ABA and its
-derivatives) -> :mod:`~nvc_pin.discretization` (x[k+1] = F(x[k], u[k]) with exact F_x, F_u)
--> :class:`ControlProblem` (cost, discrete adjoint, mode insertion gradient) -> controllers
-(:class:`NVC`) -> :func:`simulate` (closed loop on a :class:`Plant`: :class:`ModelPlant`,
-:class:`MujocoPlant`). :func:`reach_problem` (:mod:`nvc_pin.reach`) chooses all of it from the model
-for an arm driven to a joint posture.
+The packages are the layers of the data flow: :mod:`~nvc_pin.model` (:class:`Robot`: URDF +
+actuation + limits, the state manifold) -> :mod:`~nvc_pin.dynamics` (ABA and its derivatives, the
+discretization ``x[k+1] = F(x[k], u[k])`` with exact ``F_x``, ``F_u``, hybrid systems;
+:mod:`~nvc_pin.backends`: compiled and generated loops) -> :mod:`~nvc_pin.ocp` (cost,
+:class:`ControlProblem`: discrete adjoint, mode insertion gradient) -> :mod:`~nvc_pin.control`
+(:class:`NVC` and the baselines) -> :mod:`~nvc_pin.sim` (:func:`simulate`: the closed loop on a
+:class:`Plant`: :class:`ModelPlant`, :class:`MujocoPlant`). :mod:`~nvc_pin.systems` holds the
+paper's systems and :func:`reach_problem`, which chooses all of it from the model for an arm
+driven to a joint posture; :mod:`~nvc_pin.experiments` the paper's figures; :mod:`~nvc_pin.viz`
+and :mod:`~nvc_pin.cli` the viewer and the command line.
 """
 
-from .controllers import NVC, RecedingHorizonController
-from .cost import QuadraticCost
-from .discretization import RK4, SemiImplicitEuler, make_discretization
+from .control import NVC, RecedingHorizonController
+from .dynamics.discretization import RK4, SemiImplicitEuler, make_discretization
 from .exceptions import NvcError
-from .manifold import StateManifold
-from .plants import ModelPlant, MujocoPlant, Plant
-from .problem import ControlProblem
-from .reach import reach_problem
-from .robot import Robot
-from .simulate import SimulationResult, simulate
+from .model.manifold import StateManifold
+from .model.robot import Robot
+from .ocp.cost import QuadraticCost
+from .ocp.problem import ControlProblem
+from .sim.closed_loop import SimulationResult, simulate
+from .sim.plants import ModelPlant, MujocoPlant, Plant
+from .systems.reach import reach_problem
 
 __version__ = "0.1.0"
 

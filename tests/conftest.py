@@ -21,10 +21,10 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
-from nvc_pin import native
-from nvc_pin.plants import ModelPlant
-from nvc_pin.robot import Robot
-from nvc_pin.robots import project_urdf
+from nvc_pin.backends import native
+from nvc_pin.model.catalogue import project_urdf
+from nvc_pin.model.robot import Robot
+from nvc_pin.sim.plants import ModelPlant
 
 #: a test waits for the compiled module it needs (never a fallback while a background build runs)
 os.environ.setdefault("NVC_PIN_BUILD", "wait")
@@ -51,7 +51,7 @@ def rng() -> np.random.Generator:
 
 # ------------------------------------------------------------------ plants for closed loops
 #: The simulated robots of the closed-loop tests that take the ``plant`` fixture, by name:
-#: ``make(problem)`` returns what :func:`nvc_pin.simulate.simulate` takes as ``plant=`` (an
+#: ``make(problem)`` returns what :func:`nvc_pin.sim.closed_loop.simulate` takes as ``plant=`` (an
 #: object with ``step(x, u)`` over one control period), or ``None`` for the controller's own
 #: discretization. A plant added here (a model mismatch, another integrator) runs in every
 #: such test.
@@ -143,7 +143,7 @@ def skip_verdict(nodeid: str, reason: str, native_module: str | None) -> str | N
             return None
     hint = ""
     if native_module is not None:
-        hint = (f" The compiled module {native_module} must load in CI (python -m nvc_pin.native --require);"
+        hint = (f" The compiled module {native_module} must load in CI (python -m nvc_pin.backends.native --require);"
                 " only NVC_PIN_NATIVE=0 allows this skip.")
     return (f"unexpected skip in CI: {reason}.{hint} Fix the cause, or add the test to ALLOWED_SKIPS in "
             "tests/conftest.py with the reason why the skip is acceptable.")

@@ -16,10 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from nvc_pin.cartpole import CartPoleParams, cartpole_problem, cartpole_robot
-from nvc_pin.controllers import NVC
-from nvc_pin.cost import QuadraticCost
-from nvc_pin.discretization import make_discretization
+from nvc_pin.control import NVC
+from nvc_pin.dynamics.discretization import make_discretization
 from nvc_pin.exceptions import (
     InvalidLimits,
     InvalidParameter,
@@ -31,10 +29,12 @@ from nvc_pin.exceptions import (
     ShapeError,
     URDFError,
 )
-from nvc_pin.problem import ControlProblem
-from nvc_pin.robot import Robot
-from nvc_pin.robots import project_urdf
-from nvc_pin.simulate import Plant, simulate
+from nvc_pin.model.catalogue import project_urdf
+from nvc_pin.model.robot import Robot
+from nvc_pin.ocp.cost import QuadraticCost
+from nvc_pin.ocp.problem import ControlProblem
+from nvc_pin.sim.closed_loop import Plant, simulate
+from nvc_pin.systems.cartpole import CartPoleParams, cartpole_problem, cartpole_robot
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -93,7 +93,7 @@ def _bad_quaternion(floating):
 
 
 def _cli(*argv):
-    from nvc_pin.cli import main
+    from nvc_pin.cli.main import main
 
     return main(list(argv))
 
@@ -397,7 +397,7 @@ def test_cli_subprocess_bad_input_no_traceback(kind):
     argv, fragment = CLI_BAD[kind]
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.run(
-        [sys.executable, "-m", "nvc_pin.cli", *argv], capture_output=True, text=True, timeout=120, env=env, cwd=ROOT
+        [sys.executable, "-m", "nvc_pin.cli.main", *argv], capture_output=True, text=True, timeout=120, env=env, cwd=ROOT
     )
     assert proc.returncode == 2, proc.stderr
     _one_line_error(proc.stderr, fragment)

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nvc_pin.cartpole import CartPoleParams, cartpole_problem, initial_state
-from nvc_pin.controllers.gradient import ConjugateGradient, GradientDescent
-from nvc_pin.controllers.ilqr import ILQR, box_qp
-from nvc_pin.controllers.registry import controller_names, make_controller
-from nvc_pin.controllers.sac import SAC
+from nvc_pin.control.baselines.gradient import ConjugateGradient, GradientDescent
+from nvc_pin.control.baselines.ilqr import ILQR, box_qp
+from nvc_pin.control.baselines.sac import SAC
+from nvc_pin.control.registry import controller_names, make_controller
 from nvc_pin.exceptions import InvalidParameter
+from nvc_pin.systems.cartpole import CartPoleParams, cartpole_problem, initial_state
 
 U_MAX = 20.0
 
@@ -182,10 +182,10 @@ def test_ilqr_unlimited_reaches_lower_cost_than_limited(problem, x0, V):
     assert unl.name == "ilqr-unlimited"
 
 
-# ------------------------------------------------ compiled iLQR passes (nvc_pin/native/ilqr_passes.cpp)
-from nvc_pin.cost import QuadraticCost  # noqa: E402
-from nvc_pin.manifold import StateManifold  # noqa: E402
-from nvc_pin.problem import ControlProblem  # noqa: E402
+# ------------------------------------------------ compiled iLQR passes (nvc_pin/backends/native/ilqr_passes.cpp)
+from nvc_pin.model.manifold import StateManifold  # noqa: E402
+from nvc_pin.ocp.cost import QuadraticCost  # noqa: E402
+from nvc_pin.ocp.problem import ControlProblem  # noqa: E402
 from tests.conftest import load_robot, require_native  # noqa: E402
 
 

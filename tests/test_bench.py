@@ -16,12 +16,13 @@ import sys
 import numpy as np
 import pytest
 
-from nvc_pin import bench
-from nvc_pin.cartpole import CartPoleParams, cartpole_problem, initial_state
 from nvc_pin.exceptions import InvalidParameter, PeerError, SolverError
-from nvc_pin.peers import CROCODDYL_CARTPOLE, crocoddyl_runner
-from nvc_pin.peers.cartpole_contract import CartPoleSpec, plant_step, reference_controls
-from nvc_pin.plants import PlantSpec
+from nvc_pin.experiments.bench import cartpole as bench
+from nvc_pin.experiments.bench import crocoddyl_peer as crocoddyl_runner
+from nvc_pin.experiments.bench.crocoddyl_peer import CROCODDYL_CARTPOLE
+from nvc_pin.experiments.bench.peer_contract import CartPoleSpec, plant_step, reference_controls
+from nvc_pin.sim.plants import PlantSpec
+from nvc_pin.systems.cartpole import CartPoleParams, cartpole_problem, initial_state
 
 
 def test_nvc_iteration_refuses_to_time_a_failing_update():
@@ -227,7 +228,7 @@ stub.ActuationModelAbstract = stub.ResidualModelAbstract = object
 sys.modules["crocoddyl"] = stub
 sys.path.insert(0, os.path.dirname(sys.argv[1]))
 import crocoddyl_cartpole as peer
-import cartpole_contract as contract
+import peer_contract as contract
 
 args = peer.parse_args(sys.argv[2:])
 with open(os.path.join({log!r}, "argv.json"), "w") as fh:

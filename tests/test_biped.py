@@ -9,8 +9,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from nvc_pin import biped, native
-from nvc_pin.biped_experiments import BipedLoop, BipedParams, run_biped
+from nvc_pin.backends import native
+from nvc_pin.experiments.biped.walk import BipedLoop, BipedParams, run_biped
+from nvc_pin.systems.biped import model as biped
 from tests.conftest import require_native
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -178,7 +179,7 @@ def test_demo_runs_headless(tmp_path):
 
 def test_cli_run_biped_reports_the_whole_loop_realtime_factors(tmp_path, monkeypatch):
     """``nvc-pin run biped`` asks for the compiled loops and runs them whenever they load."""
-    from nvc_pin.cli import main
+    from nvc_pin.cli.main import main
 
     made = _spy_discretizations(monkeypatch)
     out = tmp_path / "walk.json"

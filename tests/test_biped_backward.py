@@ -6,9 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nvc_pin import biped
+from nvc_pin.systems.biped import model as biped
 from tests.conftest import leaning_state, require_native
-
 
 
 @pytest.fixture(scope="module")
@@ -80,8 +79,8 @@ def test_a_backward_fall_walks_in_the_prediction_only_by_a_backward_step(robot):
     """Falling backward (xi = -0.02 - 0.15 / sqrt(9.81) = -0.068 rad), the paper's loop falls; a kick
     that swings the swing leg back walks (forward steps after a backward one) when the guard
     counts backward steps, and does not with the forward-only guard."""
-    from nvc_pin.biped_experiments import BipedLoop, BipedParams
-    from nvc_pin.biped_startup import BACKWARD_KICKS, StartupKick, predict
+    from nvc_pin.experiments.biped.walk import BipedLoop, BipedParams
+    from nvc_pin.systems.biped.startup import BACKWARD_KICKS, StartupKick, predict
 
     x0 = leaning_state(-0.02, -0.15)
     kick = StartupKick(-10.0, 15.0, 0.1)
@@ -100,10 +99,10 @@ def test_a_backward_fall_walks_in_the_prediction_only_by_a_backward_step(robot):
 def test_backward_steps_default_on_for_standing_starts_off_for_the_walk():
     """``run biped`` keeps the forward-only guard (the figures of the walk); ``biped-starts``
     counts backward steps and tries the backward kicks; MuJoCo refuses backward steps."""
-    from nvc_pin.biped_experiments import BipedParams
-    from nvc_pin.cli import build_parser
-    from nvc_pin.cli_biped import _params
+    from nvc_pin.cli.biped import _params
+    from nvc_pin.cli.main import build_parser
     from nvc_pin.exceptions import InvalidParameter
+    from nvc_pin.experiments.biped.walk import BipedParams
 
     parser = build_parser()
     assert not _params(parser.parse_args(["run", "biped"])).backward_steps
@@ -119,8 +118,8 @@ def test_backward_steps_default_on_for_standing_starts_off_for_the_walk():
 def test_forward_only_prediction_counts_as_before(robot):
     """With the forward-only guard every touchdown advances the stance toe: the forward-progress
     count equals the touchdown count (the old criterion)."""
-    from nvc_pin.biped_experiments import BipedLoop, BipedParams
-    from nvc_pin.biped_startup import StartupKick, predict
+    from nvc_pin.experiments.biped.walk import BipedLoop, BipedParams
+    from nvc_pin.systems.biped.startup import StartupKick, predict
 
     loop = BipedLoop(BipedParams())
     model = biped.make_discretization(robot, 0.01)

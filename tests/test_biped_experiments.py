@@ -8,14 +8,20 @@ import json
 import numpy as np
 import pytest
 
-from nvc_pin import biped
-from nvc_pin.biped_experiments import BipedLoop, BipedParams, run_biped, torso_push
-from nvc_pin.biped_startup import DEFAULT_KICKS, StartupKick, choose_kick, fall_reason, predict, with_stance_rate
 from nvc_pin.exceptions import InvalidParameter
-from nvc_pin.experiments.biped_pushes import _summarize, biped_push_map, plot_push_map, push_trial
-from nvc_pin.experiments.biped_starts import StandingStarts, biped_starts, capture_coordinate
+from nvc_pin.experiments.biped.pushes import _summarize, biped_push_map, plot_push_map, push_trial
+from nvc_pin.experiments.biped.starts import StandingStarts, biped_starts, capture_coordinate
+from nvc_pin.experiments.biped.walk import BipedLoop, BipedParams, run_biped, torso_push
+from nvc_pin.systems.biped import model as biped
+from nvc_pin.systems.biped.startup import (
+    DEFAULT_KICKS,
+    StartupKick,
+    choose_kick,
+    fall_reason,
+    predict,
+    with_stance_rate,
+)
 from tests.conftest import leaning_state, require_native
-
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -37,7 +43,7 @@ def test_table_ii_is_the_default_setting():
 
 
 def test_cli_run_biped_defaults_to_table_ii(tmp_path):
-    from nvc_pin.cli import main
+    from nvc_pin.cli.main import main
 
     out = tmp_path / "walk.json"
     assert main(["run", "biped", "--duration", "0.05", "--quiet", "--json", str(out)]) == 0
@@ -277,7 +283,7 @@ def test_mujoco_closed_loop_walks_a_few_steps():
 
 
 def test_mujoco_plant_rejects_bad_contact_settings():
-    from nvc_pin.plants.mujoco_biped import FootContact
+    from nvc_pin.sim.plants.mujoco_biped import FootContact
 
     with pytest.raises(InvalidParameter, match="radius"):
         FootContact(radius=-0.01)

@@ -12,8 +12,8 @@ import os
 import numpy as np
 import pytest
 
-from nvc_pin.robot import Robot
-from nvc_pin.robots import project_urdf
+from nvc_pin.model.catalogue import project_urdf
+from nvc_pin.model.robot import Robot
 from nvc_pin.viz import geometry_transforms, record_html
 from nvc_pin.viz.browser import ChromiumNotFound, find_chromium
 

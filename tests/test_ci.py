@@ -12,12 +12,12 @@ import textwrap
 
 import pytest
 
-from nvc_pin.native import DISABLED, FAILED, NO_TOOLCHAIN, OK, module_names
-from nvc_pin.native.__main__ import exit_status
+from nvc_pin.backends.native import DISABLED, FAILED, NO_TOOLCHAIN, OK, module_names
+from nvc_pin.backends.native.__main__ import exit_status
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: the step of .ci/run that builds every compiled module and fails when one does not build
-NATIVE_CHECK = "python -m nvc_pin.native --require"
+NATIVE_CHECK = "python -m nvc_pin.backends.native --require"
 
 
 def _ci_lines() -> list[str]:
@@ -69,10 +69,10 @@ def test_the_check_passes_when_every_module_loads():
 def test_a_machine_without_a_compiler_keeps_the_python_path(tmp_path):
     """No compiler is not an error for a user (exit 0), but it is with ``--require`` (CI)."""
     env = _env(NVC_PIN_CACHE=str(tmp_path), CXX=str(tmp_path / "no-such-compiler"), NVC_PIN_NATIVE=None)
-    plain = _run([sys.executable, "-m", "nvc_pin.native"], env)
+    plain = _run([sys.executable, "-m", "nvc_pin.backends.native"], env)
     assert plain.returncode == 0, plain.stdout + plain.stderr
     assert plain.stdout.count(f"[{NO_TOOLCHAIN}]") == len(module_names())
-    assert _run([sys.executable, "-m", "nvc_pin.native", "--require"], env).returncode == 1
+    assert _run([sys.executable, "-m", "nvc_pin.backends.native", "--require"], env).returncode == 1
 
 
 @pytest.mark.parametrize("kinds, require, expected", [

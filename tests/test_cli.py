@@ -9,10 +9,10 @@ import sys
 
 import pytest
 
-from nvc_pin import native
-from nvc_pin.cartpole import CartPoleParams
-from nvc_pin.cli import main
-from nvc_pin.robots import project_urdf
+from nvc_pin.backends import native
+from nvc_pin.cli.main import main
+from nvc_pin.model.catalogue import project_urdf
+from nvc_pin.systems.cartpole import CartPoleParams
 
 
 def test_run_cartpole_json_summary(tmp_path):
@@ -77,7 +77,7 @@ def test_run_biped_short(tmp_path):
     ],
 )
 def test_user_errors_are_one_line(argv, fragment):
-    proc = subprocess.run([sys.executable, "-m", "nvc_pin.cli", *argv, "--quiet"], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-m", "nvc_pin.cli.main", *argv, "--quiet"], capture_output=True, text=True,
                           timeout=300)
     assert proc.returncode == 2
     lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]

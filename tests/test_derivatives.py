@@ -10,11 +10,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from nvc_pin.cost import QuadraticCost
-from nvc_pin.discretization import RK4, SemiImplicitEuler
-from nvc_pin.dynamics import Dynamics
-from nvc_pin.manifold import StateManifold
-from nvc_pin.problem import ControlProblem
+from nvc_pin.dynamics.continuous import Dynamics
+from nvc_pin.dynamics.discretization import RK4, SemiImplicitEuler
+from nvc_pin.model.manifold import StateManifold
+from nvc_pin.ocp.cost import QuadraticCost
+from nvc_pin.ocp.problem import ControlProblem
 
 H = 1e-6
 

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from nvc_pin.cartpole import CartPoleParams
-from nvc_pin.cli import main
-from nvc_pin.robots import project_urdf
+from nvc_pin.cli.main import main
+from nvc_pin.model.catalogue import project_urdf
+from nvc_pin.systems.cartpole import CartPoleParams
 
 DUR = "0.02"  # 4 control steps: the commands, not the physics
 
@@ -99,8 +99,8 @@ def test_montecarlo_controller_overrides(tmp_path):
 def test_experiments_run_the_documented_nvc(tmp_path):
     """The experiments' NVC is ``cartpole_nvc`` with the same options (the JSON's ``params``
     describe what ran), and ``--set step_memory=false`` selects Algorithm I verbatim."""
-    from nvc_pin.cartpole import CartPoleParams, cartpole_nvc
     from nvc_pin.experiments.common import make_cartpole_controller
+    from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc
 
     p = CartPoleParams()
     a, b = make_cartpole_controller("nvc", p), cartpole_nvc(p)
@@ -168,7 +168,7 @@ def test_an_experiment_on_its_plant_differs_from_the_model(tmp_path):
 
 def test_sweeps_on_different_plants_do_not_merge(tmp_path):
     from nvc_pin.exceptions import InvalidParameter
-    from nvc_pin.experiments.sweep import merge_sweeps
+    from nvc_pin.experiments.cartpole.sweep import merge_sweeps
 
     base = {"experiment": "sweep-q", "system": "cartpole", "grid": 2, "decades": 2.0, "duration": 1.0,
             "q_theta": [1.0, 2.0], "q_x": [1.0, 2.0], "params": {}, "summary": {"nvc": {}}, "cells": []}
@@ -181,7 +181,7 @@ def test_sweeps_on_different_plants_do_not_merge(tmp_path):
 
 def test_merged_sweeps_equal_one_sweep_of_both(tmp_path):
     from nvc_pin.exceptions import InvalidParameter
-    from nvc_pin.experiments.sweep import merge_sweeps
+    from nvc_pin.experiments.cartpole.sweep import merge_sweeps
 
     files = {}
     for name in ("nvc", "ilqr", "nvc,ilqr"):

@@ -5,16 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from nvc_pin.cartpole import CartPoleParams, cartpole_nvc, cartpole_problem, initial_state, inversion_outcome
-from nvc_pin.controllers import NVC
-from nvc_pin.controllers.feedback_rollout import FeedbackRollout, riccati_gains
-from nvc_pin.exceptions import InvalidParameter
-from nvc_pin.plants import ModelPlant, MujocoPlant
-from nvc_pin.robots import project_urdf
-from nvc_pin.simulate import simulate
-
 from conftest import load_robot, require_native
+
+from nvc_pin.control import NVC
+from nvc_pin.control.feedback_rollout import FeedbackRollout, riccati_gains
+from nvc_pin.exceptions import InvalidParameter
+from nvc_pin.model.catalogue import project_urdf
+from nvc_pin.sim.closed_loop import simulate
+from nvc_pin.sim.plants import ModelPlant, MujocoPlant
+from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc, cartpole_problem, initial_state, inversion_outcome
 
 
 def _primed(generated, native_paths: bool, rng, u_max: float = 20.0) -> tuple[FeedbackRollout, np.ndarray]:
@@ -129,8 +128,8 @@ def test_gains_stabilise_the_upright_linearisation():
 
 
 def test_feedback_rollout_needs_a_flat_robot_and_valid_options():
-    from nvc_pin.cost import QuadraticCost
-    from nvc_pin.problem import ControlProblem
+    from nvc_pin.ocp.cost import QuadraticCost
+    from nvc_pin.ocp.problem import ControlProblem
 
     solo = load_robot("solo12")
     problem = ControlProblem(solo, QuadraticCost(solo, Q=1.0), 0.02, 0.01)
@@ -219,7 +218,7 @@ def test_compiled_update_equals_the_python_loop(changes):
 def test_interpolated_beta_skips_the_halvings_the_parabola_rules_out():
     """phi(s) = J - pred s + c s^2 through the failed full step: the next beta is the first whose
     k^beta is at most the minimiser; no skip without a convex model or a finite cost."""
-    from nvc_pin.controllers.line_search import interpolated_beta
+    from nvc_pin.control.line_search import interpolated_beta
 
     J, pred = 10.0, 4.0
     # J(1) = 30: c = 30 - 10 + 4 = 24, s* = 4 / 48 = 1/12: 0.5^4 = 0.0625 <= 1/12 < 0.5^3

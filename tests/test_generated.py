@@ -1,4 +1,4 @@
-"""The generated step (nvc_pin.generated): the same numbers as Pinocchio's algorithms to
+"""The generated step (nvc_pin.backends.generated): the same numbers as Pinocchio's algorithms to
 rounding, its Jacobians and vector-Jacobian products against central finite differences on the
 manifold (pin.integrate perturbations), several robots and states, fixed seeds; and its use by
 NVC's compiled update, by iLQR's forward pass and by the plant."""
@@ -8,15 +8,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nvc_pin import native
-from nvc_pin.biped import make_robot as make_biped
-from nvc_pin.controllers.ilqr import ILQR
-from nvc_pin.cost import QuadraticCost
-from nvc_pin.discretization import SemiImplicitEuler, make_discretization
+from nvc_pin.backends import native
+from nvc_pin.backends.generated import _check_temporaries, generated_step, status
+from nvc_pin.control.baselines.ilqr import ILQR
+from nvc_pin.dynamics.discretization import SemiImplicitEuler, make_discretization
 from nvc_pin.exceptions import InvalidParameter, NativeUnavailable
-from nvc_pin.generated import _check_temporaries, generated_step, status
-from nvc_pin.manifold import StateManifold
-from nvc_pin.problem import ControlProblem
+from nvc_pin.model.manifold import StateManifold
+from nvc_pin.ocp.cost import QuadraticCost
+from nvc_pin.ocp.problem import ControlProblem
+from nvc_pin.systems.biped.model import make_robot as make_biped
 from tests.conftest import load_robot, require_native
 
 H = 1e-6
@@ -164,7 +164,7 @@ def test_ilqr_forward_pass_uses_the_generated_step():
             assert ctrl.uses_native, native.status("ilqr_passes")  # the compiled forward pass is what is tested
             U = _controls(robot, rng, problem.N)
             X = disc.rollout(x0, U).copy()
-            from nvc_pin.controllers.ilqr import BackwardPass
+            from nvc_pin.control.baselines.ilqr import BackwardPass
 
             N, n = problem.N, robot.ndx
             bp = BackwardPass(k=np.zeros_like(U), K=np.zeros((N, robot.nu, n)), Vx=np.zeros((N + 1, n)),
@@ -209,7 +209,7 @@ def test_generated_source_guard():
 
 
 def test_cartpole_problem_runs_on_the_generated_step():
-    from nvc_pin.cartpole import CartPoleParams, cartpole_nvc
+    from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc
 
     ctl = cartpole_nvc(CartPoleParams.paper())
     assert ctl.problem.discretization.uses_generated and ctl.problem.adjoint_by_vjp
@@ -218,7 +218,7 @@ def test_cartpole_problem_runs_on_the_generated_step():
 
 
 def test_jacobian_compiled_on_first_sweep_and_its_failure_falls_back(monkeypatch):
-    import nvc_pin.generated as generated
+    import nvc_pin.backends.generated as generated
 
     robot = flat_robot("double_pendulum")
     gen, ref = pair(robot)

@@ -5,10 +5,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from nvc_pin import biped
-from nvc_pin.cost import QuadraticCost
-from nvc_pin.exceptions import FrameNotFound
-from nvc_pin.hybrid import (
+from nvc_pin.dynamics.hybrid import (
     FootGuard,
     HybridDiscretization,
     LeggedHybridSystem,
@@ -17,8 +14,11 @@ from nvc_pin.hybrid import (
     StanceDynamics,
     locate_crossing,
 )
-from nvc_pin.problem import ControlProblem
-from nvc_pin.robot import Robot
+from nvc_pin.exceptions import FrameNotFound
+from nvc_pin.model.robot import Robot
+from nvc_pin.ocp.cost import QuadraticCost
+from nvc_pin.ocp.problem import ControlProblem
+from nvc_pin.systems.biped import model as biped
 from tests.conftest import require_native
 
 H = 1e-6

@@ -1,4 +1,4 @@
-"""The compiled Euler sweeps (nvc_pin.native) compute what the pure-Python path does: the
+"""The compiled Euler sweeps (nvc_pin.backends.native) compute what the pure-Python path does: the
 states bit for bit, the Jacobians and costates to rounding."""
 
 from __future__ import annotations
@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nvc_pin.cost import QuadraticCost
-from nvc_pin.discretization import SemiImplicitEuler
-from nvc_pin.manifold import StateManifold
+from nvc_pin.dynamics.discretization import SemiImplicitEuler
+from nvc_pin.model.manifold import StateManifold
+from nvc_pin.ocp.cost import QuadraticCost
 from tests.conftest import ROBOT_NAMES, load_robot, require_native
 
 
@@ -106,7 +106,7 @@ def test_forget_makes_the_next_sweep_a_full_one():
 
 
 def test_native_costates_equal_banded_solve(native_module):
-    from nvc_pin.problem import CostateRecursion
+    from nvc_pin.ocp.problem import CostateRecursion
 
     rng = np.random.default_rng(5)
     N, n = 50, 4
@@ -127,7 +127,7 @@ def test_native_costates_equal_banded_solve(native_module):
 def test_native_cost_equals_numpy_cost(native_module, name, full_Q):
     """J and its tangent gradient from the compiled pass equal the numpy formulas (flat
     models: the same atan2 errors; floating bases: pinocchio::difference / dDifference)."""
-    from nvc_pin.cost import QuadraticCost
+    from nvc_pin.ocp.cost import QuadraticCost
 
     robot = load_robot(name)
     rng = np.random.default_rng(11)

@@ -11,10 +11,10 @@ import subprocess
 import sys
 import time
 
-from nvc_pin import native
+from nvc_pin.backends import native
 
 SCRIPT = """
-from nvc_pin import native
+from nvc_pin.backends import native
 print(native.load("codegen") is None, native.status("codegen")["kind"])
 print(native.load("euler_sweeps") is None, native.status("euler_sweeps")["kind"])
 """
@@ -60,7 +60,7 @@ def test_wait_compiles_everything_in_the_foreground(tmp_path):
 
 def test_the_background_build_compiles_one_module_after_the_other(tmp_path):
     env = _env(tmp_path)
-    out = subprocess.run([sys.executable, "-m", "nvc_pin.native", "--background"], env=env, capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "nvc_pin.backends.native", "--background"], env=env, capture_output=True,
                          text=True, timeout=300, check=False)
     assert out.returncode == 1  # every build failed (on purpose)
     order = [line.split()[2].rstrip(":") for line in out.stdout.splitlines() if ": failed: " in line]
@@ -70,7 +70,7 @@ def test_the_background_build_compiles_one_module_after_the_other(tmp_path):
 
 def test_a_failed_background_build_is_reported_not_retried(tmp_path):
     env = _env(tmp_path, NVC_PIN_BUILD="background")
-    subprocess.run([sys.executable, "-m", "nvc_pin.native", "--background"], env=env, capture_output=True,
+    subprocess.run([sys.executable, "-m", "nvc_pin.backends.native", "--background"], env=env, capture_output=True,
                    text=True, timeout=300, check=False)
     out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=300,
                          check=False)

@@ -7,14 +7,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nvc_pin.cartpole import CartPoleParams, cartpole_nvc, initial_state, inversion_outcome
-from nvc_pin.controllers import NVC
-from nvc_pin.controllers.box_qp import BoxQP
-from nvc_pin.controllers.saturation import SATURATIONS
-from nvc_pin.cost import QuadraticCost
-from nvc_pin.manifold import StateManifold
-from nvc_pin.problem import ControlProblem
-from nvc_pin.simulate import simulate
+from nvc_pin.control import NVC
+from nvc_pin.control.box_qp import BoxQP
+from nvc_pin.control.saturation import SATURATIONS
+from nvc_pin.model.manifold import StateManifold
+from nvc_pin.ocp.cost import QuadraticCost
+from nvc_pin.ocp.problem import ControlProblem
+from nvc_pin.sim.closed_loop import simulate
+from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc, initial_state, inversion_outcome
 from tests.conftest import load_robot, require_native
 
 

@@ -1,6 +1,6 @@
-"""Plants (nvc_pin.plants): MuJoCo against Pinocchio on the same URDF, the state mapping, the
+"""Plants (nvc_pin.sim.plants): MuJoCo against Pinocchio on the same URDF, the state mapping, the
 parameter changes (mass scaling checked against an edited URDF, damping against an ODE solver),
-the typed errors, and the backward-compatible ``nvc_pin.simulate.Plant``.
+the typed errors, and the backward-compatible ``nvc_pin.sim.closed_loop.Plant``.
 
 Agreement figures these tolerances come from (cart-pole, 1 s from a swinging state, 10 ms
 periods; max over the run of |x_mujoco - x_pinocchio|): MuJoCo RK4 and ModelPlant RK4 on the same
@@ -24,16 +24,9 @@ import pinocchio as pin
 import pytest
 
 from nvc_pin import ModelPlant, MujocoPlant, Plant, make_discretization
-from nvc_pin.exceptions import (
-    InvalidParameter,
-    JointNotFound,
-    LinkNotFound,
-    MissingDependency,
-    NvcError,
-    URDFError,
-)
-from nvc_pin.robot import Robot
-from nvc_pin.robots import project_urdf
+from nvc_pin.exceptions import InvalidParameter, JointNotFound, LinkNotFound, MissingDependency, NvcError, URDFError
+from nvc_pin.model.catalogue import project_urdf
+from nvc_pin.model.robot import Robot
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -308,7 +301,7 @@ def test_the_default_model_plant_is_not_the_controllers_model(cartpole):
 
 
 def test_the_simulate_plant_keeps_its_defaults(cartpole):
-    from nvc_pin.simulate import Plant as SimulatePlant
+    from nvc_pin.sim.closed_loop import Plant as SimulatePlant
 
     x0, u = _swinging(cartpole), np.array([3.0])
     old = SimulatePlant(cartpole, TS)
@@ -348,8 +341,8 @@ def test_mujoco_plant_state_and_reset(cartpole):
 
 
 def test_a_closed_loop_on_the_mujoco_plant(cartpole):
-    from nvc_pin.cartpole import CartPoleParams, cartpole_nvc
-    from nvc_pin.simulate import simulate
+    from nvc_pin.sim.closed_loop import simulate
+    from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc
 
     nvc = cartpole_nvc(CartPoleParams(horizon=0.1, ts=TS, generated=False))
     plant = MujocoPlant(CARTPOLE, nvc.problem.robot, TS)

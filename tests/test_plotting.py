@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from nvc_pin.exceptions import VisualizationError
-from nvc_pin.plotting import plot_phase, plot_run, state_coordinates
-from nvc_pin.robot import Robot
-from nvc_pin.robots import project_urdf
+from nvc_pin.model.catalogue import project_urdf
+from nvc_pin.model.robot import Robot
+from nvc_pin.viz.plots import plot_phase, plot_run, state_coordinates
 
 Image = pytest.importorskip("PIL.Image")
 

@@ -33,12 +33,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from nvc_pin.cost import QuadraticCost
-from nvc_pin.discretization import make_discretization
+from nvc_pin.dynamics.discretization import make_discretization
 from nvc_pin.exceptions import NvcError
-from nvc_pin.manifold import StateManifold
-from nvc_pin.problem import ControlProblem
-from nvc_pin.robot import Robot
+from nvc_pin.model.manifold import StateManifold
+from nvc_pin.model.robot import Robot
+from nvc_pin.ocp.cost import QuadraticCost
+from nvc_pin.ocp.problem import ControlProblem
 
 #: Random robots per CI run, per property.
 N_STEP_JAC = 150

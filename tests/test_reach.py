@@ -1,4 +1,4 @@
-"""The reach of any fixed-base arm (nvc_pin.reach): settings chosen from the model, typed errors, the
+"""The reach of any fixed-base arm (nvc_pin.systems.reach): settings chosen from the model, typed errors, the
 terminal policy at the shift, closed-loop reaches on plants that are not the controller's model,
 and ``nvc-pin urdf --sweep-goals``.
 
@@ -13,13 +13,15 @@ import json
 import numpy as np
 import pytest
 
-from nvc_pin import Robot, reach_problem, simulate
-from nvc_pin.cli import main
-from nvc_pin.controllers import NVC
-from nvc_pin.cost import QuadraticCost
+from nvc_pin import Robot, reach_problem
+from nvc_pin.cli.main import main
+from nvc_pin.control import NVC
 from nvc_pin.exceptions import InvalidParameter
-from nvc_pin.plants import make_plant
-from nvc_pin.reach import (
+from nvc_pin.model.catalogue import arm_structure, example_robot_urdf, fixed_base_arms
+from nvc_pin.ocp.cost import QuadraticCost
+from nvc_pin.sim import closed_loop as simulate
+from nvc_pin.sim.plants import make_plant
+from nvc_pin.systems.reach import (
     JointLimitError,
     TerminalPolicyNVC,
     bounded_joints,
@@ -29,7 +31,6 @@ from nvc_pin.reach import (
     run_reach,
     start_posture,
 )
-from nvc_pin.robots import arm_structure, example_robot_urdf, fixed_base_arms
 
 
 def planar_arm(wrist_length: float = 0.2, wrist_mass: float = 0.5, effort: float = 50.0) -> str:
@@ -195,7 +196,7 @@ def test_the_arms_of_example_robot_data():
 
 def test_every_arm_loads_in_mujoco_and_falls_as_pinocchio_says():
     mujoco = pytest.importorskip("mujoco")
-    from nvc_pin.plants import ModelPlant, MujocoPlant
+    from nvc_pin.sim.plants import ModelPlant, MujocoPlant
 
     for name, path in fixed_base_arms():
         robot = Robot.from_urdf(path, load_visuals=False, name=name)  # package:// meshes: MuJoCo drops them

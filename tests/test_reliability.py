@@ -20,12 +20,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from nvc_pin.cartpole import CartPoleParams, cartpole_problem, cartpole_robot
-from nvc_pin.controllers import NVC
-from nvc_pin.cost import QuadraticCost
-from nvc_pin.manifold import StateManifold
-from nvc_pin.problem import AdjointSolution, ControlProblem
-from nvc_pin.simulate import simulate
+from nvc_pin.control import NVC
+from nvc_pin.model.manifold import StateManifold
+from nvc_pin.ocp.cost import QuadraticCost
+from nvc_pin.ocp.problem import AdjointSolution, ControlProblem
+from nvc_pin.sim.closed_loop import simulate
+from nvc_pin.systems.cartpole import CartPoleParams, cartpole_problem, cartpole_robot
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from test_properties import load, trees  # noqa: E402 - the random URDF trees

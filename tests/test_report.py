@@ -1,5 +1,5 @@
-"""The results page (nvc_pin.report) from small JSON files made here, and the provenance that the
-experiments' JSON writers record (nvc_pin.provenance)."""
+"""The results page (nvc_pin.experiments.report) from small JSON files made here, and the provenance that the
+experiments' JSON writers record (nvc_pin.experiments.provenance)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from nvc_pin import provenance, report
+from nvc_pin.experiments import provenance, report
 from nvc_pin.experiments.common import write_json
 
 PROV = {"command": "nvc-pin montecarlo cartpole --trials 2 --json mc.json", "date": "2026-12-16T19:40:12+00:00",
@@ -152,7 +152,7 @@ def test_write_json_records_command_date_and_machine(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("argv, expected", [
     (["/x/bin/nvc-pin", "run", "cartpole", "--json", "a b.json"], "nvc-pin run cartpole --json 'a b.json'"),
-    (["/repo/nvc_pin/cli.py", "sweep", "cartpole-q"], "nvc-pin sweep cartpole-q"),
+    (["/repo/nvc_pin/cli/main.py", "sweep", "cartpole-q"], "nvc-pin sweep cartpole-q"),
     (["demos/reach_any_urdf.py", "--duration", "1"], "python demos/reach_any_urdf.py --duration 1"),
 ])
 def test_command_line(argv, expected):

@@ -57,10 +57,10 @@ def fingerprint() -> dict:
 
 def _cartpole(name: str, seconds: float, plant: str = "rk4", paper: bool = False, noise=None, delay: int = 0,
               compiled: bool = True, **overrides) -> dict:
-    from nvc_pin.cartpole import CartPoleParams, initial_state
     from nvc_pin.experiments.common import make_cartpole_controller
-    from nvc_pin.plants import make_plant
-    from nvc_pin.simulate import simulate
+    from nvc_pin.sim.closed_loop import simulate
+    from nvc_pin.sim.plants import make_plant
+    from nvc_pin.systems.cartpole import CartPoleParams, initial_state
 
     p = CartPoleParams.paper() if paper else CartPoleParams()
     ctl = make_cartpole_controller(name, p, **overrides)
@@ -73,7 +73,7 @@ def _cartpole(name: str, seconds: float, plant: str = "rk4", paper: bool = False
 
 
 def _biped(seconds: float, **params) -> dict:
-    from nvc_pin.biped_experiments import BipedParams, run_biped
+    from nvc_pin.experiments.biped.walk import BipedParams, run_biped
 
     kick = params.pop("torso_kick", None)
     every = params.pop("every", None)
@@ -82,8 +82,8 @@ def _biped(seconds: float, **params) -> dict:
 
 
 def _reach(seconds: float) -> dict:
-    from nvc_pin.reach.run import run_reach
-    from nvc_pin.robot import Robot
+    from nvc_pin.model.robot import Robot
+    from nvc_pin.systems.reach.run import run_reach
 
     robot = Robot.from_example_robot_data("ur5", load_visuals=False)
     run = run_reach(robot, [0.3, -1.2, 1.0, -0.5, 0.8, 0.2], duration=seconds)
@@ -132,7 +132,7 @@ def reference():
 
 @pytest.mark.parametrize("name", list(RUNS))
 def test_closed_loop_states_are_the_recorded_ones(name, reference):
-    from nvc_pin import native
+    from nvc_pin.backends import native
 
     if name.startswith(("cartpole_nvc_mujoco", "biped_mujoco")):
         pytest.importorskip("mujoco")

@@ -10,16 +10,16 @@ import pickle
 import numpy as np
 import pytest
 
-from nvc_pin.cartpole import CartPoleParams, cartpole_nvc, cartpole_problem, cartpole_robot, initial_state
-from nvc_pin.controllers.base import UpdateInfo
-from nvc_pin.cost import QuadraticCost
+from nvc_pin.control.base import UpdateInfo
 from nvc_pin.exceptions import InvalidParameter, LinkNotFound, NonFiniteError, ShapeError
-from nvc_pin.manifold import StateManifold
-from nvc_pin.plants import PLANT_KINDS, ModelPlant, PlantSpec, make_plant, parse_damping, parse_mass_scale
-from nvc_pin.problem import ControlProblem
-from nvc_pin.robot import Robot
-from nvc_pin.robots import project_urdf
-from nvc_pin.simulate import simulate
+from nvc_pin.model.catalogue import project_urdf
+from nvc_pin.model.manifold import StateManifold
+from nvc_pin.model.robot import Robot
+from nvc_pin.ocp.cost import QuadraticCost
+from nvc_pin.ocp.problem import ControlProblem
+from nvc_pin.sim.closed_loop import simulate
+from nvc_pin.sim.plants import PLANT_KINDS, ModelPlant, PlantSpec, make_plant, parse_damping, parse_mass_scale
+from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc, cartpole_problem, cartpole_robot, initial_state
 
 TS = 0.01  # control period [s]
 PARAMS = CartPoleParams(horizon=0.1, ts=TS, generated=False)

@@ -18,8 +18,8 @@ import pytest
 import umsgpack
 
 from nvc_pin.exceptions import VisualizationError
-from nvc_pin.robot import Robot
-from nvc_pin.robots import project_urdf
+from nvc_pin.model.catalogue import project_urdf
+from nvc_pin.model.robot import Robot
 from nvc_pin.viz import ArrowMarker, Markers, MeshcatServer, PointMarker, geometry_transforms, play_live, record_html
 from nvc_pin.viz.recording import sample_frames
 

@@ -8,8 +8,8 @@
 Trials run through :func:`~.parallel.parallel_map` (joblib, or Dask with the same code).
 """
 
-from .figures import fig3, fig4a
-from .montecarlo import montecarlo
-from .sweep import sweep_q
+from .cartpole.figures import fig3, fig4a
+from .cartpole.montecarlo import montecarlo
+from .cartpole.sweep import sweep_q
 
 __all__ = ["fig3", "fig4a", "montecarlo", "sweep_q"]

@@ -1,6 +1,6 @@
 """Cart-pole trials shared by the experiments: a controller by name on Table II, one closed-loop run.
 
-Every run drives the plant of a :class:`~nvc_pin.plants.PlantSpec` (default RK4 with 5 substeps
+Every run drives the plant of a :class:`~nvc_pin.sim.plants.PlantSpec` (default RK4 with 5 substeps
 per period: not the controller's own model), built inside the trial so that the spec, not the
 plant, travels to the parallel workers.
 """
@@ -13,7 +13,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..cartpole import (
+from ..sim.plants import PlantSpec
+from ..systems.cartpole import (
     CartPoleParams,
     cartpole_problem,
     cartpole_robot,
@@ -21,7 +22,6 @@ from ..cartpole import (
     inversion_outcome,
     paper_state,
 )
-from ..plants import PlantSpec
 
 
 #: the paper's Table II controller settings for each baseline (same R, gamma where they apply)
@@ -38,8 +38,8 @@ def controller_params(name: str, p: CartPoleParams) -> dict:
 
 
 def make_cartpole_controller(name: str, p: CartPoleParams, Q_paper=None, **overrides):
-    """A controller by name (:func:`~nvc_pin.controllers.registry.make_controller`) on Table II."""
-    from ..controllers.registry import make_controller
+    """A controller by name (:func:`~nvc_pin.control.registry.make_controller`) on Table II."""
+    from ..control.registry import make_controller
 
     if Q_paper is not None:
         p = replace(p, Q_paper=tuple(float(q) for q in Q_paper))
@@ -55,7 +55,7 @@ def run_cartpole(name: str, theta0: float, duration: float, p: CartPoleParams | 
     """One closed-loop inversion; a JSON-ready dict (trajectories only with ``keep_trajectory``).
 
     Args:
-        name: the controller (:func:`~nvc_pin.controllers.registry.make_controller`).
+        name: the controller (:func:`~nvc_pin.control.registry.make_controller`).
         theta0: initial angle [rad]; duration: simulated time [s].
         p: the cart-pole and controller settings (default :class:`CartPoleParams`).
         Q_paper: weights on ``(x_c, xdot_c, theta, thetadot)`` in place of ``p.Q_paper``.
@@ -64,7 +64,7 @@ def run_cartpole(name: str, theta0: float, duration: float, p: CartPoleParams | 
         overrides: arguments of the controller's constructor (e.g. ``{"gamma": 1.0}``).
         plant: the plant, noise and delay (default ``PlantSpec()``: RK4, 5 substeps).
     """
-    from ..simulate import simulate
+    from ..sim.closed_loop import simulate
 
     p = p or CartPoleParams()
     spec = plant or PlantSpec()
@@ -103,19 +103,19 @@ def plant_record(spec: PlantSpec | None, p: CartPoleParams) -> dict:
 
 
 def code_version() -> str:
-    """``git describe --always --dirty`` of the source tree (:func:`nvc_pin.provenance.code_version`):
+    """``git describe --always --dirty`` of the source tree (:func:`nvc_pin.experiments.provenance.code_version`):
     results depend on the controller code, so every JSON records it."""
-    from ..provenance import code_version as describe
+    from .provenance import code_version as describe
 
     return describe()
 
 
 def write_json(path: str | None, data: dict) -> None:
     """Write ``data`` with its ``code_version`` and its provenance (command, date, machine:
-    :func:`nvc_pin.provenance.stamp`), folders created."""
+    :func:`nvc_pin.experiments.provenance.stamp`), folders created."""
     if not path:
         return
-    from ..provenance import stamp
+    from .provenance import stamp
 
     data.setdefault("code_version", code_version())
     stamp(data)

@@ -45,7 +45,7 @@ def play_live(robot: object, times: npt.ArrayLike, qs: npt.ArrayLike, loop: bool
     A looping playback runs until KeyboardInterrupt, which ends it quietly.
 
     Args:
-        robot: an :class:`nvc_pin.robot.Robot`.
+        robot: an :class:`nvc_pin.model.robot.Robot`.
         times: sample times [s], ``(T,)``.
         qs: configurations ``(T, nq)`` or states ``(T, nq + nv)``.
         loop: start over at the end, until interrupted.

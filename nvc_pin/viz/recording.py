@@ -244,7 +244,7 @@ def record_html(robot: object, times: npt.ArrayLike, qs: npt.ArrayLike, path: st
     """Write a self-contained HTML animation of a trajectory that plays offline at real speed.
 
     Args:
-        robot: an :class:`nvc_pin.robot.Robot` (``.model`` and ``.visual_model``).
+        robot: an :class:`nvc_pin.model.robot.Robot` (``.model`` and ``.visual_model``).
         times: sample times [s], shape ``(T,)``, non-decreasing.
         qs: configurations ``(T, nq)`` or states ``(T, nq + nv)`` at ``times``.
         path: output ``.html`` file (folders are created).

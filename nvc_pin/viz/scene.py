@@ -104,7 +104,7 @@ def load_robot(viewer: meshcat.Visualizer, robot: object, root: str = "robot",
 
     Args:
         viewer: a connected Meshcat visualizer (e.g. from :class:`MeshcatServer`).
-        robot: anything with ``.model`` and ``.visual_model`` (an :class:`nvc_pin.robot.Robot`).
+        robot: anything with ``.model`` and ``.visual_model`` (an :class:`nvc_pin.model.robot.Robot`).
         root: node name; load a second copy under another name for a ghost.
         color: RGBA in [0, 1] overriding the URDF colours (alpha < 1 makes it transparent).
         show_fixed: also show geometry fixed to the world (a ghost hides its copy of the rail).

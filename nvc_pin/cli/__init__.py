@@ -1,0 +1,1 @@
+"""The ``nvc-pin`` command line (:func:`~.main.main`)."""

@@ -1,0 +1,79 @@
+"""``nvc-pin bench cartpole|scaling``: the performance tables (:mod:`nvc_pin.experiments.bench.cartpole`).
+
+``nvc-pin bench cartpole [--duration 6] [--rounds 3] [--controllers LIST] [--crocoddyl-python PATH]
+[--crocoddyl-paper] [--plant rk4 ...] [--json F]``: the robust NVC, NVC on Table II, our iLQR and
+Crocoddyl's BoxFDDP per control update, in closed loop on a plant that is not the model
+``nvc-pin bench scaling [--repeats 20] [--no-python-path] [--json F]``: NVC and our iLQR per iteration
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from ..exceptions import InvalidParameter
+from .plant import add_plant_options, plant_spec
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
+def _run(args) -> int:
+    from ..experiments.bench import cartpole as bench
+
+    if args.what == "cartpole":
+        if not args.duration > 0:
+            raise InvalidParameter("duration", args.duration, "a time > 0 [s]")
+        names = [s.strip() for s in args.controllers.split(",") if s.strip()]
+        valid = [b + s for b in bench.CARTPOLE_BASES for s in ("", "@pinocchio")]
+        for n in names:
+            if n not in valid:
+                raise InvalidParameter("controllers", n, "a comma-separated list of " + ", ".join(valid)
+                                       + " (@pinocchio: Pinocchio's compiled algorithms, not the generated step)")
+        spec = plant_spec(args)
+        croc = None if args.no_crocoddyl else bench.crocoddyl_python(args.crocoddyl_python)
+        cases = ("crocoddyl", "crocoddyl-paper") if args.crocoddyl_paper else ("crocoddyl",)
+        res = bench.bench_cartpole(args.duration, args.rounds, names, croc, progress=not args.quiet, plant=spec,
+                                   crocoddyl_cases=cases)
+        if croc is None and not args.quiet:
+            print("(Crocoddyl not run: pass --crocoddyl-python PATH or set $NVC_PIN_CROCODDYL_PYTHON to an "
+                  "interpreter with crocoddyl; benchmarks/crocoddyl_env.sh makes one)")
+        text = bench.format_cartpole(res)
+    else:
+        res = bench.bench_scaling(args.repeats, python_path=not args.no_python_path, progress=not args.quiet)
+        text = bench.format_scaling(res)
+    print(text)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(res, fh, indent=2)
+    return 0
+
+
+def register(sub, run_sub) -> None:
+    """Add ``bench``."""
+    p = sub.add_parser("bench", help="performance tables: cart-pole against iLQR and Crocoddyl, scaling",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("what", choices=("cartpole", "scaling"))
+    p.add_argument("--duration", type=float, default=6.0, help="cartpole: closed-loop length per round [s]")
+    p.add_argument("--rounds", type=_positive_int, default=3, help="cartpole: alternating rounds")
+    p.add_argument("--controllers", default="nvc,nvc-paper,ilqr,nvc@pinocchio,ilqr@pinocchio",
+                   help="cartpole: ours to time (nvc: the robust default; nvc-paper: Table II's setting; ilqr: our "
+                        "box-iLQR on nvc's problem; name@pinocchio: on Pinocchio's compiled algorithms instead of "
+                        "the generated step)")
+    p.add_argument("--crocoddyl-python", metavar="PATH", help="cartpole: an interpreter that has crocoddyl")
+    p.add_argument("--crocoddyl-paper", action="store_true",
+                   help="cartpole: also run Crocoddyl on Table II's problem (T = 2.2 s, Q only)")
+    p.add_argument("--no-crocoddyl", action="store_true", help="cartpole: skip the Crocoddyl peer")
+    p.add_argument("--repeats", type=_positive_int, default=20, help="scaling: repeats per measurement")
+    p.add_argument("--no-python-path", action="store_true", help="scaling: skip the NVC_PIN_NATIVE=0 column")
+    p.add_argument("--json", metavar="FILE", help="write the results here")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_plant_options(p)
+    p.set_defaults(func=_run)

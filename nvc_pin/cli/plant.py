@@ -1,0 +1,111 @@
+"""The options every closed-loop command shares: the plant, its sensing, and the paper's setting.
+
+``--plant model|rk4|mujoco`` (default ``rk4``: not the controller's own model),
+``--plant-substeps N``, ``--plant-mass-scale LINK=F`` and ``--plant-damping JOINT=D``
+(repeatable), ``--noise SIGMAS`` (tangent-space standard deviations; the cart-pole's order is
+``x_c, theta, xdot_c, thetadot``), ``--noise-seed N``, ``--delay STEPS``; and, for the
+cart-pole, ``--paper`` (:meth:`~nvc_pin.systems.cartpole.CartPoleParams.paper`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from ..sim.plants import PLANT_KINDS, PlantSpec, parse_damping, parse_mass_scale
+
+
+def _noise(text: str) -> tuple[float, ...]:
+    """``"0.001,0.002,0.01,0.02"`` -> standard deviations (finite, ``>= 0``)."""
+    try:
+        values = tuple(float(t) for t in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not comma-separated numbers") from None
+    if not all(math.isfinite(v) and v >= 0 for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: standard deviations must be finite and >= 0")
+    return values
+
+
+def _count(minimum: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{text!r} must be >= {minimum}")
+        return value
+
+    return parse
+
+
+def add_plant_options(parser: argparse.ArgumentParser) -> None:
+    """Add the plant, noise and delay options (one argument group) to ``parser``."""
+    g = parser.add_argument_group("plant", "the simulated robot and what the controller sees of it")
+    g.add_argument("--plant", choices=PLANT_KINDS, default="rk4",
+                   help="model: the controller's own discretization; rk4: RK4 on Pinocchio's model with "
+                        "--plant-substeps steps per period; mujoco: MuJoCo on the robot's URDF (default rk4)")
+    g.add_argument("--plant-substeps", type=_count(1), default=5, metavar="N",
+                   help="rk4: integration steps per control period (default 5)")
+    g.add_argument("--plant-mass-scale", action="append", metavar="LINK=F",
+                   help="multiply a link's mass and rotational inertia by F > 0 (repeatable), e.g. pole=1.2")
+    g.add_argument("--plant-damping", action="append", metavar="JOINT=D",
+                   help="a viscous force -D v on a joint [N s/m or N m s/rad] (repeatable), e.g. hinge=0.05")
+    g.add_argument("--noise", type=_noise, default=None, metavar="SIGMAS",
+                   help="measurement noise: comma-separated standard deviations on the tangent space, one for "
+                        "all or 2 nv values (cart-pole: x_c, theta, xdot_c, thetadot, e.g. 0.001,0.002,0.01,0.02)")
+    g.add_argument("--noise-seed", type=_count(0), default=0, metavar="N", help="seed of the noise (default 0)")
+    g.add_argument("--delay", type=_count(0), default=0, metavar="STEPS",
+                   help="actuation delay in control periods (default 0)")
+
+
+def add_paper_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--paper``: the cart-pole's Table II setting instead of the default parameters."""
+    parser.add_argument("--paper", action="store_true",
+                        help="the paper's Table II setting (CartPoleParams.paper()) instead of the defaults")
+
+
+def plant_spec(args: argparse.Namespace) -> PlantSpec:
+    """The :class:`~nvc_pin.sim.plants.PlantSpec` of the options of :func:`add_plant_options`.
+
+    Raises:
+        InvalidParameter: a malformed ``LINK=F`` / ``JOINT=D``, or parameter changes with ``--plant model``.
+    """
+    scale, damping = parse_mass_scale(args.plant_mass_scale), parse_damping(args.plant_damping)
+    noise = args.noise[0] if args.noise is not None and len(args.noise) == 1 else args.noise
+    return PlantSpec(kind=args.plant, substeps=args.plant_substeps, scale_mass=scale, damping=damping,
+                     noise=noise, noise_seed=args.noise_seed, delay=args.delay)
+
+
+def plant_from_args(args: argparse.Namespace, robot, ts: float):
+    """The plant the options ask for (``None`` for ``--plant model``; :meth:`PlantSpec.build`)."""
+    return plant_spec(args).build(robot, ts)
+
+
+def cartpole_params(args: argparse.Namespace, **changes):
+    """``CartPoleParams.paper(**changes)`` with ``--paper``, else ``CartPoleParams(**changes)``."""
+    from ..systems.cartpole import CartPoleParams
+
+    return CartPoleParams.paper(**changes) if getattr(args, "paper", False) else CartPoleParams(**changes)
+
+
+def format_plant(record: dict) -> str:
+    """One line naming the plant of a run's ``plant`` record (:meth:`~nvc_pin.SimulationResult.plant_record`)."""
+    if record.get("controller_model"):
+        text = f"the controller's own model ({record.get('scheme')}, one step per period)"
+    elif record.get("plant") == "mujoco":
+        text = (f"MuJoCo {record['mujoco']} ({record['integrator']}, {record['nstep']} steps of "
+                f"{record['timestep'] * 1e3:g} ms per period)")
+    else:
+        text = (f"Pinocchio's model by {str(record.get('scheme')).upper()}, {record.get('substeps')} steps of "
+                f"{record.get('dt', 0.0) * 1e3:g} ms per period")
+    extras = []
+    if record.get("scale_mass"):
+        extras.append("mass x " + ", ".join(f"{k} {v:g}" for k, v in record["scale_mass"].items()))
+    if record.get("damping"):
+        extras.append("damping " + ", ".join(f"{k} {v}" for k, v in record["damping"].items()))
+    if record.get("noise") is not None:
+        extras.append(f"noise sigma {record['noise']} (seed {record['noise_seed']})")
+    if record.get("delay"):
+        extras.append(f"delay {record['delay']} period{'s' if record['delay'] > 1 else ''}")
+    return text + ("; " + "; ".join(extras) if extras else "")

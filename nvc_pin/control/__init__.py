@@ -1,0 +1,6 @@
+"""Controllers on a :class:`~nvc_pin.ocp.problem.ControlProblem`, all receding-horizon feedback."""
+
+from .base import RecedingHorizonController, UpdateInfo
+from .nvc import NVC
+
+__all__ = ["NVC", "RecedingHorizonController", "UpdateInfo"]

@@ -1,0 +1,153 @@
+"""Receding-horizon feedback shared by every controller of nvc_pin.
+
+At each control step (``ts = dt``) the default control ``v`` is the previous plan
+shifted by one step (its last control repeated), the controller improves it from the
+measured state, and the first control is applied. ``u = controller(t, x)``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from ..exceptions import InvalidLimits, InvalidParameter
+from ..ocp.problem import ControlProblem
+from ..validation import as_limit_vector
+
+
+@dataclass
+class UpdateInfo:
+    """What one control update did.
+
+    Attributes:
+        J_default: cost of the default (shifted) plan.
+        J: cost of the plan kept.
+        accepted: whether the update changed the plan.
+        backtracks: line-search reductions tried (``-1`` when none was accepted).
+        iterations: iterations run.
+        status: ``"ok"``, ``"no_decrease"`` or ``"nonfinite"`` (default control kept).
+        seconds: wall time of the update [s].
+    """
+
+    J_default: float = float("nan")
+    J: float = float("nan")
+    accepted: bool = False
+    backtracks: int = -1
+    iterations: int = 0
+    status: str = "ok"
+    seconds: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+
+class RecedingHorizonController:
+    """Base class: owns the plan, the limits and the shift; subclasses implement :meth:`improve`.
+
+    Args:
+        problem: the finite-horizon problem (horizon ``T``, step ``dt`` = control period).
+        u_min, u_max: control limits (nu,); default the robot's.
+        U_init: initial plan (N, nu); default zeros clipped into the limits.
+    """
+
+    name = "base"
+
+    def __init__(
+        self,
+        problem: ControlProblem,
+        u_min: npt.ArrayLike | None = None,
+        u_max: npt.ArrayLike | None = None,
+        U_init: npt.ArrayLike | None = None,
+    ):
+        self.problem = problem
+        robot = problem.robot
+        nu = robot.nu
+        lo = robot.u_min if u_min is None else as_limit_vector(u_min, nu, "u_min")
+        hi = robot.u_max if u_max is None else as_limit_vector(u_max, nu, "u_max")
+        if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+            raise InvalidLimits(f"need u_min <= u_max without NaN; got u_min={lo.tolist()}, u_max={hi.tolist()}")
+        self.u_min, self.u_max = np.asarray(lo, float), np.asarray(hi, float)
+        self._U_init = None if U_init is None else problem.check_controls(U_init, "U_init")
+        self.reset()
+
+    @property
+    def dt(self) -> float:
+        """Control period ``ts`` = the problem's step [s]."""
+        return self.problem.dt
+
+    def reset(self) -> None:
+        """Forget the plan (the next call starts from ``U_init``)."""
+        N, nu = self.problem.N, self.problem.robot.nu
+        U = np.zeros((N, nu)) if self._U_init is None else self._U_init.copy()
+        self.plan = np.clip(U, self.u_min, self.u_max)
+        self._started = False
+        self.last_info = UpdateInfo()
+
+    @property
+    def started(self) -> bool:
+        """Whether a control step has run since :meth:`reset` (the next call shifts the plan first).
+        Settable, to restore a snapshot of the loop."""
+        return self._started
+
+    @started.setter
+    def started(self, value: bool) -> None:
+        self._started = bool(value)
+
+    def shift(self) -> None:
+        """Default control of the next step: the plan shifted by one step."""
+        self.plan[:-1] = self.plan[1:]
+
+    def __call__(self, t: float, x: npt.ArrayLike) -> np.ndarray:
+        """Feedback: the control (nu,) to apply over ``[t, t + dt]`` from state ``x``."""
+        x0 = self.problem.check_x0(x)
+        if self._started:
+            self.shift()
+        self._started = True
+        t0 = time.perf_counter()
+        U, info = self.improve(x0, self.plan.copy())
+        if U is None or not np.isfinite(U).all():
+            info.status = "nonfinite"
+            info.accepted = False
+            U = self.plan
+        self.plan = np.minimum(np.maximum(U, self.u_min), self.u_max)
+        info.seconds = time.perf_counter() - t0
+        self.last_info = info
+        return self.plan[0].copy()
+
+    def improve(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
+        """Return an improved plan from the default ``V`` (subclasses)."""
+        raise NotImplementedError
+
+    # helpers for subclasses ---------------------------------------------------
+    def line_search(self, x0, V, J_v, candidate, k: float, max_backtracks: int, dJ_min: float, beta0: int = 0,
+                    speculate: bool | None = None):
+        """Algorithm I's backtracking: ``u = candidate(k^beta)`` for ``beta = 0, 1, ...``
+        until ``J(v) - J(u) > dJ_min``; returns ``(U, J, beta)`` or ``(V, J_v, -1)``.
+        ``beta0 > 0`` starts the search at a smaller step (the step memory of :class:`NVC`).
+
+        With a discretization that has the shift memo, the first candidate is evaluated by a
+        derivative sweep: when it is accepted (most steps), the next control step's
+        derivative sweep costs one step instead of ``N``. The cost values are the same.
+        ``speculate=False`` turns that off (a controller that needs no derivative sweep)."""
+        if speculate is None:
+            speculate = getattr(self.problem.discretization, "shift_memo", False)
+        self.evaluations = 0
+        for beta in range(beta0, max_backtracks + 1):
+            U = candidate(k**beta)
+            self.evaluations += 1
+            J_u = self.problem.evaluate_cost_by_sweep(x0, U) if (speculate and beta == beta0) else self.problem.evaluate_cost(x0, U)
+            if np.isfinite(J_u) and J_v - J_u > dJ_min:
+                return U, J_u, beta
+        return V, J_v, -1
+
+
+def check_unit_interval(name: str, value: float) -> float:
+    """A number strictly between 0 and 1."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameter(name, value, "a number in (0, 1)") from None
+    if not (0.0 < number < 1.0):
+        raise InvalidParameter(name, value, "a number in (0, 1)")
+    return number

@@ -1,0 +1,263 @@
+"""A pre-stabilised (closed-loop) rollout for NVC: the plan is a feedforward around a tracking feedback.
+
+Open-loop shooting on an unstable system is badly conditioned: on the upright cart-pole a state
+error grows like ``e^{4.6 t}``, so ``p_k`` spans orders of magnitude over the horizon and eq. (8),
+whose update is largest where the sensitivity is smallest (``w_k ~ alpha_d / p_k`` for
+``|p_k| >> sqrt(R)``), barely changes the first controls, the ones that act as feedback. When the
+plant differs from the model, the shifted plan no longer fits the measured state, and a few first-order
+iterations per control step cannot repair it: the pole falls.
+
+Here the rollout itself carries a local feedback around the last nominal trajectory ``xbar``:
+
+.. math::
+    u_k = \\mathrm{sat}(v_k + K_k (x_k \\ominus \\bar x_k)),\\qquad x_{k+1} = F(x_k, u_k).
+
+On the nominal (``x_k = xbar_k``) the controls are the plan ``v``; a state that departs from it (model
+error, noise, a push) is corrected at once, before any iteration. The gains ``K_k`` come from a
+Riccati recursion on the step Jacobians along the nominal (a time-varying LQR with the cost's ``dt Q``,
+``P`` and a control weight ``dt W``) and are shifted with the plan. NVC then runs unchanged on this
+rollout: ``J(v)``, the costates of the closed-loop step and ``p_k = (dJ/dv_k) / dt`` feed eq. (8), and
+Algorithm I compares ``J`` of the same closed-loop rollout. After each update the nominal becomes the
+accepted closed-loop trajectory and the plan its controls, so ``v`` and ``xbar`` stay consistent.
+
+Closed-loop costates (``S_k`` = 1 where ``sat`` does not clip, else 0; flat manifolds, where the
+Jacobian of ``x (-) xbar`` is the identity):
+
+.. math::
+    \\rho_N = \\nabla m,\\quad \\rho_k = (F_x + F_u S_k K_k)^T \\rho_{k+1} + dt\\nabla l_x
+    + K_k^T S_k\\, dt R_u u_k,\\quad \\frac{\\partial J}{\\partial v_k} = S_k (F_u^T \\rho_{k+1} + dt R_u u_k).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..exceptions import InvalidParameter
+from ..ocp.problem import AdjointSolution, ControlProblem, CostateRecursion
+from ..validation import check_count, positive_float
+
+
+class ClosedLoopTrajectory(NamedTuple):
+    """One closed-loop rollout: ``J``, states ``X`` (N+1, nx), applied controls ``U`` (N, nu) and
+    ``S`` (N, nu), 1 where ``sat`` did not clip."""
+
+    J: float
+    X: np.ndarray
+    U: np.ndarray
+    S: np.ndarray
+
+
+def riccati_gains(Fx: np.ndarray, Fu: np.ndarray, lxx: np.ndarray, luu: np.ndarray, free: np.ndarray,
+                  K: np.ndarray) -> None:
+    """Time-varying LQR gains along a trajectory, written into ``K`` (N, nu, n).
+
+    ``V_N = lxx[N]``; ``K_k = -(luu + F_u^T V F_u)^-1 F_u^T V F_x`` on the inputs that are ``free``
+    (N, nu) at step ``k`` (0 on the clipped ones: no feedback through a saturated input);
+    ``V_k = lxx[k] + (F_x + F_u K)^T V (F_x + F_u K) + K^T luu K``.
+    """
+    N = Fx.shape[0]
+    V = lxx[N].copy()
+    for k in range(N - 1, -1, -1):
+        A, B = Fx[k], Fu[k]
+        VB = V @ B
+        H = luu + B.T @ VB
+        Kk = np.zeros((B.shape[1], A.shape[0]))
+        f = free[k]
+        if f.any():
+            Kk[f] = -np.linalg.solve(H[np.ix_(f, f)], VB[:, f].T @ A)
+        K[k] = Kk
+        Acl = A + B @ Kk
+        V = lxx[k] + Acl.T @ V @ Acl + Kk.T @ luu @ Kk
+        V = 0.5 * (V + V.T)
+
+
+class FeedbackRollout:
+    """The closed-loop rollout, its cost, its exact gradient and its gains (see the module).
+
+    Args:
+        problem: the finite-horizon problem (its discretization, cost and step).
+        u_min, u_max: control limits (nu,) of ``sat``.
+        weight: the gains' control weight ``W`` [cost / (unit u^2 s)] (scalar or (nu,)): larger is
+            gentler feedback. It shapes the rollout only; ``J`` is the problem's cost.
+        gain_every: control steps between two gain updates (the gains are shifted in between).
+        native: use the compiled Riccati pass (``ilqr_passes``) and, on semi-implicit Euler, the
+            compiled rollout (``euler_sweeps``) when they build; ``False``: the Python reference.
+
+    Raises:
+        InvalidParameter: the robot's configuration space is not flat (free-flyer or spherical
+            joints: the Jacobian of ``x (-) xbar`` is then not the identity), or a bad weight.
+    """
+
+    def __init__(self, problem: ControlProblem, u_min: np.ndarray, u_max: np.ndarray, weight=20.0,
+                 gain_every: int = 1, native: bool = True):
+        robot = problem.robot
+        if not robot.is_flat:
+            raise InvalidParameter("rollout", "feedback", "a robot with only revolute, prismatic and continuous "
+                                   f"joints (robot {robot.name!r} has a free-flyer or spherical joint)")
+        self.problem = problem
+        self.u_min, self.u_max = u_min, u_max
+        nu, n, N = robot.nu, robot.ndx, problem.N
+        w = np.broadcast_to(np.asarray(weight, dtype=float), (nu,)) if np.ndim(weight) <= 1 else None
+        if w is None or w.shape != (nu,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
+            raise InvalidParameter("feedback_weight", weight, f"a positive number or {nu} positive numbers")
+        self.weight = w.copy()
+        self.gain_every = check_count("gain_every", gain_every, 1)
+        dt = problem.dt
+        cost = problem.cost_model
+        self._luu = np.diag(dt * self.weight)
+        self._lxx = np.broadcast_to(dt * cost.Q, (N + 1, n, n)).copy()
+        self._lxx[-1] = cost.P
+        self._zero_lx, self._zero_lu = np.zeros((N + 1, n)), np.zeros((N, nu))
+        from ..backends import native as _native
+
+        #: the compiled costate recursion (euler_sweeps), else numpy's
+        self._sweeps = _native.load() if native else None
+        self._costates = CostateRecursion(N, n, None)
+        self._passes = _native.load("ilqr_passes") if native else None
+        #: the rollout in the discretization's compiled loop when it has one
+        self.compiled = bool(native)
+        self.K = np.zeros((N, nu, n))
+        self.reset()
+        positive_float(dt, "dt")
+
+    @property
+    def uses_native_gains(self) -> bool:
+        """Whether the gains come from the compiled Riccati pass."""
+        return self._passes is not None
+
+    def reset(self) -> None:
+        """Forget the nominal and the gains (the next rollout is open loop)."""
+        self.Xbar: np.ndarray | None = None
+        self.K[:] = 0.0
+        self._updates = 0
+
+    def shift(self) -> None:
+        """The nominal and the gains of the next control step: shifted by one step (last repeated)."""
+        if self.Xbar is not None:
+            self.Xbar[:-1] = self.Xbar[1:]
+            self.K[:-1] = self.K[1:]
+
+    # ---------------------------------------------------------------- rollout
+    def rollout(self, x0: np.ndarray, V: np.ndarray):
+        """``(X, U, S)``: states (N+1, nx), applied controls (N, nu) and the unclipped mask (N, nu)."""
+        p = self.problem
+        step, man = p.discretization.step, p.cost_model.manifold
+        N = p.N
+        X = np.empty((N + 1, p.robot.nx))
+        X[0] = x0
+        lo, hi = self.u_min, self.u_max
+        if self.Xbar is None:
+            U = np.minimum(np.maximum(V, lo), hi)
+            S = (U == V).astype(float)
+            for k in range(N):
+                X[k + 1] = step(X[k], U[k])
+            return X, U, S
+        out = p.discretization.feedback_rollout(x0, V, self.K, self.Xbar, lo, hi) if self.compiled else None
+        if out is not None:
+            return out
+        raw = np.empty_like(V)
+        U = np.empty_like(V)
+        Xbar, K = self.Xbar, self.K
+        for k in range(N):
+            raw[k] = V[k] + K[k] @ man.difference(Xbar[k], X[k])
+            U[k] = np.minimum(np.maximum(raw[k], lo), hi)
+            X[k + 1] = step(X[k], U[k])
+        return X, U, (U == raw).astype(float)
+
+    def cost(self, x0: np.ndarray, V: np.ndarray) -> ClosedLoopTrajectory:
+        """The closed-loop rollout of the plan ``V`` and its cost (``J = inf`` if not finite)."""
+        X, U, S = self.rollout(x0, V)
+        J = float(self.problem.cost_model.total(X, U, self.problem.dt)) if np.isfinite(X).all() else float("inf")
+        return ClosedLoopTrajectory(J if np.isfinite(J) else float("inf"), X, U, S)
+
+    def adjoint(self, x0: np.ndarray, V: np.ndarray, trajectory: ClosedLoopTrajectory | None = None):
+        """``(solution, U)``: the closed-loop cost, costates and ``p = (dJ/dV) / dt`` (an
+        :class:`~nvc_pin.ocp.problem.AdjointSolution`), and the applied controls (N, nu).
+        ``trajectory``: the rollout of ``V`` from ``x0`` when :meth:`cost` already made it."""
+        p = self.problem
+        X, U, S = (trajectory.X, trajectory.U, trajectory.S) if trajectory is not None else self.rollout(x0, V)
+        J, Gx, Gu = p.cost_model.total_and_gradients(X, U, p.dt)
+        G = np.array(Gx, dtype=float)
+        by_vjp = p.discretization.feedback_costates(X, U, S, self.K, G, np.zeros_like(U) if Gu is None else Gu) \
+            if self.compiled else None
+        if by_vjp is not None:
+            rho, grad = by_vjp
+        else:
+            rho, grad = self._costates_by_jacobians(x0, U, S, G, Gu)
+        if not (np.isfinite(J) and np.isfinite(grad).all()):
+            J = float("inf")
+        return AdjointSolution(J=float(J), X=X, rho=rho, gradient=grad, p=grad / p.dt), U
+
+    def compiled_nvc_update(self, x0: np.ndarray, V: np.ndarray, options: dict, memory: tuple[int, float]):
+        """NVC's update on this rollout in one compiled call (eq. (8) with ``alpha_d = -gamma J``,
+        clipping, Algorithm I): ``(V_new, X, U, record)`` as
+        :meth:`~nvc_pin.dynamics.discretization.SemiImplicitEuler.feedback_nvc_update` returns it, or ``None``
+        when it does not apply (no nominal yet, no generated step, a cost without compiled
+        arguments, the Python reference asked for). Does not change the nominal: call :meth:`update`.
+
+        Args:
+            options: NVC's ``R_inv, gamma, k, max_backtracks, dJ_min, iterations, converged_tol,
+                until_fit, fit_ratio, step_memory, grow_ratio, interpolate`` by name.
+            memory: the step memory ``(beta_prev, last_ratio)``.
+        """
+        p = self.problem
+        args = p.cost_model.native_cost_args() if self.compiled and self.Xbar is not None else None
+        if args is None:
+            return None
+        state_args, R_u = args
+        o = options
+        settings = (p.discretization.B, self.u_min, self.u_max, p.dt, o["R_inv"], float(o["gamma"]), float(o["k"]),
+                    int(o["max_backtracks"]), float(o["dJ_min"]), int(o["iterations"]), float(o["converged_tol"]),
+                    np.ascontiguousarray(R_u, dtype=float), bool(o["until_fit"]), float(o["fit_ratio"]),
+                    bool(o["step_memory"]), float(o["grow_ratio"]), bool(o["interpolate"]))
+        return p.discretization.feedback_nvc_update(x0, V, self.K, self.Xbar, settings, state_args,
+                                                    (int(memory[0]), float(memory[1])))
+
+    def _costates_by_jacobians(self, x0, U, S, G, Gu):
+        """``(rho, dJ/dV)`` from the step Jacobians (the reference; any discretization)."""
+        _, Fx, Fu = self.problem.discretization.rollout_jacobians(x0, U)
+        SK = S[:, :, None] * self.K  # (N, nu, n)
+        Fx = Fx + np.matmul(Fu, SK)
+        if Gu is not None:
+            G[:-1] += np.einsum("kij,ki->kj", SK, Gu)
+        N, n, nu = Fx.shape[0], Fx.shape[1], S.shape[1]
+        if self._sweeps is not None:  # rho and F_u^T rho_{k+1} in one compiled pass
+            rho, grad = np.empty((N + 1, n)), np.empty((N, nu))
+            self._sweeps.costates_gradient(np.ascontiguousarray(Fx).reshape(-1, n),
+                                           np.ascontiguousarray(Fu).reshape(-1, nu), G, rho, grad)
+        else:
+            rho = self._costates.solve(Fx, G).copy()
+            grad = np.einsum("kij,ki->kj", Fu, rho[1:])
+        if Gu is not None:
+            grad = grad + Gu
+        return rho, S * grad
+
+    # ------------------------------------------------------------------ gains
+    def update(self, X: np.ndarray, U: np.ndarray) -> None:
+        """Make ``(X, U)`` the nominal; every ``gain_every`` calls, new gains along it."""
+        self.Xbar = np.array(X, dtype=float)
+        if self._updates % self.gain_every == 0:
+            self._gains(U)
+        self._updates += 1
+
+    def _gains(self, U: np.ndarray) -> None:
+        p = self.problem
+        _, Fx, Fu = p.discretization.rollout_jacobians(self.Xbar[0], U)
+        if not (np.isfinite(Fx).all() and np.isfinite(Fu).all()):
+            self.K[:] = 0.0
+            return
+        lo, hi = self.u_min - U, self.u_max - U
+        if self._passes is not None:
+            N, n, nu = Fx.shape[0], Fx.shape[1], U.shape[1]
+            c = np.ascontiguousarray
+            ok, _, _ = self._passes.backward(
+                c(Fx).reshape(N * n, n), c(Fu).reshape(N * n, nu), self._zero_lx, self._lxx.reshape(-1, n),
+                self._zero_lu, self._luu, lo, hi, 0.0, True, np.empty((N, nu)), self.K.reshape(N * nu, n),
+                np.empty((N + 1, n)), np.empty((N + 1) * n * n).reshape((N + 1) * n, n), np.empty((N, nu)),
+            )
+            if not ok:
+                self.K[:] = 0.0
+            return
+        riccati_gains(Fx, Fu, self._lxx, self._luu, (lo < 0.0) & (hi > 0.0), self.K)

@@ -1,6 +1,0 @@
-"""Controllers on a :class:`~nvc_pin.problem.ControlProblem`, all receding-horizon feedback."""
-
-from .base import RecedingHorizonController, UpdateInfo
-from .nvc import NVC
-
-__all__ = ["NVC", "RecedingHorizonController", "UpdateInfo"]

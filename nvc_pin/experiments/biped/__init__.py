@@ -1,0 +1,1 @@
+"""Biped experiments: walks (:mod:`.walk`), the push map (:mod:`.pushes`), standing starts (:mod:`.starts`)."""

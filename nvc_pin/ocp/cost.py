@@ -1,0 +1,152 @@
+"""Quadratic objective of the paper's form (2), sampled on the control grid.
+
+.. math::  J = \\sum_{k=0}^{N-1} dt\\, l(x_k, u_k) + m(x_N),\\quad
+           l = \\tfrac12 e_k^T Q e_k + \\tfrac12 u_k^T R_u u_k,\\quad m = \\tfrac12 e_N^T P e_N,
+
+with the tangent-space error ``e = x (-) x_goal`` (``pin.difference`` on ``q``), so a
+continuous joint's angle error wraps by itself. ``Q`` and ``P`` are (2nv x 2nv) on the
+tangent ordering ``(dq, dv)``; ``R_u`` (nu x nu) is optional (0 in the paper's NVC,
+used by steepest descent (14)).
+
+When the compiled loops are available (:mod:`nvc_pin.backends.native`), ``J`` and its gradient are
+computed in one compiled pass over the trajectory (the same formulas, equal to rounding);
+``NVC_PIN_NATIVE=0`` keeps the numpy path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from ..model.manifold import StateManifold
+from ..model.robot import Robot
+from ..validation import as_weight_matrix
+
+
+class QuadraticCost:
+    """Quadratic cost on the state error, optional control penalty.
+
+    Args:
+        robot: the robot.
+        Q: running weight on the tangent error, a scalar, 2nv diagonal or (2nv, 2nv) [cost/(unit^2 s)].
+        x_goal: goal state (nq+nv,); default the neutral configuration at rest.
+        P: terminal weight, same forms as ``Q``; default 0.
+        R_u: running control weight (nu,) or (nu, nu); default 0.
+        native: use the compiled cost when it builds; ``False``: always the numpy path.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        Q: npt.ArrayLike,
+        x_goal: npt.ArrayLike | None = None,
+        P: npt.ArrayLike | None = None,
+        R_u: npt.ArrayLike | None = None,
+        native: bool = True,
+    ):
+        self.robot = robot
+        self.manifold = StateManifold(robot)
+        ndx = robot.ndx
+        self.Q = as_weight_matrix(Q, ndx, "Q")
+        self.P = np.zeros((ndx, ndx)) if P is None else as_weight_matrix(P, ndx, "P")
+        self.R_u = None if R_u is None else as_weight_matrix(R_u, robot.nu, "R_u")
+        if self.R_u is not None and not np.any(self.R_u):
+            self.R_u = None
+        self.x_goal = robot.neutral_state() if x_goal is None else robot.validate_state(x_goal, "x_goal")
+        self._Q_diag = np.diag(self.Q).copy() if np.count_nonzero(self.Q - np.diag(np.diag(self.Q))) == 0 else None
+        self._diag = bool(self._Q_diag is not None and np.count_nonzero(self.P - np.diag(np.diag(self.P))) == 0)
+        from ..backends import native as native_module
+
+        self._native = native_module.load() if native else None
+        m = self.manifold
+        self._idx = tuple(np.ascontiguousarray(a, dtype=np.int32) for a in m.index_lists)
+        self._no_grad = np.zeros((0, ndx))
+
+    def _state_cost(self, X: np.ndarray, dt: float, G: np.ndarray | None) -> float:
+        """Compiled state part of ``J`` (and ``G`` when given); see :meth:`total_and_gradients`."""
+        return self._native.state_cost(
+            self.robot.model, X, self.x_goal, self.Q, self.P, dt, self._diag, self.manifold.is_flat, *self._idx,
+            G is not None, self._no_grad if G is None else G,
+        )
+
+    def _use_native(self, X: np.ndarray) -> bool:
+        return self._native is not None and X.dtype == np.float64 and X.flags.c_contiguous
+
+    def errors(self, X: np.ndarray) -> np.ndarray:
+        """Tangent errors ``X[k] (-) x_goal``, (K, 2nv)."""
+        return self.manifold.difference_batch(self.x_goal, X)
+
+    def _weighted(self, E: np.ndarray) -> np.ndarray:
+        return E * self._Q_diag if self._Q_diag is not None else E @ self.Q
+
+    def running(self, X: np.ndarray, U: np.ndarray | None = None) -> np.ndarray:
+        """``l(x_k, u_k)`` of every row, (K,)."""
+        E = self.errors(X)
+        out = 0.5 * np.einsum("ki,ki->k", E, self._weighted(E))
+        if self.R_u is not None and U is not None:
+            out += 0.5 * np.einsum("ki,ij,kj->k", U, self.R_u, U)
+        return out
+
+    def total(self, X: np.ndarray, U: np.ndarray, dt: float) -> float:
+        """``J`` of a trajectory ``X`` (N+1, nx) under ``U`` (N, nu)."""
+        if self._use_native(X):
+            J = self._state_cost(X, dt, None)
+            if self.R_u is not None:
+                J += 0.5 * dt * float(np.einsum("ki,ij,kj->", U, self.R_u, U))
+            return J
+        E = self.errors(X)
+        run = 0.5 * float(np.einsum("ki,ki->", E[:-1], self._weighted(E[:-1])))
+        if self.R_u is not None:
+            run += 0.5 * float(np.einsum("ki,ij,kj->", U, self.R_u, U))
+        eN = E[-1]
+        return dt * run + 0.5 * float(eN @ self.P @ eN)
+
+    def checks_finite_states(self, X: np.ndarray) -> bool:
+        """Whether :meth:`total` of ``X`` is itself ``inf`` when ``X`` is not finite (the compiled
+        cost checks the states), so a caller need not check ``X`` first."""
+        return self._use_native(X)
+
+    def native_state_cost_args(self) -> tuple | None:
+        """The arguments of the compiled state cost after ``(model, X)`` and ``dt`` are set
+        apart: ``(x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)``; ``None`` without the
+        compiled module or with a control cost ``R_u`` (which the compiled passes omit)."""
+        args = self.native_cost_args()
+        return None if args is None or self.R_u is not None else args[0]
+
+    def native_cost_args(self) -> tuple | None:
+        """``(state_args, R_u)`` for a compiled pass that charges the control cost itself:
+        :meth:`native_state_cost_args`'s tuple (whatever ``R_u``) and ``R_u`` (nu, nu) (zeros
+        without one); ``None`` without the compiled module."""
+        if self._native is None:
+            return None
+        R_u = np.zeros((self.robot.nu, self.robot.nu)) if self.R_u is None else self.R_u
+        return (self.x_goal, self.Q, self.P, self._diag, self.manifold.is_flat, *self._idx), R_u
+
+    def total_and_gradients(self, X: np.ndarray, U: np.ndarray, dt: float):
+        """``(J, Gx, Gu)``: ``Gx[k] = dJ/dx_k`` on the tangent space (N+1, 2nv) holding
+        ``dt grad l`` for ``k < N`` and ``grad m`` at ``N``; ``Gu[k] = dt R_u u_k`` or ``None``."""
+        if self._use_native(X):
+            Gx = np.empty((X.shape[0], self.robot.ndx))
+            J = self._state_cost(X, dt, Gx)
+            Gu = None
+            if self.R_u is not None:
+                RU = U @ self.R_u
+                J += 0.5 * dt * float(np.einsum("ki,ki->", U, RU))
+                Gu = dt * RU
+            return J, Gx, Gu
+        E = self.errors(X)
+        WE = self._weighted(E[:-1])
+        J = 0.5 * dt * float(np.einsum("ki,ki->", E[:-1], WE))
+        Gx = np.empty_like(E)
+        np.multiply(WE, dt, out=Gx[:-1])
+        Gx[-1] = self.P @ E[-1]
+        J += 0.5 * float(E[-1] @ Gx[-1])
+        Gu = None
+        if self.R_u is not None:
+            RU = U @ self.R_u
+            J += 0.5 * dt * float(np.einsum("ki,ki->", U, RU))
+            Gu = dt * RU
+        Jac = self.manifold.difference_jacobian_batch(self.x_goal, X)
+        if Jac is not None:
+            Gx = np.einsum("kij,ki->kj", Jac, Gx)
+        return J, Gx, Gu

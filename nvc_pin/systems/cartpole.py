@@ -1,0 +1,174 @@
+"""The cart-pole of Section V-A with the paper's Table II parameters.
+
+State ``x = (x_c, cos theta, sin theta, xdot_c, thetadot)`` (``hinge`` is continuous);
+tangent ordering ``(x_c, theta, xdot_c, thetadot)``, so the paper's
+``Q = diag(2, 0, 3, 0) 1e4`` on ``(x_c, xdot_c, theta, thetadot)`` is
+``diag(2e4, 3e4, 0, 0)`` here. ``theta = 0`` is upright.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..control import NVC
+from ..dynamics.discretization import make_discretization
+from ..model.catalogue import project_urdf
+from ..model.robot import Robot
+from ..ocp.cost import QuadraticCost
+from ..ocp.problem import ControlProblem
+from ..ocp.terminal_value import lqr_terminal_weight
+from ..sim.closed_loop import SimulationResult
+
+
+@dataclass
+class CartPoleParams:
+    """Table II (cart pendulum) plus the NVC parameters the paper leaves open.
+
+    The defaults are the *robust* setting, the one that inverts on plants other than the
+    controller's model (a finer integrator, MuJoCo, changed masses, sensor noise):
+    ``T = 1 s`` with an LQR terminal value (:mod:`nvc_pin.ocp.terminal_value`), a control cost
+    ``R_u``, eq. (8) with ``gamma = 1`` on the pre-stabilised rollout
+    (:mod:`nvc_pin.control.feedback_rollout`), up to three iterations per control step
+    (stopping once the first-order model held on an accepted step) and a line search of up to 25
+    halvings whose second candidate is interpolated. :meth:`paper` is Table II's setting (``T = 2.2 s``, no terminal
+    or control cost, open-loop rollout), which inverts only when the plant is its own model.
+
+    Attributes:
+        Q_paper: weights on ``(x_c, xdot_c, theta, thetadot)``.
+        R: NVC metric [1/N^2].
+        horizon: ``T`` [s]; ts: control period = step [s]; duration: ``t_f`` [s].
+        u_max: force limit [N]; theta0: initial angle [rad].
+        gamma, k, max_backtracks: eq. (8) and Algorithm I (not given by the paper for the
+            cart-pole; chosen on measurements).
+        iterations: NVC iterations per control step (at most).
+        iterate, fit_ratio, first_step: when NVC stops iterating within a control step and how its
+            line search continues after a failed first candidate (:class:`~nvc_pin.control.NVC`).
+        step_memory, grow_ratio: start each line search at the last accepted step, one step
+            longer when that step achieved at least ``grow_ratio`` of its predicted decrease
+            (:class:`~nvc_pin.control.NVC`); ``step_memory=False`` is Algorithm I verbatim.
+        R_u: control cost [cost/(N^2 s)] in ``J`` (``None``: none, as in Table II).
+        terminal_R: ``None`` (no terminal cost, Table II) or the control weight [cost/(N^2 s)]
+            of the LQR whose cost-to-go at the upright goal is the terminal weight ``P``.
+        rollout: ``"open"`` (the paper) or ``"feedback"`` (pre-stabilised).
+        feedback_weight: the feedback gains' control weight [cost/(N^2 s)]; gain_every: control
+            steps between two gain updates.
+        generated: the discretization's ``generated`` (:class:`~nvc_pin.SemiImplicitEuler`):
+            ``"auto"`` runs the rollouts and the derivatives on the cart-pole's generated step
+            (compiled once, about a second) when it can be made.
+    """
+
+    Q_paper: tuple = (2e4, 0.0, 3e4, 0.0)
+    R: float = 0.2
+    horizon: float = 1.0
+    ts: float = 0.005
+    duration: float = 15.0
+    u_max: float = 20.0
+    theta0: float = np.pi
+    gamma: float = 1.0
+    k: float = 0.5
+    max_backtracks: int = 25
+    iterations: int = 3
+    iterate: str = "until_fit"
+    fit_ratio: float = 0.5
+    first_step: str = "interpolate"
+    step_memory: bool = False
+    grow_ratio: float = 0.6
+    R_u: float | None = 0.2
+    terminal_R: float | None = 0.2
+    rollout: str = "feedback"
+    feedback_weight: float = 20.0
+    gain_every: int = 10
+    generated: bool | str = "auto"
+
+    @classmethod
+    def paper(cls, **changes) -> CartPoleParams:
+        """Table II verbatim (``T = 2.2 s``, ``Q`` only, open-loop rollout) with the open NVC
+        parameters chosen for it: ``gamma = 0.003``, ``k = 0.5``, 12 halvings, one iteration and
+        the step memory."""
+        base = dict(horizon=2.2, gamma=0.003, max_backtracks=12, iterations=1, step_memory=True, R_u=None,
+                    terminal_R=None, rollout="open", iterate="always", first_step="full")
+        base.update(changes)
+        return cls(**base)
+
+    def nvc_options(self) -> dict:
+        """The :class:`~nvc_pin.control.NVC` arguments of these settings (limits ``+-u_max``)."""
+        return dict(R=self.R, gamma=self.gamma, k=self.k, max_backtracks=self.max_backtracks,
+                    iterations=self.iterations, iterate=self.iterate, fit_ratio=self.fit_ratio, first_step=self.first_step, u_min=-self.u_max, u_max=self.u_max, step_memory=self.step_memory,
+                    grow_ratio=self.grow_ratio, rollout=self.rollout, feedback_weight=self.feedback_weight,
+                    gain_every=self.gain_every)
+
+    def as_dict(self) -> dict:
+        """JSON-ready parameters."""
+        d = asdict(self)
+        d["Q_paper"] = list(d["Q_paper"])
+        return d
+
+def cartpole_robot(u_max: float = 20.0) -> Robot:
+    """``urdf/cartpole.urdf`` with the cart force on ``slider`` limited to ``+-u_max`` [N]."""
+    return Robot.from_urdf(project_urdf("cartpole"), ["slider"], u_min=-u_max, u_max=u_max)
+
+
+def tangent_weights(Q_paper) -> np.ndarray:
+    """Paper ordering ``(x_c, xdot_c, theta, thetadot)`` -> tangent ``(x_c, theta, xdot_c, thetadot)``."""
+    qx, qxd, qth, qthd = (float(w) for w in Q_paper)
+    return np.array([qx, qth, qxd, qthd])
+
+
+def cartpole_problem(params: CartPoleParams | None = None, robot: Robot | None = None) -> ControlProblem:
+    """The Table II problem: ``Q`` on the upright goal, horizon ``T``, ``dt = ts``."""
+    p = params or CartPoleParams()
+    if p.generated:
+        from ..backends import native
+
+        native.load_together(["euler_sweeps", "codegen"])  # a first run compiles both at the same time
+    robot = robot or cartpole_robot(p.u_max)
+    Q = np.diag(tangent_weights(p.Q_paper))
+    goal = robot.state({"hinge": 0.0})
+    disc = make_discretization(robot, p.ts, "euler", generated=p.generated)
+    P = None if p.terminal_R is None else lqr_terminal_weight(disc, goal, Q, p.terminal_R)
+    cost = QuadraticCost(robot, Q=Q, x_goal=goal, P=P, R_u=p.R_u)
+    return ControlProblem(robot, cost, p.horizon, p.ts, discretization=disc)
+
+
+def cartpole_nvc(params: CartPoleParams | None = None, **overrides) -> NVC:
+    """NVC on the cart-pole problem of ``params`` (default the robust setting; ``CartPoleParams.paper()``
+    for Table II's); ``overrides`` go to :class:`~nvc_pin.control.NVC`."""
+    p = params or CartPoleParams()
+    problem = cartpole_problem(p)
+    kw = p.nvc_options()
+    kw.update(overrides)
+    return NVC(problem, **kw)
+
+
+def initial_state(robot: Robot, theta0: float) -> np.ndarray:
+    """Cart at 0, pole at ``theta0`` [rad], at rest."""
+    return robot.state({"hinge": float(theta0)})
+
+
+def paper_state(X: np.ndarray) -> np.ndarray:
+    """States (K, 5) -> the paper's ``(x_c, xdot_c, theta, thetadot)`` with theta wrapped to (-pi, pi]."""
+    X = np.atleast_2d(X)
+    return np.column_stack([X[:, 0], X[:, 3], np.arctan2(X[:, 2], X[:, 1]), X[:, 4]])
+
+
+def inverted_mask(X: np.ndarray) -> np.ndarray:
+    """Per state: ``|theta| < 0.1`` rad, ``|thetadot| < 0.5`` rad/s and ``|x_c| < 0.5`` m."""
+    P = paper_state(X)
+    return (np.abs(P[:, 2]) < 0.1) & (np.abs(P[:, 3]) < 0.5) & (np.abs(P[:, 0]) < 0.5)
+
+
+def inversion_outcome(result: SimulationResult, window: float = 1.0) -> dict:
+    """``success`` (inverted over the last ``window`` seconds) and ``converged_at`` [s]:
+    the first time after which the pendulum stays inverted to the end (``None`` if never)."""
+    ok = inverted_mask(result.states)
+    t = result.times
+    converged_at = None
+    if ok[-1] and not result.diverged:
+        bad = np.flatnonzero(~ok)
+        i = 0 if bad.size == 0 else bad[-1] + 1
+        converged_at = float(t[i])
+    last = t >= t[-1] - window - 1e-9
+    success = bool(not result.diverged and t[-1] >= window and ok[last].all())
+    return {"success": success, "converged_at": converged_at if success else None}
