@@ -2,5 +2,6 @@
 
 from .base import RecedingHorizonController, UpdateInfo
 from .nvc import NVC
+from .status import UpdateStatus
 
-__all__ = ["NVC", "RecedingHorizonController", "UpdateInfo"]
+__all__ = ["NVC", "RecedingHorizonController", "UpdateInfo", "UpdateStatus"]

@@ -16,6 +16,7 @@ import numpy.typing as npt
 from ..exceptions import InvalidLimits, InvalidParameter
 from ..ocp.problem import ControlProblem
 from ..validation import as_limit_vector
+from .status import UpdateStatus
 
 
 @dataclass
@@ -28,7 +29,8 @@ class UpdateInfo:
         accepted: whether the update changed the plan.
         backtracks: line-search reductions tried (``-1`` when none was accepted).
         iterations: iterations run.
-        status: ``"ok"``, ``"no_decrease"`` or ``"nonfinite"`` (default control kept).
+        status: an :class:`~nvc_pin.control.status.UpdateStatus` (``NO_DECREASE`` and ``NONFINITE``
+            keep the default control).
         seconds: wall time of the update [s].
     """
 
@@ -37,7 +39,7 @@ class UpdateInfo:
     accepted: bool = False
     backtracks: int = -1
     iterations: int = 0
-    status: str = "ok"
+    status: UpdateStatus = UpdateStatus.OK
     seconds: float = 0.0
     extra: dict = field(default_factory=dict)
 
@@ -107,7 +109,7 @@ class RecedingHorizonController:
         t0 = time.perf_counter()
         U, info = self.improve(x0, self.plan.copy())
         if U is None or not np.isfinite(U).all():
-            info.status = "nonfinite"
+            info.status = UpdateStatus.NONFINITE
             info.accepted = False
             U = self.plan
         self.plan = np.minimum(np.maximum(U, self.u_min), self.u_max)

@@ -30,10 +30,12 @@ from .base import RecedingHorizonController, UpdateInfo, check_unit_interval
 from .feedback_rollout import FeedbackRollout
 from .line_search import check_iteration_options, decrease_ratio, interpolated_beta
 from .saturation import SATURATIONS
+from .status import UpdateStatus
 
 ROLLOUTS = ("open", "feedback")
 #: the statuses of the compiled update on the feedback rollout, by its code
-COMPILED_STATUS = ("ok", "converged", "no_decrease", "nonfinite")
+#: the compiled update's status codes, in its order
+COMPILED_STATUS = (UpdateStatus.OK, UpdateStatus.CONVERGED, UpdateStatus.NO_DECREASE, UpdateStatus.NONFINITE)
 
 
 class NVC(RecedingHorizonController):
@@ -245,7 +247,7 @@ class NVC(RecedingHorizonController):
             if it == 0:
                 info.J_default = J
             if not (np.isfinite(J) and np.isfinite(p).all()):
-                info.status = "nonfinite"
+                info.status = UpdateStatus.NONFINITE
                 info.J = J
                 return V, info
             if fast:
@@ -257,7 +259,7 @@ class NVC(RecedingHorizonController):
             if not predicted > self.converged_tol * abs(J):
                 info.iterations = it + 1
                 info.J = J
-                info.status = "converged" if not info.accepted else "ok"
+                info.status = UpdateStatus.CONVERGED if not info.accepted else UpdateStatus.OK
                 break
             beta0 = self._first_beta(info)
             # the compiled update by vector-Jacobian products needs no derivative sweep to remember
@@ -272,7 +274,7 @@ class NVC(RecedingHorizonController):
             info.iterations = it + 1
             info.J = J_new
             if beta < 0:
-                info.status = "no_decrease" if not info.accepted else "ok"
+                info.status = UpdateStatus.NO_DECREASE if not info.accepted else UpdateStatus.OK
                 break
             info.accepted = True
             info.backtracks = beta
@@ -285,7 +287,7 @@ class NVC(RecedingHorizonController):
         info = UpdateInfo(J_default=J_default, J=J, accepted=bool(accepted), backtracks=backtracks,
                           iterations=iterations, status=COMPILED_STATUS[status])
         info.extra.update(evaluations=evaluations, compiled=True)
-        if info.status == "nonfinite":
+        if info.status == UpdateStatus.NONFINITE:
             return V_new, info
         info.extra["beta0"] = beta0
         if self.step_memory and accepted:
@@ -313,7 +315,7 @@ class NVC(RecedingHorizonController):
         sol, U = fb.adjoint(x0, V)
         info.J_default = info.J = sol.J
         if not (np.isfinite(sol.J) and np.isfinite(sol.p).all()):
-            info.status = "nonfinite"
+            info.status = UpdateStatus.NONFINITE
             return V, info
         X = sol.X
         evaluations = 0
@@ -322,7 +324,7 @@ class NVC(RecedingHorizonController):
             w, sat, predicted = self._direction_and_decrease(sol, V, info)
             info.iterations = it + 1
             if not predicted > self.converged_tol * abs(J):
-                info.status = "converged" if not info.accepted else "ok"
+                info.status = UpdateStatus.CONVERGED if not info.accepted else UpdateStatus.OK
                 break
             beta0 = self._first_beta(info)
             beta, found = beta0, None
@@ -337,7 +339,7 @@ class NVC(RecedingHorizonController):
                 interpolate = self.first_step == "interpolate" and beta == beta0
                 beta = interpolated_beta(J, predicted, step, candidate.J, self.k, beta + 1) if interpolate else beta + 1
             if found is None:
-                info.status = "no_decrease" if not info.accepted else "ok"
+                info.status = UpdateStatus.NO_DECREASE if not info.accepted else UpdateStatus.OK
                 break
             ratio = decrease_ratio(sol.p, self.problem.dt, Vc, V, J, found.J)
             self._remember(beta, ratio, info)

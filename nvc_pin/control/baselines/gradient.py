@@ -23,6 +23,7 @@ from ...exceptions import InvalidParameter
 from ...ocp.problem import ControlProblem
 from ...validation import positive_float
 from ..base import RecedingHorizonController, UpdateInfo, check_unit_interval
+from ..status import UpdateStatus
 
 
 class GradientDescent(RecedingHorizonController):
@@ -83,12 +84,12 @@ class GradientDescent(RecedingHorizonController):
             info.iterations = it + 1
             info.J = sol.J
             if not (np.isfinite(sol.J) and np.all(np.isfinite(sol.gradient))):
-                info.status = "nonfinite"
+                info.status = UpdateStatus.NONFINITE
                 return V, info
             d = self.direction(sol.gradient, U)
             scale = float(np.abs(d).max(initial=0.0))
             if scale == 0.0:
-                info.status = "converged"
+                info.status = UpdateStatus.CONVERGED
                 break
             d_unit = d * (self.step / scale)
             Uc = U
@@ -97,7 +98,7 @@ class GradientDescent(RecedingHorizonController):
             )
             info.J = J_new
             if beta < 0:
-                info.status = "no_decrease" if not info.accepted else "ok"
+                info.status = UpdateStatus.NO_DECREASE if not info.accepted else UpdateStatus.OK
                 break
             info.accepted, info.backtracks = True, beta
             U = U_new

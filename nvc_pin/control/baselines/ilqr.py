@@ -46,6 +46,7 @@ from ...ocp.cost import QuadraticCost
 from ...ocp.problem import ControlProblem
 from ...validation import positive_float
 from ..base import RecedingHorizonController, UpdateInfo
+from ..status import UpdateStatus
 
 
 def box_qp(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray | None = None,
@@ -467,7 +468,7 @@ class ILQR(RecedingHorizonController):
         J = lin[0]
         info.J_default = info.J = J
         if not np.isfinite(J):
-            info.status = "nonfinite"
+            info.status = UpdateStatus.NONFINITE
             return V, info
         U = V
         for it in range(self.max_iterations):
@@ -475,7 +476,7 @@ class ILQR(RecedingHorizonController):
             info.iterations = it + 1
             if not ok:
                 if not info.accepted:
-                    info.status = "no_decrease"
+                    info.status = UpdateStatus.NO_DECREASE
                 break
             info.accepted, info.backtracks = True, beta
             rel = (J - Jn) / max(abs(J), 1e-300)

@@ -26,6 +26,7 @@ from ...exceptions import InvalidParameter
 from ...ocp.problem import ControlProblem
 from ...validation import as_positive_definite, positive_float
 from ..base import RecedingHorizonController, UpdateInfo
+from ..status import UpdateStatus
 
 
 class SAC(RecedingHorizonController):
@@ -108,14 +109,14 @@ class SAC(RecedingHorizonController):
         info.J_default = info.J = sol.J
         info.iterations = 1
         if not (np.isfinite(sol.J) and np.all(np.isfinite(sol.p))):
-            info.status = "nonfinite"
+            info.status = UpdateStatus.NONFINITE
             return V, info
         U2 = np.clip(self.optimal_action(sol.p, V, sol.J), self.u_min, self.u_max)
         mig = self.mode_insertion_gradient(sol.p, V, U2)
         ka = int(np.argmin(mig))
         info.extra = {"mig": float(mig[ka]), "t_a": ka * self.dt}
         if not mig[ka] < 0.0:
-            info.status = "no_decrease"
+            info.status = UpdateStatus.NO_DECREASE
             return V, info
         N = V.shape[0]
         steps = max(1, int(round(self.duration / self.dt)))
@@ -133,5 +134,5 @@ class SAC(RecedingHorizonController):
             if steps == 1:
                 break
             steps = max(1, steps // 2)
-        info.status = "no_decrease"
+        info.status = UpdateStatus.NO_DECREASE
         return V, info
