@@ -120,9 +120,9 @@ def main(argv=None) -> dict:
 
     result = simulate(controller, x0, args.duration, plant=plant, callback=report)
     final = float(np.linalg.norm(cost._position(result.states[-1, : robot.nq], False)[0]))
-    print(f"final distance {100 * final:.2f} cm ({result.status}); compute per step "
+    print(f"final distance {100 * final:.2f} cm ({result.status_text}); compute per step "
           f"{result.compute_ms()['median']:.2f} ms")
-    return {"final_distance_m": final, "status": result.status}
+    return {"final_distance_m": final, "status": result.status_text}
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ from nvc_pin.exceptions import InvalidParameter
 from nvc_pin.experiments.biped.pushes import _summarize, biped_push_map, plot_push_map, push_trial
 from nvc_pin.experiments.biped.starts import StandingStarts, biped_starts, capture_coordinate
 from nvc_pin.experiments.biped.walk import BipedLoop, BipedParams, run_biped, torso_push
+from nvc_pin.sim.status import RunStatus
 from nvc_pin.systems.biped import model as biped
 from nvc_pin.systems.biped.startup import (
     DEFAULT_KICKS,
@@ -143,10 +144,9 @@ def test_biped_starts_records_every_start(tmp_path):
 # ------------------------------------------------------------------ pushes on the compiled plant
 def _walking_snapshot(settle: float = 1.7):
     loop = BipedLoop(BipedParams())
-    x = biped.standing_state()
-    for i in range(round(settle / 0.01)):
-        x, *_ = loop.advance(x, i * 0.01)
-    return loop, loop.snapshot(x), settle
+    run = loop.run(biped.standing_state(), settle)
+    assert run.status is RunStatus.COMPLETED and run.events  # walking, a touchdown made
+    return loop, loop.snapshot(run.states[-1]), settle
 
 
 def test_held_push_runs_compiled_and_equals_the_python_path(robot):
@@ -179,7 +179,8 @@ def test_held_push_agrees_with_the_continuous_push():
     diff = np.abs(np.subtract(held["final_state"], cont["final_state"])).max()
     effect = np.abs(np.subtract(held["final_state"], none["final_state"])).max()
     assert diff < 2e-3 * effect and effect > 0.01
-    assert loop.plant.system.stance.tau_hold is None and loop.plant.system.stance.tau_ext is None
+    stance = loop.plant.discretization.system.stance
+    assert stance.tau_hold is None and stance.tau_ext is None
 
 
 def test_push_map_simulates_and_draws_every_cell(tmp_path):
@@ -237,7 +238,7 @@ def test_mujoco_plant_maps_states_through_the_stance_labelling():
 def test_mujoco_plant_stands_on_its_stance_foot():
     loop = _mujoco_loop()
     x = biped.standing_state()
-    loop.reset(x)
+    loop.plant.reset(x)
     for _ in range(5):
         x = loop.plant.step(x, np.zeros(2))
     f = loop.plant.contact_force
@@ -261,7 +262,7 @@ def test_mujoco_touchdown_relabels_like_the_hybrid_model(robot):
     xm = xh = x
     t_mj = t_hy = None
     for k in range(30):
-        plant.events, hyb.events = [], []
+        hyb.events = []
         xm, xh = plant.step(xm, np.zeros(2)), hyb.step(xh, np.zeros(2))
         t_mj = t_mj if t_mj is not None or not plant.events else k * 0.01 + plant.events[0][1]
         t_hy = t_hy if t_hy is not None or not hyb.events else k * 0.01 + hyb.events[0][1]
@@ -290,4 +291,4 @@ def test_mujoco_plant_rejects_bad_contact_settings():
     with pytest.raises(InvalidParameter, match="solref"):
         BipedLoop(BipedParams(plant="mujoco", contact=FootContact(solref=(0.0005, 1.0))))
     with pytest.raises(InvalidParameter, match="hybrid"):
-        _mujoco_loop().set_push(10.0, biped.standing_state())
+        _mujoco_loop().push(10.0)

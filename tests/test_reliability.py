@@ -25,6 +25,7 @@ from nvc_pin.model.manifold import StateManifold
 from nvc_pin.ocp.cost import QuadraticCost
 from nvc_pin.ocp.problem import AdjointSolution, ControlProblem
 from nvc_pin.sim.closed_loop import simulate
+from nvc_pin.sim.status import RunStatus
 from nvc_pin.systems.cartpole import CartPoleParams, cartpole_problem, cartpole_robot
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -241,8 +242,8 @@ def test_simulate_reports_velocity_beyond_bound(cartpole):
     ctl = _nvc(cartpole, u_min=-1e-3, u_max=1e-3)
     result = simulate(ctl, cartpole.robot.state({"hinge": 0.3}), 5.0, max_velocity=3.0)
     assert result.diverged
-    assert result.status.startswith("diverged: |v| = ")
-    assert "> 3" in result.status
+    assert result.status is RunStatus.DIVERGED and result.status_text.startswith("diverged: |v| = ")
+    assert "> 3" in result.reason
     assert result.times[-1] < 5.0
     assert np.abs(result.states[-1, cartpole.robot.nq :]).max() > 3.0
     assert len(result.times) == len(result.states) == result.controls.shape[0] + 1
@@ -254,11 +255,12 @@ def test_simulate_reports_nonfinite_state_without_raising(cartpole):
     x0 = cartpole.robot.state({"hinge": 1.0}, {"hinge": 1e150})
     with np.errstate(all="ignore"):
         result = simulate(ctl, x0, 1.0, max_velocity=1e308)
-    assert result.status.startswith("diverged: non-finite state at t = "), result.status
+    assert result.status is RunStatus.DIVERGED, result.status_text
+    assert result.status_text.startswith("diverged: non-finite state at t = "), result.status_text
     assert not np.all(np.isfinite(result.states[-1]))
     assert np.all(np.isfinite(result.states[:-1]))
     assert np.all(np.isfinite(result.controls))
-    assert result.summary()["status"] == result.status
+    assert result.summary()["status"] == result.status_text
 
 
 def test_simulate_reports_a_plant_that_returns_nan(cartpole):
@@ -272,7 +274,7 @@ def test_simulate_reports_a_plant_that_returns_nan(cartpole):
 
     ctl = _nvc(cartpole)
     result = simulate(ctl, cartpole.robot.state({"hinge": 2.0}), 1.0, plant=Failing(after=7))
-    assert result.status == "diverged: non-finite state at t = 0.080 s"
+    assert result.status_text == "diverged: non-finite state at t = 0.080 s"
     assert result.controls.shape == (8, 1)
 
 
@@ -334,6 +336,6 @@ def test_simulate_reports_a_disturbance_that_returns_nan(cartpole):
         return x * np.nan if t > 0.045 else x
 
     result = simulate(_nvc(cartpole), cartpole.robot.state({"hinge": 2.0}), 0.2, disturbance=kick)
-    assert result.status == "diverged: non-finite state after the disturbance at t = 0.050 s"
+    assert result.status_text == "diverged: non-finite state after the disturbance at t = 0.050 s"
     assert result.controls.shape == (5, 1)
     assert np.all(np.isfinite(result.states))

@@ -9,7 +9,7 @@ import numpy as np
 
 def _display_map(run):
     """``to_display_q(t, q)``: undo the relabelling so each drawn leg stays the same leg."""
-    times = np.array([t for t, _ in run.impacts])
+    times = np.array([t for t, _ in run.events])
 
     def to_display_q(t, q):
         q = np.array(q, dtype=float)
@@ -50,7 +50,7 @@ def _run_biped(args) -> int:
         plant = summary["plant"]
         print(f"nvc-pin: biped, NVC T = {params.horizon} s, {args.duration:g} s from standing at rest, "
               f"plant {plant['plant']} (torso mass x {params.torso_mass_scale:g})")
-        print(f"  fell          : {summary['fell']} ({run.status})")
+        print(f"  fell          : {summary['fell']} ({run.status_text})")
         print(f"  steps         : {summary['steps']}, distance {summary['distance']:.2f} m, "
               f"mean speed {summary['mean_speed']:.3f} m/s")
         if ms:
@@ -114,7 +114,7 @@ def _shared(p, positive_float, horizon_help: str) -> None:
 
 def register(sub, run_sub) -> None:
     """Add ``run biped``, ``biped-starts`` and ``biped-pushes``."""
-    from ..experiments.biped.walk import STARTUPS
+    from ..experiments.biped.params import STARTUPS
     from .main import _finite_float, _positive_float, add_output_options
 
     b = run_sub.add_parser("biped", help="three-link biped: walk from rest (Section V-B, Table II)")

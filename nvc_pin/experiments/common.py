@@ -76,7 +76,7 @@ def run_cartpole(name: str, theta0: float, duration: float, p: CartPoleParams | 
     P = paper_state(res.states)
     ms = res.compute_ms()
     out.update(
-        controller=name, theta0=float(theta0), duration=float(duration), status=res.status,
+        controller=name, theta0=float(theta0), duration=float(duration), status=res.status_text,
         final_cost=float(res.costs[-1]) if res.costs.size else float("nan"),
         final_state_paper=P[-1].tolist(), compute_ms_median=ms["median"], compute_ms_p90=ms["p90"],
         max_abs_u=float(np.abs(res.controls).max()) if res.controls.size else 0.0,

@@ -8,14 +8,19 @@ One control period ``ts`` per step ``i`` (``t = i ts``)::
     a[i]   =  u[i - delay]                         (the control applied; idle before)
     x      <- plant.step(x, a[i])                  (zero-order hold over ts)
 
-The result holds the true states ``x`` and the applied controls ``a``.
+    (stop)    why = stop(t + ts, x): the run ends with that reason  (optional, e.g. a fall)
+
+An external force (``external_force(t, x)``, a push) is handed to a
+:class:`~nvc_pin.sim.plants.ForcedPlant` before its step. The result
+(:class:`~nvc_pin.sim.result.SimulationResult`) holds the true states ``x``, the applied controls
+``a``, the timings of the controller (wall and CPU) and of the plant, and, on a
+:class:`~nvc_pin.sim.plants.ContactPlant`, the touchdowns and the stance forces.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -26,7 +31,9 @@ from ..validation import positive_float
 from . import plants
 from .plants import ModelPlant
 from .plants.factory import own_model_record
-from .sensing import ActuationDelay, MeasurementNoise, check_delay, check_noise, check_seed, sensing_record
+from .result import SimulationResult, Trace
+from .sensing import ActuationDelay, MeasurementNoise, check_delay, check_noise, check_seed
+from .status import RunStatus
 
 
 class Plant(ModelPlant):
@@ -45,119 +52,6 @@ class Plant(ModelPlant):
         super().__init__(robot, ts, scheme=scheme, substeps=substeps, scale_mass=scale_mass, damping=damping)
 
 
-@dataclass
-class SimulationResult:
-    """A closed-loop run.
-
-    Attributes:
-        times: (K+1,) [s]; states: (K+1, nq+nv) the plant's (true) states; controls: (K, nu)
-        applied over ``[times[i], times[i+1]]``; costs: (K,) cost of the plan kept at each step;
-        default_costs: (K,) cost of the default (shifted) plan; compute_times: (K,) [s] of
-        each control update; accepted: (K,) whether the update changed the plan;
-        status: ``"completed"`` or ``"diverged: <why>"``; plant: the plant's
-        :meth:`~nvc_pin.sim.plants.Plant.describe`; noise: the measurement noise's tangent-space
-        standard deviations (2 nv,) or ``None``, drawn from ``noise_seed``; delay: actuation
-        delay [control periods]; measured_states: (K, nq+nv) what the controller saw at each
-        step (``None`` without noise: ``states[:-1]``); commanded_controls: (K, nu) what the
-        controller computed at each step (``None`` without delay: ``controls``).
-    """
-
-    robot: Robot
-    controller_name: str
-    ts: float
-    times: np.ndarray
-    states: np.ndarray
-    controls: np.ndarray
-    costs: np.ndarray
-    default_costs: np.ndarray
-    compute_times: np.ndarray
-    accepted: np.ndarray
-    status: str = "completed"
-    events: list = field(default_factory=list)
-    plant: dict = field(default_factory=dict)
-    noise: np.ndarray | None = None
-    noise_seed: int | tuple[int, ...] = 0
-    delay: int = 0
-    measured_states: np.ndarray | None = None
-    commanded_controls: np.ndarray | None = None
-
-    @property
-    def diverged(self) -> bool:
-        """Whether the run stopped early."""
-        return self.status != "completed"
-
-    def compute_ms(self) -> dict:
-        """Median, p90 and max compute time per control step [ms]."""
-        c = self.compute_times * 1e3
-        if c.size == 0:
-            return {"median": float("nan"), "p90": float("nan"), "max": float("nan")}
-        return {"median": float(np.median(c)), "p90": float(np.percentile(c, 90)), "max": float(c.max())}
-
-    def realtime_factor(self) -> float:
-        """Simulated time over controller compute time (> 1: faster than real time)."""
-        total = float(self.compute_times.sum())
-        return float(self.ts * self.compute_times.size / total) if total > 0 else float("inf")
-
-    def plant_record(self) -> dict:
-        """``{**plant, "noise", "noise_seed", "delay"}``: what the controller drove and saw, JSON-ready."""
-        return {**self.plant, **sensing_record(self.noise, self.noise_seed, self.delay)}
-
-    def summary(self) -> dict:
-        """A JSON-serialisable summary."""
-        return {
-            "robot": self.robot.name,
-            "controller": self.controller_name,
-            "status": self.status,
-            "duration": float(self.times[-1] - self.times[0]),
-            "control_steps": int(self.controls.shape[0]),
-            "final_state": self.states[-1].tolist(),
-            "final_cost": float(self.costs[-1]) if self.costs.size else float("nan"),
-            "max_abs_u": np.abs(self.controls).max(axis=0).tolist() if self.controls.size else [],
-            "accepted_fraction": float(self.accepted.mean()) if self.accepted.size else 0.0,
-            "compute_ms_per_step": self.compute_ms(),
-            "realtime_factor": self.realtime_factor(),
-            "plant": self.plant_record(),
-        }
-
-
-class _Trace:
-    """The preallocated record of a run of at most ``steps`` control steps."""
-
-    def __init__(self, steps: int, robot: Robot, x0: np.ndarray, measured: bool, commanded: bool):
-        self.times = np.zeros(steps + 1)
-        self.states = np.zeros((steps + 1, robot.nx))
-        self.states[0] = x0
-        self.controls = np.zeros((steps, robot.nu))
-        self.costs = np.zeros(steps)
-        self.defaults = np.zeros(steps)
-        self.compute = np.zeros(steps)
-        self.accepted = np.zeros(steps, dtype=bool)
-        self.measured = np.zeros((steps, robot.nx)) if measured else None
-        self.commanded = np.zeros((steps, robot.nu)) if commanded else None
-
-    def record(self, i: int, t_next: float, x_next: np.ndarray, applied: np.ndarray, info, measured: np.ndarray,
-               commanded: np.ndarray) -> None:
-        """Step ``i``: the state reached at ``t_next`` [s], the control applied, the update's
-        costs, and (when kept) what the controller saw and the control it computed."""
-        self.costs[i], self.defaults[i], self.accepted[i] = info.J, info.J_default, info.accepted
-        if self.commanded is not None:
-            self.commanded[i] = commanded
-        if self.measured is not None:
-            self.measured[i] = measured
-        self.controls[i] = applied
-        self.times[i + 1] = t_next
-        self.states[i + 1] = x_next
-
-    def result(self, done: int, **kw) -> SimulationResult:
-        """The first ``done`` steps as a :class:`SimulationResult` (``kw``: the other fields)."""
-        return SimulationResult(
-            times=self.times[: done + 1], states=self.states[: done + 1], controls=self.controls[:done],
-            costs=self.costs[:done], default_costs=self.defaults[:done], compute_times=self.compute[:done],
-            accepted=self.accepted[:done], measured_states=None if self.measured is None else self.measured[:done],
-            commanded_controls=None if self.commanded is None else self.commanded[:done], **kw,
-        )
-
-
 def _disturbed(disturbance: Callable, t: float, x: np.ndarray, nx: int) -> np.ndarray | None:
     """``disturbance(t, x)`` checked: ``None`` when it is not finite."""
     x = np.asarray(disturbance(t, x), dtype=float)
@@ -166,14 +60,14 @@ def _disturbed(disturbance: Callable, t: float, x: np.ndarray, nx: int) -> np.nd
     return x if np.all(np.isfinite(x)) else None
 
 
-def _divergence(x: np.ndarray, nq: int, max_velocity: float, t: float) -> str:
-    """``"completed"``, or why the state at ``t`` [s] counts as diverged."""
+def _divergence(x: np.ndarray, nq: int, max_velocity: float, t: float) -> tuple[RunStatus, str]:
+    """``(COMPLETED, "")``, or ``(DIVERGED, why)`` for the state at ``t`` [s]."""
     if not np.all(np.isfinite(x)):
-        return f"diverged: non-finite state at t = {t:.3f} s"
+        return RunStatus.DIVERGED, f"non-finite state at t = {t:.3f} s"
     vmax = float(np.abs(x[nq:]).max(initial=0.0))
     if vmax > max_velocity:
-        return f"diverged: |v| = {vmax:.3g} > {max_velocity:g} at t = {t:.3f} s"
-    return "completed"
+        return RunStatus.DIVERGED, f"|v| = {vmax:.3g} > {max_velocity:g} at t = {t:.3f} s"
+    return RunStatus.COMPLETED, ""
 
 
 def _plant_step(plant, problem, ts: float, x0: np.ndarray) -> tuple[Callable, dict]:
@@ -195,6 +89,46 @@ def _plant_step(plant, problem, ts: float, x0: np.ndarray) -> tuple[Callable, di
     return plant.step, plant.describe()
 
 
+class _Loop:
+    """One run's pieces: the controller, the plant's step, the sensor, the actuator, the trace."""
+
+    def __init__(self, controller, plant, x: np.ndarray, steps: int, sigma, noise_seed, delay: int,
+                 external_force: Callable | None, start_time: float):
+        problem = controller.problem
+        robot = self.robot = problem.robot
+        self.controller, self.plant, self.ts, self.start_time = controller, plant, controller.dt, start_time
+        if external_force is not None and not isinstance(plant, plants.ForcedPlant):
+            raise InvalidParameter("plant", type(plant).__name__, "a plant that takes an external force "
+                                   "(nvc_pin.sim.plants.ForcedPlant, e.g. HybridPlant) with external_force")
+        self.external_force = external_force
+        self.step, self.described = _plant_step(plant, problem, self.ts, x)
+        self.contact = isinstance(plant, plants.ContactPlant)
+        self.sensor = None if sigma is None else MeasurementNoise(robot, sigma, noise_seed)
+        idle = np.clip(np.zeros(robot.nu), robot.u_min, robot.u_max)
+        self.actuator = ActuationDelay(delay, idle) if delay else None
+        self.trace = Trace(steps, robot, x, self.sensor is not None, self.actuator is not None, self.contact)
+        self.trace.times[0] = start_time
+
+    def period(self, i: int, t: float, x: np.ndarray) -> np.ndarray:
+        """Control step ``i`` at time ``t`` [s] from the true state ``x``: the state after it."""
+        tr = self.trace
+        y = x if self.sensor is None else self.sensor.measure(x)
+        t0, c0 = time.perf_counter(), time.process_time()
+        u = self.controller(t, y)
+        tr.compute[i], tr.cpu[i] = time.perf_counter() - t0, time.process_time() - c0
+        applied = u if self.actuator is None else self.actuator.push(u)
+        if self.external_force is not None:
+            self.plant.set_external_force(self.external_force(t, x))
+        t1 = time.perf_counter()
+        x_next = self.step(x, applied)
+        tr.plant[i] = time.perf_counter() - t1
+        if self.contact:
+            tr.contact[i] = self.plant.stance_force()
+            tr.events.extend((t + s, i) for s in self.plant.touchdowns())
+        tr.record(i, t + self.ts, x_next, applied, self.controller.last_info, y, u)
+        return x_next
+
+
 def simulate(
     controller,
     x0: npt.ArrayLike,
@@ -208,6 +142,9 @@ def simulate(
     noise: npt.ArrayLike | None = None,
     noise_seed: int | tuple[int, ...] = 0,
     delay: int = 0,
+    stop: Callable[[float, np.ndarray], str | None] | None = None,
+    external_force: Callable[[float, np.ndarray], object] | None = None,
+    start_time: float = 0.0,
 ) -> SimulationResult:
     """Run ``controller`` in closed loop for ``duration`` seconds from ``x0`` (see the module's notes).
 
@@ -231,10 +168,17 @@ def simulate(
         delay: actuation delay [control periods]: the control computed at step ``i`` is applied
             over step ``i + delay``; the first ``delay`` steps apply the control nearest zero
             within the robot's limits.
+        stop: ``stop(t, x)`` after each step, with the time [s] and the true state reached: a
+            reason (text) ends the run with :attr:`~nvc_pin.sim.status.RunStatus.STOPPED` and
+            the reason ``"<reason> at t = <t> s"``; ``None`` goes on.
+        external_force: ``external_force(t, x)`` before each plant step: the force the plant
+            (a :class:`~nvc_pin.sim.plants.ForcedPlant`) adds over that step, or ``None``.
+        start_time: the time [s] of the first step (a replay from the middle of a run).
 
     Raises:
-        InvalidParameter: a duration shorter than one period, a plant of another period, a
-            negative sigma, a bad seed, or a delay that is not an integer ``>= 0``.
+        InvalidParameter: a duration shorter than one period, a plant of another period, an
+            external force on a plant that takes none, a negative sigma, a bad seed, or a delay
+            that is not an integer ``>= 0``.
         ShapeError: ``noise`` of a size other than 1 or ``2 nv``, or a disturbance's state of the wrong size.
     """
     problem = controller.problem
@@ -247,40 +191,53 @@ def simulate(
     if steps < 1:
         raise InvalidParameter("duration", duration, f"at least one control period ts = {ts:g} s")
     sigma, noise_seed, delay = check_noise(noise, robot), check_seed(noise_seed), check_delay(delay)
-    step, described = _plant_step(plant, problem, ts, x)
-    sensor = None if sigma is None else MeasurementNoise(robot, sigma, noise_seed)
-    actuator = ActuationDelay(delay, np.clip(np.zeros(robot.nu), robot.u_min, robot.u_max)) if delay else None
-    trace = _Trace(steps, robot, x, sensor is not None, actuator is not None)
-    status = "completed"
+    loop = _Loop(controller, plant, x, steps, sigma, noise_seed, delay, external_force, float(start_time))
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=steps, unit="step", desc=f"{controller.name} {robot.name}", leave=False, disable=None)
-    done = 0
+    try:
+        done, status, reason, wall, cpu = _run(loop, x, steps, disturbance, max_velocity, stop, callback, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+        if external_force is not None:
+            plant.set_external_force(None)
+    return loop.trace.result(done, robot=robot, controller_name=controller.name, ts=ts, status=status, reason=reason,
+                             plant=loop.described, noise=sigma, noise_seed=noise_seed, delay=delay, wall_time=wall,
+                             cpu_time=cpu)
+
+
+def _run(loop: _Loop, x: np.ndarray, steps: int, disturbance, max_velocity: float, stop, callback, bar):
+    """The steps of :func:`simulate`: ``(steps done, status, reason, wall [s], CPU [s])``."""
+    ts, nx, nq = loop.ts, loop.robot.nx, loop.robot.nq
+    status, reason, done = RunStatus.COMPLETED, "", 0
+    wall0 = t_prev = time.perf_counter()
+    cpu0 = time.process_time()
     for i in range(steps):
-        t = i * ts
+        t = loop.start_time + i * ts
         if disturbance is not None:
-            x = _disturbed(disturbance, t, x, robot.nx)
-            if x is None:
-                status = f"diverged: non-finite state after the disturbance at t = {t:.3f} s"
+            xd = _disturbed(disturbance, t, x, nx)
+            if xd is None:
+                status, reason = RunStatus.DIVERGED, f"non-finite state after the disturbance at t = {t:.3f} s"
                 break
-        y = x if sensor is None else sensor.measure(x)
-        t0 = time.perf_counter()
-        u = controller(t, y)
-        trace.compute[i] = time.perf_counter() - t0
-        applied = u if actuator is None else actuator.push(u)
-        x = step(x, applied)
-        trace.record(i, t + ts, x, applied, controller.last_info, y, u)
+            if not np.array_equal(xd, x):
+                loop.trace.disturbed.append(t)
+            x = xd
+        x = loop.period(i, t, x)
         done = i + 1
         if callback is not None:
-            callback(i, t, x, applied)
+            callback(i, t, x, loop.trace.controls[i])
         if bar is not None:
             bar.update(1)
-        status = _divergence(x, robot.nq, max_velocity, t + ts)
-        if status != "completed":
+        status, reason = _divergence(x, nq, max_velocity, t + ts)
+        if status is RunStatus.COMPLETED and stop is not None:
+            why = stop(t + ts, x)
+            if why is not None:
+                status, reason = RunStatus.STOPPED, f"{why} at t = {t + ts:.2f} s"
+        now = time.perf_counter()
+        loop.trace.loop[i], t_prev = now - t_prev, now
+        if status is not RunStatus.COMPLETED:
             break
-    if bar is not None:
-        bar.close()
-    return trace.result(done, robot=robot, controller_name=controller.name, ts=ts, status=status, plant=described,
-                        noise=sigma, noise_seed=noise_seed, delay=delay)
+    return done, status, reason, time.perf_counter() - wall0, time.process_time() - cpu0

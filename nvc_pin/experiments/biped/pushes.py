@@ -9,7 +9,7 @@ horizontally with ``F`` [N] for ``pulse`` [s] (paper: 0.02 s) and counts as tole
 
 The push runs on the compiled plant step: its generalized force ``J(q)^T F`` (the torso mass
 point's Jacobian) is evaluated at the start of each control period and held over it, as the motor
-torques are (:meth:`~nvc_pin.experiments.biped.walk.BipedLoop.set_push`, ``held=True``). Holding it
+torques are (:meth:`~nvc_pin.experiments.biped.loop.BipedLoop.push`, ``held=True``). Holding it
 differs from re-evaluating ``J`` at every dynamics call by the change of ``cos(theta_t)`` within
 one period (tested: the states of a held and a continuously evaluated push agree to ~1e-4).
 
@@ -31,29 +31,34 @@ from ..common import write_json
 from ..parallel import parallel_map
 
 
+class _Cycle:
+    """The stop predicate of :func:`walk_to_cycle`: two touchdowns after ``settle`` [s]."""
+
+    def __init__(self, plant, ts: float, settle: float):
+        self.plant, self.ts, self.settle = plant, ts, settle
+        self.steps, self.after = 0, []
+
+    def __call__(self, t: float, x: np.ndarray) -> str | None:
+        t_start = self.steps * self.ts
+        self.steps += 1
+        imps = [t_start + s for s in self.plant.touchdowns()]
+        self.after.extend(ti for ti in imps if ti >= self.settle)
+        return "in the cycle" if len(self.after) >= 2 and imps else None
+
+
 def walk_to_cycle(loop, settle: float):
     """Walk from rest past ``settle`` [s] and two more touchdowns: ``(snapshot, time [s], period [s])``
     with the snapshot right after the last touchdown and the period the last step time."""
     from ...systems.biped import model as biped
 
     p = loop.params
-    x = biped.standing_state()
-    loop.reset(x)
-    t_imp: list[float] = []
-    i = 0
-    while True:
-        t = i * p.ts
-        x, _, _, _, imps = loop.advance(x, t)
-        i += 1
-        t_imp.extend(imps)
-        reason = loop.fall_reason(x)
-        if reason is not None:
-            raise RuntimeError(f"the nominal walk {reason} at t = {i * p.ts:.2f} s before the pushes")
-        after = [ti for ti in t_imp if ti >= settle]
-        if len(after) >= 2 and imps:
-            return loop.snapshot(x), i * p.ts, after[-1] - after[-2]
-        if t > settle + 30.0:
-            raise RuntimeError("no steady gait: fewer than two touchdowns after the settling time")
+    cycle = _Cycle(loop.plant, p.ts, settle)
+    run = loop.run(biped.standing_state(), settle + 30.0 + p.ts, stop=cycle)
+    if not run.reason.startswith("in the cycle"):
+        if run.diverged:
+            raise RuntimeError(f"the nominal walk ended before the pushes: {run.status_text}")
+        raise RuntimeError("no steady gait: fewer than two touchdowns after the settling time")
+    return loop.snapshot(run.states[-1]), cycle.steps * p.ts, cycle.after[-1] - cycle.after[-2]
 
 
 def push_trial(loop, snap: dict, t0: float, delay: float, force: float, pulse: float = 0.02,
@@ -63,30 +68,26 @@ def push_trial(loop, snap: dict, t0: float, delay: float, force: float, pulse: f
 
     ``stats`` (if given) receives the smallest stance normal force [N], the largest friction
     ratio of the trial (what the push asks of the ground: the model holds the foot) and the
-    final state. ``held``: see :meth:`~nvc_pin.experiments.biped.walk.BipedLoop.set_push`.
+    final state. ``held``: see :meth:`~nvc_pin.experiments.biped.loop.BipedLoop.push`.
     """
     p = loop.params
     x = loop.restore(snap)
     k_on = round(delay / p.ts)
     k_off = k_on + max(1, round(pulse / p.ts))
     k_end = k_off + round(recover / p.ts)
-    fz_min, ratio = np.inf, 0.0
-    ok = True
-    try:
-        for k in range(k_end):
-            loop.set_push(force if k_on <= k < k_off else None, x, held)
-            x, _, _, f, _ = loop.advance(x, t0 + k * p.ts)
-            fz_min = min(fz_min, f[2])
-            if f[2] > 1e-9:
-                ratio = max(ratio, abs(f[0]) / f[2])
-            if loop.fall_reason(x) is not None:
-                ok = False
-                break
-    finally:
-        loop.set_push(None)
-        if stats is not None:
-            stats.update(min_normal_force_N=float(fz_min), max_friction_ratio=float(ratio), final_state=x.tolist())
-    return ok
+    push = loop.push(force, held)
+
+    def external(t: float, x: np.ndarray):
+        return push(x) if k_on <= round((t - t0) / p.ts) < k_off else None
+
+    run = loop.run(x, k_end * p.ts, external_force=external, start_time=t0)
+    if stats is not None:
+        f = run.contact_forces
+        pos = f[:, 2] > 1e-9
+        ratio = float(np.max(np.abs(f[pos, 0]) / f[pos, 2])) if pos.any() else 0.0
+        stats.update(min_normal_force_N=float(np.min(f[:, 2], initial=np.inf)), max_friction_ratio=ratio,
+                     final_state=run.states[-1].tolist())
+    return not run.diverged
 
 
 def _cell(item, params, snap, t0, pulse, recover):

@@ -7,15 +7,19 @@
   ``mujoco`` is imported when one is made).
 * :class:`MujocoBipedPlant` (:mod:`.mujoco_biped`): the three-link biped on MuJoCo with soft point
   feet on a ground plane, handing back states in the hybrid model's stance labelling.
+* :class:`HybridPlant` (:mod:`.hybrid`): a hybrid (legged) system's discretization, impacts
+  inside each step; with :class:`MujocoBipedPlant` a :class:`ContactPlant` (touchdowns, stance
+  force) and a :class:`ForcedPlant` (pushes).
 * :func:`make_plant` (:mod:`.factory`): a plant by kind (``"model"``, ``"rk4"``, ``"mujoco"``);
   :class:`PlantSpec`: the plant, the measurement noise and the actuation delay as plain data.
 """
 
-from .base import Plant
+from .base import ContactPlant, ForcedPlant, Plant
 from .factory import PLANT_KINDS, PlantSpec, make_plant, parse_damping, parse_mass_scale
+from .hybrid import HybridPlant
 from .model import ModelPlant
 from .mujoco import MujocoPlant
 from .mujoco_biped import FootContact, MujocoBipedPlant
 
-__all__ = ["PLANT_KINDS", "FootContact", "ModelPlant", "MujocoBipedPlant", "MujocoPlant", "Plant", "PlantSpec",
+__all__ = ["PLANT_KINDS", "ContactPlant", "FootContact", "ForcedPlant", "HybridPlant", "ModelPlant", "MujocoBipedPlant", "MujocoPlant", "Plant", "PlantSpec",
            "make_plant", "parse_damping", "parse_mass_scale"]

@@ -52,6 +52,31 @@ class Plant(Protocol):
         ...
 
 
+@runtime_checkable
+class ContactPlant(Plant, Protocol):
+    """A plant with feet on the ground: it also reports the touchdowns and the stance force of
+    its last :meth:`~Plant.step` (:func:`~nvc_pin.sim.closed_loop.simulate` records both)."""
+
+    def touchdowns(self) -> list[float]:
+        """Times [s] into the last control period at which a swing foot touched down."""
+        ...
+
+    def stance_force(self) -> np.ndarray:
+        """The ground's force (3,) [N] on the stance foot in the last control period (world frame)."""
+        ...
+
+
+@runtime_checkable
+class ForcedPlant(Plant, Protocol):
+    """A plant that takes an external generalized force besides the controls (a push)."""
+
+    def set_external_force(self, tau) -> None:
+        """A generalized force (nv,) [N, N m] added to ``B u`` over the next steps, held constant
+        (an array), or a function of the configuration ``q`` evaluated at every evaluation of the
+        dynamics; ``None`` removes it."""
+        ...
+
+
 def mass_scales(scale_mass: Mapping[str, float] | None, links: Iterable[str]) -> dict[str, float]:
     """Validated ``{link: factor}``: known link names, finite factors ``> 0``.
 

@@ -113,8 +113,7 @@ class MujocoBipedPlant:
     Attributes:
         model, data: MuJoCo's ``MjModel`` and ``MjData``.
         stance_leg: the physical leg (0: ``leg1``, 1: ``leg2``) that is the stance leg now.
-        events: ``(0, s)`` per touchdown in the last :meth:`step`, ``s`` [s] into the period
-            (the caller clears the list, as for :class:`~nvc_pin.dynamics.hybrid.HybridDiscretization`).
+        events: ``(0, s)`` per touchdown in the last :meth:`step`, ``s`` [s] into the period.
         contact_force: world force (3,) [N] of the ground on the stance foot at the end of the
             last period.
         projection: the largest velocity change of the projection in each period [m/s, rad/s].
@@ -321,6 +320,7 @@ class MujocoBipedPlant:
         any other ``x`` is written in (with the current stance leg as leg 1).
         """
         x = np.asarray(x, dtype=float)
+        self.events = []
         if x.shape != self._x.shape or not (x == self._x).all():
             self._write(x)
         mj, m, d = self._mj, self.model, self.data
@@ -344,6 +344,14 @@ class MujocoBipedPlant:
             self.contact_force = self._foot_force(self.stance_leg)[1]
         self._x = self._observe()
         return self._x.copy()
+
+    def touchdowns(self) -> list[float]:
+        """Times [s] into the last period at which the swing foot touched down."""
+        return [s for _, s in self.events]
+
+    def stance_force(self) -> np.ndarray:
+        """:attr:`contact_force` (3,) [N], the stance foot's at the end of the last period."""
+        return np.array(self.contact_force, dtype=float)
 
     # ---------------------------------------------------------------- record
     def contact_record(self) -> dict:

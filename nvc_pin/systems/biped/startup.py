@@ -128,6 +128,30 @@ class StartupChoice:
                 "predicted_walk": bool(self.predictions and self.predictions[-1]["walked"])}
 
 
+class _ForwardSteps:
+    """The stop predicate of a prediction: counts the touchdowns of ``plant`` and those that step
+    forward (the new stance toe more than ``guard.min_lead`` ahead of every stance toe before)."""
+
+    def __init__(self, plant, guard, x0: np.ndarray, touchdowns: int, ts: float):
+        self.plant, self.guard, self.wanted, self.ts = plant, guard, touchdowns, ts
+        self.toe_max = guard.feet(x0[: guard.model.nq])[1][0]
+        self.n = self.n_all = self.steps = 0
+
+    def __call__(self, t: float, x: np.ndarray) -> str | None:
+        self.steps += 1
+        events = self.plant.touchdowns()
+        if events:
+            self.n_all += len(events)
+            toe = self.guard.feet(x[: self.guard.model.nq])[1][0]
+            if toe > self.toe_max + self.guard.min_lead:
+                self.n += 1
+            self.toe_max = max(self.toe_max, toe)
+        why = fall_reason(x)
+        if why is not None:
+            return why
+        return "walked" if self.n >= self.wanted else None
+
+
 def predict(make_controller: Callable, model, x0: np.ndarray, kick: StartupKick, ts: float, u_max: float,
             seconds: float = 4.0, touchdowns: int = 3) -> dict:
     """Closed loop of a fresh controller (``make_controller()``, its first plan kicked) on the hybrid
@@ -135,29 +159,19 @@ def predict(make_controller: Callable, model, x0: np.ndarray, kick: StartupKick,
     ``touchdowns`` forward steps within ``seconds`` [s] without a fall. A touchdown counts when the
     new stance toe is more than ``min_lead`` ahead of every stance toe before it (see the module
     notes); ``"all_touchdowns"`` counts every touchdown."""
+    from ...sim.closed_loop import simulate
+    from ...sim.plants.hybrid import HybridPlant
+
     ctl = make_controller()
     ctl.plan = kick.apply(ctl.plan, ts, u_max)
     x = np.asarray(x0, float).copy()
-    guard = model.system.guard
-    toe_max = guard.feet(x[: guard.model.nq])[1][0]
-    n = n_all = 0
-    for i in range(int(round(seconds / ts))):
-        u = ctl(i * ts, x)
-        model.events = []
-        x = model.step(x, u)
-        if model.events:
-            n_all += len(model.events)
-            toe = guard.feet(x[: guard.model.nq])[1][0]
-            if toe > toe_max + guard.min_lead:
-                n += 1
-            toe_max = max(toe_max, toe)
-        if fall_reason(x) is not None:
-            return {"kick": asdict(kick), "walked": False, "touchdowns": n, "all_touchdowns": n_all,
-                    "time_s": (i + 1) * ts}
-        if n >= touchdowns:
-            return {"kick": asdict(kick), "walked": True, "touchdowns": n, "all_touchdowns": n_all,
-                    "time_s": (i + 1) * ts}
-    return {"kick": asdict(kick), "walked": False, "touchdowns": n, "all_touchdowns": n_all, "time_s": seconds}
+    plant = HybridPlant(model)
+    count = _ForwardSteps(plant, model.system.guard, x, touchdowns, ts)
+    res = simulate(ctl, x, seconds, plant=plant, stop=count)
+    walked = res.reason.startswith("walked")
+    time_s = count.steps * ts if res.diverged else seconds
+    return {"kick": asdict(kick), "walked": walked, "touchdowns": count.n, "all_touchdowns": count.n_all,
+            "time_s": time_s}
 
 
 def with_stance_rate(x: np.ndarray, delta: float) -> np.ndarray:

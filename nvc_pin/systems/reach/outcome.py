@@ -72,4 +72,4 @@ def reach_outcome(result: SimulationResult, x_goal: np.ndarray, tol: float = POS
     return ReachOutcome(reached=time_to_goal is not None, time_to_goal=time_to_goal,
                         final_position_error=float(pos[-1]), final_velocity=float(vel[-1]),
                         max_position_error=float(pos[first:].max()), max_limit_violation=worst,
-                        limit_violation_joint=joint, status=result.status)
+                        limit_violation_joint=joint, status=result.status_text)
