@@ -12,7 +12,7 @@ driven to a joint posture; :mod:`~nvc_pin.experiments` the paper's figures; :mod
 and :mod:`~nvc_pin.cli` the viewer and the command line.
 """
 
-from .control import NVC, RecedingHorizonController
+from .control import NVC, NVCSettings, RecedingHorizonController
 from .dynamics.discretization import RK4, SemiImplicitEuler, make_discretization
 from .exceptions import NvcError
 from .model.manifold import StateManifold
@@ -26,7 +26,7 @@ from .systems.reach import reach_problem
 __version__ = "0.1.0"
 
 __all__ = [
-    "NVC", "RK4", "ControlProblem", "ModelPlant", "MujocoPlant", "NvcError", "Plant", "QuadraticCost",
+    "NVC", "NVCSettings", "RK4", "ControlProblem", "ModelPlant", "MujocoPlant", "NvcError", "Plant", "QuadraticCost",
     "RecedingHorizonController", "Robot", "SemiImplicitEuler", "SimulationResult", "StateManifold",
     "make_discretization", "reach_problem", "simulate",
 ]

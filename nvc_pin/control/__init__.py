@@ -2,6 +2,7 @@
 
 from .base import RecedingHorizonController, UpdateInfo
 from .nvc import NVC
+from .nvc_settings import NVCSettings
 from .status import UpdateStatus
 
-__all__ = ["NVC", "RecedingHorizonController", "UpdateInfo", "UpdateStatus"]
+__all__ = ["NVC", "NVCSettings", "RecedingHorizonController", "UpdateInfo", "UpdateStatus"]

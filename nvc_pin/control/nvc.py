@@ -23,16 +23,16 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ..exceptions import InvalidParameter, SolverError
+from ..exceptions import SolverError
 from ..ocp.problem import AdjointSolution, ControlProblem
-from ..validation import as_positive_definite, check_count, positive_float
-from .base import RecedingHorizonController, UpdateInfo, check_unit_interval
+from ..validation import as_positive_definite
+from .base import RecedingHorizonController, UpdateInfo
 from .feedback_rollout import FeedbackRollout
-from .line_search import check_iteration_options, decrease_ratio, interpolated_beta
+from .line_search import decrease_ratio, interpolated_beta
+from .nvc_settings import NVCSettings
 from .saturation import SATURATIONS
 from .status import UpdateStatus
 
-ROLLOUTS = ("open", "feedback")
 #: the statuses of the compiled update on the feedback rollout, by its code
 #: the compiled update's status codes, in its order
 COMPILED_STATUS = (UpdateStatus.OK, UpdateStatus.CONVERGED, UpdateStatus.NO_DECREASE, UpdateStatus.NONFINITE)
@@ -43,10 +43,14 @@ class NVC(RecedingHorizonController):
 
     Args:
         problem: the finite-horizon problem.
+        settings: the options below as one :class:`~nvc_pin.control.nvc_settings.NVCSettings`
+            (default its defaults); keyword options change single ones (``NVC(problem, gamma=1.0)``).
+        u_min, u_max: limits (default the robot's); U_init: the first plan (N, nu).
+
+    Options (keyword only, the fields of :class:`~nvc_pin.control.nvc_settings.NVCSettings`):
         R: metric of the update (nu,) diagonal, (nu, nu) or scalar; positive definite.
         gamma: ``alpha_d = -gamma J(v)`` [1/s], > 0.
         k: backtracking factor in (0, 1) (Algorithm I).
-        u_min, u_max: limits (default the robot's).
         saturation: ``"clip"`` (paper), ``"stretch"``, ``"scale"`` or ``"qp"``. When the QP
             backend fails on an update, that update falls back to clipping and
             ``last_info.extra["qp_fallback"]`` says why.
@@ -88,73 +92,37 @@ class NVC(RecedingHorizonController):
 
     name = "nvc"
 
-    def __init__(
-        self,
-        problem: ControlProblem,
-        R: npt.ArrayLike = 0.2,
-        gamma: float = 0.1,
-        k: float = 0.5,
-        u_min: npt.ArrayLike | None = None,
-        u_max: npt.ArrayLike | None = None,
-        saturation: str = "clip",
-        variant: str = "update",
-        alpha: str = "gamma",
-        max_backtracks: int = 12,
-        dJ_min: float = 0.0,
-        iterations: int = 1,
-        qp_solver: str = "proxqp",
-        converged_tol: float = 1e-12,
-        iterate: str = "always",
-        fit_ratio: float = 0.5,
-        first_step: str = "full",
-        step_memory: bool = False,
-        grow_ratio: float = 0.0,
-        U_init: npt.ArrayLike | None = None,
-        rollout: str = "open",
-        feedback_weight: npt.ArrayLike = 20.0,
-        gain_every: int = 1,
-    ):
+    def __init__(self, problem: ControlProblem, settings: NVCSettings | None = None, *,
+                 u_min: npt.ArrayLike | None = None, u_max: npt.ArrayLike | None = None,
+                 U_init: npt.ArrayLike | None = None, **options):
+        self.settings = s = NVCSettings.of(settings, **options)
         nu = problem.robot.nu
-        if rollout not in ROLLOUTS:
-            raise InvalidParameter("rollout", rollout, f"one of {list(ROLLOUTS)}")
-        self.rollout = rollout
+        self.rollout = s.rollout
         self._feedback: FeedbackRollout | None = None
-        self.R = as_positive_definite(R, nu, "R")
+        self.R = as_positive_definite(s.R, nu, "R")
         self.R_inv = np.linalg.inv(self.R)
-        self.gamma = positive_float(gamma, "gamma")
-        self.k = check_unit_interval("k", k)
-        if saturation not in (*SATURATIONS, "qp"):
-            raise InvalidParameter("saturation", saturation, f"one of {[*SATURATIONS, 'qp']}")
-        if variant not in ("update", "control"):
-            raise InvalidParameter("variant", variant, "'update' (eq. (8)) or 'control' (eq. (15))")
-        if alpha not in ("gamma", "eq16"):
-            raise InvalidParameter("alpha", alpha, "'gamma' or 'eq16'")
-        self.saturation, self.variant, self.alpha = saturation, variant, alpha
-        self.max_backtracks = check_count("max_backtracks", max_backtracks, 0)
-        self.iterations = check_count("iterations", iterations, 1)
-        self.dJ_min = positive_float(dJ_min, "dJ_min", allow_zero=True)
-        self.qp_solver = qp_solver
-        self.converged_tol = positive_float(converged_tol, "converged_tol", allow_zero=True)
-        self.iterate, self.first_step, self.fit_ratio = check_iteration_options(iterate, first_step, fit_ratio, rollout)
-        self.step_memory = bool(step_memory)
-        self.grow_ratio = positive_float(grow_ratio, "grow_ratio", allow_zero=True)
+        self.gamma, self.k = s.gamma, s.k
+        self.saturation, self.variant, self.alpha = s.saturation, s.variant, s.alpha
+        self.max_backtracks, self.iterations, self.dJ_min = s.max_backtracks, s.iterations, s.dJ_min
+        self.qp_solver, self.converged_tol = s.qp_solver, s.converged_tol
+        self.iterate, self.first_step, self.fit_ratio = s.iterate, s.first_step, s.fit_ratio
+        self.step_memory, self.grow_ratio = s.step_memory, s.grow_ratio
         self._beta_prev = 0
         self._last_ratio = 1.0
         super().__init__(problem, u_min, u_max, U_init)
-        if rollout == "feedback":
-            self._feedback = FeedbackRollout(problem, self.u_min, self.u_max, feedback_weight, gain_every)
+        if s.rollout == "feedback":
+            self._feedback = FeedbackRollout(problem, self.u_min, self.u_max, s.feedback_weight, s.gain_every)
         self._qp = None
         #: eq. (8) with alpha_d = -gamma J and clipping: the compiled update applies when it builds
-        self._fast = saturation == "clip" and variant == "update" and alpha == "gamma" and rollout == "open"
+        self._fast = s.compiled_open
         #: the same setting on the feedback rollout: one compiled call per update when it builds
         #: (``False``: the Python loop over the same rollouts, the reference)
         self.use_compiled_update = True
-        self._compiled_feedback = (saturation == "clip" and variant == "update" and alpha == "gamma"
-                                   and rollout == "feedback")
-        if saturation == "qp":
+        self._compiled_feedback = s.compiled_feedback
+        if s.saturation == "qp":
             from .box_qp import BoxQP
 
-            self._qp = BoxQP(problem.N, nu, self.R, qp_solver)
+            self._qp = BoxQP(problem.N, nu, self.R, s.qp_solver)
 
     # --------------------------------------------------------------- eq. (8)
     def reset(self) -> None:
