@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from nvc_pin.control.baselines.gradient import ConjugateGradient, GradientDescent
-from nvc_pin.control.baselines.ilqr import ILQR, box_qp
+from nvc_pin.control.baselines.ilqr import ILQR
+from nvc_pin.control.baselines.riccati import box_qp
 from nvc_pin.control.baselines.sac import SAC
 from nvc_pin.control.registry import controller_names, make_controller
 from nvc_pin.exceptions import InvalidParameter

@@ -164,7 +164,7 @@ def test_ilqr_forward_pass_uses_the_generated_step():
             assert ctrl.uses_native, native.status("ilqr_passes")  # the compiled forward pass is what is tested
             U = _controls(robot, rng, problem.N)
             X = disc.rollout(x0, U).copy()
-            from nvc_pin.control.baselines.ilqr import BackwardPass
+            from nvc_pin.control.baselines.riccati import BackwardPass
 
             N, n = problem.N, robot.ndx
             bp = BackwardPass(k=np.zeros_like(U), K=np.zeros((N, robot.nu, n)), Vx=np.zeros((N + 1, n)),

@@ -181,22 +181,11 @@ def simulate(
             that is not an integer ``>= 0``.
         ShapeError: ``noise`` of a size other than 1 or ``2 nv``, or a disturbance's state of the wrong size.
     """
-    problem = controller.problem
-    robot = problem.robot
-    ts = controller.dt
-    duration = positive_float(duration, "duration")
-    x = problem.check_x0(x0)
-    positive_float(max_velocity, "max_velocity")
-    steps = int(round(duration / ts))
-    if steps < 1:
-        raise InvalidParameter("duration", duration, f"at least one control period ts = {ts:g} s")
+    x, steps = _checked_start(controller, x0, duration, max_velocity)
+    robot = controller.problem.robot
     sigma, noise_seed, delay = check_noise(noise, robot), check_seed(noise_seed), check_delay(delay)
     loop = _Loop(controller, plant, x, steps, sigma, noise_seed, delay, external_force, float(start_time))
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=steps, unit="step", desc=f"{controller.name} {robot.name}", leave=False, disable=None)
+    bar = _progress_bar(steps, f"{controller.name} {robot.name}") if progress else None
     try:
         done, status, reason, wall, cpu = _run(loop, x, steps, disturbance, max_velocity, stop, callback, bar)
     finally:
@@ -204,9 +193,28 @@ def simulate(
             bar.close()
         if external_force is not None:
             plant.set_external_force(None)
-    return loop.trace.result(done, robot=robot, controller_name=controller.name, ts=ts, status=status, reason=reason,
+    return loop.trace.result(done, robot=robot, controller_name=controller.name, ts=loop.ts, status=status,
+                             reason=reason,
                              plant=loop.described, noise=sigma, noise_seed=noise_seed, delay=delay, wall_time=wall,
                              cpu_time=cpu)
+
+
+def _checked_start(controller, x0, duration: float, max_velocity: float) -> tuple[np.ndarray, int]:
+    """The checked initial state and the number of control steps of ``duration`` [s]."""
+    problem, ts = controller.problem, controller.dt
+    duration = positive_float(duration, "duration")
+    x = problem.check_x0(x0)
+    positive_float(max_velocity, "max_velocity")
+    steps = int(round(duration / ts))
+    if steps < 1:
+        raise InvalidParameter("duration", duration, f"at least one control period ts = {ts:g} s")
+    return x, steps
+
+
+def _progress_bar(steps: int, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=steps, unit="step", desc=desc, leave=False, disable=None)
 
 
 def _run(loop: _Loop, x: np.ndarray, steps: int, disturbance, max_velocity: float, stop, callback, bar):

@@ -34,7 +34,7 @@ forward pass's states equal :meth:`SemiImplicitEuler.step` bit for bit under equ
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -47,65 +47,7 @@ from ...ocp.problem import ControlProblem
 from ...validation import positive_float
 from ..base import RecedingHorizonController, UpdateInfo
 from ..status import UpdateStatus
-
-
-def box_qp(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray | None = None,
-           iterations: int = 30, tol: float = 1e-10):
-    """``min 1/2 x^T H x + g^T x`` s.t. ``lo <= x <= hi`` by projected Newton (H positive definite).
-
-    Returns:
-        ``(x, free)``: the minimiser and the mask of components not clamped at a bound.
-    """
-    n = g.shape[0]
-    if n == 1:
-        x_free = -g / H[0, 0]
-        return np.clip(x_free, lo, hi), (lo < x_free) & (x_free < hi)
-    x = np.clip(np.zeros(n) if x0 is None else x0, lo, hi)
-    free = np.ones(n, dtype=bool)
-    f = 0.5 * x @ H @ x + g @ x
-    for _ in range(iterations):
-        grad = H @ x + g
-        clamped = ((x <= lo) & (grad > 0)) | ((x >= hi) & (grad < 0))
-        free = ~clamped
-        if not free.any():
-            break
-        step = np.zeros(n)
-        step[free] = -np.linalg.solve(H[np.ix_(free, free)], grad[free])
-        a, improved = 1.0, False
-        for _ in range(20):
-            xn = np.clip(x + a * step, lo, hi)
-            fn = 0.5 * xn @ H @ xn + g @ xn
-            if fn <= f + 1e-12 * abs(f):
-                improved = True
-                break
-            a *= 0.5
-        if not improved:
-            break
-        done = f - fn < tol * (1.0 + abs(f))
-        x, f = xn, fn
-        if done:
-            break
-    grad = H @ x + g
-    free = ~(((x <= lo) & (grad > 0)) | ((x >= hi) & (grad < 0)))
-    return x, free
-
-
-@dataclass
-class BackwardPass:
-    """Result of :meth:`ILQR.backward_pass`.
-
-    Attributes:
-        k: feedforward (N, nu); K: feedback gains (N, nu, 2nv); Vx: value gradients (N+1, 2nv);
-        Vxx: value Hessians (N+1, 2nv, 2nv); Qu: (N, nu); dV: expected change ``(sum k^T Q_u,
-        1/2 sum k^T Q_uu k)``, ``J(a) - J ~ a dV[0] + a^2 dV[1]``.
-    """
-
-    k: np.ndarray
-    K: np.ndarray
-    Vx: np.ndarray
-    Vxx: np.ndarray
-    Qu: np.ndarray
-    dV: tuple[float, float]
+from .riccati import BackwardPass, box_gains, single_input_backward
 
 
 class ILQR(RecedingHorizonController):
@@ -132,7 +74,8 @@ class ILQR(RecedingHorizonController):
     def __init__(
         self,
         problem: ControlProblem,
-        mode: str = "limited",
+        mode: Literal["limited", "unlimited"] = "limited",
+        *,
         max_iterations: int = 10,
         tol: float = 1e-4,
         mu_init: float = 1e-4,
@@ -261,7 +204,7 @@ class ILQR(RecedingHorizonController):
         d1 = d2 = 0.0
         vx, vxx = Vx[N], Vxx[N]
         if nu == 1 and second_order and self.fast_single_input:
-            return self._backward_single_input(U, Fx, Fu, lx, lxx, lu, luu, lo_all, hi_all, mu, kff, K, Vx, Vxx, Qus)
+            return single_input_backward(Fx, Fu, lx, lxx, lu, luu, lo_all, hi_all, mu, kff, K, Vx, Vxx, Qus)
         for k in range(N - 1, -1, -1):
             A, B = Fx[k], Fu[k]
             Qx = lx[k] + A.T @ vx
@@ -276,24 +219,10 @@ class ILQR(RecedingHorizonController):
                 Qxx = np.zeros((n, n))
                 Qux = np.zeros((nu, n))
                 Quu = np.zeros((nu, nu))
-            Hreg = Quu + eye
-            if nu == 1:
-                h = Hreg[0, 0]
-                if not h > 0.0:
-                    return None
-                du_free = -Qu[0] / h
-                du = min(max(du_free, lo_all[k, 0]), hi_all[k, 0])
-                kk = np.array([du])
-                Kk = -Qux / h if lo_all[k, 0] < du_free < hi_all[k, 0] else np.zeros((1, n))
-            else:
-                try:
-                    np.linalg.cholesky(Hreg)
-                except np.linalg.LinAlgError:
-                    return None
-                kk, free = box_qp(Hreg, Qu, lo_all[k], hi_all[k], kff[k + 1] if k + 1 < N else None)
-                Kk = np.zeros((nu, n))
-                if free.any():
-                    Kk[free] = -np.linalg.solve(Hreg[np.ix_(free, free)], Qux[free])
+            gains = box_gains(Quu + eye, Qu, Qux, lo_all[k], hi_all[k], kff[k + 1] if k + 1 < N else None)
+            if gains is None:
+                return None
+            kk, Kk = gains
             kff[k], K[k] = kk, Kk
             d1 += float(kk @ Qu)
             d2 += 0.5 * float(kk @ Quu @ kk)
@@ -334,46 +263,6 @@ class ILQR(RecedingHorizonController):
         )
         if not ok:
             return None
-        return BackwardPass(k=kff, K=K, Vx=Vx, Vxx=Vxx, Qu=Qus, dV=(d1, d2))
-
-    def _backward_single_input(self, U, Fx, Fu, lx, lxx, lu, luu, lo_all, hi_all, mu, kff, K, Vx, Vxx, Qus):
-        """The same recursion for one input with scalar algebra (fewer numpy calls per step)."""
-        N = U.shape[0]
-        outer = np.outer
-        luu0 = float(luu[0, 0])
-        lo, hi = lo_all[:, 0], hi_all[:, 0]
-        b_all = Fu[:, :, 0]
-        At = Fx.transpose(0, 2, 1)
-        vx, vxx = Vx[N], Vxx[N]
-        d1 = d2 = 0.0
-        for k in range(N - 1, -1, -1):
-            At_k, b = At[k], b_all[k]
-            VA = vxx @ Fx[k]
-            Qx = lx[k] + At_k @ vx
-            Qxx = lxx[k] + At_k @ VA
-            qux = b @ VA
-            vb = vxx @ b
-            quu = luu0 + float(b @ vb)
-            qu = float(lu[k, 0] + b @ vx)
-            Qus[k, 0] = qu
-            h = quu + mu
-            if not h > 0.0:
-                return None
-            du_free = -qu / h
-            if lo[k] < du_free < hi[k]:
-                du = du_free
-                Kk = qux * (-1.0 / h)
-                vx = Qx + Kk * (quu * du + qu) + qux * du
-                vxx = Qxx + outer(Kk, quu * Kk + qux) + outer(qux, Kk)
-                K[k, 0] = Kk
-            else:
-                du = lo[k] if du_free <= lo[k] else hi[k]
-                vx = Qx + qux * du
-                vxx = Qxx
-            kff[k, 0] = du
-            d1 += du * qu
-            d2 += 0.5 * quu * du * du
-            Vx[k], Vxx[k] = vx, vxx
         return BackwardPass(k=kff, K=K, Vx=Vx, Vxx=Vxx, Qu=Qus, dV=(d1, d2))
 
     def forward_pass(self, x0: np.ndarray, U: np.ndarray, X: np.ndarray, bp: BackwardPass, alpha: float,
@@ -486,3 +375,4 @@ class ILQR(RecedingHorizonController):
                 break
         info.extra = {"mu": self.mu}
         return U, info
+

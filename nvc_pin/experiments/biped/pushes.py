@@ -134,15 +134,7 @@ def biped_push_map(params=None, phases: int = 10, df: float = 50.0, block: int =
     from .walk import BipedLoop, BipedParams
 
     params = params or BipedParams()
-    if params.plant != "hybrid":
-        raise InvalidParameter("plant", params.plant, "'hybrid' for the push map")
-    if int(phases) != phases or phases < 1:
-        raise InvalidParameter("phases", phases, "an integer >= 1")
-    for name, value in (("df", df), ("f_limit", f_limit), ("pulse", pulse), ("recover", recover)):
-        if not (np.isfinite(value) and value > 0):
-            raise InvalidParameter(name, value, "a finite number > 0")
-    if int(block) != block or block < 1 or int(stop_after) != stop_after or stop_after < 1:
-        raise InvalidParameter("block / stop_after", (block, stop_after), "integers >= 1")
+    _check_map_settings(params, phases, df, f_limit, pulse, recover, block, stop_after)
     t_wall = time.perf_counter()
     loop = BipedLoop(params)
     snap, t0, period = walk_to_cycle(loop, settle)
@@ -163,25 +155,41 @@ def biped_push_map(params=None, phases: int = 10, df: float = 50.0, block: int =
         if not items:
             break
         cells += parallel_map(run, items, jobs=jobs, desc=f"push map {len(items)} cells", progress=progress)
-        still = []
         for sign in open_signs:
             done[sign] = min(done[sign] + block, int(np.floor(f_limit / df + 1e-9)))
-            cols = [n for n in range(1, done[sign] + 1)]
-            tol = {n: any(c["tolerated"] for c in cells if np.isclose(c["force_N"], sign * n * df)) for n in cols}
-            empty_tail = 0
-            for n in reversed(cols):
-                if tol[n]:
-                    break
-                empty_tail += 1
-            if empty_tail < stop_after and done[sign] * df < f_limit - 1e-9:
-                still.append(sign)
-        open_signs = still
+        open_signs = [sign for sign in open_signs if _still_open(cells, sign, done[sign], df, f_limit, stop_after)]
     out = _summarize(cells, phases, delays, period, params, df, pulse, recover, settle, t0)
     out["wall_time_s"] = time.perf_counter() - t_wall
     if plot_path:
         out["plot"] = plot_push_map(out, plot_path)
     write_json(json_path, out)
     return out
+
+
+def _check_map_settings(params, phases, df, f_limit, pulse, recover, block, stop_after) -> None:
+    """:func:`biped_push_map`'s settings, checked (:class:`InvalidParameter` otherwise)."""
+    if params.plant != "hybrid":
+        raise InvalidParameter("plant", params.plant, "'hybrid' for the push map")
+    if int(phases) != phases or phases < 1:
+        raise InvalidParameter("phases", phases, "an integer >= 1")
+    for name, value in (("df", df), ("f_limit", f_limit), ("pulse", pulse), ("recover", recover)):
+        if not (np.isfinite(value) and value > 0):
+            raise InvalidParameter(name, value, "a finite number > 0")
+    if int(block) != block or block < 1 or int(stop_after) != stop_after or stop_after < 1:
+        raise InvalidParameter("block / stop_after", (block, stop_after), "integers >= 1")
+
+
+def _still_open(cells, sign: int, done: int, df: float, f_limit: float, stop_after: int) -> bool:
+    """Whether the forces of ``sign`` go on: fewer than ``stop_after`` columns at the end of the
+    ``done`` simulated ones are tolerated at no phase, and ``f_limit`` is not reached."""
+    cols = list(range(1, done + 1))
+    tol = {n: any(c["tolerated"] for c in cells if np.isclose(c["force_N"], sign * n * df)) for n in cols}
+    empty_tail = 0
+    for n in reversed(cols):
+        if tol[n]:
+            break
+        empty_tail += 1
+    return empty_tail < stop_after and done * df < f_limit - 1e-9
 
 
 def _summarize(cells, phases, delays, period, params, df, pulse, recover, settle, t0) -> dict:
