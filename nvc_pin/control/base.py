@@ -58,6 +58,7 @@ class RecedingHorizonController:
     def __init__(
         self,
         problem: ControlProblem,
+        *,
         u_min: npt.ArrayLike | None = None,
         u_max: npt.ArrayLike | None = None,
         U_init: npt.ArrayLike | None = None,

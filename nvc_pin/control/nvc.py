@@ -109,7 +109,7 @@ class NVC(RecedingHorizonController):
         self.step_memory, self.grow_ratio = s.step_memory, s.grow_ratio
         self._beta_prev = 0
         self._last_ratio = 1.0
-        super().__init__(problem, u_min, u_max, U_init)
+        super().__init__(problem, u_min=u_min, u_max=u_max, U_init=U_init)
         if s.rollout == "feedback":
             self._feedback = FeedbackRollout(problem, self.u_min, self.u_max, s.feedback_weight, s.gain_every)
         self._qp = None

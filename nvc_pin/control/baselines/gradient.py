@@ -45,6 +45,7 @@ class GradientDescent(RecedingHorizonController):
     def __init__(
         self,
         problem: ControlProblem,
+        *,
         step: float | None = None,
         k: float = 0.3,
         max_backtracks: int = 8,
@@ -61,7 +62,7 @@ class GradientDescent(RecedingHorizonController):
             raise InvalidParameter("iterations", iterations, "an integer >= 1")
         self.max_backtracks, self.iterations = int(max_backtracks), int(iterations)
         self.dJ_min = positive_float(dJ_min, "dJ_min", allow_zero=True)
-        super().__init__(problem, u_min, u_max, U_init)
+        super().__init__(problem, u_min=u_min, u_max=u_max, U_init=U_init)
         if step is None:
             width = self.u_max - self.u_min
             width = width[np.isfinite(width)]

@@ -106,7 +106,7 @@ class ILQR(RecedingHorizonController):
         self.mu_factor = positive_float(mu_factor, "mu_factor")
         if self.mu_factor <= 1.0:
             raise InvalidParameter("mu_factor", mu_factor, "a number > 1")
-        super().__init__(problem, u_min, u_max, U_init)
+        super().__init__(problem, u_min=u_min, u_max=u_max, U_init=U_init)
         cost = problem.cost_model
         self._manifold = cost.manifold
         nu = problem.robot.nu

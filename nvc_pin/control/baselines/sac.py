@@ -19,6 +19,8 @@ trajectory (``nominal="plan"`` keeps the whole shifted plan instead).
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 import numpy.typing as npt
 
@@ -47,11 +49,12 @@ class SAC(RecedingHorizonController):
     def __init__(
         self,
         problem: ControlProblem,
+        *,
         R: npt.ArrayLike = 0.2,
         gamma: float = 0.003,
         duration: float = 0.1,
         max_backtracks: int = 8,
-        nominal: str = "zero",
+        nominal: Literal["zero", "plan"] = "zero",
         u_min: npt.ArrayLike | None = None,
         u_max: npt.ArrayLike | None = None,
         U_init: npt.ArrayLike | None = None,
@@ -67,7 +70,7 @@ class SAC(RecedingHorizonController):
         if nominal not in ("zero", "plan"):
             raise InvalidParameter("nominal", nominal, "'zero' (SAC's u1 = 0) or 'plan' (shifted plan)")
         self.nominal = nominal
-        super().__init__(problem, u_min, u_max, U_init)
+        super().__init__(problem, u_min=u_min, u_max=u_max, U_init=U_init)
 
     def reset(self) -> None:
         super().reset()
