@@ -99,6 +99,7 @@ import platform
 import sys
 import time
 from pathlib import Path
+from typing import Literal, get_args
 
 # the contract is a module of nvc_pin (nvc_pin/experiments/bench/peer_contract.py) that needs only
 # pinocchio and numpy: it is loaded from its file, without importing nvc_pin (binary-incompatible here)
@@ -110,7 +111,9 @@ import pinocchio as pin
 
 #: the cart-pole URDF nvc_pin ships (nvc_pin/urdf/)
 URDF = Path(__file__).resolve().parents[2] / "nvc_pin" / "urdf" / "cartpole.urdf"
-WARM_STARTS = ("list", "rollout", "stdvec-rollout", "stdvec", "stdvec-resetreg")
+#: the warm starts of the closed loop (see the module's notes)
+WarmStart = Literal["list", "rollout", "stdvec-rollout", "stdvec", "stdvec-resetreg"]
+WARM_STARTS = get_args(WarmStart)
 
 
 # --------------------------------------------------------------------------- problem
@@ -338,10 +341,50 @@ def check_actuation(model: pin.Model, nthreads: int | None = None, spec: contrac
 # --------------------------------------------------------------------------- closed loop
 
 
-def closed_loop(model, u_max, duration, warm, maxiter=1, nthreads=None, spec: contract.CartPoleSpec | None = None,
-                plant: tuple[str, int] = ("rk4", 5)) -> dict:
+def shift_warm_start(warm: WarmStart, solver, problem, running, last_data, x: np.ndarray):
+    """``(xs, us, is_feasible)``: the previous solution shifted by one step for the measured state
+    ``x``, by the warm start ``warm`` (see the module's notes); sets ``problem.x0 = x``."""
+    N = problem.T
+    if warm == "list":
+        xl, ul = list(solver.xs), list(solver.us)
+        problem.x0 = x
+        return [x] + xl[2:] + [xl[-1]], ul[1:] + [ul[-1]], False
+    if warm == "rollout":
+        ul = list(solver.us)
+        problem.x0 = x
+        us = ul[1:] + [ul[-1]]
+        return problem.rollout(us), us, True
+    if warm == "stdvec-rollout":
+        us = solver.us  # a reference to the solver's std::vector, shifted in place
+        u_last = us[N - 1].copy()
+        del us[0]
+        us.append(u_last)
+        problem.x0 = x
+        return problem.rollout(us), us, True
+    # stdvec, stdvec-resetreg: shift the solver's own vectors in place
+    xs, us = solver.xs, solver.us  # references to the solver's std::vectors
+    u_last = us[N - 1].copy()
+    del xs[0]
+    del us[0]
+    us.append(u_last)
+    xs.append(x)  # placeholder for the new last node, overwritten below
+    xs[0] = x
+    running.calc(last_data, xs[N - 1], us[N - 1])
+    xs[N] = last_data.xnext
+    problem.x0 = x
+    return xs, us, True
+
+
+def prediction_gap(model: pin.Model, x_pred: np.ndarray, x: np.ndarray) -> float:
+    """Distance between the state the solver predicted and the plant's (tangent norms of q and v added)."""
+    return float(np.linalg.norm(pin.difference(model, x_pred[:3], x[:3])) + np.linalg.norm(x_pred[3:] - x[3:]))
+
+
+def closed_loop(model, u_max, duration, warm: WarmStart, maxiter=1, nthreads=None,
+                spec: contract.CartPoleSpec | None = None, plant: tuple[str, int] = ("rk4", 5)) -> dict:
     """Receding-horizon BoxFDDP for ``duration`` s on the plant ``(scheme, substeps)``
-    (:func:`contract.plant_step`). Times (ms) per control step: solve, rest (warm start)."""
+    (:func:`contract.plant_step`). Times [s] per control step: solve, rest (warm start); the
+    trajectory, iterations, step lengths, convergence and the largest :func:`prediction_gap`."""
     spec = spec or contract.table2(model)
     N, dt = spec.N, spec.dt
     data = model.createData()
@@ -350,54 +393,19 @@ def closed_loop(model, u_max, duration, warm, maxiter=1, nthreads=None, spec: co
     solver = crocoddyl.SolverBoxFDDP(problem)
     last_data = running.createData()
     steps = int(round(duration / dt))
-    t_solve = np.empty(steps)
-    t_rest = np.empty(steps)
-    traj = np.empty((steps + 1, 5))
-    traj[0] = x
-    iters = np.empty(steps, dtype=int)
-    alpha = np.empty(steps)
-    converged = np.zeros(steps, dtype=bool)
+    log = {"t_solve": np.empty(steps), "t_rest": np.empty(steps), "traj": np.empty((steps + 1, 5)),
+           "iters": np.empty(steps, dtype=int), "alpha": np.empty(steps), "converged": np.zeros(steps, dtype=bool)}
+    log["traj"][0] = x
     ws_gap = 0.0  # max |diff(measured x0, predicted xs[1])|, tangent norm
     reg = None
-
     us0 = [np.zeros(running.nu)] * N
     xs0 = problem.rollout(us0)  # cold start: hanging at rest (a rollout, feasible)
     for k in range(steps):
         t0 = time.perf_counter()
         if k == 0:
             xs, us, feas = xs0, us0, True
-        elif warm == "list":
-            xl, ul = list(solver.xs), list(solver.us)
-            problem.x0 = x
-            xs = [x] + xl[2:] + [xl[-1]]
-            us = ul[1:] + [ul[-1]]
-            feas = False
-        elif warm == "rollout":
-            ul = list(solver.us)
-            problem.x0 = x
-            us = ul[1:] + [ul[-1]]
-            xs = problem.rollout(us)
-            feas = True
-        elif warm == "stdvec-rollout":
-            us = solver.us  # a reference to the solver's std::vector, shifted in place
-            u_last = us[N - 1].copy()
-            del us[0]
-            us.append(u_last)
-            problem.x0 = x
-            xs = problem.rollout(us)
-            feas = True
-        else:  # stdvec, stdvec-resetreg: shift the solver's own vectors in place
-            xs, us = solver.xs, solver.us  # references to the solver's std::vectors
-            u_last = us[N - 1].copy()
-            del xs[0]
-            del us[0]
-            us.append(u_last)
-            xs.append(x)  # placeholder for the new last node, overwritten below
-            xs[0] = x
-            running.calc(last_data, xs[N - 1], us[N - 1])
-            xs[N] = last_data.xnext
-            problem.x0 = x
-            feas = True
+        else:
+            xs, us, feas = shift_warm_start(warm, solver, problem, running, last_data, x)
         init_reg = reg if (reg is not None and warm != "stdvec-resetreg") else 1e-9
         t1 = time.perf_counter()
         ok = solver.solve(xs, us, maxiter, feas, init_reg)
@@ -405,21 +413,19 @@ def closed_loop(model, u_max, duration, warm, maxiter=1, nthreads=None, spec: co
         reg = solver.preg
         u0 = float(solver.us[0][0])
         t3 = time.perf_counter()
-        t_rest[k] = (t1 - t0) + (t3 - t2)
-        t_solve[k] = t2 - t1
-        iters[k] = solver.iter + 1 if ok else solver.iter  # iterations done
-        alpha[k] = solver.stepLength
-        converged[k] = ok
+        log["t_rest"][k] = (t1 - t0) + (t3 - t2)
+        log["t_solve"][k] = t2 - t1
+        log["iters"][k] = solver.iter + 1 if ok else solver.iter  # iterations done
+        log["alpha"][k] = solver.stepLength
+        log["converged"][k] = ok
         x_pred = np.array(solver.xs[1])
         x = contract.plant_step(model, data, x, min(max(u0, -u_max), u_max), dt, *plant)
-        ws_gap = max(ws_gap, float(np.linalg.norm(pin.difference(model, x_pred[:3], x[:3]))
-                                   + np.linalg.norm(x_pred[3:] - x[3:])))
-        traj[k + 1] = x
+        ws_gap = max(ws_gap, prediction_gap(model, x_pred, x))
+        log["traj"][k + 1] = x
         if not np.all(np.isfinite(x)):
-            traj = traj[: k + 2]
+            log["traj"] = log["traj"][: k + 2]
             break
-    return {"t_solve": t_solve, "t_rest": t_rest, "traj": traj, "iters": iters, "alpha": alpha,
-            "converged": converged, "ws_gap": ws_gap, "steps": steps}
+    return {**log, "ws_gap": ws_gap, "steps": steps}
 
 
 def inverted(traj: np.ndarray, dt: float = 0.005) -> tuple[bool, float | None]:
@@ -554,14 +560,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     return args
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
-    model = load_model(Path(args.urdf))
-    try:
-        spec = contract.table2(model) if args.problem is None else contract.CartPoleSpec.read(args.problem)
-    except (OSError, ValueError) as exc:
-        raise SystemExit(f"--problem {args.problem}: {exc}") from None
-    plant = (args.plant, args.plant_substeps)
+def run_info(args: argparse.Namespace, model: pin.Model, spec: contract.CartPoleSpec,
+             plant: tuple[str, int]) -> dict:
+    """The record's header (machine, date, versions, problem, plant, URDF, load), printed in three lines."""
     nthreads_eff = build_problem(model, 20.0, x_start(model), nthreads=args.nthreads, spec=spec)[0].nthreads
     info = {
         "machine": {"processor": platform.processor(), "machine": platform.machine(),
@@ -581,6 +582,13 @@ def main(argv=None) -> int:
     print(f"N = {spec.N}, dt = {spec.dt} s, R_u = {None if spec.R_u is None else spec.R_u.tolist()}, "
           f"terminal P: {'yes' if spec.P is not None else 'no'}, plant {plant[0]} x {plant[1]}, "
           f"problem.nthreads = {nthreads_eff}")
+    return info
+
+
+def run_checks(info: dict, args: argparse.Namespace, model: pin.Model, spec: contract.CartPoleSpec,
+               plant: tuple[str, int]) -> None:
+    """Add the model check, the agreement records, the actuation check (when asked) and the floors
+    [ms] per force limit to ``info``, printing each."""
     info["check_model"] = check_model(model, spec=spec)
     print("model check vs pin.aba and the cost formulas:", info["check_model"])
     info["agreement"] = {str(u): agreement(model, u, spec, plant) for u in args.umax}
@@ -594,6 +602,11 @@ def main(argv=None) -> int:
           f"rollout {f0['rollout_median_ms']:.3f} ms, terminal node calc+calcDiff "
           f"{f0['terminal_calc_calcDiff_median_us']:.1f} us (median of {f0['repeats']})")
 
+
+def run_cases(args: argparse.Namespace, model: pin.Model, spec: contract.CartPoleSpec,
+              plant: tuple[str, int]) -> list[dict]:
+    """Every closed loop asked for (:func:`run_case`): per force limit, each warm start with one
+    iteration per step, then the iterated reference run; a row printed per case."""
     cases = []
     for u in args.umax:
         for w in args.warm_starts:
@@ -611,7 +624,20 @@ def main(argv=None) -> int:
             c["max_abs_traj_diff_vs_rollout"] = float(np.abs(c["_traj"] - twins[0]["_traj"]).max())
     for c in cases:
         c.pop("_traj")
-    info["cases"] = cases
+    return cases
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    model = load_model(Path(args.urdf))
+    try:
+        spec = contract.table2(model) if args.problem is None else contract.CartPoleSpec.read(args.problem)
+    except (OSError, ValueError) as exc:
+        raise SystemExit(f"--problem {args.problem}: {exc}") from None
+    plant = (args.plant, args.plant_substeps)
+    info = run_info(args, model, spec, plant)
+    run_checks(info, args, model, spec, plant)
+    info["cases"] = run_cases(args, model, spec, plant)
     info["loadavg_at_end"] = os.getloadavg()
     print("load average (1, 5, 15 min) at start / end:", info["loadavg_at_start"], info["loadavg_at_end"])
     if args.json:
