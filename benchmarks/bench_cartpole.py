@@ -27,7 +27,7 @@ from collections import defaultdict
 import numpy as np
 import pinocchio as pin
 
-from nvc_pin.experiments.bench.cartpole import median_ms
+from nvc_pin.experiments.bench.timing import median_ms
 from nvc_pin.sim.closed_loop import simulate
 from nvc_pin.sim.plants import PlantSpec
 from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc, initial_state

@@ -25,12 +25,13 @@ import pinocchio as pin
 
 from nvc_pin.backends import generated, native
 from nvc_pin.dynamics.discretization import SemiImplicitEuler
-from nvc_pin.experiments.bench.cartpole import _scaling_robot, median_ms
+from nvc_pin.experiments.bench.scaling import scaling_robot
+from nvc_pin.experiments.bench.timing import median_ms
 from nvc_pin.model.manifold import StateManifold
 
 
 def measure(name: str, N: int, repeats: int) -> dict:
-    robot = _scaling_robot(name)
+    robot = scaling_robot(name)
     gen_module = native.load("codegen")
     key = generated._key_of(robot.model)
     t0 = time.perf_counter()

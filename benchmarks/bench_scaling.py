@@ -1,6 +1,6 @@
 """NVC and our iLQR per iteration against horizon N and model size nv, beside the bare-Pinocchio floor.
 
-The same as ``nvc-pin bench scaling`` (:func:`nvc_pin.experiments.bench.cartpole.bench_scaling`), on one problem
+The same as ``nvc-pin bench scaling`` (:func:`nvc_pin.experiments.bench.scaling.bench_scaling`), on one problem
 per row (same robot, cost, x0, horizon, dt, default control V = 0, the robot's limits):
 
 - one NVC iteration = discrete adjoint (its derivative sweep reused from the previous
@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import argparse
 
-from nvc_pin.experiments.bench.cartpole import bench_scaling, format_scaling
+from nvc_pin.experiments.bench.scaling import bench_scaling, format_scaling
 
 
 def main():

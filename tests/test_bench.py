@@ -19,6 +19,7 @@ import pytest
 from nvc_pin.exceptions import InvalidParameter, PeerError, SolverError
 from nvc_pin.experiments.bench import cartpole as bench
 from nvc_pin.experiments.bench import crocoddyl_peer as crocoddyl_runner
+from nvc_pin.experiments.bench import iterations, scaling, timing
 from nvc_pin.experiments.bench.crocoddyl_peer import CROCODDYL_CARTPOLE
 from nvc_pin.experiments.bench.peer_contract import CartPoleSpec, plant_step, reference_controls
 from nvc_pin.sim.plants import PlantSpec
@@ -27,15 +28,15 @@ from nvc_pin.systems.cartpole import CartPoleParams, cartpole_problem, initial_s
 
 def test_nvc_iteration_refuses_to_time_a_failing_update():
     """talos_arm's zero-torque rollout diverges at dt = 10 ms: timing it would time nothing."""
-    robot = bench._scaling_robot("talos_arm")
+    robot = scaling.scaling_robot("talos_arm")
     with pytest.raises(SolverError, match="talos_arm"):
-        bench.nvc_iteration_ms(robot, 200, 0.01, 1)
-    t, floor = bench.nvc_iteration_ms(robot, 50, bench.MODEL_DT, 1)
+        iterations.nvc_iteration_ms(robot, 200, 0.01, 1)
+    t, floor = iterations.nvc_iteration_ms(robot, 50, scaling.MODEL_DT, 1)
     assert t > 0 and floor > 0
 
 
 def test_scaling_table_has_every_row():
-    res = bench.bench_scaling(repeats=1, horizons=(20, 40), robots=("cartpole", "ur5"), python_path=False)
+    res = scaling.bench_scaling(repeats=1, horizons=(20, 40), robots=("cartpole", "ur5"), python_path=False)
     assert [r["N"] for r in res["by_horizon"]] == [20, 40]
     assert [r["robot"] for r in res["by_model"]] == ["cartpole", "ur5"]
     assert all(np.isfinite(r["ratio"]) and r["ratio"] > 0 for r in res["by_model"])
@@ -43,17 +44,17 @@ def test_scaling_table_has_every_row():
         assert r["ilqr_error"] is None
         assert np.isfinite(r["ilqr_ms"]) and r["ilqr_ms"] > 0 and r["ilqr_forward_per_it"] >= 1
         assert r["nvc_ilqr_ratio"] == pytest.approx(r["nvc_ms"] / r["ilqr_ms"], rel=1e-12)
-    text = bench.format_scaling(res)
+    text = scaling.format_scaling(res)
     assert "ur5" in text and "linear fit" in text and "iLQR [ms]" in text and "NVC/iLQR" in text
 
 
 def test_ilqr_iteration_times_the_shared_problem():
     """Both controllers time one problem; iLQR's update is reset, so every call runs ITERATIONS."""
-    robot = bench._scaling_robot("cartpole")
-    setup = bench.scaling_problem(robot, 30, bench.MODEL_DT)
-    t, fwd = bench.ilqr_iteration_ms(robot, 30, bench.MODEL_DT, 3, setup=setup)
+    robot = scaling.scaling_robot("cartpole")
+    setup = iterations.scaling_problem(robot, 30, scaling.MODEL_DT)
+    t, fwd = iterations.ilqr_iteration_ms(robot, 30, scaling.MODEL_DT, 3, setup=setup)
     assert np.isfinite(t) and t > 0 and fwd >= 1
-    t_nvc, _ = bench.nvc_iteration_ms(robot, 30, bench.MODEL_DT, 1, setup=setup)
+    t_nvc, _ = iterations.nvc_iteration_ms(robot, 30, scaling.MODEL_DT, 1, setup=setup)
     assert np.isfinite(t_nvc) and t_nvc > 0
 
 
@@ -63,29 +64,29 @@ def test_a_refused_ilqr_row_is_shown_not_raised(monkeypatch):
     def refuse(robot, N, dt, setup):
         raise SolverError(f"the timed iLQR update on {robot.name!r} did not run 5 accepted iterations")
 
-    monkeypatch.setattr(bench, "ilqr_update", refuse)
-    res = bench.bench_scaling(repeats=1, horizons=(20, 40), robots=("cartpole",), python_path=False)
+    monkeypatch.setattr(scaling, "ilqr_update", refuse)
+    res = scaling.bench_scaling(repeats=1, horizons=(20, 40), robots=("cartpole",), python_path=False)
     row = res["by_model"][0]
     assert row["ilqr_ms"] is None and row["nvc_ilqr_ratio"] is None and "accepted iterations" in row["ilqr_error"]
-    text = bench.format_scaling(res)
+    text = scaling.format_scaling(res)
     assert "failed" in text and "iLQR failed on cartpole" in text
 
 
 def test_ilqr_iteration_refuses_to_time_a_failing_update():
     """talos_arm's zero-torque rollout diverges at dt = 10 ms: iLQR has nothing to improve."""
-    robot = bench._scaling_robot("talos_arm")
+    robot = scaling.scaling_robot("talos_arm")
     with pytest.raises(SolverError, match="talos_arm"):
-        bench.ilqr_iteration_ms(robot, 200, 0.01, 1)
+        iterations.ilqr_iteration_ms(robot, 200, 0.01, 1)
 
 
 def test_crocoddyl_python_must_be_an_interpreter(tmp_path):
     with pytest.raises(InvalidParameter, match="crocoddyl-python"):
-        bench.crocoddyl_python(str(tmp_path / "missing"))
+        crocoddyl_runner.crocoddyl_python(str(tmp_path / "missing"))
 
 
 def test_alternating_medians_call_each_function_in_turn():
     calls = []
-    meds = bench.alternating_medians_ms([lambda: calls.append("a"), lambda: calls.append("b")], 3)
+    meds = timing.alternating_medians_ms([lambda: calls.append("a"), lambda: calls.append("b")], 3)
     assert calls == ["a", "b"] * 3 and len(meds) == 2 and all(m >= 0 for m in meds)
 
 
@@ -194,7 +195,8 @@ def test_peer_plant_of_a_plant_spec():
 def test_bench_refuses_a_plant_the_peer_lacks_before_running(tmp_path):
     fake = _fake_peer(tmp_path)
     with pytest.raises(InvalidParameter, match="Crocoddyl peer"):
-        bench.bench_cartpole(0.1, 1, ("nvc",), str(fake), progress=False, plant=PlantSpec(noise=0.01))
+        bench.bench_cartpole(0.1, 1, controllers=("nvc",), croc_python=str(fake), progress=False,
+                             plant=PlantSpec(noise=0.01))
     assert not (tmp_path / "argv.json").exists()  # nothing ran
 
 
@@ -300,7 +302,7 @@ def test_bench_hands_the_peer_our_problem_and_plant(tmp_path, monkeypatch):
 
     monkeypatch.setenv("FAKE_PEER_SCALE_P", "1.000001")  # a peer that got another terminal weight
     with pytest.raises(PeerError, match="does not solve our problem"):
-        bench.bench_cartpole(0.1, 1, ("ilqr",), str(fake), progress=False)
+        bench.bench_cartpole(0.1, 1, controllers=("ilqr",), croc_python=str(fake), progress=False)
 
 
 def test_bench_criterion_against_the_fake_crocoddyl(tmp_path):
@@ -318,4 +320,4 @@ def test_a_failing_peer_is_a_peer_error(tmp_path):
     bad.write_text("#!/bin/sh\necho 'ImportError: no crocoddyl here' >&2\nexit 3\n")
     bad.chmod(bad.stat().st_mode | stat.S_IXUSR)
     with pytest.raises(PeerError, match="no crocoddyl here"):
-        bench.bench_cartpole(0.1, 1, ("ilqr",), str(bad), progress=False)
+        bench.bench_cartpole(0.1, 1, controllers=("ilqr",), croc_python=str(bad), progress=False)

@@ -1,4 +1,5 @@
-"""``nvc-pin bench cartpole|scaling``: the performance tables (:mod:`nvc_pin.experiments.bench.cartpole`).
+"""``nvc-pin bench cartpole|scaling``: the performance tables (:mod:`nvc_pin.experiments.bench.cartpole`,
+:mod:`nvc_pin.experiments.bench.scaling`).
 
 ``nvc-pin bench cartpole [--duration 6] [--rounds 3] [--controllers LIST] [--crocoddyl-python PATH]
 [--crocoddyl-paper] [--plant rk4 ...] [--json F]``: the robust NVC, NVC on Table II, our iLQR and
@@ -27,6 +28,8 @@ def _positive_int(text: str) -> int:
 
 def _run(args) -> int:
     from ..experiments.bench import cartpole as bench
+    from ..experiments.bench import scaling
+    from ..experiments.bench.crocoddyl_peer import crocoddyl_python
 
     if args.what == "cartpole":
         if not args.duration > 0:
@@ -38,17 +41,17 @@ def _run(args) -> int:
                 raise InvalidParameter("controllers", n, "a comma-separated list of " + ", ".join(valid)
                                        + " (@pinocchio: Pinocchio's compiled algorithms, not the generated step)")
         spec = plant_spec(args)
-        croc = None if args.no_crocoddyl else bench.crocoddyl_python(args.crocoddyl_python)
+        croc = None if args.no_crocoddyl else crocoddyl_python(args.crocoddyl_python)
         cases = ("crocoddyl", "crocoddyl-paper") if args.crocoddyl_paper else ("crocoddyl",)
-        res = bench.bench_cartpole(args.duration, args.rounds, names, croc, progress=not args.quiet, plant=spec,
-                                   crocoddyl_cases=cases)
+        res = bench.bench_cartpole(args.duration, args.rounds, controllers=names, croc_python=croc,
+                                   progress=not args.quiet, plant=spec, crocoddyl_cases=cases)
         if croc is None and not args.quiet:
             print("(Crocoddyl not run: pass --crocoddyl-python PATH or set $NVC_PIN_CROCODDYL_PYTHON to an "
                   "interpreter with crocoddyl; benchmarks/crocoddyl_env.sh makes one)")
         text = bench.format_cartpole(res)
     else:
-        res = bench.bench_scaling(args.repeats, python_path=not args.no_python_path, progress=not args.quiet)
-        text = bench.format_scaling(res)
+        res = scaling.bench_scaling(args.repeats, python_path=not args.no_python_path, progress=not args.quiet)
+        text = scaling.format_scaling(res)
     print(text)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:

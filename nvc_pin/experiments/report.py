@@ -277,9 +277,10 @@ def _code_block(text: str) -> str:
 
 def _bench(d: dict, kind: str) -> str:
     try:
-        from .bench import cartpole as bench
+        from .bench.cartpole import format_cartpole
+        from .bench.scaling import format_scaling
 
-        return _code_block(bench.format_cartpole(d) if kind == "bench-cartpole" else bench.format_scaling(d))
+        return _code_block(format_cartpole(d) if kind == "bench-cartpole" else format_scaling(d))
     except Exception as exc:  # a file of another version of the benchmark
         return f"(not rendered: {type(exc).__name__}: {exc})\n\n" + _generic(d)
 
