@@ -1,0 +1,50 @@
+"""Text of the tables: numbers, Markdown tables, seconds, code blocks, statistics and plants."""
+
+from __future__ import annotations
+
+import math
+
+
+def num(x, fmt: str = ".2f", none: str = "-") -> str:
+    """``x`` formatted by ``fmt``; ``none`` for ``None`` or a float that is not finite."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return none
+    return format(x, fmt)
+
+
+def table(header: list[str], rows: list[list]) -> str:
+    """A Markdown table; a ``|`` inside a cell is escaped."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def seconds(x) -> str:
+    """A time [s] as ``"1.52 s"`` (``"-"`` when not there)."""
+    return num(x, ".2f") + (" s" if x is not None else "")
+
+
+def code_block(text: str) -> str:
+    """``text`` in a Markdown code block."""
+    return "```text\n" + text.rstrip() + "\n```"
+
+
+def stat(s: dict | None, unit: str) -> str:
+    """``"mean +- std unit (n = n)"`` of a ``{"mean", "std", "n"}`` record (``"-"`` when ``n`` is 0)."""
+    if not isinstance(s, dict) or not s.get("n"):
+        return "-"
+    return f"{num(s.get('mean'), '.3f')} +- {num(s.get('std'), '.3f')} {unit} (n = {s.get('n')})"
+
+
+def plant_text(data: dict) -> str:
+    """The plant a result ran on, in words (:func:`~nvc_pin.cli.plant.format_plant` of its ``"plant"``
+    record; its kind alone for a record that function does not read, ``"-"`` without one)."""
+    plant = data.get("plant")
+    if not isinstance(plant, dict):
+        return "-"
+    try:
+        from ...cli.plant import format_plant
+
+        return format_plant(plant)
+    except Exception:  # a record of another version: its kind is enough
+        return str(plant.get("kind", plant.get("plant", "-")))
