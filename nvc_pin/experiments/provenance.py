@@ -32,7 +32,7 @@ def command_line(argv: list[str] | None = None) -> str:
     if not argv:
         return "python"
     first = argv[0]
-    if os.path.basename(first) == "nvc-pin" or first.endswith(os.path.join("nvc_pin", "cli.py")):
+    if os.path.basename(first) == "nvc-pin" or first.endswith(os.path.join("nvc_pin", "cli", "main.py")):
         head = "nvc-pin"
     elif os.path.basename(first) == "__main__.py":
         package = os.path.relpath(os.path.dirname(first), _package_parent()).replace(os.sep, ".")
