@@ -118,6 +118,29 @@ def update_split(steps: int, generated) -> dict:
     return out
 
 
+def rollout_rows(x: np.ndarray, U: np.ndarray, repeats: int) -> list[tuple[str, float]]:
+    """Median times [ms] of the horizon's rollouts and sweeps from ``x`` under ``U``, on the generated
+    step (when it can be made) and on Pinocchio's algorithms."""
+    rows = []
+    for gen in (True, False):
+        tag = "generated step" if gen else "Pinocchio"
+        c = cartpole_nvc(CartPoleParams(generated="auto" if gen else False))
+        disc, fb = c.problem.discretization, c.feedback
+        if gen and not disc.uses_generated:
+            continue
+        fb.update(disc.rollout(x, U).copy(), U)  # a nominal and gains, so the rollout is closed loop
+        rows += [
+            (f"open-loop rollout, N steps, {tag} [ms]", median_ms(lambda disc=disc: disc.rollout(x, U), repeats)),
+            # forget(): time the sweep itself, not the memo's reuse of the previous call
+            (f"rollout + Jacobians, N steps, {tag} [ms]",
+             median_ms(lambda disc=disc: (disc.forget(), disc.rollout_jacobians(x, U)), repeats)),
+            (f"closed-loop rollout + J, N steps, {tag} [ms]", median_ms(lambda fb=fb: fb.cost(x, U), repeats)),
+            (f"closed-loop J + costates + gradient, {tag} [ms]",
+             median_ms(lambda fb=fb: fb.adjoint(x, U), repeats)),
+        ]
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=1200, help="closed-loop control steps timed (from theta0 = pi)")
@@ -139,22 +162,7 @@ def main():
         ("pin.computeABADerivatives, one call [us]",
          1e3 * median_ms(lambda: pin.computeABADerivatives(model, data, q, v, tau), 20 * args.repeats)),
     ]
-    for gen in (True, False):
-        tag = "generated step" if gen else "Pinocchio"
-        c = cartpole_nvc(CartPoleParams(generated="auto" if gen else False))
-        disc, fb = c.problem.discretization, c.feedback
-        if gen and not disc.uses_generated:
-            continue
-        fb.update(disc.rollout(x, U).copy(), U)  # a nominal and gains, so the rollout is closed loop
-        rows += [
-            (f"open-loop rollout, N steps, {tag} [ms]", median_ms(lambda disc=disc: disc.rollout(x, U), args.repeats)),
-            # forget(): time the sweep itself, not the memo's reuse of the previous call
-            (f"rollout + Jacobians, N steps, {tag} [ms]",
-             median_ms(lambda disc=disc: (disc.forget(), disc.rollout_jacobians(x, U)), args.repeats)),
-            (f"closed-loop rollout + J, N steps, {tag} [ms]", median_ms(lambda fb=fb: fb.cost(x, U), args.repeats)),
-            (f"closed-loop J + costates + gradient, {tag} [ms]",
-             median_ms(lambda fb=fb: fb.adjoint(x, U), args.repeats)),
-        ]
+    rows += rollout_rows(x, U, args.repeats)
     rows.append(("cost J(X, U) alone [ms]", median_ms(lambda: pb.cost_model.total(res.states[-pb.N - 1:], U, pb.dt),
                                                       args.repeats)))
     splits = [update_split(args.steps, g) for g in ("auto", False)]
