@@ -118,7 +118,7 @@ def _run_cartpole(args) -> int:
 
 def format_cartpole_summary(s: dict) -> str:
     """The one-screen summary of a cart-pole run."""
-    from .plant import format_plant
+    from ..sim.plants.record import format_plant
 
     fs = s["final_state_paper"]
     ms = s["compute_ms_per_step"]

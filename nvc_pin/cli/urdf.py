@@ -101,8 +101,9 @@ def _sweep(args, robot, spec) -> int:
 
 
 def _run(args) -> int:
+    from ..sim.plants.record import format_plant
     from ..systems.reach import check_within_limits, configuration, reach_problem, run_reach
-    from .plant import format_plant, plant_spec
+    from .plant import plant_spec
 
     actuated = [s for s in args.actuated.split(",") if s] if args.actuated else None
     robot = _load(args.robot, actuated, args.floating_base)

@@ -100,7 +100,7 @@ def cartpole_update_ms(name: CartPoleRow, duration: float, *, u_max: float = 20.
     ms = time_stats_ms(res.compute_times)
     out = inversion_outcome(res) if duration >= 2.0 else {"success": None, "converged_at": None}
     return {"median_ms": ms["median"], "p90_ms": ms["p90"], "steps": int(np.size(res.compute_times)),
-            "inverted": out["success"], "converged_at": out["converged_at"], "status": res.status,
+            "inverted": out["success"], "converged_at": out["converged_at"], "status": res.status_text,
             "plant": res.plant_record(),
             "generated_step": bool(getattr(ctl.problem.discretization, "uses_generated", False))}
 
@@ -296,7 +296,7 @@ CARTPOLE_LABELS = {
 
 def format_cartpole(res: dict) -> str:
     """The table of :func:`bench_cartpole`."""
-    from ...cli.plant import format_plant
+    from ...sim.plants.record import format_plant
 
     pr = res["problem"]
     lines = [f"nvc-pin bench cartpole: {res['machine']}",

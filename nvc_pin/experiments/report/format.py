@@ -37,13 +37,13 @@ def stat(s: dict | None, unit: str) -> str:
 
 
 def plant_text(data: dict) -> str:
-    """The plant a result ran on, in words (:func:`~nvc_pin.cli.plant.format_plant` of its ``"plant"``
+    """The plant a result ran on, in words (:func:`~nvc_pin.sim.plants.record.format_plant` of its ``"plant"``
     record; its kind alone for a record that function does not read, ``"-"`` without one)."""
     plant = data.get("plant")
     if not isinstance(plant, dict):
         return "-"
     try:
-        from ...cli.plant import format_plant
+        from ...sim.plants.record import format_plant
 
         return format_plant(plant)
     except Exception:  # a record of another version: its kind is enough
