@@ -99,11 +99,10 @@ def test_montecarlo_controller_overrides(tmp_path):
 def test_experiments_run_the_documented_nvc(tmp_path):
     """The experiments' NVC is ``cartpole_nvc`` with the same options (the JSON's ``params``
     describe what ran), and ``--set step_memory=false`` selects Algorithm I verbatim."""
-    from nvc_pin.experiments.common import make_cartpole_controller
-    from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc
+    from nvc_pin.systems.cartpole import CartPoleParams, cartpole_controller, cartpole_nvc
 
     p = CartPoleParams()
-    a, b = make_cartpole_controller("nvc", p), cartpole_nvc(p)
+    a, b = cartpole_controller("nvc", p), cartpole_nvc(p)
     for attr in ("step_memory", "grow_ratio", "gamma", "k", "max_backtracks", "saturation"):
         assert getattr(a, attr) == getattr(b, attr)
     assert np.array_equal(a.R, b.R) and np.array_equal(a.u_max, b.u_max)

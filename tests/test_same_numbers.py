@@ -57,13 +57,12 @@ def fingerprint() -> dict:
 
 def _cartpole(name: str, seconds: float, plant: str = "rk4", paper: bool = False, noise=None, delay: int = 0,
               compiled: bool = True, **overrides) -> dict:
-    from nvc_pin.experiments.common import make_cartpole_controller
     from nvc_pin.sim.closed_loop import simulate
     from nvc_pin.sim.plants import make_plant
-    from nvc_pin.systems.cartpole import CartPoleParams, initial_state
+    from nvc_pin.systems.cartpole import CartPoleParams, cartpole_controller, initial_state
 
     p = CartPoleParams.paper() if paper else CartPoleParams()
-    ctl = make_cartpole_controller(name, p, **overrides)
+    ctl = cartpole_controller(name, p, **overrides)
     if not compiled:
         ctl.use_compiled_update = False
     robot = ctl.problem.robot

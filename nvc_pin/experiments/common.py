@@ -9,44 +9,19 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import replace
 
 import numpy as np
 
 from ..sim.plants import PlantSpec
 from ..systems.cartpole import (
     CartPoleParams,
+    cartpole_controller,
     cartpole_problem,
     cartpole_robot,
     initial_state,
     inversion_outcome,
     paper_state,
 )
-
-
-#: the paper's Table II controller settings for each baseline (same R, gamma where they apply)
-def controller_params(name: str, p: CartPoleParams) -> dict:
-    """Constructor arguments of ``name`` on the cart-pole with ``p`` (limits ``+-u_max``)."""
-    kw: dict = {"u_min": -p.u_max, "u_max": p.u_max}
-    if name == "nvc":
-        kw.update(p.nvc_options())
-    elif name == "sac":
-        kw.update(R=p.R, gamma=p.gamma)
-    elif name in ("gd", "cg"):
-        kw.update(k=p.k, max_backtracks=p.max_backtracks)
-    return kw
-
-
-def make_cartpole_controller(name: str, p: CartPoleParams, Q_paper=None, **overrides):
-    """A controller by name (:func:`~nvc_pin.control.registry.make_controller`) on Table II."""
-    from ..control.registry import make_controller
-
-    if Q_paper is not None:
-        p = replace(p, Q_paper=tuple(float(q) for q in Q_paper))
-    problem = cartpole_problem(p)
-    kw = controller_params(name, p)
-    kw.update(overrides)
-    return make_controller(name, problem, **kw)
 
 
 def run_cartpole(name: str, theta0: float, duration: float, p: CartPoleParams | None = None, Q_paper=None,
@@ -68,7 +43,7 @@ def run_cartpole(name: str, theta0: float, duration: float, p: CartPoleParams | 
 
     p = p or CartPoleParams()
     spec = plant or PlantSpec()
-    ctl = make_cartpole_controller(name, p, Q_paper=Q_paper, **(overrides or {}))
+    ctl = cartpole_controller(name, p, Q_paper=Q_paper, **(overrides or {}))
     robot = ctl.problem.robot
     x0 = initial_state(robot, theta0)
     res = simulate(ctl, x0, duration, plant=spec.build(robot, ctl.dt), progress=progress, **spec.sim_options())

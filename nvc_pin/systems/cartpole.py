@@ -8,7 +8,7 @@ tangent ordering ``(x_c, theta, xdot_c, thetadot)``, so the paper's
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -132,14 +132,38 @@ def cartpole_problem(params: CartPoleParams | None = None, robot: Robot | None =
     return ControlProblem(robot, cost, p.horizon, p.ts, discretization=disc)
 
 
-def cartpole_nvc(params: CartPoleParams | None = None, **overrides) -> NVC:
-    """NVC on the cart-pole problem of ``params`` (default the robust setting; ``CartPoleParams.paper()``
-    for Table II's); ``overrides`` go to :class:`~nvc_pin.control.NVC`."""
-    p = params or CartPoleParams()
+#: the paper's Table II controller settings for each baseline (same R, gamma where they apply)
+def controller_params(name: str, p: CartPoleParams) -> dict:
+    """Constructor arguments of ``name`` on the cart-pole with ``p`` (limits ``+-u_max``)."""
+    kw: dict = {"u_min": -p.u_max, "u_max": p.u_max}
+    if name == "nvc":
+        kw.update(p.nvc_options())
+    elif name == "sac":
+        kw.update(R=p.R, gamma=p.gamma)
+    elif name in ("gd", "cg"):
+        kw.update(k=p.k, max_backtracks=p.max_backtracks)
+    return kw
+
+
+def cartpole_controller(name: str, p: CartPoleParams | None = None, Q_paper=None, **overrides):
+    """A controller by name (:func:`~nvc_pin.control.registry.make_controller`) on the cart-pole
+    problem of ``p`` (default :class:`CartPoleParams`, the robust setting; ``CartPoleParams.paper()``
+    for Table II's) with that setting's options for it (:func:`controller_params`), limits
+    ``+-u_max``; ``Q_paper`` replaces ``p.Q_paper``, ``overrides`` go to the constructor."""
+    from ..control.registry import make_controller
+
+    p = p or CartPoleParams()
+    if Q_paper is not None:
+        p = replace(p, Q_paper=tuple(float(q) for q in Q_paper))
     problem = cartpole_problem(p)
-    kw = p.nvc_options()
+    kw = controller_params(name, p)
     kw.update(overrides)
-    return NVC(problem, **kw)
+    return make_controller(name, problem, **kw)
+
+
+def cartpole_nvc(params: CartPoleParams | None = None, **overrides) -> NVC:
+    """NVC on the cart-pole problem of ``params`` (:func:`cartpole_controller` ``("nvc", ...)``)."""
+    return cartpole_controller("nvc", params, **overrides)
 
 
 def initial_state(robot: Robot, theta0: float) -> np.ndarray:

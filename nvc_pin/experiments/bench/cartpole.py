@@ -86,14 +86,13 @@ def cartpole_update_ms(name: CartPoleRow, duration: float, *, u_max: float = 20.
     below 2 s), the plant's record and on which step it ran."""
     from ...sim.closed_loop import simulate
     from ...sim.plants import PlantSpec
-    from ...systems.cartpole import initial_state, inversion_outcome
-    from ..common import make_cartpole_controller
+    from ...systems.cartpole import cartpole_controller, initial_state, inversion_outcome
 
     kind, p = cartpole_setting(name, u_max=u_max)
     if kind is None:
         raise InvalidParameter("controller", name, "one of ours (" + ", ".join(CARTPOLE_CONTROLLERS) + ")")
     spec = plant or PlantSpec()
-    ctl = make_cartpole_controller(kind, p)
+    ctl = cartpole_controller(kind, p)
     robot = ctl.problem.robot
     x0 = initial_state(robot, np.pi)
     res = simulate(ctl, x0, duration, plant=spec.build(robot, ctl.dt), progress=False, **spec.sim_options())
