@@ -94,15 +94,15 @@ def test_short_closed_loop_starts_a_gait():
 
 
 def _spy_discretizations(monkeypatch) -> list:
-    """Every hybrid discretization that ``biped.make_discretization`` builds from now on."""
+    """Every hybrid discretization that ``biped.make_hybrid_discretization`` builds from now on."""
     made = []
-    original = biped.make_discretization
+    original = biped.make_hybrid_discretization
 
     def spy(*args, **kwargs):
         made.append(original(*args, **kwargs))
         return made[-1]
 
-    monkeypatch.setattr(biped, "make_discretization", spy)
+    monkeypatch.setattr(biped, "make_hybrid_discretization", spy)
     return made
 
 

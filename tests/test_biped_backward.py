@@ -55,8 +55,8 @@ def test_a_backward_step_is_a_touchdown_with_backward_steps(robot, native):
     if native:
         require_native("hybrid_sweeps")
     u = np.zeros(2)
-    on = biped.make_discretization(robot, 0.01, native=native, backward=True)
-    off = biped.make_discretization(robot, 0.01, native=native)
+    on = biped.make_hybrid_discretization(robot, 0.01, native=native, backward=True)
+    off = biped.make_hybrid_discretization(robot, 0.01, native=native)
     assert on.uses_native == off.uses_native == native
     i, x = _first_event(on, _behind(0.0, -1.0), u)
     assert i is not None
@@ -69,8 +69,8 @@ def test_a_backward_step_is_a_touchdown_with_backward_steps(robot, native):
 def test_compiled_backward_step_equals_the_python_path(robot):
     require_native("hybrid_sweeps")
     u = np.zeros(2)
-    fast = biped.make_discretization(robot, 0.01, native=True, backward=True)
-    slow = biped.make_discretization(robot, 0.01, native=False, backward=True)
+    fast = biped.make_hybrid_discretization(robot, 0.01, native=True, backward=True)
+    slow = biped.make_hybrid_discretization(robot, 0.01, native=False, backward=True)
     (i, xf), (j, xs) = _first_event(fast, _behind(0.0, -1.0), u), _first_event(slow, _behind(0.0, -1.0), u)
     assert i == j is not None and np.abs(xf - xs).max() < 1e-9
 
@@ -88,7 +88,7 @@ def test_a_backward_fall_walks_in_the_prediction_only_by_a_backward_step(robot):
     out = {}
     for back in (True, False):
         loop = BipedLoop(BipedParams(backward_steps=back))
-        model = biped.make_discretization(robot, 0.01, backward=back)
+        model = biped.make_hybrid_discretization(robot, 0.01, backward=back)
         out[back] = [predict(loop.make_controller, model, x0, k, 0.01, 30.0, seconds=5.0, touchdowns=3)
                      for k in (StartupKick(), kick)]  # fmt: skip
     assert not out[True][0]["walked"] and not out[False][0]["walked"]
@@ -122,7 +122,7 @@ def test_forward_only_prediction_counts_as_before(robot):
     from nvc_pin.systems.biped.startup import StartupKick, predict
 
     loop = BipedLoop(BipedParams())
-    model = biped.make_discretization(robot, 0.01)
+    model = biped.make_hybrid_discretization(robot, 0.01)
     x0 = leaning_state(0.1, 0.0)
     p = predict(loop.make_controller, model, x0, StartupKick(0.0, -30.0, 0.15), 0.01, 30.0, seconds=2.5, touchdowns=2)
     assert p["walked"] and p["touchdowns"] == p["all_touchdowns"] == 2

@@ -121,7 +121,7 @@ def test_a_forward_fall_gets_a_kick_that_walks_in_the_prediction(robot):
     over it (no touchdown); a swing-leg kick steps in the prediction, and the choice says so."""
     loop = BipedLoop(BipedParams())
     x0 = leaning_state(0.1)
-    model = biped.make_discretization(robot, 0.01)
+    model = biped.make_hybrid_discretization(robot, 0.01)
     plain = predict(loop.make_controller, model, x0, StartupKick(), 0.01, 30.0, seconds=2.0, touchdowns=2)
     assert not plain["walked"] and plain["touchdowns"] == 0
     kicks = (StartupKick(), StartupKick(0.0, -30.0, 0.15))
@@ -151,8 +151,8 @@ def _walking_snapshot(settle: float = 1.7):
 
 def test_held_push_runs_compiled_and_equals_the_python_path(robot):
     require_native("hybrid_sweeps")
-    fast = biped.make_discretization(robot, 0.01, scheme="rk4", substeps=2)
-    slow = biped.make_discretization(robot, 0.01, scheme="rk4", substeps=2, native=False)
+    fast = biped.make_hybrid_discretization(robot, 0.01, scheme="rk4", substeps=2)
+    slow = biped.make_hybrid_discretization(robot, 0.01, scheme="rk4", substeps=2, native=False)
     assert fast.uses_native and not slow.uses_native
     x = biped.from_paper([0.2, 0.1, 0.1, 0.0, 0.0, 0.8, -0.5, 0.2, 0.0, 0.0])
     x[1] = np.cos(x[2])
@@ -162,7 +162,7 @@ def test_held_push_runs_compiled_and_equals_the_python_path(robot):
             d.system.stance.tau_hold = torso_push(xx[:5], 300.0) if k < 2 else None
         xf, xs = fast.step(xf, np.array([1.0, -2.0])), slow.step(xs, np.array([1.0, -2.0]))
         assert np.array_equal(xf, xs)
-    free = biped.make_discretization(robot, 0.01, scheme="rk4", substeps=2)
+    free = biped.make_hybrid_discretization(robot, 0.01, scheme="rk4", substeps=2)
     y = x
     for _ in range(6):
         y = free.step(y, np.array([1.0, -2.0]))
@@ -190,7 +190,7 @@ def test_push_map_simulates_and_draws_every_cell(tmp_path):
     forces = sorted({c["force_N"] for c in res["cells"]})
     assert 0.0 in forces and min(forces) <= -1500.0 and max(forces) >= 1500.0
     assert res["simulated_cells"] == len(res["cells"]) == 2 * len(forces)  # every phase at every force
-    assert res["compiled"] is (biped.make_discretization(biped.make_robot(), 0.01)._hybrid is not None)
+    assert res["compiled"] is (biped.make_hybrid_discretization(biped.make_robot(), 0.01)._hybrid is not None)
     assert all(c["tolerated"] for c in res["cells"] if c["force_N"] == 0.0)
     assert not any(c["tolerated"] for c in res["cells"] if abs(c["force_N"]) >= 3000.0)
     for sign in (-1, 1):  # each sign grew until a column without any tolerated cell
@@ -258,7 +258,7 @@ def test_mujoco_touchdown_relabels_like_the_hybrid_model(robot):
     loop = _mujoco_loop()
     plant = loop.plant
     plant.reset(x)
-    hyb = biped.make_discretization(robot, 0.01, scheme="rk4", substeps=2)
+    hyb = biped.make_hybrid_discretization(robot, 0.01, scheme="rk4", substeps=2)
     xm = xh = x
     t_mj = t_hy = None
     for k in range(30):

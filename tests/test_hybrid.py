@@ -202,7 +202,7 @@ def test_locate_crossing_finds_the_root_inside_the_step():
 
 
 def test_event_is_located_inside_the_step_not_on_the_grid(robot):
-    disc = biped.make_discretization(robot, 0.01)
+    disc = biped.make_hybrid_discretization(robot, 0.01)
     x = _touchdown_state()
     X = disc.rollout(x, np.zeros((40, 2)))
     assert len(disc.events) == 1
@@ -219,7 +219,7 @@ def test_event_is_located_inside_the_step_not_on_the_grid(robot):
 
 def test_guard_ignores_scuffing_at_mid_stance(robot):
     """Swing foot behind or beside the stance foot, dipping through the ground: no impact."""
-    disc = biped.make_discretization(robot, 0.01)
+    disc = biped.make_hybrid_discretization(robot, 0.01)
     guard = disc.system.guard
     for lead_angle in (0.0, -0.03, 0.1):  # q2: swing toe beside / 3 cm ahead (< min_lead) / 10 cm behind
         x = np.zeros(10)
@@ -248,7 +248,7 @@ def _discretization(robot, native, **kw):
     load) or on the pure-Python path; asserts that the path asked for is the one in use."""
     if native:
         require_native("hybrid_sweeps")
-    disc = biped.make_discretization(robot, **kw, native=native)
+    disc = biped.make_hybrid_discretization(robot, **kw, native=native)
     assert disc.uses_native is native
     return disc
 
@@ -260,7 +260,7 @@ def _relative_error(a, b):
 
 # ------------------------------------------------------------------ step Jacobians and gradient
 def test_step_jacobian_through_impact_matches_finite_differences(robot):
-    disc = biped.make_discretization(robot, 0.01)
+    disc = biped.make_hybrid_discretization(robot, 0.01)
     model = robot.model
     x = _touchdown_state()
     X = disc.rollout(x, np.zeros((40, 2))).copy()
@@ -345,7 +345,7 @@ def test_gradient_without_the_event_time_term_would_be_wrong(robot):
 
 
 def test_substepped_step_jacobian_through_impact_matches_finite_differences(robot):
-    disc = biped.make_discretization(robot, 0.01, substeps=2)
+    disc = biped.make_hybrid_discretization(robot, 0.01, substeps=2)
     x = _touchdown_state()
     X = disc.rollout(x, np.zeros((40, 2))).copy()
     assert len(disc.events) == 1
@@ -363,8 +363,8 @@ def test_rk4_plant_agrees_with_the_euler_model_to_first_order(robot):
     """Same hybrid system, two integrators: the touchdown happens at nearly the same time."""
     U = np.zeros((40, 2))
     x = _touchdown_state()
-    e = biped.make_discretization(robot, 0.01)
-    r = biped.make_discretization(robot, 0.01, scheme="rk4", substeps=2)
+    e = biped.make_hybrid_discretization(robot, 0.01)
+    r = biped.make_hybrid_discretization(robot, 0.01, scheme="rk4", substeps=2)
     e.rollout(x, U)
     r.rollout(x, U)
     te = [k * 0.01 + s for k, s in e.events]
@@ -402,7 +402,7 @@ def test_continuous_joints_take_the_manifold_path():
             fd[k, i] = (prob.cost(x0, Up) - prob.cost(x0, Um)) / (2 * H)
     assert np.abs(g - fd).max() < GRAD_RTOL * np.abs(fd).max()
     # and the trajectory equals the revolute model's
-    Xr = biped.make_discretization(rb, 0.01).rollout(x5, U).copy()
+    Xr = biped.make_hybrid_discretization(rb, 0.01).rollout(x5, U).copy()
     Xc = disc.rollout(x0, U)
     angles = np.arctan2(Xc[:, [3, 5, 7]], Xc[:, [2, 4, 6]])
     assert np.abs(angles - Xr[:, 2:5]).max() < 1e-9
@@ -475,7 +475,7 @@ def test_compiled_plant_leaves_external_forces_to_the_python_path(robot):
         d.system.stance.tau_ext = lambda q: np.array([0.0, 0.0, 0.0, 0.0, 5.0])
     x = _touchdown_state()
     assert np.array_equal(fast.step(x, np.zeros(2)), slow.step(x, np.zeros(2)))  # a push takes the Python step
-    free = biped.make_discretization(robot, 0.01, scheme="rk4", substeps=2)
+    free = biped.make_hybrid_discretization(robot, 0.01, scheme="rk4", substeps=2)
     assert np.abs(free.step(x, np.zeros(2)) - fast.step(x, np.zeros(2))).max() > 1e-6  # the push acted
 
 

@@ -51,7 +51,7 @@ class BipedLoop:
     def __init__(self, params: BipedParams | None = None):
         self.params = p = params or BipedParams()
         self.robot = biped.make_robot(u_max=p.u_max)
-        model = biped.make_discretization(self.robot, p.ts, native=p.native, backward=p.backward_steps)
+        model = biped.make_hybrid_discretization(self.robot, p.ts, native=p.native, backward=p.backward_steps)
         self.problem = biped.make_problem(self.robot, horizon=p.horizon, dt=p.ts, discretization=model)
         self.controller = self.make_controller()
         self.plant = self._make_plant()
@@ -77,7 +77,7 @@ class BipedLoop:
             from ...sim.plants.model import scaled_model
 
             robot = dataclasses.replace(robot, model=scaled_model(robot.model, scale))
-        disc = biped.make_discretization(robot, p.ts, scheme=p.plant_scheme, substeps=p.plant_substeps,
+        disc = biped.make_hybrid_discretization(robot, p.ts, scheme=p.plant_scheme, substeps=p.plant_substeps,
                                          native=p.native, backward=p.backward_steps)
         return HybridPlant(disc, record={"torso_mass_scale": p.torso_mass_scale})
 

@@ -83,7 +83,7 @@ def make_system(robot: Robot, min_lead: float = 0.05, backward: bool = False) ->
     )
 
 
-def make_discretization(
+def make_hybrid_discretization(
     robot: Robot,
     dt: float = 0.01,
     scheme: str = "euler",
@@ -142,7 +142,7 @@ def make_problem(
     robot = robot or make_robot()
     Q = np.diag(paper_weights(TABLE_II["Q"]))
     cost = QuadraticCost(robot, Q, x_goal=from_paper(TABLE_II["x_d"]))
-    disc = discretization or make_discretization(robot, dt)
+    disc = discretization or make_hybrid_discretization(robot, dt)
     return ControlProblem(robot, cost, horizon, dt, discretization=disc)
 
 

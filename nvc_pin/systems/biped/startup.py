@@ -211,7 +211,7 @@ def choose_kick(make_controller: Callable, robot, x0: np.ndarray, ts: float, u_m
     if not kicks:
         raise InvalidParameter("kicks", kicks, "at least one StartupKick")
     t0 = time.perf_counter()
-    model = biped.make_discretization(robot, ts, scheme=scheme, substeps=substeps, native=native, backward=backward)
+    model = biped.make_hybrid_discretization(robot, ts, scheme=scheme, substeps=substeps, native=native, backward=backward)
     out = StartupChoice(kick=kicks[0])
     best = None
     for kick in kicks:
