@@ -12,14 +12,16 @@ driven to a joint posture; :mod:`~nvc_pin.experiments` the paper's figures; :mod
 and :mod:`~nvc_pin.cli` the viewer and the command line.
 """
 
-from .control import NVC, NVCSettings, RecedingHorizonController
+from .control import NVC, NVCSettings, RecedingHorizonController, UpdateStatus
 from .dynamics.discretization import RK4, SemiImplicitEuler, make_discretization
 from .exceptions import NvcError
 from .model.manifold import StateManifold
 from .model.robot import Robot
 from .ocp.cost import QuadraticCost
 from .ocp.problem import ControlProblem
-from .sim.closed_loop import SimulationResult, simulate
+from .sim.closed_loop import simulate
+from .sim.result import SimulationResult
+from .sim.status import RunStatus
 from .sim.plants import ModelPlant, MujocoPlant, Plant
 from .systems.reach import reach_problem
 
@@ -27,6 +29,6 @@ __version__ = "0.1.0"
 
 __all__ = [
     "NVC", "NVCSettings", "RK4", "ControlProblem", "ModelPlant", "MujocoPlant", "NvcError", "Plant", "QuadraticCost",
-    "RecedingHorizonController", "Robot", "SemiImplicitEuler", "SimulationResult", "StateManifold",
-    "make_discretization", "reach_problem", "simulate",
+    "RecedingHorizonController", "Robot", "RunStatus", "SemiImplicitEuler", "SimulationResult", "StateManifold",
+    "UpdateStatus", "make_discretization", "reach_problem", "simulate",
 ]
