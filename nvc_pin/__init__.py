@@ -20,9 +20,9 @@ from .model.robot import Robot
 from .ocp.cost import QuadraticCost
 from .ocp.problem import ControlProblem
 from .sim.closed_loop import simulate
+from .sim.plants import ModelPlant, MujocoPlant, Plant
 from .sim.result import SimulationResult
 from .sim.status import RunStatus
-from .sim.plants import ModelPlant, MujocoPlant, Plant
 from .systems.reach import reach_problem
 
 __version__ = "0.1.0"
