@@ -52,10 +52,16 @@ def test_cli_run_biped_defaults_to_table_ii(tmp_path):
     assert s["params"]["horizon"] == 1.0 and s["plant"]["plant"] == "hybrid"
 
 
-@pytest.mark.parametrize("kwargs", [{"plant": "bullet"}, {"startup": "magic"}, {"torso_mass_scale": 0.0}])
+@pytest.mark.parametrize("kwargs", [{"plant": "bullet"}, {"startup": "magic"}, {"torso_mass_scale": 0.0},
+                                    {"iterations": 0}])
 def test_bad_params_say_what_is_valid(kwargs):
-    with pytest.raises(InvalidParameter, match="given|valid|one of|factor"):
+    with pytest.raises(InvalidParameter, match="given|valid|one of|factor|integer"):
         BipedParams(**kwargs)
+
+
+def test_iterations_reach_the_controller():
+    assert BipedLoop(BipedParams(iterations=2)).controller.iterations == 2
+    assert BipedLoop(BipedParams()).controller.iterations == 1  # the paper's loop
 
 
 def test_fall_criterion():

@@ -24,7 +24,8 @@ def _params(args, **changes):
     """:class:`~nvc_pin.experiments.biped.walk.BipedParams` of the shared options."""
     from ..experiments.biped.walk import BipedParams
 
-    kw = {"horizon": args.horizon, "gamma": args.gamma, "plant": args.plant, "torso_mass_scale": args.torso_mass}
+    kw = {"horizon": args.horizon, "gamma": args.gamma, "plant": args.plant, "torso_mass_scale": args.torso_mass,
+          "iterations": getattr(args, "iterations", 1)}
     if getattr(args, "startup", None) is not None:
         kw["startup"] = args.startup
     if getattr(args, "backward_steps", None) is not None:
@@ -105,6 +106,8 @@ def _shared(p, positive_float, horizon_help: str) -> None:
 
     p.add_argument("--horizon", type=positive_float, default=1.0, help=horizon_help)
     p.add_argument("--gamma", type=positive_float, default=0.1, help="alpha_d = -gamma J (Table II: 0.1)")
+    p.add_argument("--iterations", type=int, default=1,
+                   help="Algorithm I iterations per control step (the paper: 1; default 1)")
     p.add_argument("--plant", choices=PLANTS, default="hybrid",
                    help="hybrid: the hybrid model by RK4, 2 substeps; mujoco: MuJoCo on the URDF with soft point "
                         "feet (default hybrid)")

@@ -62,7 +62,7 @@ class BipedLoop:
         """A fresh NVC on the controller's problem with :attr:`params`' settings."""
         p = self.params
         return NVC(self.problem, R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks,
-                   step_memory=p.step_memory)
+                   iterations=p.iterations, step_memory=p.step_memory)
 
     def _make_plant(self):
         p = self.params

@@ -29,6 +29,9 @@ class BipedParams:
         ts: control period = model step [s].
         gamma: ``alpha_d = -gamma J`` [1/s]; R: NVC metric; k: backtracking factor.
         max_backtracks: line-search reductions.
+        iterations: Algorithm I iterations per control step (the paper: 1). More iterations take
+            the plan further at each state the plant reports: on MuJoCo with a changed torso the
+            difference between a fall and a walk (figures in ``docs/results/``).
         step_memory: start each line search one step above the last accepted ``beta``
             (:class:`~nvc_pin.control.nvc.NVC` option; ``False`` is Algorithm I).
         plant: ``"hybrid"`` (the hybrid model by ``plant_scheme`` on ``plant_substeps`` substeps)
@@ -64,6 +67,7 @@ class BipedParams:
     R: float = 0.1
     k: float = 0.5
     max_backtracks: int = 12
+    iterations: int = 1
     step_memory: bool = False
     plant: Literal["hybrid", "mujoco"] = "hybrid"
     plant_scheme: Literal["rk4", "euler"] = "rk4"
@@ -86,6 +90,8 @@ class BipedParams:
             raise InvalidParameter("plant", self.plant, f"one of {', '.join(PLANTS)}")
         if self.startup not in STARTUPS:
             raise InvalidParameter("startup", self.startup, f"one of {', '.join(STARTUPS)}")
+        if isinstance(self.iterations, bool) or int(self.iterations) != self.iterations or self.iterations < 1:
+            raise InvalidParameter("iterations", self.iterations, "an integer >= 1")
         if not (np.isfinite(self.torso_mass_scale) and self.torso_mass_scale > 0):
             raise InvalidParameter("torso_mass_scale", self.torso_mass_scale, "a finite factor > 0")
         if self.backward_steps and self.plant != "hybrid":
