@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from ..exceptions import InvalidLimits, JointNotFound, URDFError
 from ..validation import as_array, as_limit_vector, as_vector
+from .urdf_checks import check_urdf_text
 
 #: Joint types whose configuration space is a vector space or SO(2). Their
 #: ``pin.integrate`` / ``pin.difference`` Jacobians are the identity, which the fast
@@ -163,8 +164,8 @@ class Robot:
         cls,
         path: str | os.PathLike,
         actuated_joints: Sequence[str] | None = None,
-        actuation: npt.ArrayLike | None = None,
         *,
+        actuation: npt.ArrayLike | None = None,
         u_min: npt.ArrayLike | None = None,
         u_max: npt.ArrayLike | None = None,
         floating_base: bool = False,
@@ -207,8 +208,8 @@ class Robot:
         cls,
         text: str,
         actuated_joints: Sequence[str] | None = None,
-        actuation: npt.ArrayLike | None = None,
         *,
+        actuation: npt.ArrayLike | None = None,
         u_min: npt.ArrayLike | None = None,
         u_max: npt.ArrayLike | None = None,
         floating_base: bool = False,
@@ -230,7 +231,7 @@ class Robot:
 
     @classmethod
     def _build(cls, text, source, actuated_joints, actuation, u_min, u_max, floating_base, dirs, load_visuals, name):
-        _check_urdf_text(text, source)
+        check_urdf_text(text, source)
         try:
             model = (
                 pin.buildModelFromXML(text, pin.JointModelFreeFlyer()) if floating_base else pin.buildModelFromXML(text)
@@ -250,122 +251,6 @@ class Robot:
             model=model, actuation=B, u_min=lo, u_max=hi, visual_model=visual, collision_model=collision,
             name=robot_name, input_names=inputs, urdf_path=None if source == "<string>" else source,
         )
-
-
-
-def _check_urdf_text(text: str, source: str) -> None:
-    """Reject what Pinocchio's parser would choke on, before it sees it."""
-    if not isinstance(text, str) or not text.strip():
-        raise URDFError(source, "empty document")
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise URDFError(source, f"malformed XML: {exc}") from None
-    if root.tag != "robot":
-        raise URDFError(source, f"the root element is <{root.tag}>, expected <robot>")
-    links = {link.get("name") for link in root.findall("link")}
-    if not links:
-        raise URDFError(source, "no <link> element")
-    children = set()
-    for joint in root.findall("joint"):
-        jname = joint.get("name")
-        parent, child = joint.find("parent"), joint.find("child")
-        if jname is None or parent is None or child is None:
-            raise URDFError(source, f"joint {jname!r} lacks a name, <parent> or <child>")
-        for end in (parent.get("link"), child.get("link")):
-            if end not in links:
-                raise URDFError(source, f"joint {jname!r} refers to unknown link {end!r}")
-        if child.get("link") in children:
-            raise URDFError(source, f"link {child.get('link')!r} has two parents")
-        children.add(child.get("link"))
-        jtype = joint.get("type")
-        if jtype not in {"revolute", "continuous", "prismatic", "fixed", "floating", "planar"}:
-            raise URDFError(source, f"joint {jname!r} has unknown type {jtype!r}")
-    roots = links - children
-    if len(roots) != 1:
-        raise URDFError(source, f"the links must form one tree; roots found: {sorted(roots)}")
-    _check_unique(root, "link", source)
-    _check_unique(root, "joint", source)
-    for link in root.findall("link"):
-        inertial = link.find("inertial")
-        if inertial is None:
-            continue
-        where = f"link {link.get('name')!r}"
-        mass = inertial.find("mass")
-        try:
-            m = float(mass.get("value")) if mass is not None else 0.0
-        except (TypeError, ValueError):
-            raise URDFError(source, f"{where} has a non-numeric mass") from None
-        if not np.isfinite(m) or m < 0:
-            raise URDFError(source, f"{where} has mass {m}; a mass must be finite and >= 0")
-        _check_origin(inertial, where, source)
-        inertia = inertial.find("inertia")
-        if inertia is not None:
-            ixx, ixy, ixz, iyy, iyz, izz = (
-                _number(inertia, a, where, source, "0") for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-            )
-            eig = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
-            if eig[0] < -1e-9 * max(1.0, abs(eig[-1])):
-                raise URDFError(
-                    source, f"{where} has an inertia with eigenvalue {eig[0]:.3g}; it must be positive semi-definite"
-                )
-    for joint in root.findall("joint"):
-        where = f"joint {joint.get('name')!r}"
-        _check_origin(joint, where, source)
-        axis = joint.find("axis")
-        if axis is not None and joint.get("type") != "fixed":
-            xyz = _numbers(axis, "xyz", 3, f"{where} <axis>", source)
-            if np.linalg.norm(xyz) < 1e-9:
-                raise URDFError(source, f"{where} has axis {xyz.tolist()}; an axis must be a nonzero vector")
-        limit = joint.find("limit")
-        if limit is not None:
-            for attr in ("lower", "upper", "effort", "velocity"):
-                if limit.get(attr) is not None:
-                    _number(limit, attr, f"{where} <limit>", source)
-
-
-def _number(elem, attr, where, source, default=None) -> float:
-    """A finite number from attribute ``attr`` of ``elem`` (``default`` when absent)."""
-    text = elem.get(attr, default)
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        raise URDFError(source, f"{where} has {attr}={text!r}; expected a finite number") from None
-    if not np.isfinite(value):
-        raise URDFError(source, f"{where} has {attr}={text!r}; expected a finite number")
-    return value
-
-
-def _numbers(elem, attr, size, where, source) -> np.ndarray:
-    """``size`` finite numbers from a space-separated attribute (absent: zeros)."""
-    text = elem.get(attr)
-    if text is None:
-        return np.zeros(size)
-    try:
-        values = np.array([float(t) for t in text.split()])
-    except ValueError:
-        values = np.array([np.nan])
-    if values.shape != (size,) or not np.all(np.isfinite(values)):
-        raise URDFError(source, f"{where} has {attr}={text!r}; expected {size} finite numbers")
-    return values
-
-
-def _check_origin(elem, where, source) -> None:
-    origin = elem.find("origin")
-    if origin is not None:
-        for attr in ("xyz", "rpy"):
-            _numbers(origin, attr, 3, f"{where} <origin>", source)
-
-
-def _check_unique(root, tag, source) -> None:
-    seen: set[str] = set()
-    for elem in root.findall(tag):
-        name = elem.get("name")
-        if name is None:
-            raise URDFError(source, f"a <{tag}> has no name")
-        if name in seen:
-            raise URDFError(source, f"two <{tag}> elements are named {name!r}; names must be unique")
-        seen.add(name)
 
 
 def _load_geometry(text, model, kind, dirs):
