@@ -239,7 +239,7 @@ def test_large_generated_jacobian_is_not_compiled():
     derivatives: the sweep takes those, at the generated step's states."""
     robot = flat_robot("ur5")
     gen, ref = pair(robot)
-    assert gen._generated.jac is None and "exceeds" in gen._generated.jacobian_note
+    assert gen.generated.jac is None and "exceeds" in gen.generated.jacobian_note
     rng = np.random.default_rng(2)
     x0 = StateManifold(robot).random_state(rng, 0.3)
     U = _controls(robot, rng, 6)

@@ -131,7 +131,7 @@ class RecedingHorizonController:
         derivative sweep costs one step instead of ``N``. The cost values are the same.
         ``speculate=False`` turns that off (a controller that needs no derivative sweep)."""
         if speculate is None:
-            speculate = getattr(self.problem.discretization, "shift_memo", False)
+            speculate = self.problem.discretization.shift_memo
         self.evaluations = 0
         for beta in range(beta0, max_backtracks + 1):
             U = candidate(k**beta)

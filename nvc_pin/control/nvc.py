@@ -261,7 +261,7 @@ class NVC(RecedingHorizonController):
                 break
             beta0 = self._first_beta(info)
             # the compiled update by vector-Jacobian products needs no derivative sweep to remember
-            speculate = False if (fast and getattr(self.problem.discretization, "uses_generated", False)) else None
+            speculate = False if (fast and self.problem.discretization.uses_generated) else None
             U_new, J_new, beta = self.line_search(
                 x0, Uc, J, lambda s, sat=sat, Uc=Uc, w=w, lo=lo, hi=hi: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks,
                 self.dJ_min, beta0, speculate,

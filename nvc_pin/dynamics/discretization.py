@@ -2,563 +2,60 @@
 
 Two schemes, both on the configuration manifold:
 
-* :class:`SemiImplicitEuler` (default): ``v' = v + dt a(q, v, u)``, ``q' = q (+) dt v'``.
-* :class:`RK4`: classical Runge-Kutta with stage states ``x (+) c dt k`` (exact RK4 on
-  flat models), differentiated stage by stage.
+* :class:`~nvc_pin.dynamics.euler.SemiImplicitEuler` (default): ``v' = v + dt a(q, v, u)``,
+  ``q' = q (+) dt v'``.
+* :class:`~nvc_pin.dynamics.rk4.RK4`: classical Runge-Kutta with stage states ``x (+) c dt k``
+  (exact RK4 on flat models), differentiated stage by stage.
 
-Jacobians ``F_x`` (2nv x 2nv) and ``F_u`` (2nv x nu) use the tangent ordering
-``(dq, dv)`` and Pinocchio's local perturbations, ``pin.dIntegrate`` included. Each scheme
-offers a slow per-step reference (:meth:`step_jacobians`) and fast horizon sweeps
-(:meth:`rollout`, :meth:`rollout_jacobians`) that reuse one ``pin.Data`` and preallocated
-buffers; tests check the two agree.
+Jacobians ``F_x`` (2nv x 2nv) and ``F_u`` (2nv x nu) use the tangent ordering ``(dq, dv)`` and
+Pinocchio's local perturbations, ``pin.dIntegrate`` included. Each scheme offers a slow per-step
+reference (``step_jacobians``) and fast horizon sweeps (``rollout``, ``rollout_jacobians``) that
+reuse one ``pin.Data`` and preallocated buffers (:class:`~nvc_pin.dynamics.buffers.SweepBuffers`);
+tests check the two agree. Every scheme satisfies the contract
+:class:`~nvc_pin.dynamics.discretization_base.Discretization`; :func:`make_discretization` makes one
+by name.
 """
 
 from __future__ import annotations
 
-import os
-import warnings
+from typing import Literal
 
-import numpy as np
-import pinocchio as pin
-
-from ..exceptions import InvalidParameter, NativeUnavailable
+from ..exceptions import InvalidParameter
 from ..model.robot import Robot
-from ..validation import positive_float
-from .continuous import Dynamics
+from .buffers import SweepBuffers
+from .discretization_base import Discretization
+from .euler import SemiImplicitEuler, assemble_euler_jacobians
+from .rk4 import RK4
 
+__all__ = [
+    "RK4", "SCHEMES", "Discretization", "SemiImplicitEuler", "SweepBuffers", "assemble_euler_jacobians",
+    "make_discretization",
+]
 
-def _same(a: np.ndarray, b: np.ndarray) -> bool:
-    """Bitwise-equal arrays (``np.array_equal`` without its conversions; NaN is never equal)."""
-    return a.shape == b.shape and bool((a == b).all())
-
-
-class _Buffers:
-    """Preallocated arrays of a horizon of ``N`` steps."""
-
-    def __init__(self, robot: Robot, N: int):
-        nq, nv, nu = robot.nq, robot.nv, robot.nu
-        self.N = N
-        self.X = np.zeros((N + 1, nq + nv))  # plain rollouts (line-search candidates)
-        self.X_jac = np.zeros((N + 1, nq + nv))  # the derivative sweep
-        self.U_jac = np.full((N, nu), np.nan)  # its controls (memo key)
-        self.tau = np.zeros((N, nv))
-        self.dadq = np.zeros((N, nv, nv))
-        self.dadv = np.zeros((N, nv, nv))
-        self.Minv = np.zeros((N, nv, nv))
-        self.Jq = None if robot.is_flat else np.zeros((N, nv, nv))
-        self.Jv = None if robot.is_flat else np.zeros((N, nv, nv))
-        self.Fx = np.zeros((N, 2 * nv, 2 * nv))
-        self.Fu = np.zeros((N, 2 * nv, nu))
-
-
-class Discretization:
-    """Common interface of the integration schemes.
-
-    Attributes:
-        robot: the robot.
-        dt: step [s].
-    """
-
-    name = "base"
-    shift_memo = False
-
-    def __init__(self, robot: Robot, dt: float):
-        self.robot = robot
-        self.dt = positive_float(dt, "dt")
-        self.dynamics = Dynamics(robot)
-        self.model = robot.model
-        self.data = self.dynamics.data
-        self.B = self.dynamics.B
-        self._buffers: dict[int, _Buffers] = {}
-
-    def buffers(self, N: int) -> _Buffers:
-        """The preallocated buffers of a horizon of ``N`` steps (made once)."""
-        buf = self._buffers.get(N)
-        if buf is None:
-            buf = self._buffers[N] = _Buffers(self.robot, N)
-        return buf
-
-    # to be provided by the schemes
-    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
-        raise NotImplementedError
-
-    def step_jacobians(self, x, u):  # pragma: no cover - interface
-        raise NotImplementedError
-
-    def rollout(self, x0: np.ndarray, U: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """States ``X`` (N+1, nq+nv) from ``x0`` under controls ``U`` (N, nu).
-
-        Without ``out`` the result is an internal buffer, overwritten by the next call.
-        """
-        N = U.shape[0]
-        X = self.buffers(N).X if out is None else out
-        X[0] = x0
-        for k in range(N):
-            X[k + 1] = self.step(X[k], U[k])
-        return X
-
-    def feedback_rollout(self, x0, V, K, Xbar, lo, hi):
-        """A compiled pre-stabilised rollout (see :meth:`SemiImplicitEuler.feedback_rollout`);
-        ``None`` here: a scheme without one is stepped in Python by the caller."""
-        return None
-
-    def feedback_costates(self, X, U, S, K, G, Gu):
-        """Costates of a pre-stabilised rollout without ``F_x`` (see
-        :meth:`SemiImplicitEuler.feedback_costates`); ``None`` here: use the step Jacobians."""
-        return None
-
-    def feedback_nvc_update(self, x0, V, K, Xbar, settings, cost_args, memory):
-        """NVC's whole update on a pre-stabilised rollout in one compiled call (see
-        :meth:`SemiImplicitEuler.feedback_nvc_update`); ``None`` here: the caller's Python loop."""
-        return None
-
-    def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
-        """``(X, Fx, Fu)``: states and per-step Jacobians (internal buffers)."""
-        N = U.shape[0]
-        buf = self.buffers(N)
-        buf.X_jac[0] = x0
-        for k in range(N):
-            xn, buf.Fx[k], buf.Fu[k] = self.step_jacobians(buf.X_jac[k], U[k])
-            buf.X_jac[k + 1] = xn
-        return buf.X_jac, buf.Fx, buf.Fu
-
-
-#: ``pin.computeABADerivatives`` computes the acceleration with ABA in the WORLD convention;
-#: every Euler path uses that same convention, so the plant, the line-search rollouts and
-#: the derivative sweep produce bitwise-identical states (which the sweep's memo relies on).
-_ABA_CONVENTION = pin.Convention.WORLD
-
-
-class SemiImplicitEuler(Discretization):
-    """``v' = v + dt a(q, v, u)``, ``q' = q (+) dt v'`` (symplectic Euler).
-
-    The derivative sweep remembers its last two calls (two slots, the older one is
-    overwritten): a call with ``x0`` equal to a remembered sweep's ``X[1]`` and ``U[:-1]``
-    equal to its ``U[1:]`` (the receding-horizon shift of a plan under the nominal plant)
-    reuses ``N - 1`` steps of ABA derivatives and computes only the last one, and a repeated
-    call (the next iteration from an accepted candidate) reuses all of it. Two slots because
-    a controller's step sweeps its default plan and then, speculatively, its first
-    line-search candidate: whichever of the two becomes the plan, the next step finds it.
-    Equality is exact (bitwise), so the result is the same as a full sweep. The arrays
-    returned stay valid until the second call after.
-
-    Args:
-        robot: the robot; dt: step [s].
-        native: use the compiled loops (:mod:`nvc_pin.backends.native`) when they build.
-        generated: use the model's generated step (:mod:`nvc_pin.backends.generated`) for every
-            step, rollout and sweep, and (in :class:`~nvc_pin.ocp.problem.ControlProblem`) NVC's
-            costates by its vector-Jacobian products. ``False`` (default): Pinocchio's compiled
-            algorithms; ``"auto"``: the generated step when it can be made (flat models up to
-            ``MAX_NV``, the compiled loops and CppADCodeGen present), else Pinocchio's;
-            ``True``: the generated step or :class:`~nvc_pin.exceptions.NativeUnavailable`.
-            The first use per model generates and compiles C (0.3 s for the cart-pole, 5 s
-            for ur5: ``python benchmarks/bench_generated.py``; cached in ``$NVC_PIN_CACHE``),
-            hence off by default; ``NVC_PIN_GENERATED=0`` turns ``"auto"`` off. Both give the same numbers
-            to rounding; within one discretization every path uses the same one, so the
-            plant, the rollouts and the sweeps stay bitwise consistent (the memo relies on it).
-    """
-
-    name = "euler"
-    #: the derivative sweep reuses a shifted previous sweep (see the class docstring)
-    shift_memo = True
-
-    def __init__(self, robot: Robot, dt: float, native: bool = True, generated: bool | str = False):
-        super().__init__(robot, dt)
-        if generated not in ("auto", True, False):
-            raise InvalidParameter("generated", generated, '"auto", True or False')
-        if generated == "auto" and os.environ.get("NVC_PIN_GENERATED", "1") == "0":
-            generated = False
-        self.memo_hits = 0
-        self._slots: dict[int, list[_Buffers]] = {}
-        if native:
-            from ..backends import native as _native
-
-            if generated:
-                _native.load_together(["euler_sweeps", "codegen"])  # a first use builds both at once
-            self._native = _native.load()
-        else:
-            self._native = None
-        self._generated = None
-        self._jacobian_failed = False
-        if generated and self._native is not None:
-            from ..backends.generated import generated_step
-
-            self._generated = generated_step(robot.model, robot.is_flat)
-        if generated is True and self._generated is None:
-            from ..backends.generated import status
-
-            reason = status() if native and self._native is not None else "the compiled sweeps are off or did not build"
-            raise NativeUnavailable(f"the generated step of robot {robot.name!r} is not available: {reason}")
-        self._empty = np.zeros((0, robot.nv))
-
-    @property
-    def uses_native(self) -> bool:
-        """Whether the compiled sweeps (:mod:`nvc_pin.backends.native`) are in use."""
-        return self._native is not None
-
-    @property
-    def generated(self):
-        """The model's generated step (:class:`~nvc_pin.backends.generated.GeneratedStep`: addresses of its
-        compiled step, Jacobian and vector-Jacobian product) or ``None``."""
-        return self._generated
-
-    @property
-    def uses_generated(self) -> bool:
-        """Whether the model's generated step (:mod:`nvc_pin.backends.generated`) is in use: then the
-        steps, rollouts and sweeps call it, and NVC's adjoint uses its vector-Jacobian product."""
-        return self._generated is not None
-
-    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """One step from ``x`` (nq+nv,) with ``u`` (nu,)."""
-        if self._generated is not None:
-            return self._native.step_generated(self._generated.step, np.ascontiguousarray(x, dtype=float),
-                                               self.B @ u, self.dt)
-        nq = self.model.nq
-        q, v = x[:nq].copy(), x[nq:].copy()
-        a = pin.aba(self.model, self.data, q, v, self.B @ u, _ABA_CONVENTION)
-        a *= self.dt
-        vn = v + a
-        return np.concatenate([pin.integrate(self.model, q, vn * self.dt), vn])
-
-    def step_jacobians(self, x: np.ndarray, u: np.ndarray):
-        """Slow reference: ``(x', F_x, F_u)`` of one step."""
-        nq, nv, dt = self.model.nq, self.model.nv, self.dt
-        q, v = x[:nq], x[nq:]
-        a, A, Bv, M = self.dynamics.derivatives(q, v, u)
-        vn = v + dt * a
-        Jq = pin.dIntegrate(self.model, q, dt * vn, pin.ARG0)
-        Jv = pin.dIntegrate(self.model, q, dt * vn, pin.ARG1)
-        dvn_dx = np.hstack([dt * A, np.eye(nv) + dt * Bv])
-        dvn_du = dt * M
-        Fx = np.zeros((2 * nv, 2 * nv))
-        Fx[nv:] = dvn_dx
-        Fx[:nv] = dt * Jv @ dvn_dx
-        Fx[:nv, :nv] += Jq
-        Fu = np.vstack([dt * Jv @ dvn_du, dvn_du])
-        return np.concatenate([pin.integrate(self.model, q, dt * vn), vn]), Fx, Fu
-
-    def rollout(self, x0: np.ndarray, U: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Fast sweep with ``pin.aba`` only (no derivatives): line-search candidates.
-
-        Each step's ``q`` and ``v`` are fresh arrays owned by Python (Pinocchio converts
-        them faster than views) and are written into ``X`` once at the end.
-        """
-        model, data, dt = self.model, self.data, self.dt
-        nq = model.nq
-        N = U.shape[0]
-        buf = self.buffers(N)
-        X = buf.X if out is None else out
-        tau = np.dot(U, self.B.T, out=buf.tau)
-        if self._native is not None and X.flags.c_contiguous:
-            X[0] = x0
-            if self._generated is not None:
-                self._native.rollout_generated(self._generated.step, tau, dt, X)
-            else:
-                self._native.rollout(model, data, tau, dt, X)
-            return X
-        q, v = x0[:nq].copy(), x0[nq:].copy()
-        qs, vs = [q], [v]
-        aba, integrate, conv = pin.aba, pin.integrate, _ABA_CONVENTION
-        for k in range(N):
-            a = aba(model, data, q, v, tau[k], conv)
-            a *= dt
-            v = v + a
-            q = integrate(model, q, v * dt)
-            qs.append(q)
-            vs.append(v)
-        X[:, :nq] = qs
-        X[:, nq:] = vs
-        return X
-
-    def feedback_rollout(self, x0: np.ndarray, V: np.ndarray, K: np.ndarray, Xbar: np.ndarray, lo: np.ndarray,
-                         hi: np.ndarray):
-        """The pre-stabilised rollout ``u_k = clip(V_k + K_k (x_k (-) Xbar_k), lo, hi)`` in one
-        compiled loop (:class:`~nvc_pin.control.feedback_rollout.FeedbackRollout`), on the
-        step this discretization uses. Returns fresh ``(X, U, S)`` (``S`` = 1 where ``u`` was not
-        clipped), or ``None`` without the compiled sweeps (then the caller steps in Python)."""
-        if self._native is None:
-            return None
-        N, nu = V.shape
-        X = np.empty((N + 1, self.robot.nx))
-        X[0] = x0
-        U, S = np.empty((N, nu)), np.empty((N, nu))
-        step = 0 if self._generated is None else self._generated.step
-        c = np.ascontiguousarray
-        self._native.feedback_rollout(self.model, self.data, step, c(V, dtype=float), c(K).reshape(N * nu, -1),
-                                      c(Xbar), self.B, lo, hi, self.dt, X, U, S)
-        return X, U, S
-
-    def feedback_costates(self, X: np.ndarray, U: np.ndarray, S: np.ndarray, K: np.ndarray, G: np.ndarray,
-                          Gu: np.ndarray):
-        """Costates of the pre-stabilised rollout ``(X, U, S)`` with gains ``K`` (N, nu, 2nv) by the
-        generated step's vector-Jacobian products, without ``F_x``:
-        ``g_k = S_k (F_u^T rho_{k+1} + Gu_k)``, ``rho_k = G_k + F_x^T rho_{k+1} + K_k^T g_k``.
-        Returns fresh ``(rho, g)`` ((N+1, 2nv), (N, nu)), or ``None`` without the generated step."""
-        if self._generated is None:
-            return None
-        N, nu = U.shape
-        n = G.shape[1]
-        rho, grad = np.empty((N + 1, n)), np.empty((N, nu))
-        c = np.ascontiguousarray
-        self._native.feedback_costates_vjp(self._generated.vjp, X, c(U @ self.B.T), self.B, c(S), c(K).reshape(N * nu, n),
-                                           c(G), c(Gu), self.dt, rho, grad)
-        return rho, grad
-
-    def feedback_nvc_update(self, x0: np.ndarray, V: np.ndarray, K: np.ndarray, Xbar: np.ndarray, settings: tuple,
-                            cost_args: tuple, memory: tuple[int, float]):
-        """NVC's update on the pre-stabilised rollout (eq. (8) with ``alpha_d = -gamma J``, clipping,
-        Algorithm I from ``beta = 0``, ``iterations`` times) in one compiled call over the
-        generated step and its vector-Jacobian product, the loop of
-        :meth:`~nvc_pin.control.nvc.NVC.improve` with ``rollout="feedback"``.
-
-        Args:
-            x0: the measured state (nx,); V: the plan (N, nu); K (N, nu, 2nv), Xbar (N+1, nx): the
-                rollout's gains and nominal.
-            settings: ``(B, lo, hi, dt, R_inv, gamma, k, max_backtracks, dJ_min, iterations,
-                converged_tol, R_u, until_fit, fit_ratio, step_memory, grow_ratio, interpolate)``.
-            cost_args: the quadratic cost's state arguments
-                (:meth:`~nvc_pin.ocp.cost.QuadraticCost.native_cost_args`).
-            memory: NVC's step memory ``(beta_prev, last_ratio)``.
-
-        Returns:
-            ``(V_new, X, U, (status, J_default, J, iterations, accepted, backtracks, evaluations,
-            beta_prev, last_ratio, beta0))`` with ``status`` 0 ok, 1 converged, 2 no decrease, 3
-            non-finite; or ``None`` without the generated step and its VJP (then the caller loops
-            in Python).
-        """
-        if self._generated is None or self._native is None:
-            return None
-        N, nu = V.shape
-        Vout, X, U = np.empty((N, nu)), np.empty((N + 1, self.robot.nx)), np.empty((N, nu))
-        c = np.ascontiguousarray
-        out = self._native.feedback_nvc_update(self.model, self._generated.step, self._generated.vjp, c(x0, dtype=float),
-                                               c(V, dtype=float), c(K).reshape(N * nu, -1), c(Xbar), settings,
-                                               cost_args, memory, Vout, X, U)
-        return Vout, X, U, out
-
-    def _generated_jacobian(self) -> int | None:
-        """The generated Jacobian's address (compiled on the first sweep), or ``None``: no
-        generated step, a Jacobian too large to pay (:data:`~nvc_pin.backends.generated.JAC_MAX_BYTES`),
-        or its compilation failed (with a warning once). Without it the sweep takes
-        Pinocchio's analytic derivatives at the generated step's states."""
-        gen = self._generated
-        if gen is None or self._jacobian_failed:
-            return None
-        try:
-            return gen.jac
-        except Exception as exc:  # the sweep still works, on Pinocchio's algorithms
-            self._jacobian_failed = True
-            warnings.warn(f"nvc_pin: the generated Jacobian did not compile ({type(exc).__name__}: {exc}); "
-                          "derivative sweeps use Pinocchio's algorithms", RuntimeWarning, stacklevel=3)
-            return None
-
-    def forget(self) -> None:
-        """Drop the remembered sweeps: the next :meth:`rollout_jacobians` computes all of its
-        steps (for timing a sweep, or after changing the model in place)."""
-        for slots in self._slots.values():
-            for buf in slots:
-                buf.U_jac[:] = np.nan
-
-    def _jacobian_slots(self, N: int) -> list[_Buffers]:
-        """The two memo slots of horizon ``N``, most recently used first."""
-        slots = self._slots.get(N)
-        if slots is None:
-            slots = self._slots[N] = [self.buffers(N), _Buffers(self.robot, N)]
-        return slots
-
-    def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
-        """Fast sweep with ``pin.computeABADerivatives``; Jacobians assembled in batch
-        (or by the compiled sweep, which writes ``F_x``, ``F_u`` directly)."""
-        N = U.shape[0]
-        slots = self._jacobian_slots(N)
-        for buf in slots:
-            if _same(x0, buf.X_jac[0]) and _same(U, buf.U_jac):
-                # the same sweep again (the next NVC iteration from an accepted first candidate)
-                self.memo_hits += 1
-                if buf is not slots[0]:
-                    slots.reverse()
-                return buf.X_jac, buf.Fx, buf.Fu
-        hit = None
-        if N > 1:
-            hit = next((b for b in slots if _same(x0, b.X_jac[1]) and _same(U[:-1], b.U_jac[1:])), None)
-        buf = hit if hit is not None else slots[1]  # a shift reuses its slot, a new sweep the older one
-        if buf is not slots[0]:
-            slots.reverse()
-        X = buf.X_jac
-        start = 0
-        if hit is not None:
-            # receding-horizon shift of a remembered sweep: reuse its first N - 1 steps
-            X[:-1] = X[1:]
-            shifted = (buf.Fx, buf.Fu) if self._native is not None else (buf.dadq, buf.dadv, buf.Minv, buf.Jq, buf.Jv)
-            for arr in shifted:
-                if arr is not None:
-                    arr[:-1] = arr[1:]
-            start = N - 1
-            self.memo_hits += 1
-        else:
-            X[0] = x0
-        buf.U_jac[:] = U
-        if self._native is not None:
-            n, nu = self.robot.ndx, self.robot.nu
-            tau = np.dot(U, self.B.T, out=buf.tau)
-            Fx, Fu = buf.Fx.reshape(N * n, n), buf.Fu.reshape(N * n, nu)
-            jac = self._generated_jacobian()
-            if jac is not None:
-                self._native.sweep_generated(self._generated.step, jac, tau, self.B, self.dt, start, X, Fx, Fu)
-            else:  # Pinocchio's derivatives (at the generated step's states, when there is one)
-                step = self._generated.step if self._generated is not None else 0
-                self._native.sweep(self.model, self.data, tau, self.B, self.dt, start, X, Fx, Fu, self.robot.is_flat,
-                                   step)
-        else:
-            self._sweep(buf, U, start)
-            self._assemble(buf)
-        return X, buf.Fx, buf.Fu
-
-    def _sweep(self, buf: _Buffers, U: np.ndarray, start: int) -> None:
-        """Pure Python: ABA derivatives and states of steps ``start .. N-1`` from ``X_jac[start]``."""
-        model, data, dt = self.model, self.data, self.dt
-        nq = model.nq
-        N = U.shape[0]
-        X = buf.X_jac
-        tau = np.dot(U, self.B.T, out=buf.tau)
-        q, v = X[start, :nq].copy(), X[start, nq:].copy()
-        qs, vs = [], []
-        dadq, dadv, Minv = buf.dadq, buf.dadv, buf.Minv
-        derivs, integrate, dint = pin.computeABADerivatives, pin.integrate, pin.dIntegrate
-        flat = self.robot.is_flat
-        for k in range(start, N):
-            A, Bv, M = derivs(model, data, q, v, tau[k])
-            dadq[k] = A
-            dadv[k] = Bv
-            Minv[k] = M
-            a = data.ddq * dt
-            v = v + a
-            dq = v * dt
-            if not flat:
-                buf.Jq[k] = dint(model, q, dq, pin.ARG0)
-                buf.Jv[k] = dint(model, q, dq, pin.ARG1)
-            q = integrate(model, q, dq)
-            qs.append(q)
-            vs.append(v)
-        X[start + 1 :, :nq] = qs
-        X[start + 1 :, nq:] = vs
-
-    def _assemble(self, buf: _Buffers) -> None:
-        assemble_euler_jacobians(buf, self.dt, self.B)
-
-
-class RK4(Discretization):
-    """Classical RK4 on the manifold: stages at ``x (+) c dt k_i``, update ``x (+) dt K``."""
-
-    name = "rk4"
-
-    def _oplus(self, x, dx):
-        nq, nv = self.model.nq, self.model.nv
-        return np.concatenate([pin.integrate(self.model, x[:nq], dx[:nv]), x[nq:] + dx[nv:]])
-
-    def _oplus_jac(self, x, dx):
-        """``d(x (+) dx)/dx`` and ``d(x (+) dx)/d(dx)``, both (2nv, 2nv)."""
-        nq, nv = self.model.nq, self.model.nv
-        Jx = np.eye(2 * nv)
-        Jd = np.eye(2 * nv)
-        Jx[:nv, :nv] = pin.dIntegrate(self.model, x[:nq], dx[:nv], pin.ARG0)
-        Jd[:nv, :nv] = pin.dIntegrate(self.model, x[:nq], dx[:nv], pin.ARG1)
-        return Jx, Jd
-
-    def _f(self, x, u):
-        nq = self.model.nq
-        return np.concatenate([x[nq:], self.dynamics.acceleration(x[:nq], x[nq:], u)])
-
-    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """One RK4 step."""
-        dt = self.dt
-        k1 = self._f(x, u)
-        k2 = self._f(self._oplus(x, 0.5 * dt * k1), u)
-        k3 = self._f(self._oplus(x, 0.5 * dt * k2), u)
-        k4 = self._f(self._oplus(x, dt * k3), u)
-        return self._oplus(x, dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4))
-
-    def _f_jac(self, x, u):
-        nq, nv = self.model.nq, self.model.nv
-        a, A, Bv, M = self.dynamics.derivatives(x[:nq], x[nq:], u)
-        Df = np.zeros((2 * nv, 2 * nv))
-        Df[:nv, nv:] = np.eye(nv)
-        Df[nv:, :nv] = A
-        Df[nv:, nv:] = Bv
-        Du = np.zeros((2 * nv, self.robot.nu))
-        Du[nv:] = M
-        return np.concatenate([x[nq:], a]), Df, Du
-
-    def step_jacobians(self, x: np.ndarray, u: np.ndarray):
-        """``(x', F_x, F_u)`` of one RK4 step, differentiated through every stage."""
-        dt = self.dt
-        ks, Dks, Eks = [], [], []
-        k, Dk, Ek = None, None, None
-        for c in (0.0, 0.5, 0.5, 1.0):
-            if c == 0.0:
-                xs, Dxs, Exs = x, np.eye(self.robot.ndx), np.zeros((self.robot.ndx, self.robot.nu))
-            else:
-                d = c * dt * k
-                xs = self._oplus(x, d)
-                Jx, Jd = self._oplus_jac(x, d)
-                Dxs = Jx + c * dt * Jd @ Dk
-                Exs = c * dt * Jd @ Ek
-            k, Df, Du = self._f_jac(xs, u)
-            Dk = Df @ Dxs
-            Ek = Df @ Exs + Du
-            ks.append(k)
-            Dks.append(Dk)
-            Eks.append(Ek)
-        w = (1.0, 2.0, 2.0, 1.0)
-        K = sum(wi * ki for wi, ki in zip(w, ks)) / 6.0
-        DK = sum(wi * Di for wi, Di in zip(w, Dks)) / 6.0
-        EK = sum(wi * Ei for wi, Ei in zip(w, Eks)) / 6.0
-        Jx, Jd = self._oplus_jac(x, dt * K)
-        return self._oplus(x, dt * K), Jx + dt * Jd @ DK, dt * Jd @ EK
-
-
-def assemble_euler_jacobians(buf, dt: float, B: np.ndarray) -> None:
-    """``F_x``, ``F_u`` of every semi-implicit Euler step from stored ABA derivatives (batched):
-    ``dv'/dx = [dt A, I + dt Bv]``, ``dv'/du = dt Minv B``, ``dq'/dx = Jq [I 0] + dt Jv dv'/dx``
-    (``Jq = Jv = I`` when ``buf.Jq`` is ``None``, flat models). ``buf`` holds ``dadq``,
-    ``dadv``, ``Minv`` (N, nv, nv), ``Jq``, ``Jv`` and the outputs ``Fx``, ``Fu``."""
-    nv = buf.dadq.shape[1]
-    Fx, Fu = buf.Fx, buf.Fu
-    eye = np.eye(nv)
-    np.multiply(buf.dadq, dt, out=Fx[:, nv:, :nv])
-    np.multiply(buf.dadv, dt, out=Fx[:, nv:, nv:])
-    Fx[:, nv:, nv:] += eye
-    np.matmul(buf.Minv, B, out=Fu[:, nv:])
-    Fu[:, nv:] *= dt
-    if getattr(buf, "Jq", None) is None:
-        np.multiply(Fx[:, nv:], dt, out=Fx[:, :nv])
-        Fx[:, :nv, :nv] += eye
-        np.multiply(Fu[:, nv:], dt, out=Fu[:, :nv])
-    else:
-        np.matmul(buf.Jv, Fx[:, nv:], out=Fx[:, :nv])
-        Fx[:, :nv] *= dt
-        Fx[:, :nv, :nv] += buf.Jq
-        np.matmul(buf.Jv, Fu[:, nv:], out=Fu[:, :nv])
-        Fu[:, :nv] *= dt
-
-
+#: the schemes by name
 SCHEMES = {"euler": SemiImplicitEuler, "rk4": RK4}
 
 
-def make_discretization(robot: Robot, dt: float, scheme: str = "euler", native: bool = True,
-                        generated: bool | str = False) -> Discretization:
-    """A discretization by name: ``"euler"`` (semi-implicit; ``native`` uses the compiled
-    sweeps when they build, ``generated`` the model's generated step, see
-    :class:`SemiImplicitEuler`) or ``"rk4"``."""
-    if scheme not in SCHEMES:
-        from ..exceptions import InvalidParameter
+def make_discretization(robot: Robot, dt: float, scheme: Literal["euler", "rk4"] = "euler", *, native: bool = True,
+                        generated: bool | Literal["auto"] = False) -> Discretization:
+    """A discretization by name.
 
+    Args:
+        robot: the robot; dt: step [s].
+        scheme: ``"euler"`` (semi-implicit, :class:`~nvc_pin.dynamics.euler.SemiImplicitEuler`) or
+            ``"rk4"`` (:class:`~nvc_pin.dynamics.rk4.RK4`).
+        native: ``"euler"``: use the compiled sweeps when they build.
+        generated: ``"euler"``: the model's generated step (``False``, ``"auto"`` or ``True``, see
+            :class:`~nvc_pin.dynamics.euler.SemiImplicitEuler`); another scheme takes ``False`` or ``"auto"``.
+
+    Raises:
+        InvalidParameter: an unknown scheme, or ``generated=True`` with a scheme other than ``"euler"``.
+    """
+    if scheme not in SCHEMES:
         raise InvalidParameter("scheme", scheme, f"one of {sorted(SCHEMES)}")
     if scheme == "euler":
         return SemiImplicitEuler(robot, dt, native=native, generated=generated)
     if generated is True:
-        from ..exceptions import InvalidParameter
-
         raise InvalidParameter("generated", generated, f'False or "auto" with scheme {scheme!r} (the generated step '
                                'is semi-implicit Euler\'s)')
     return SCHEMES[scheme](robot, dt)

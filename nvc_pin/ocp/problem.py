@@ -131,7 +131,7 @@ class ControlProblem:
         self.N = int(round(n))
         self.discretization = discretization or make_discretization(robot, self.dt, scheme, generated=generated)
         self._costates = CostateRecursion(
-            self.N, robot.ndx, getattr(self.discretization, "_native", None)
+            self.N, robot.ndx, self.discretization.native
         )
         self._G = None  # cost gradient buffer of evaluate_nvc_update
 
@@ -213,7 +213,7 @@ class ControlProblem:
         if self._G is None:
             self._G = np.empty((self.N + 1, self.robot.ndx))
         p, w = np.empty((self.N, nu)), np.empty((self.N, nu))
-        if getattr(disc, "_generated", None) is not None:  # adjoint_by_vjp (native and args checked above)
+        if disc.generated is not None:  # adjoint_by_vjp (native and args checked above)
             # no Jacobians: a rollout, then one generated vector-Jacobian product per step
             X = disc.rollout(x0, U)
             dyn = (disc.generated.vjp, disc.buffers(self.N).tau, disc.B)  # tau: the rollout's B u
@@ -231,7 +231,7 @@ class ControlProblem:
         """Whether :meth:`evaluate_nvc_update` computes the costates by the generated step's
         vector-Jacobian products (no ``F_x``, no derivative sweep; :mod:`nvc_pin.backends.generated`)
         rather than from the derivative sweep's Jacobians."""
-        return (getattr(self.discretization, "_generated", None) is not None and self._costates.native is not None
+        return (self.discretization.generated is not None and self._costates.native is not None
                 and getattr(self.cost_model, "native_state_cost_args", lambda: None)() is not None)
 
     def evaluate_adjoint(self, x0: np.ndarray, U: np.ndarray) -> AdjointSolution:

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.linalg import solve_discrete_are
 
-from ..dynamics.discretization import Discretization
+from ..dynamics.discretization_base import Discretization
 from ..exceptions import InvalidParameter
 from ..validation import as_positive_definite, as_weight_matrix
 

@@ -391,7 +391,7 @@ class ILQR(RecedingHorizonController):
         p = self.problem
         if self._native_forward:
             disc = p.discretization
-            gen = getattr(disc, "_generated", None)  # the model's generated step, as in every rollout
+            gen = disc.generated  # the model's generated step, as in every rollout
             N, nu, n = U.shape[0], U.shape[1], bp.K.shape[2]
             Un = np.empty_like(U)
             Xn = np.empty_like(X)

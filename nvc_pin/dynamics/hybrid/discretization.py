@@ -42,12 +42,15 @@ lead at construction: make a new discretization after changing them. ``native=Fa
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 import pinocchio as pin
 
 from ...exceptions import InvalidParameter
 from ...model.robot import Robot
-from ..discretization import Discretization, assemble_euler_jacobians
+from ..discretization_base import Discretization
+from ..euler import assemble_euler_jacobians
 from .events import locate_crossing
 from .flow import FLOWS
 from .system import LeggedHybridSystem
@@ -72,7 +75,8 @@ class HybridDiscretization(Discretization):
         robot: Robot,
         dt: float,
         system: LeggedHybridSystem,
-        scheme: str = "euler",
+        *,
+        scheme: Literal["euler", "rk4"] = "euler",
         substeps: int = 1,
         native: bool = True,
     ):
@@ -96,9 +100,8 @@ class HybridDiscretization(Discretization):
         self.last_impact: tuple[np.ndarray, np.ndarray] | None = None
         self._X_jac: dict[int, np.ndarray] = {}  # states of the derivative sweep (own buffer)
         self._hybrid = self._make_native() if native else None
-        #: the compiled costate recursion that :class:`~nvc_pin.ocp.problem.ControlProblem` looks for
-        #: (``discretization._native.costates``): the Euler sweeps' module, when it builds
-        self._native = None
+        # :attr:`native`: the Euler sweeps' module (its costate passes go with these Jacobians), when
+        # the hybrid sweeps build
         if self._hybrid is not None:
             from ...backends import native as _native
 
@@ -331,6 +334,20 @@ class HybridDiscretization(Discretization):
                 self._k = k
                 X[k + 1], buf.Fx[k], buf.Fu[k] = self.step_jacobians(X[k], U[k])
             return X, buf.Fx, buf.Fu
+        special = self._sweep_smooth(X, U, buf)
+        self._assemble(buf)
+        for k, (Fx, Fu) in special.items():
+            buf.Fx[k], buf.Fu[k] = Fx, Fu
+        return X, buf.Fx, buf.Fu
+
+    def _sweep_smooth(self, X: np.ndarray, U: np.ndarray, buf) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """The fast path's loop: states into ``X`` (``X[0]`` set), the constrained ABA derivatives
+        of every step into ``buf``; a step that crosses the guard is redone by :meth:`step_jacobians`.
+
+        Returns:
+            ``{k: (F_x, F_u)}`` of the steps with an impact, which replace the smooth assembly.
+        """
+        N = U.shape[0]
         model, dt, nq = self.model, self.dt, self.model.nq
         sd = self.system.stance
         data, cms, cds, st = sd.data, sd.cmodels, sd.cdatas, sd.settings
@@ -370,10 +387,7 @@ class HybridDiscretization(Discretization):
                 dadq[k] = data.ddq_dq
                 dadv[k] = data.ddq_dv
                 Minv[k] = data.ddq_dtau
-        self._assemble(buf)
-        for k, (Fx, Fu) in special.items():
-            buf.Fx[k], buf.Fu[k] = Fx, Fu
-        return X, buf.Fx, buf.Fu
+        return special
 
     def _assemble(self, buf) -> None:
         """Smooth-step Jacobians from the stored derivatives (flat model, batched)."""

@@ -164,7 +164,7 @@ def cartpole_update_ms(name: str, duration: float, u_max: float = 20.0, plant=No
     return {"median_ms": float(np.median(c)), "p90_ms": float(np.percentile(c, 90)), "steps": int(c.size),
             "inverted": out["success"], "converged_at": out["converged_at"], "status": res.status,
             "plant": res.plant_record(),
-            "generated_step": bool(getattr(ctl.problem.discretization, "uses_generated", False))}
+            "generated_step": bool(ctl.problem.discretization.uses_generated)}
 
 
 def bench_cartpole(duration: float = 6.0, rounds: int = 3, controllers=CARTPOLE_CONTROLLERS,
