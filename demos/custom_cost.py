@@ -1,6 +1,7 @@
 """A cost you write yourself: the UR5's tool frame to a point in space, with its exact gradient.
 
-NVC needs three things of a cost (the protocol :class:`~nvc_pin.ocp.problem.ControlProblem` calls):
+A cost subclasses :class:`~nvc_pin.ocp.Cost` and gives NVC three things (what
+:class:`~nvc_pin.ocp.problem.ControlProblem` calls):
 
 * ``robot``: the :class:`~nvc_pin.Robot` it is for;
 * ``total(X, U, dt)``: ``J`` of states ``X`` (N+1, nq+nv) under controls ``U`` (N, nu);
@@ -27,11 +28,12 @@ import numpy as np
 import pinocchio as pin
 
 from nvc_pin import NVC, ControlProblem, Robot
+from nvc_pin.ocp import Cost
 from nvc_pin.sim import closed_loop as simulate
 from nvc_pin.sim.plants import make_plant
 
 
-class ToolPositionCost:
+class ToolPositionCost(Cost):
     """``J`` of a tool frame's distance to a target point, with its exact gradient (see the module)."""
 
     def __init__(self, robot: Robot, frame: str, target, w_p: float = 2e3, w_v: float = 50.0, r: float = 1e-3,

@@ -250,6 +250,11 @@ CASES = {
         InvalidParameter,
         ["'box_on_arm' (nq=8, nv=7, nu=1)", "'cartpole' (nq=3, nv=2, nu=1)"],
     ),
+    "cost without the Cost contract": (
+        lambda r, p, f: ControlProblem(r, object(), horizon=0.1, dt=0.01),
+        InvalidParameter,
+        ["a object", "nvc_pin.ocp.Cost"],
+    ),
     "dt zero": (
         lambda r, p, f: ControlProblem(r, p.cost_model, horizon=0.1, dt=0.0),
         InvalidParameter,

@@ -112,12 +112,12 @@ def test_vjp_update_equals_jacobian_update(name):
     nu = robot.nu
     args = (np.eye(nu), 5.0, -np.ones(nu), np.ones(nu))
     Jg, p_g, w_g, pred_g = pg.evaluate_nvc_update(x0, U, *args)
-    rho_g = pg._costates.rho.copy()
+    rho_g = pg.costates.rho.copy()
     Jr, p_r, w_r, pred_r = pr.evaluate_nvc_update(x0, U, *args)
     assert Jg == pytest.approx(Jr, rel=1e-10)
     assert rel(p_g, p_r) < 1e-9 and rel(w_g, w_r) < 1e-9
     assert pred_g == pytest.approx(pred_r, rel=1e-8)
-    assert rel(rho_g, pr._costates.rho) < 1e-9
+    assert rel(rho_g, pr.costates.rho) < 1e-9
 
 
 @pytest.mark.parametrize("name", ["cartpole", "ur5"])
@@ -134,7 +134,7 @@ def test_vjp_gradient_and_costates_match_finite_differences(name):
     U = _controls(robot, rng, problem.N)
     nu = robot.nu
     J, p, _, _ = problem.evaluate_nvc_update(x0, U, np.eye(nu), 1.0, -np.full(nu, 1e9), np.full(nu, 1e9))
-    rho0 = problem._costates.rho[0].copy()
+    rho0 = problem.costates.rho[0].copy()
     assert J == pytest.approx(problem.cost(x0, U), rel=1e-12)
     FD = np.zeros_like(U)
     for k in range(problem.N):

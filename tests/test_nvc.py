@@ -12,6 +12,7 @@ from nvc_pin.control.box_qp import BoxQP
 from nvc_pin.control.saturation import SATURATIONS
 from nvc_pin.model.manifold import StateManifold
 from nvc_pin.ocp.cost import QuadraticCost
+from nvc_pin.ocp.cost_base import Cost
 from nvc_pin.ocp.problem import ControlProblem
 from nvc_pin.sim.closed_loop import simulate
 from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc, initial_state, inversion_outcome
@@ -348,12 +349,12 @@ def test_compiled_update_reports_a_diverging_rollout():
 
 
 def test_a_cost_with_only_total_and_gradients_still_runs():
-    """ControlProblem accepts any cost with ``total`` and ``total_and_gradients``: NVC then
-    takes the Python update (no compiled pass) and the line search checks finiteness itself."""
+    """ControlProblem accepts any :class:`Cost` that defines only ``total`` and ``total_and_gradients``:
+    NVC then takes the Python update (no compiled pass) and the line search checks finiteness itself."""
     problem, x0, V, rng, lim = make("double_pendulum", 0)
     inner = problem.cost_model
 
-    class PlainCost:
+    class PlainCost(Cost):
         robot = inner.robot
 
         def total(self, X, U, dt):

@@ -110,7 +110,7 @@ def test_the_reach_cost_is_a_quadratic_cost_of_u_minus_u_ref_plus_the_wall(ur5):
     X = np.tile(reach.x_goal, (N + 1, 1)) + 0.5 * rng.standard_normal((N + 1, ur5.nx))
     X[3, 2] = 3.3  # elbow_joint past its wall (limit pi, wall 0.025 inside)
     U = 20 * rng.standard_normal((N, ur5.nu))
-    ref = QuadraticCost(ur5, c.Q, c.x_goal, c.P, c.R_u)
+    ref = QuadraticCost(ur5, c.Q, c.x_goal, P=c.P, R_u=c.R_u)
     J_ref, Gx_ref, Gu_ref = ref.total_and_gradients(X, U - c.u_ref, dt)
     over = X[:, 2] - (ur5.model.upperPositionLimit[2] - 0.025)
     assert over[3] > 0 and np.count_nonzero(over > 0) == 1

@@ -21,9 +21,10 @@ import numpy.typing as npt
 from ..model.manifold import StateManifold
 from ..model.robot import Robot
 from ..validation import as_weight_matrix
+from .cost_base import Cost
 
 
-class QuadraticCost:
+class QuadraticCost(Cost):
     """Quadratic cost on the state error, optional control penalty.
 
     Args:
@@ -40,6 +41,7 @@ class QuadraticCost:
         robot: Robot,
         Q: npt.ArrayLike,
         x_goal: npt.ArrayLike | None = None,
+        *,
         P: npt.ArrayLike | None = None,
         R_u: npt.ArrayLike | None = None,
         native: bool = True,

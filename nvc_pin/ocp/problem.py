@@ -14,80 +14,21 @@ difference of :meth:`ControlProblem.cost`, the number the line search compares.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg import solve_banded
 
-from ..dynamics.discretization import Discretization, make_discretization
+from ..dynamics.discretization import make_discretization
+from ..dynamics.discretization_base import Discretization
 from ..exceptions import InvalidParameter
 from ..model.robot import Robot
 from ..validation import as_array, positive_float
-from .cost import QuadraticCost
+from .adjoint import AdjointSolution, CostateRecursion
+from .cost_base import Cost
+from .evaluators import PythonEvaluator, choose_evaluator
 
-
-@dataclass
-class AdjointSolution:
-    """Everything one derivative sweep gives.
-
-    Attributes:
-        J: cost of the default control.
-        X: states (N+1, nx).
-        rho: costates on the tangent space (N+1, 2nv), ``rho[k] = dJ/dx_k``.
-        gradient: ``dJ/dU`` (N, nu).
-        p: ``h^T rho`` of the paper, ``F_u[k]^T rho[k+1] / dt`` (N, nu) [cost/(s unit u)].
-    """
-
-    J: float
-    X: np.ndarray
-    rho: np.ndarray
-    gradient: np.ndarray
-    p: np.ndarray
-
-
-class CostateRecursion:
-    """Solves ``rho_N = g_N``, ``rho_k = F_x[k]^T rho_{k+1} + g_k`` for all ``k``.
-
-    For small tangent dimensions the recursion is one upper-triangular banded linear
-    system (unit diagonal, ``-F_x[k]^T`` on the block above it) solved by LAPACK in one
-    call, which beats a Python loop over ``N`` matrix-vector products; larger models use
-    the loop.
-    """
-
-    BANDED_MAX_NDX = 12
-
-    def __init__(self, N: int, ndx: int, native=None):
-        self.N, self.n = N, ndx
-        self.native = native  # the compiled recursion (nvc_pin.backends.native), when available
-        self.banded = native is None and ndx <= self.BANDED_MAX_NDX
-        #: the costates' buffer (N+1, ndx): every solve writes it (compiled passes too)
-        self.rho = np.zeros((N + 1, ndx))
-        if self.banded:
-            n = ndx
-            self.upper = 2 * n - 1
-            K, Ir, Jc = np.meshgrid(np.arange(N), np.arange(n), np.arange(n), indexing="ij")
-            rows = K * n + Ir
-            self._cols = (K + 1) * n + Jc
-            self._band = self.upper + rows - self._cols
-            self._ab = np.zeros((self.upper + 1, (N + 1) * n))
-            self._ab[self.upper] = 1.0
-
-    def solve(self, Fx: np.ndarray, G: np.ndarray) -> np.ndarray:
-        """Costates (N+1, ndx), an internal buffer."""
-        if self.native is not None:
-            self.native.costates(Fx.reshape(self.N * self.n, self.n), np.ascontiguousarray(G), self.rho)
-            return self.rho
-        if self.banded:
-            self._ab[self._band, self._cols] = -Fx.transpose(0, 2, 1)
-            sol = solve_banded((0, self.upper), self._ab, G.reshape(-1), check_finite=False)
-            self.rho[:] = sol.reshape(self.N + 1, self.n)
-            return self.rho
-        rho = self.rho
-        rho[-1] = G[-1]
-        for k in range(self.N - 1, -1, -1):
-            rho[k] = Fx[k].T @ rho[k + 1] + G[k]
-        return rho
+__all__ = ["AdjointSolution", "ControlProblem", "CostateRecursion"]
 
 
 class ControlProblem:
@@ -95,27 +36,42 @@ class ControlProblem:
 
     Args:
         robot: the robot (its actuation and limits).
-        cost: a :class:`QuadraticCost` (or anything with ``total`` and ``total_and_gradients``).
+        cost: a :class:`~nvc_pin.ocp.cost_base.Cost` of the same robot, e.g. a
+            :class:`~nvc_pin.ocp.cost.QuadraticCost`.
         horizon: ``T`` [s].
         dt: step [s]; ``horizon / dt`` must be a whole number.
         scheme: ``"euler"`` (semi-implicit, default) or ``"rk4"``; or pass ``discretization``.
+        discretization: the step map to use instead of one made from ``scheme`` and ``generated``.
         generated: ``"euler"`` only: the model's generated step (``False``, ``"auto"`` or
-            ``True``, see :class:`~nvc_pin.dynamics.discretization.SemiImplicitEuler`); with it NVC's
+            ``True``, see :class:`~nvc_pin.dynamics.euler.SemiImplicitEuler`); with it NVC's
             compiled update computes the costates by vector-Jacobian products, without ``F_x``.
+
+    Attributes:
+        N: steps of the horizon; discretization: the step map; cost_model: the cost.
+        evaluator: how the adjoint is evaluated (:mod:`nvc_pin.ocp.evaluators`), chosen once from
+            the discretization's capabilities; :attr:`backend` names it.
+
+    Raises:
+        InvalidParameter: a cost that is not a :class:`~nvc_pin.ocp.cost_base.Cost` or is of another
+            robot, a horizon that is not a whole number of steps, a bad ``dt`` or ``scheme``.
     """
 
     def __init__(
         self,
         robot: Robot,
-        cost: QuadraticCost,
+        cost: Cost,
         horizon: float,
         dt: float,
-        scheme: str = "euler",
+        *,
+        scheme: Literal["euler", "rk4"] = "euler",
         discretization: Discretization | None = None,
-        generated: bool | str = False,
+        generated: bool | Literal["auto"] = False,
     ):
         self.robot = robot
-        other = getattr(cost, "robot", robot)
+        if not isinstance(cost, Cost):
+            raise InvalidParameter("cost", f"a {type(cost).__name__}",
+                                   "a nvc_pin.ocp.Cost (subclass it and define total and total_and_gradients)")
+        other = cost.robot
         if (other.nq, other.nv, other.nu) != (robot.nq, robot.nv, robot.nu):
             raise InvalidParameter(
                 "cost",
@@ -130,10 +86,18 @@ class ControlProblem:
             raise InvalidParameter("horizon / dt", n, "a whole number of steps >= 1")
         self.N = int(round(n))
         self.discretization = discretization or make_discretization(robot, self.dt, scheme, generated=generated)
-        self._costates = CostateRecursion(
-            self.N, robot.ndx, self.discretization.native
-        )
-        self._G = None  # cost gradient buffer of evaluate_nvc_update
+        self.evaluator: PythonEvaluator = choose_evaluator(robot, self.discretization, cost, self.N, self.dt)
+
+    @property
+    def backend(self) -> str:
+        """Where the adjoint's loops run: ``"python"``, ``"compiled"`` or ``"generated"``
+        (:mod:`nvc_pin.ocp.evaluators`)."""
+        return self.evaluator.name
+
+    @property
+    def costates(self) -> CostateRecursion:
+        """The costate recursion; its ``rho`` (N+1, 2nv) holds the costates of the last evaluation."""
+        return self.evaluator.costates
 
     # ----------------------------------------------------------- validation
     def check_x0(self, x0: npt.ArrayLike) -> np.ndarray:
@@ -171,7 +135,7 @@ class ControlProblem:
         sol = self.evaluate_adjoint(self.check_x0(x0), V)
         mig = np.einsum("ki,ki->k", sol.p, U_ins - V)
         c = self.cost_model
-        if getattr(c, "R_u", None) is not None:
+        if c.R_u is not None:
             mig += c.running(sol.X[:-1], U_ins) - c.running(sol.X[:-1], V)
         return mig
 
@@ -180,8 +144,7 @@ class ControlProblem:
     # float arrays that the caller already validated.
     def trajectory_cost(self, X: np.ndarray, U: np.ndarray) -> float:
         """``J`` of a trajectory, ``inf`` when ``X`` or ``J`` is not finite."""
-        checks = getattr(self.cost_model, "checks_finite_states", None)  # QuadraticCost's compiled cost does
-        if not (checks is not None and checks(X)) and not np.isfinite(X).all():
+        if not self.cost_model.checks_finite_states(X) and not np.isfinite(X).all():
             return float("inf")
         J = self.cost_model.total(X, U, self.dt)
         return J if np.isfinite(J) else float("inf")
@@ -204,50 +167,15 @@ class ControlProblem:
         ``(J, p, w, predicted)`` (``p`` and ``w`` fresh (N, nu) arrays; ``J = inf`` when
         anything is not finite), or ``None`` when the compiled pieces are not all there (no
         compiled module, a control cost ``R_u``, another cost model); then use :meth:`evaluate_adjoint`."""
-        native = self._costates.native
-        args = getattr(self.cost_model, "native_state_cost_args", lambda: None)()
-        if native is None or args is None:
-            return None
-        disc = self.discretization
-        nu = self.robot.nu
-        if self._G is None:
-            self._G = np.empty((self.N + 1, self.robot.ndx))
-        p, w = np.empty((self.N, nu)), np.empty((self.N, nu))
-        if disc.generated is not None:  # adjoint_by_vjp (native and args checked above)
-            # no Jacobians: a rollout, then one generated vector-Jacobian product per step
-            X = disc.rollout(x0, U)
-            dyn = (disc.generated.vjp, disc.buffers(self.N).tau, disc.B)  # tau: the rollout's B u
-            J, predicted = native.adjoint_update_vjp(self.robot.model, X, dyn, args, self.dt, self._G,
-                                                     self._costates.rho, p, R_inv, gamma, U, lo, hi, w)
-            return float(J), p, w, float(predicted)
-        X, Fx, Fu = disc.rollout_jacobians(x0, U)
-        n = Fx.shape[1]
-        J, predicted = native.adjoint_update(self.robot.model, X, Fx.reshape(-1, n), Fu.reshape(-1, nu), args, self.dt,
-                                             self._G, self._costates.rho, p, R_inv, gamma, U, lo, hi, w)
-        return float(J), p, w, float(predicted)
+        return self.evaluator.nvc_update(x0, U, R_inv, gamma, lo, hi)
 
     @property
     def adjoint_by_vjp(self) -> bool:
         """Whether :meth:`evaluate_nvc_update` computes the costates by the generated step's
         vector-Jacobian products (no ``F_x``, no derivative sweep; :mod:`nvc_pin.backends.generated`)
         rather than from the derivative sweep's Jacobians."""
-        return (self.discretization.generated is not None and self._costates.native is not None
-                and getattr(self.cost_model, "native_state_cost_args", lambda: None)() is not None)
+        return self.evaluator.by_vjp
 
     def evaluate_adjoint(self, x0: np.ndarray, U: np.ndarray) -> AdjointSolution:
-        X, Fx, Fu = self.discretization.rollout_jacobians(x0, U)
-        J, Gx, Gu = self.cost_model.total_and_gradients(X, U, self.dt)
-        native = self._costates.native
-        if native is not None:  # costates and F_u^T rho in one compiled pass
-            n, nu = Fx.shape[1], Fu.shape[2]
-            rho, grad = self._costates.rho, np.empty((self.N, nu))
-            native.costates_gradient(Fx.reshape(-1, n), Fu.reshape(-1, nu), np.ascontiguousarray(Gx), rho, grad)
-        else:
-            rho = self._costates.solve(Fx, Gx)
-            grad = np.einsum("kij,ki->kj", Fu, rho[1:])
-        p = grad / self.dt
-        if Gu is not None:
-            grad = grad + Gu
-        if not (np.isfinite(J) and np.isfinite(grad).all()):
-            J = float("inf")
-        return AdjointSolution(J=float(J), X=X.copy(), rho=rho.copy(), gradient=grad, p=p)
+        """:meth:`adjoint` without input checks: ``x0`` (nx,) and ``U`` (N, nu) already valid."""
+        return self.evaluator.adjoint(x0, U)

@@ -178,7 +178,7 @@ class ILQR(RecedingHorizonController):
         self._native_forward = self._passes is not None and type(problem.discretization) is SemiImplicitEuler
         # it may stop a candidate once its partial running cost exceeds the cost to beat: valid when
         # every running term is >= 0, i.e. a QuadraticCost with Q, R_u positive semi-definite
-        R = np.zeros((nu, nu)) if getattr(cost, "R_u", None) is None else cost.R_u
+        R = np.zeros((nu, nu)) if cost.R_u is None else cost.R_u
         self._early_reject = (
             self._native_forward and isinstance(cost, QuadraticCost)
             and float(np.linalg.eigvalsh(cost.Q).min()) >= 0.0 and float(np.linalg.eigvalsh(R).min()) >= 0.0

@@ -37,7 +37,7 @@ class ReachCost(QuadraticCost):
             :data:`~nvc_pin.systems.reach.postures.PRISMATIC_SCALE` m); 0 turns it off.
     """
 
-    def __init__(self, robot: Robot, Q: npt.ArrayLike, x_goal: npt.ArrayLike | None = None,
+    def __init__(self, robot: Robot, Q: npt.ArrayLike, x_goal: npt.ArrayLike | None = None, *,
                  P: npt.ArrayLike | None = None, R_u: npt.ArrayLike | None = None,
                  u_ref: npt.ArrayLike | None = None, limit_weight: float = 0.0):
         super().__init__(robot, Q, x_goal=x_goal, P=P, R_u=R_u)
