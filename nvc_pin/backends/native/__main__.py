@@ -21,12 +21,13 @@ import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-from . import FAILED, OK, PROGRESS_EVERY, _Progress, background_build, load, module_names, status
+from . import FAILED, OK, PROGRESS_EVERY, background_build, load, module_names, status
+from .progress import Progress
 
 
 def _quiet_worker() -> None:
     """A pool worker reports through its parent, not with progress lines of its own."""
-    _Progress.quiet = True
+    Progress.quiet = True
     os.environ["NVC_PIN_BUILD"] = "wait"  # compile here, never hand a module to a background build
 
 
