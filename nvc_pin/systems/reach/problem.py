@@ -33,7 +33,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -51,111 +50,25 @@ from ...validation import positive_float
 from .controller import TerminalPolicyNVC
 from .cost import ReachCost
 from .postures import check_within_limits, configuration, joint_scales, start_posture
+from .settings import (
+    BANDWIDTH,
+    EFFORT_SHARE,
+    FEEDBACK_FACTOR,
+    HORIZON_MAX,
+    HORIZON_MIN,
+    HORIZON_SPAN,
+    LIMIT_FACTOR,
+    METRIC_SCALE,
+    STEP_CHOICES,
+    STEP_RESOLUTION,
+    ReachSettings,
+)
 
-#: Target closed-loop natural frequency [rad/s], before the effort limits lower it.
-BANDWIDTH = 4.0
-#: Share of (effort limit - gravity torque) the move's acceleration may take.
-EFFORT_SHARE = 0.5
-#: Candidate control periods [s], largest first (whole multiples of MuJoCo's 1 ms step).
-STEP_CHOICES = (0.01, 0.005, 0.004, 0.002, 0.001)
-#: Largest ``omega_fast dt`` (about 45 steps per period of the fastest mode; see the module).
-STEP_RESOLUTION = 0.14
-#: Horizon bounds [s].
-HORIZON_MIN, HORIZON_MAX = 0.25, 0.5
-#: Closed-loop time constants ``1 / omega`` the horizon spans.
-HORIZON_SPAN = 2.0
-#: Rollout gains' weight over the control cost's (the cart-pole's robust ratio, 20 / 0.2).
-FEEDBACK_FACTOR = 100.0
-#: Eq. (8)'s metric ``R`` over the control cost's ``R_u`` (1e-3 needed twice the line-search evaluations).
-METRIC_SCALE = 1.0
-#: The soft wall at the position limits over the position weight.
-LIMIT_FACTOR = 1e4
-
-
-@dataclass(frozen=True)
-class ReachSettings:
-    """The settings :func:`reach_problem` chose (see the module for why); :meth:`describe` says it in words.
-
-    Attributes:
-        dt: control period = step of NVC's semi-implicit Euler model [s].
-        horizon: ``T`` [s].
-        bandwidth: closed-loop natural frequency ``omega`` [rad/s].
-        bandwidth_limit: what lowered ``omega`` below :data:`BANDWIDTH` (``""``: nothing).
-        fastest_mode: ``omega_fast`` [rad/s]; fastest_where: the linearisation that gave it.
-        q_weight, v_weight: running weights on position [1/(rad^2 s)] and velocity [s/rad^2]
-            errors (prismatic joints per :data:`~.postures.PRISMATIC_SCALE` m).
-        accel_weight: ``r`` of ``R_u = r A_u`` [s^3/rad^2]; feedback_factor, metric_scale,
-            limit_weight: see :data:`FEEDBACK_FACTOR`, :data:`METRIC_SCALE`, :data:`LIMIT_FACTOR`.
-        gamma, k, iterations, max_backtracks, gain_every: eq. (8) and Algorithm I.
-        u_max: input limits (nu,) [N m or N]; u_goal, u_start: gravity torques at the goal and start.
-        generated: the discretization's generated step (``"auto"``, ``True`` or ``False``).
-        given: the settings the caller gave instead of the defaults (``"dt"``, ``"horizon"``,
-            ``"bandwidth"``, ``"u_max"``).
-    """
-
-    dt: float
-    horizon: float
-    bandwidth: float
-    bandwidth_limit: str
-    fastest_mode: float
-    fastest_where: str
-    q_weight: float
-    v_weight: float
-    accel_weight: float
-    feedback_factor: float
-    metric_scale: float
-    limit_weight: float
-    gamma: float
-    k: float
-    iterations: int
-    max_backtracks: int
-    gain_every: int
-    u_max: tuple[float, ...]
-    u_goal: tuple[float, ...]
-    u_start: tuple[float, ...]
-    generated: bool | str
-    given: tuple[str, ...] = ()
-
-    @property
-    def steps(self) -> int:
-        """``N = T / dt``."""
-        return int(round(self.horizon / self.dt))
-
-    def as_dict(self) -> dict:
-        """JSON-ready settings."""
-        d = asdict(self)
-        for key in ("u_max", "u_goal", "u_start"):
-            d[key] = list(d[key])
-        return d
-
-    def describe(self) -> str:
-        """What was chosen and why, one line per choice."""
-        lim = f", lowered by {self.bandwidth_limit}" if self.bandwidth_limit else ""
-        if "bandwidth" in self.given:
-            lim = " (given)"
-        step = (f"dt = {self.dt * 1e3:g} ms (given; the fastest mode is {self.fastest_mode:.3g} rad/s, "
-                f"omega_fast dt = {self.fastest_mode * self.dt:.3g})" if "dt" in self.given else
-                f"dt = {self.dt * 1e3:g} ms: fastest mode {self.fastest_mode:.3g} rad/s ({self.fastest_where}); the "
-                f"largest of {[round(s * 1e3, 3) for s in STEP_CHOICES]} ms with omega_fast dt <= {STEP_RESOLUTION:g}")
-        horizon = ("(given)" if "horizon" in self.given else
-                   f"= {HORIZON_SPAN:g} / omega within [{HORIZON_MIN:g}, {HORIZON_MAX:g}] s")
-        return "\n".join([
-            f"bandwidth omega = {self.bandwidth:.3g} rad/s{lim}: Q = diag({self.q_weight:g} on positions, "
-            f"{self.v_weight:.3g} on velocities), R_u = r A_u on u - u_goal, r = q / omega^4 = {self.accel_weight:.3g}, "
-            "A_u = (M^-1 B)^T (M^-1 B): torques priced as the accelerations they cause, every joint critically damped "
-            "at omega",
-            step,
-            f"horizon T = {self.horizon:g} s ({self.steps} steps) {horizon}; terminal weight P = the discrete LQR "
-            "cost-to-go at the goal, whose step each shift appends when it adds less to J than NVC's copy of the last step",
-            f"NVC: feedback rollout (gains weight {self.feedback_factor:g} r diag(A_u), new every {self.gain_every} "
-            f"steps), R = {self.metric_scale:g} R_u, gamma = {self.gamma:g}, k = {self.k:g}, {self.iterations} "
-            f"iterations, up to {self.max_backtracks} halvings; a soft wall at the position limits (weight "
-            f"{self.limit_weight:g})",
-            f"limits |u| <= {np.round(self.u_max, 3).tolist()}{' (given)' if 'u_max' in self.given else ''}; gravity "
-            "torque at the goal "
-            f"{np.round(self.u_goal, 3).tolist()}",
-        ])
-
+__all__ = [
+    "BANDWIDTH", "EFFORT_SHARE", "FEEDBACK_FACTOR", "HORIZON_MAX", "HORIZON_MIN", "HORIZON_SPAN", "LIMIT_FACTOR",
+    "METRIC_SCALE", "STEP_CHOICES", "STEP_RESOLUTION", "Reach", "ReachSettings", "default_effort_limits",
+    "reach_problem",
+]
 
 class Reach(NamedTuple):
     """What :func:`reach_problem` returns.
@@ -314,6 +227,32 @@ def reach_problem(
             horizon, bandwidth or limit.
         JointNotFound: an unknown joint in a posture given by name.
     """
+    qg, q0 = _postures(robot, goal_q, start_q)
+    hi, u_goal, u_start, dq, omega, limited_by = _limits_and_bandwidth(robot, qg, q0, u_max, bandwidth)
+    w = _Weights.at(robot, omega, qg)
+    fastest, where = _fastest_mode(robot, w, qg, q0, dq, omega, u_goal, u_start)
+    step, T = _step_and_horizon(fastest, omega, dt, horizon)
+    x_goal = np.concatenate([qg, np.zeros(robot.nv)])
+    disc = make_discretization(robot, step, "euler", generated=generated)
+    P, K_goal = _terminal_policy(disc, x_goal, u_goal, w)
+    limit_weight = LIMIT_FACTOR * w.q
+    cost = ReachCost(robot, Q=w.Q, x_goal=x_goal, P=P, R_u=w.R_u, u_ref=u_goal, limit_weight=limit_weight)
+    problem = ControlProblem(robot, cost, T, step, discretization=disc)
+    settings = ReachSettings(
+        dt=step, horizon=problem.horizon, bandwidth=omega, bandwidth_limit=limited_by, fastest_mode=fastest,
+        fastest_where=where, q_weight=w.q, v_weight=w.v, accel_weight=w.r, feedback_factor=FEEDBACK_FACTOR,
+        metric_scale=METRIC_SCALE, limit_weight=limit_weight, gamma=0.1, k=0.5, iterations=3, max_backtracks=25,
+        gain_every=10, u_max=tuple(hi.tolist()), u_goal=tuple(u_goal.tolist()), u_start=tuple(u_start.tolist()),
+        generated=generated,
+        given=tuple(k for k, v in (("dt", dt), ("horizon", horizon), ("bandwidth", bandwidth), ("u_max", u_max))
+                    if v is not None),
+    )
+    kwargs = _controller_kwargs(settings, w, hi, u_goal, u_start, K_goal, problem.N)
+    return Reach(problem, kwargs, settings, np.concatenate([q0, np.zeros(robot.nv)]), x_goal)
+
+
+def _postures(robot: Robot, goal_q, start_q) -> tuple[np.ndarray, np.ndarray]:
+    """``(q_goal, q_start)`` (nq,) of a flat robot, both within the position limits."""
     if not robot.is_flat:
         raise InvalidParameter("robot", robot.name, "a robot with only revolute, prismatic and continuous joints "
                                                     "(a fixed-base arm; the feedback rollout needs a flat manifold)")
@@ -321,7 +260,13 @@ def reach_problem(
     check_within_limits(robot, qg, "goal_q")
     q0 = start_posture(robot) if start_q is None else configuration(robot, start_q, "start_q")
     check_within_limits(robot, q0, "start_q")
-    nv = robot.nv
+    return qg, q0
+
+
+def _limits_and_bandwidth(robot: Robot, qg: np.ndarray, q0: np.ndarray, u_max, bandwidth: float | None):
+    """``(u_max, u_goal, u_start, dq, omega, limited_by)``: the input limits (nu,), the gravity inputs at
+    the goal and the start clipped to them, the move ``q_goal (-) q_start`` (nv,), the bandwidth [rad/s]
+    and what lowered it (see the module)."""
     hi = _effort_limits(robot, u_max)
     u_goal, u_start = _gravity_input(robot, qg, "goal_q"), _gravity_input(robot, q0)
     dq = pin.difference(robot.model, q0, qg)
@@ -329,26 +274,63 @@ def reach_problem(
         omega, limited_by = _bandwidth(robot, hi, dq, [(qg, u_goal, "goal"), (q0, u_start, "start")])
     else:
         omega, limited_by = positive_float(bandwidth, "bandwidth"), ""
-    u_goal, u_start = np.clip(u_goal, -hi, hi), np.clip(u_start, -hi, hi)
+    return hi, np.clip(u_goal, -hi, hi), np.clip(u_start, -hi, hi), dq, omega, limited_by
 
-    scale = joint_scales(robot)
-    q_w, v_w, r = 1.0, 2.0 / omega**2, 1.0 / omega**4
-    Q = np.diag(np.concatenate([np.full(nv, q_w), np.full(nv, v_w)]) / np.tile(scale, 2) ** 2)
-    MinvB = np.linalg.solve(_mass_matrix(robot, qg), robot.actuation) / scale[:, None]  # [rad-equivalent / s^2 per u]
-    A_u = MinvB.T @ MinvB
-    A_u = 0.5 * (A_u + A_u.T)
-    R_u = r * A_u
-    W = FEEDBACK_FACTOR * r * np.diag(A_u)
 
-    zero = np.zeros(nv)
+def _terminal_policy(disc, x_goal: np.ndarray, u_goal: np.ndarray, w: _Weights) -> tuple[np.ndarray, np.ndarray]:
+    """``(P, K_goal)``: the discrete LQR cost-to-go at the goal (2nv, 2nv) and its gain (nu, 2nv)."""
+    P = lqr_terminal_weight(disc, x_goal, w.Q, w.R_u, u_goal=u_goal)
+    _, A, B = disc.step_jacobians(x_goal, u_goal)
+    return P, -np.linalg.solve(disc.dt * w.R_u + B.T @ P @ B, B.T @ P @ A)
+
+
+def _controller_kwargs(settings: ReachSettings, w: _Weights, hi, u_goal, u_start, K_goal, N: int) -> dict:
+    """:class:`~.controller.TerminalPolicyNVC`'s arguments after the problem (see the module)."""
+    return dict(u_goal=u_goal, K_goal=K_goal, R=METRIC_SCALE * w.R_u, gamma=settings.gamma, k=settings.k,
+                u_min=-hi, u_max=hi, iterations=settings.iterations, max_backtracks=settings.max_backtracks,
+                rollout="feedback", feedback_weight=w.W, gain_every=settings.gain_every, U_init=np.tile(u_start, (N, 1)))
+
+
+class _Weights(NamedTuple):
+    """The weights in acceleration units (see the module): ``q``, ``v`` [per joint scale], ``r`` of
+    ``R_u = r A_u``, the running weight ``Q`` (2nv, 2nv), ``R_u`` (nu, nu) and the gains' ``W`` (nu,)."""
+
+    q: float
+    v: float
+    r: float
+    Q: np.ndarray
+    R_u: np.ndarray
+    W: np.ndarray
+
+    @classmethod
+    def at(cls, robot: Robot, omega: float, qg: np.ndarray) -> _Weights:
+        """The weights of bandwidth ``omega`` [rad/s] with the acceleration metric at the goal ``qg``."""
+        nv = robot.nv
+        scale = joint_scales(robot)
+        q_w, v_w, r = 1.0, 2.0 / omega**2, 1.0 / omega**4
+        Q = np.diag(np.concatenate([np.full(nv, q_w), np.full(nv, v_w)]) / np.tile(scale, 2) ** 2)
+        MinvB = np.linalg.solve(_mass_matrix(robot, qg), robot.actuation) / scale[:, None]  # [rad-equivalent / s^2 per u]
+        A_u = MinvB.T @ MinvB
+        A_u = 0.5 * (A_u + A_u.T)
+        return cls(q_w, v_w, r, Q, r * A_u, FEEDBACK_FACTOR * r * np.diag(A_u))
+
+
+def _fastest_mode(robot: Robot, w: _Weights, qg, q0, dq, omega: float, u_goal, u_start) -> tuple[float, str]:
+    """``(omega_fast, where)``: the largest spectral radius [rad/s] of the linearisations the module lists."""
+    zero = np.zeros(robot.nv)
     Ag, Bg = _linearisation(robot, qg, zero, u_goal)
     A0, B0 = _linearisation(robot, q0, zero, u_start)
     Am, _ = _linearisation(robot, pin.integrate(robot.model, q0, 0.5 * dq), dq * omega / math.e, 0.5 * (u_goal + u_start))
-    modes = [(_closed_loop_radius(Ag, Bg, Q, R_u), "the terminal policy's loop at the goal"),
-             (_closed_loop_radius(Ag, Bg, Q, np.diag(W)), "the rollout gains' loop at the goal"),
-             (_closed_loop_radius(A0, B0, Q, np.diag(W)), "the rollout gains' loop at the start"),
+    modes = [(_closed_loop_radius(Ag, Bg, w.Q, w.R_u), "the terminal policy's loop at the goal"),
+             (_closed_loop_radius(Ag, Bg, w.Q, np.diag(w.W)), "the rollout gains' loop at the goal"),
+             (_closed_loop_radius(A0, B0, w.Q, np.diag(w.W)), "the rollout gains' loop at the start"),
              (float(np.abs(np.linalg.eigvals(Am)).max()), "the open loop mid-way at the peak velocity")]
-    fastest, where = max(modes, key=lambda m: m[0])
+    return max(modes, key=lambda m: m[0])
+
+
+def _step_and_horizon(fastest: float, omega: float, dt: float | None, horizon: float | None) -> tuple[float, float]:
+    """``(dt, T)`` [s]: the given ones, else the largest of :data:`STEP_CHOICES` that resolves the fastest
+    mode and ``HORIZON_SPAN / omega`` within the bounds, in whole steps."""
     if dt is None:
         step = next((s for s in STEP_CHOICES if fastest * s <= STEP_RESOLUTION), STEP_CHOICES[-1])
     else:
@@ -357,26 +339,4 @@ def reach_problem(
         T = max(1, round(min(max(HORIZON_SPAN / omega, HORIZON_MIN), HORIZON_MAX) / step)) * step
     else:
         T = positive_float(horizon, "horizon")
-
-    x_goal = np.concatenate([qg, zero])
-    disc = make_discretization(robot, step, "euler", generated=generated)
-    P = lqr_terminal_weight(disc, x_goal, Q, R_u, u_goal=u_goal)
-    _, A, B = disc.step_jacobians(x_goal, u_goal)
-    K_goal = -np.linalg.solve(step * R_u + B.T @ P @ B, B.T @ P @ A)
-    limit_weight = LIMIT_FACTOR * q_w
-    cost = ReachCost(robot, Q=Q, x_goal=x_goal, P=P, R_u=R_u, u_ref=u_goal, limit_weight=limit_weight)
-    problem = ControlProblem(robot, cost, T, step, discretization=disc)
-    settings = ReachSettings(
-        dt=step, horizon=problem.horizon, bandwidth=omega, bandwidth_limit=limited_by, fastest_mode=fastest,
-        fastest_where=where, q_weight=q_w, v_weight=v_w, accel_weight=r, feedback_factor=FEEDBACK_FACTOR,
-        metric_scale=METRIC_SCALE, limit_weight=limit_weight, gamma=0.1, k=0.5, iterations=3, max_backtracks=25,
-        gain_every=10, u_max=tuple(hi.tolist()), u_goal=tuple(u_goal.tolist()), u_start=tuple(u_start.tolist()),
-        generated=generated,
-        given=tuple(k for k, v in (("dt", dt), ("horizon", horizon), ("bandwidth", bandwidth), ("u_max", u_max))
-                    if v is not None),
-    )
-    kwargs = dict(u_goal=u_goal, K_goal=K_goal, R=METRIC_SCALE * R_u, gamma=settings.gamma, k=settings.k,
-                  u_min=-hi, u_max=hi, iterations=settings.iterations, max_backtracks=settings.max_backtracks,
-                  rollout="feedback", feedback_weight=W, gain_every=settings.gain_every,
-                  U_init=np.tile(u_start, (problem.N, 1)))
-    return Reach(problem, kwargs, settings, np.concatenate([q0, zero]), x_goal)
+    return step, T
