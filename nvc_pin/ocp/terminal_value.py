@@ -23,7 +23,7 @@ from ..exceptions import InvalidParameter
 from ..validation import as_positive_definite, as_weight_matrix
 
 
-def lqr_terminal_weight(discretization: Discretization, x_goal: npt.ArrayLike, Q: npt.ArrayLike, R: npt.ArrayLike,
+def lqr_terminal_weight(discretization: Discretization, x_goal: npt.ArrayLike, Q: npt.ArrayLike, R: npt.ArrayLike, *,
                         u_goal: npt.ArrayLike | None = None) -> np.ndarray:
     """``P`` (2nv, 2nv) of the discrete LQR at ``(x_goal, u_goal)`` for the running weights ``Q``
     [cost/(unit^2 s)] and ``R`` [cost/(unit u^2 s)] (both multiplied by the step ``dt``).
