@@ -122,7 +122,7 @@ class ILQR(RecedingHorizonController):
         self._native_forward = self._passes is not None and type(problem.discretization) is SemiImplicitEuler
         # it may stop a candidate once its partial running cost exceeds the cost to beat: valid when
         # every running term is >= 0, i.e. a QuadraticCost with Q, R_u positive semi-definite
-        R = np.zeros((nu, nu)) if getattr(cost, "R_u", None) is None else cost.R_u
+        R = np.zeros((nu, nu)) if cost.R_u is None else cost.R_u
         self._early_reject = (
             self._native_forward and isinstance(cost, QuadraticCost)
             and float(np.linalg.eigvalsh(cost.Q).min()) >= 0.0 and float(np.linalg.eigvalsh(R).min()) >= 0.0
@@ -281,7 +281,7 @@ class ILQR(RecedingHorizonController):
         p = self.problem
         if self._native_forward:
             disc = p.discretization
-            gen = getattr(disc, "_generated", None)  # the model's generated step, as in every rollout
+            gen = disc.generated  # the model's generated step, as in every rollout
             N, nu, n = U.shape[0], U.shape[1], bp.K.shape[2]
             Un = np.empty_like(U)
             Xn = np.empty_like(X)

@@ -101,7 +101,7 @@ def cartpole_update_ms(name: CartPoleRow, duration: float, *, u_max: float = 20.
     return {"median_ms": ms["median"], "p90_ms": ms["p90"], "steps": int(np.size(res.compute_times)),
             "inverted": out["success"], "converged_at": out["converged_at"], "status": res.status_text,
             "plant": res.plant_record(),
-            "generated_step": bool(getattr(ctl.problem.discretization, "uses_generated", False))}
+            "generated_step": bool(ctl.problem.discretization.uses_generated)}
 
 
 class _Peer(NamedTuple):
