@@ -32,9 +32,8 @@ import time
 
 import numpy as np
 
-from nvc_pin import Robot
+from nvc_pin import Robot, simulate
 from nvc_pin.model.catalogue import fixed_base_arms
-from nvc_pin.sim import closed_loop as simulate
 from nvc_pin.sim.plants import PlantSpec
 from nvc_pin.systems.reach import offset_goal, reach_outcome, reach_problem, start_posture
 

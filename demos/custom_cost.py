@@ -27,9 +27,8 @@ import argparse
 import numpy as np
 import pinocchio as pin
 
-from nvc_pin import NVC, ControlProblem, Robot
+from nvc_pin import NVC, ControlProblem, Robot, simulate
 from nvc_pin.ocp import Cost
-from nvc_pin.sim import closed_loop as simulate
 from nvc_pin.sim.plants import make_plant
 
 

@@ -18,8 +18,7 @@ import argparse
 
 import numpy as np
 
-from nvc_pin import viz
-from nvc_pin.sim import closed_loop as simulate
+from nvc_pin import simulate, viz
 from nvc_pin.sim.plants import make_plant
 from nvc_pin.systems.cartpole import cartpole_nvc, initial_state
 

@@ -22,7 +22,7 @@ import argparse
 
 import numpy as np
 
-from nvc_pin.sim import closed_loop as simulate
+from nvc_pin import simulate
 from nvc_pin.sim.plants import make_plant
 from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc, initial_state, inversion_outcome, paper_state
 

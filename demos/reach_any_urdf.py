@@ -21,9 +21,8 @@ import os
 
 import numpy as np
 
-from nvc_pin import Robot
+from nvc_pin import Robot, simulate
 from nvc_pin.model.catalogue import example_robot_urdf
-from nvc_pin.sim import closed_loop as simulate
 from nvc_pin.sim.plants import make_plant
 from nvc_pin.systems.reach import configuration, offset_goal, reach_outcome, reach_problem, start_posture
 

@@ -13,13 +13,12 @@ import json
 import numpy as np
 import pytest
 
-from nvc_pin import Robot, reach_problem
+from nvc_pin import Robot, reach_problem, simulate
 from nvc_pin.cli.main import main
 from nvc_pin.control import NVC
 from nvc_pin.exceptions import InvalidParameter
 from nvc_pin.model.catalogue import arm_structure, example_robot_urdf, fixed_base_arms
 from nvc_pin.ocp.cost import QuadraticCost
-from nvc_pin.sim import closed_loop as simulate
 from nvc_pin.sim.plants import make_plant
 from nvc_pin.systems.reach import (
     JointLimitError,

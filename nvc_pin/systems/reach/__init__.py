@@ -8,10 +8,9 @@ Data flow: :mod:`.postures` (goals, start, position limits) -> :mod:`.problem`
 
 .. code-block:: python
 
-    from ... import Robot
-    from ...sim import closed_loop as simulate
-    from ...sim.plants import make_plant
-    from . import offset_goal, reach_outcome, reach_problem, start_posture
+    from nvc_pin import Robot, simulate
+    from nvc_pin.sim.plants import make_plant
+    from nvc_pin.systems.reach import offset_goal, reach_outcome, reach_problem, start_posture
 
     robot = Robot.from_example_robot_data("panda")
     reach = reach_problem(robot, offset_goal(robot, start_posture(robot), 0.4))
