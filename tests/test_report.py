@@ -163,3 +163,17 @@ def test_stamp_keeps_an_existing_record():
     data = {"provenance": {"command": "kept"}}
     assert provenance.stamp(data)["provenance"] == {"command": "kept"}
     assert provenance.stamp({}, command="given")["provenance"]["command"] == "given"
+
+
+def test_a_walk_with_more_iterations_says_so_and_gets_its_own_row():
+    from nvc_pin.experiments.report.biped_tables import _biped_run_row
+    from nvc_pin.experiments.report.headlines import _group
+    from nvc_pin.experiments.report.results import Result
+
+    walk = {"params": {"plant": "hybrid", "horizon": 1.0}, "duration": 60.0, "fell": False, "steps": 80,
+            "mean_speed": 0.6}
+    more = {**walk, "params": {**walk["params"], "iterations": 2}}
+    assert "iterations" not in _biped_run_row(walk)
+    assert ", 2 iterations per step," in _biped_run_row(more)
+    a, b = (Result(name=n, kind="biped-run", data=d, path="") for n, d in (("a", walk), ("b", more)))
+    assert _group(a) != _group(b)

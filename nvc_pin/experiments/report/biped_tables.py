@@ -13,13 +13,19 @@ def biped_plant(d: dict) -> str:
     return {"hybrid": f"Pinocchio by {p.get('plant_scheme', 'rk4').upper()}", "mujoco": "MuJoCo"}.get(kind, str(kind))
 
 
+def iterations_note(d: dict) -> str:
+    """``", 2 iterations per step"`` when a walk ran more than Algorithm I's one iteration per control step."""
+    n = d.get("params", {}).get("iterations", 1)
+    return f", {n} iterations per step" if n != 1 else ""
+
+
 def _biped_run(d: dict) -> str:
     p = d.get("params", {})
     ms = d.get("compute_ms_per_step", {})
     contact = d.get("contact", {}).get("normal_force_N", {})
     rows = [
         ["setting", f"T = {p.get('horizon')} s, gamma = {p.get('gamma')}, R = {p.get('R')}, "
-                    f"|u| <= {p.get('u_max')} N m, {num(d.get('duration'), 'g')} s"],
+                    f"|u| <= {p.get('u_max')} N m{iterations_note(d)}, {num(d.get('duration'), 'g')} s"],
         ["plant", f"{p.get('plant_scheme', '-')} with {p.get('plant_substeps', '-')} substeps per period"],
         ["fell", f"{d.get('fell')} ({d.get('status')})"],
         ["steps, distance", f"{d.get('steps')} steps, {num(d.get('distance'), '.2f')} m"],
@@ -60,13 +66,15 @@ def _biped_starts(d: dict) -> str:
 # ------------------------------------------------------------------ the README's rows
 def _biped_run_row(d: dict) -> str:
     fell = "fell" if d.get("fell") else "no fall"
-    return (f"{biped_plant(d)}, T = {d.get('params', {}).get('horizon')} s, {num(d.get('duration'), 'g')} s: {fell}, "
+    return (f"{biped_plant(d)}, T = {d.get('params', {}).get('horizon')} s{iterations_note(d)}, "
+            f"{num(d.get('duration'), 'g')} s: {fell}, "
             f"{d.get('steps')} steps, {num(d.get('mean_speed'), '.2f')} m/s")
 
 
 def _biped_starts_row(d: dict) -> str:
     p = d.get("params", {})
-    return (f"T = {p.get('horizon')} s, seed {d.get('seed')}: {d.get('walked')} of {d.get('trials')} walk "
+    return (f"T = {p.get('horizon')} s{iterations_note(d)}, seed {d.get('seed')}: {d.get('walked')} of "
+            f"{d.get('trials')} walk "
             f"{num(d.get('duration_s'), 'g')} s (backward steps {'on' if p.get('backward_steps') else 'off'})")
 
 

@@ -38,10 +38,11 @@ def _group(r: Result) -> tuple:
         return (paper_setting(r.data), plant_kind(r.data) == "model")
     if r.kind == "montecarlo":
         return (paper_setting(r.data), plant_kind(r.data))
-    if r.kind == "biped-run":  # Table II's T = 1.0 s and another horizon are different stories
-        return (plant_kind(r.data), r.data.get("params", {}).get("horizon"))
+    iterations = r.data.get("params", {}).get("iterations", 1)
+    if r.kind == "biped-run":  # Table II's T = 1.0 s, another horizon, more iterations: different stories
+        return (plant_kind(r.data), r.data.get("params", {}).get("horizon"), iterations)
     if r.kind == "biped-starts":
-        return (r.data.get("seed"),)
+        return (r.data.get("seed"), iterations)
     return ()
 
 
