@@ -339,3 +339,16 @@ def test_simulate_reports_a_disturbance_that_returns_nan(cartpole):
     assert result.status_text == "diverged: non-finite state after the disturbance at t = 0.050 s"
     assert result.controls.shape == (5, 1)
     assert np.all(np.isfinite(result.states))
+
+
+def test_statuses_are_typed_and_read_as_their_text():
+    import json
+
+    from nvc_pin import UpdateStatus
+
+    for member, text in ((RunStatus.COMPLETED, "completed"), (RunStatus.STOPPED, "stopped"),
+                         (UpdateStatus.NO_DECREASE, "no_decrease")):
+        assert member == text and str(member) == f"{member}" == text and json.dumps(member) == f'"{text}"'
+    assert RunStatus("diverged") is RunStatus.DIVERGED
+    with pytest.raises(ValueError):
+        UpdateStatus("fine")

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from enum import Enum
+from ..text_enum import TextEnum
 
 
-class UpdateStatus(str, Enum):
+class UpdateStatus(TextEnum):
     """The outcome of one control update. Members compare equal to their string values
     (``UpdateStatus.OK == "ok"``), so records written as text read back the same.
 
@@ -19,8 +19,3 @@ class UpdateStatus(str, Enum):
     CONVERGED = "converged"
     NO_DECREASE = "no_decrease"
     NONFINITE = "nonfinite"
-
-    def __str__(self) -> str:
-        return self.value
-
-    __format__ = str.__format__

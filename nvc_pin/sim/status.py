@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from enum import Enum
+from ..text_enum import TextEnum
 
 
-class RunStatus(str, Enum):
+class RunStatus(TextEnum):
     """The end of a run. Members compare equal to their string values (``RunStatus.COMPLETED ==
     "completed"``); the run's ``reason`` says why it ended early.
 
@@ -17,11 +17,6 @@ class RunStatus(str, Enum):
     COMPLETED = "completed"
     DIVERGED = "diverged"
     STOPPED = "stopped"
-
-    def __str__(self) -> str:
-        return self.value
-
-    __format__ = str.__format__
 
 
 def status_text(status: RunStatus, reason: str) -> str:
