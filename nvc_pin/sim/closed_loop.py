@@ -186,17 +186,22 @@ def simulate(
     sigma, noise_seed, delay = check_noise(noise, robot), check_seed(noise_seed), check_delay(delay)
     loop = _Loop(controller, plant, x, steps, sigma, noise_seed, delay, external_force, float(start_time))
     bar = _progress_bar(steps, f"{controller.name} {robot.name}") if progress else None
+    done, status, reason, wall, cpu = _run_and_release(loop, x, steps, disturbance, max_velocity, stop, callback,
+                                                       bar)
+    return loop.trace.result(done, robot=robot, controller_name=controller.name, ts=loop.ts, status=status,
+                             reason=reason, plant=loop.described, noise=sigma, noise_seed=noise_seed, delay=delay,
+                             wall_time=wall, cpu_time=cpu)
+
+
+def _run_and_release(loop: _Loop, x, steps, disturbance, max_velocity, stop, callback, bar):
+    """:func:`_run`, then the progress bar closed and the external force removed, whatever happened."""
     try:
-        done, status, reason, wall, cpu = _run(loop, x, steps, disturbance, max_velocity, stop, callback, bar)
+        return _run(loop, x, steps, disturbance, max_velocity, stop, callback, bar)
     finally:
         if bar is not None:
             bar.close()
-        if external_force is not None:
-            plant.set_external_force(None)
-    return loop.trace.result(done, robot=robot, controller_name=controller.name, ts=loop.ts, status=status,
-                             reason=reason,
-                             plant=loop.described, noise=sigma, noise_seed=noise_seed, delay=delay, wall_time=wall,
-                             cpu_time=cpu)
+        if loop.external_force is not None:
+            loop.plant.set_external_force(None)
 
 
 def _checked_start(controller, x0, duration: float, max_velocity: float) -> tuple[np.ndarray, int]:

@@ -191,14 +191,7 @@ class ILQR(RecedingHorizonController):
         luu = self._luu if second_order else np.zeros((nu, nu))
         if self._passes is not None:
             return self._backward_native(U, Fx, Fu, lx, lxx, lu, luu, mu, second_order)
-        kff = np.zeros((N, nu))
-        K = np.zeros((N, nu, n))
-        Vx = np.zeros((N + 1, n))
-        Vxx = np.zeros((N + 1, n, n))
-        Qus = np.zeros((N, nu))
-        Vx[N] = lx[N]
-        if second_order:
-            Vxx[N] = lxx[N]
+        kff, K, Vx, Vxx, Qus = _backward_buffers(N, nu, n, lx[N], lxx[N] if second_order else None)
         lo_all, hi_all = self.u_min - U, self.u_max - U
         eye = mu * np.eye(nu)
         d1 = d2 = 0.0
@@ -376,3 +369,13 @@ class ILQR(RecedingHorizonController):
         info.extra = {"mu": self.mu}
         return U, info
 
+
+def _backward_buffers(N: int, nu: int, n: int, vx_N: np.ndarray, vxx_N: np.ndarray | None):
+    """Zeroed ``k`` (N, nu), ``K`` (N, nu, n), ``V_x`` (N+1, n), ``V_xx`` (N+1, n, n), ``Q_u`` (N, nu),
+    with the terminal ``V_x[N]`` and (second order) ``V_xx[N]`` set."""
+    kff, K, Qus = np.zeros((N, nu)), np.zeros((N, nu, n)), np.zeros((N, nu))
+    Vx, Vxx = np.zeros((N + 1, n)), np.zeros((N + 1, n, n))
+    Vx[N] = vx_N
+    if vxx_N is not None:
+        Vxx[N] = vxx_N
+    return kff, K, Vx, Vxx, Qus

@@ -140,10 +140,7 @@ def biped_push_map(params=None, phases: int = 10, df: float = 50.0, block: int =
     snap, t0, period = walk_to_cycle(loop, settle)
     delays = [period * j / phases for j in range(phases)]
     run = partial(_cell, params=params, snap=snap, t0=t0, pulse=pulse, recover=recover)
-    cells = parallel_map(run, [(j, 0.0, delays[j]) for j in range(phases)], jobs=jobs, desc="push map F=0",
-                         progress=progress)
-    if not all(c["tolerated"] for c in cells):
-        raise RuntimeError("the nominal walk (no push) falls during the recovery window")
+    cells = _nominal_cells(run, delays, jobs, progress)
     done = {+1: 0, -1: 0}  # columns simulated per sign
     open_signs = [+1, -1]
     while open_signs:
@@ -164,6 +161,15 @@ def biped_push_map(params=None, phases: int = 10, df: float = 50.0, block: int =
         out["plot"] = plot_push_map(out, plot_path)
     write_json(json_path, out)
     return out
+
+
+def _nominal_cells(run, delays, jobs: int, progress: bool) -> list[dict]:
+    """The cells without a push, one per phase; every one must be tolerated."""
+    cells = parallel_map(run, [(j, 0.0, d) for j, d in enumerate(delays)], jobs=jobs, desc="push map F=0",
+                         progress=progress)
+    if not all(c["tolerated"] for c in cells):
+        raise RuntimeError("the nominal walk (no push) falls during the recovery window")
+    return cells
 
 
 def _check_map_settings(params, phases, df, f_limit, pulse, recover, block, stop_after) -> None:
