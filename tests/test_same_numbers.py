@@ -8,9 +8,13 @@ MuJoCo; a UR5 reach), recorded by this module::
     python tests/test_same_numbers.py --record
 
 On the machine and library versions that recorded them (the file keeps a fingerprint) the runs
-must match bit for bit. Elsewhere, BLAS kernels and compilers round differently, and the runs
-must match to ``OTHER_MACHINE_RTOL`` (a few hundred steps of an unstable closed loop amplify a
-last-digit difference by about 1e3; any change of the algorithm moves these states by far more).
+must match bit for bit. Elsewhere, BLAS kernels round differently, and these closed loops do not
+forgive it: a change of 1e-15 in one initial velocity moves the NVC swing-ups and the biped's walk
+by O(1) within a second (the line search's accept / reject decisions flip, and the cart-pole
+hanging at rest picks its swing direction by rounding). So each run also records its trusted
+prefix, measured by :func:`trusted_steps`: half the steps for which that 1e-15 change stays below
+``OTHER_MACHINE_RTOL``. Off the recording machine the states and controls of the trusted prefix
+must match to ``OTHER_MACHINE_RTOL`` (a change of the algorithm moves the first steps by far more).
 Re-record only when a change of numbers is meant, and say so in the commit.
 """
 
@@ -28,6 +32,10 @@ REFERENCE = Path(__file__).parent / "data" / "closed_loop_reference.npz"
 
 #: relative tolerance (of each array's largest entry) off the recording machine
 OTHER_MACHINE_RTOL = 1e-9
+#: the change of the last initial state entry that stands for another machine's rounding
+NUDGE = 1e-15
+#: why a run is left out off the recording machine (tests/conftest.py's ALLOWED_SKIPS lets CI skip it)
+OFF_MACHINE_SKIP = "off the recording machine, rounding decides this run within its first steps"
 
 
 def fingerprint() -> dict:
@@ -56,7 +64,7 @@ def fingerprint() -> dict:
 
 
 def _cartpole(name: str, seconds: float, plant: str = "rk4", paper: bool = False, noise=None, delay: int = 0,
-              compiled: bool = True, **overrides) -> dict:
+              compiled: bool = True, theta0: float = np.pi, **overrides) -> dict:
     from nvc_pin.sim.closed_loop import simulate
     from nvc_pin.sim.plants import make_plant
     from nvc_pin.systems.cartpole import CartPoleParams, cartpole_controller, initial_state
@@ -67,7 +75,7 @@ def _cartpole(name: str, seconds: float, plant: str = "rk4", paper: bool = False
         ctl.use_compiled_update = False
     robot = ctl.problem.robot
     built = make_plant(plant, robot, ctl.dt)
-    res = simulate(ctl, initial_state(robot, np.pi), seconds, plant=built, noise=noise, noise_seed=3, delay=delay)
+    res = simulate(ctl, initial_state(robot, theta0), seconds, plant=built, noise=noise, noise_seed=3, delay=delay)
     return {"states": res.states, "controls": res.controls, "costs": res.costs}
 
 
@@ -101,6 +109,13 @@ RUNS = {
     "cartpole_sac": lambda: _cartpole("sac", 0.3, paper=True),
     "cartpole_gd": lambda: _cartpole("gd", 0.2, paper=True),
     "cartpole_cg": lambda: _cartpole("cg", 0.2, paper=True),
+    # from 2.6 rad (not hanging at rest, where rounding picks the swing direction): other machines can check these
+    "cartpole_nvc_from_2.6": lambda: _cartpole("nvc", 1.0, theta0=2.6),
+    "cartpole_nvc_paper_from_2.6": lambda: _cartpole("nvc", 0.5, paper=True, theta0=2.6),
+    "cartpole_ilqr_from_2.6": lambda: _cartpole("ilqr", 0.5, theta0=2.6),
+    "cartpole_sac_from_2.6": lambda: _cartpole("sac", 0.3, paper=True, theta0=2.6),
+    "cartpole_gd_from_2.6": lambda: _cartpole("gd", 0.2, paper=True, theta0=2.6),
+    "cartpole_cg_from_2.6": lambda: _cartpole("cg", 0.2, paper=True, theta0=2.6),
     "biped": lambda: _biped(2.5),
     "biped_kick": lambda: _biped(1.5, torso_kick=-0.15, every=0.5, horizon=0.7),
     "biped_start": lambda: _biped(1.0, startup="predict", backward_steps=True, startup_predict=1.0, startup_touchdowns=1),
@@ -109,13 +124,55 @@ RUNS = {
 }
 
 
-def record() -> None:
+def _relative_gap(a: dict, b: dict) -> np.ndarray:
+    """Per control step, the largest difference of states and controls relative to each array's scale."""
+    X = np.abs(a["states"] - b["states"])[1:].max(axis=1) / max(float(np.abs(a["states"]).max()), 1.0)
+    U = np.abs(a["controls"] - b["controls"]).max(axis=1) / max(float(np.abs(a["controls"]).max()), 1.0)
+    return np.maximum(X, U)
+
+
+def trusted_steps(name: str, run: dict) -> int:
+    """Half the control steps of ``run`` before the same run from an initial state changed by
+    :data:`NUDGE` departs from it by more than :data:`OTHER_MACHINE_RTOL`."""
+    from nvc_pin.sim import closed_loop
+
+    checked = closed_loop._checked_start
+
+    def nudged(controller, x0, duration, max_velocity):
+        x, steps = checked(controller, x0, duration, max_velocity)
+        x = x.copy()
+        x[-1] += NUDGE
+        return x, steps
+
+    closed_loop._checked_start = nudged
+    try:
+        other = RUNS[name]()
+    finally:
+        closed_loop._checked_start = checked
+    gap = _relative_gap(run, other)
+    off = np.flatnonzero(gap > OTHER_MACHINE_RTOL)
+    return int((off[0] if off.size else gap.size) // 2)
+
+
+def record(names=None) -> None:
+    """Write the reference file: every run of :data:`RUNS` (or only its trusted prefixes for
+    ``names``, keeping the recorded runs)."""
     arrays = {}
+    if names is not None:
+        with np.load(REFERENCE) as ref:
+            arrays = {k: ref[k] for k in ref.files}
     for name, run in RUNS.items():
-        for key, value in run().items():
-            arrays[f"{name}/{key}"] = np.asarray(value)
-        print(f"recorded {name}", flush=True)
-    arrays["fingerprint"] = np.array(json.dumps(fingerprint()))
+        if names is not None and name not in names:
+            continue
+        got = {k: np.asarray(v) for k, v in run().items()}
+        if names is None:
+            arrays.update({f"{name}/{key}": value for key, value in got.items()})
+        else:
+            assert all(np.array_equal(v, arrays[f"{name}/{k}"]) for k, v in got.items()), f"{name} changed"
+        arrays[f"{name}/trusted_steps"] = np.array(trusted_steps(name, got))
+        print(f"recorded {name}: {int(arrays[f'{name}/trusted_steps'])} trusted steps", flush=True)
+    if names is None:
+        arrays["fingerprint"] = np.array(json.dumps(fingerprint()))
     REFERENCE.parent.mkdir(exist_ok=True)
     np.savez_compressed(REFERENCE, **arrays)
 
@@ -138,6 +195,9 @@ def test_closed_loop_states_are_the_recorded_ones(name, reference):
     got = RUNS[name]()
     assert native.load("euler_sweeps") is not None, "the reference was recorded with the compiled modules"
     same_machine = json.loads(str(reference["fingerprint"])) == fingerprint()
+    trusted = int(reference[f"{name}/trusted_steps"])
+    if not same_machine and trusted < 3:
+        pytest.skip(f"{name}: {OFF_MACHINE_SKIP} ({trusted} trusted steps)")
     for key, value in got.items():
         want = reference[f"{name}/{key}"]
         assert value.shape == want.shape, f"{name}/{key}: {value.shape} steps, recorded {want.shape}"
@@ -146,10 +206,14 @@ def test_closed_loop_states_are_the_recorded_ones(name, reference):
             assert diff.size == 0, f"{name}/{key}: {diff.size} entries differ, first at {diff[:5]}"
         else:
             scale = float(np.abs(want).max(initial=1.0))
-            np.testing.assert_allclose(value, want, rtol=0, atol=OTHER_MACHINE_RTOL * scale, err_msg=f"{name}/{key}")
+            np.testing.assert_allclose(value[: trusted + 1], want[: trusted + 1], rtol=0,
+                                       atol=OTHER_MACHINE_RTOL * scale, err_msg=f"{name}/{key} (trusted prefix)")
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] != ["--record"]:
-        sys.exit("usage: python tests/test_same_numbers.py --record")
-    record()
+    if sys.argv[1:2] == ["--record"]:
+        record()
+    elif sys.argv[1:2] == ["--trusted"]:  # the trusted prefixes of the recorded runs (which must not change)
+        record(sys.argv[2].split(",") if len(sys.argv) > 2 else list(RUNS))
+    else:
+        sys.exit("usage: python tests/test_same_numbers.py --record | --trusted [NAME,...]")
