@@ -41,6 +41,24 @@ INTEGRATORS = {"euler": "mjINT_EULER", "rk4": "mjINT_RK4", "implicit": "mjINT_IM
                "implicitfast": "mjINT_IMPLICITFAST"}
 
 
+def mujoco_timing(ts: float, timestep: float, integrator: str) -> tuple[float, float, int, str]:
+    """``(ts, timestep, steps per period, integrator)`` checked: ``ts`` [s] a whole multiple of
+    MuJoCo's ``timestep`` [s], ``integrator`` one of :data:`INTEGRATORS` (any case).
+
+    Raises:
+        InvalidParameter: a step that is not a positive number, a period that is not a whole
+            multiple of the step, or an unknown integrator.
+    """
+    ts, timestep = positive_float(ts, "ts"), positive_float(timestep, "timestep")
+    nstep = int(round(ts / timestep))
+    if nstep < 1 or abs(nstep * timestep - ts) > 1e-9 * ts:
+        raise InvalidParameter("ts", ts, f"a whole multiple of timestep = {timestep:g} s")
+    key = str(integrator).lower()
+    if key not in INTEGRATORS:
+        raise InvalidParameter("integrator", integrator, f"one of {sorted(INTEGRATORS)} (any case)")
+    return ts, timestep, nstep, key
+
+
 def import_mujoco():
     """The ``mujoco`` module, or :class:`~nvc_pin.exceptions.MissingDependency` with the pip extra."""
     try:
@@ -86,15 +104,7 @@ class MujocoPlant:
         self._mj = mujoco
         self.robot = robot
         self.urdf_path = os.fspath(urdf_path)
-        self.ts = positive_float(ts, "ts")
-        self.timestep = positive_float(timestep, "timestep")
-        self.nstep = int(round(self.ts / self.timestep))
-        if self.nstep < 1 or abs(self.nstep * self.timestep - self.ts) > 1e-9 * self.ts:
-            raise InvalidParameter("ts", ts, f"a whole multiple of timestep = {self.timestep:g} s")
-        key = str(integrator).lower()
-        if key not in INTEGRATORS:
-            raise InvalidParameter("integrator", integrator, f"one of {sorted(INTEGRATORS)} (any case)")
-        self.integrator = key
+        self.ts, self.timestep, self.nstep, self.integrator = mujoco_timing(ts, timestep, integrator)
         if not os.path.isfile(self.urdf_path):
             raise URDFError(self.urdf_path, "no such file")
         try:
@@ -103,7 +113,7 @@ class MujocoPlant:
             raise URDFError(self.urdf_path, f"MuJoCo cannot load it: {str(exc).strip()}") from None
         self.scale_mass = mass_scales(scale_mass, [b.name for b in spec.bodies])
         self.damping = damping_per_dof(robot, damping)
-        self._edit(spec, getattr(mujoco.mjtIntegrator, INTEGRATORS[key]))
+        self._edit(spec, getattr(mujoco.mjtIntegrator, INTEGRATORS[self.integrator]))
         try:
             self.model = spec.compile()
         except Exception as exc:

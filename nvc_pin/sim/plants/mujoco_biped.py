@@ -54,7 +54,7 @@ from ...exceptions import InvalidParameter, URDFError
 from ...model.robot import Robot
 from ...validation import positive_float
 from .base import mass_scales
-from .mujoco import INTEGRATORS, MIN_INERTIA, MIN_MASS, import_mujoco
+from .mujoco import INTEGRATORS, MIN_INERTIA, MIN_MASS, import_mujoco, mujoco_timing
 from .mujoco_state import StateMap
 
 #: bit of the feet's ``contype`` and of the ground's ``conaffinity`` (feet collide with the ground only)
@@ -135,15 +135,7 @@ class MujocoBipedPlant:
         self._mj = mujoco
         self.robot = robot
         self.urdf_path = os.fspath(urdf_path)
-        self.ts = positive_float(ts, "ts")
-        self.timestep = positive_float(timestep, "timestep")
-        self.nstep = int(round(self.ts / self.timestep))
-        if self.nstep < 1 or abs(self.nstep * self.timestep - self.ts) > 1e-9 * self.ts:
-            raise InvalidParameter("ts", ts, f"a whole multiple of timestep = {self.timestep:g} s")
-        key = str(integrator).lower()
-        if key not in INTEGRATORS:
-            raise InvalidParameter("integrator", integrator, f"one of {sorted(INTEGRATORS)} (any case)")
-        self.integrator = key
+        self.ts, self.timestep, self.nstep, self.integrator = mujoco_timing(ts, timestep, integrator)
         self.contact = contact or FootContact()
         if self.contact.solref[0] < 2.0 * self.timestep:
             raise InvalidParameter("contact.solref", self.contact.solref,
@@ -160,7 +152,7 @@ class MujocoBipedPlant:
             if name not in bodies:
                 raise URDFError(self.urdf_path, f"no toe body {name!r}; bodies: {', '.join(bodies)}")
         self.scale_mass = mass_scales(scale_mass, bodies)
-        self._edit(spec, getattr(mujoco.mjtIntegrator, INTEGRATORS[key]), stance_frames)
+        self._edit(spec, getattr(mujoco.mjtIntegrator, INTEGRATORS[self.integrator]), stance_frames)
         try:
             self.model = spec.compile()
         except Exception as exc:
