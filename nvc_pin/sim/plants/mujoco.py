@@ -59,6 +59,36 @@ def mujoco_timing(ts: float, timestep: float, integrator: str) -> tuple[float, f
     return ts, timestep, nstep, key
 
 
+def rigid_body_spec(mj, spec, timestep: float, integrator, gravity) -> None:
+    """Make ``spec`` the rigid bodies of the URDF as Pinocchio holds them: inertias as written
+    (none from geometry, no static fusing), every geom and mesh removed; MuJoCo's step
+    ``timestep`` [s], ``integrator`` and ``gravity`` (3,) [m/s^2]; no automatic reset of a
+    diverging run (it must stay visible)."""
+    c = spec.compiler
+    c.fusestatic = False
+    c.inertiafromgeom = mj.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    c.boundmass, c.boundinertia = MIN_MASS, MIN_INERTIA
+    for geom in list(spec.geoms):
+        spec.delete(geom)
+    for mesh in list(spec.meshes):
+        spec.delete(mesh)
+    opt = spec.option
+    opt.timestep = timestep
+    opt.integrator = integrator
+    opt.gravity = np.asarray(gravity, dtype=float)
+    if hasattr(mj.mjtDisableBit, "mjDSBL_AUTORESET"):
+        opt.disableflags |= int(mj.mjtDisableBit.mjDSBL_AUTORESET)
+
+
+def scale_spec_masses(spec, scale_mass: Mapping[str, float]) -> None:
+    """Each body's mass and rotational inertia multiplied by its factor in ``scale_mass``."""
+    for body_name, factor in scale_mass.items():
+        body = spec.body(body_name)
+        body.mass *= factor
+        body.inertia = np.asarray(body.inertia) * factor
+        body.fullinertia = np.asarray(body.fullinertia) * factor
+
+
 def import_mujoco():
     """The ``mujoco`` module, or :class:`~nvc_pin.exceptions.MissingDependency` with the pip extra."""
     try:
@@ -137,29 +167,11 @@ class MujocoPlant:
     def _edit(self, spec, integrator) -> None:
         """Make ``spec`` the rigid-body model Pinocchio holds (see the module's notes), with the options."""
         mj = self._mj
-        c = spec.compiler
-        c.fusestatic = False
-        c.inertiafromgeom = mj.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
-        c.boundmass, c.boundinertia = MIN_MASS, MIN_INERTIA
-        if hasattr(c, "alignfree"):
-            c.alignfree = False
-        for geom in list(spec.geoms):
-            spec.delete(geom)
-        for mesh in list(spec.meshes):
-            spec.delete(mesh)
-        opt = spec.option
-        opt.timestep = self.timestep
-        opt.integrator = integrator
-        opt.gravity = np.asarray(self.robot.model.gravity.linear, dtype=float)
-        flags = mj.mjtDisableBit.mjDSBL_CONSTRAINT
-        if hasattr(mj.mjtDisableBit, "mjDSBL_AUTORESET"):  # a diverging run must stay visible
-            flags |= mj.mjtDisableBit.mjDSBL_AUTORESET
-        opt.disableflags |= int(flags)
-        for body_name, factor in self.scale_mass.items():
-            body = spec.body(body_name)
-            body.mass *= factor
-            body.inertia = np.asarray(body.inertia) * factor
-            body.fullinertia = np.asarray(body.fullinertia) * factor
+        rigid_body_spec(mj, spec, self.timestep, integrator, self.robot.model.gravity.linear)
+        if hasattr(spec.compiler, "alignfree"):
+            spec.compiler.alignfree = False
+        spec.option.disableflags |= int(mj.mjtDisableBit.mjDSBL_CONSTRAINT)
+        scale_spec_masses(spec, self.scale_mass)
         model = self.robot.model
         for jid, joint in enumerate(list(model.joints)[1:], start=1):
             if joint.shortname() != FREE_FLYER:

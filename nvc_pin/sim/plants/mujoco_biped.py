@@ -54,7 +54,7 @@ from ...exceptions import InvalidParameter, URDFError
 from ...model.robot import Robot
 from ...validation import positive_float
 from .base import mass_scales
-from .mujoco import INTEGRATORS, MIN_INERTIA, MIN_MASS, import_mujoco, mujoco_timing
+from .mujoco import INTEGRATORS, import_mujoco, mujoco_timing, rigid_body_spec, scale_spec_masses
 from .mujoco_state import StateMap
 
 #: bit of the feet's ``contype`` and of the ground's ``conaffinity`` (feet collide with the ground only)
@@ -180,20 +180,7 @@ class MujocoBipedPlant:
     def _edit(self, spec, integrator, toes) -> None:
         """Bodies and masses as in the URDF, foot spheres, a ground plane, the options."""
         mj = self._mj
-        c = spec.compiler
-        c.fusestatic = False
-        c.inertiafromgeom = mj.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
-        c.boundmass, c.boundinertia = MIN_MASS, MIN_INERTIA
-        for geom in list(spec.geoms):
-            spec.delete(geom)
-        for mesh in list(spec.meshes):
-            spec.delete(mesh)
-        opt = spec.option
-        opt.timestep = self.timestep
-        opt.integrator = integrator
-        opt.gravity = np.asarray(self.robot.model.gravity.linear, dtype=float)
-        if hasattr(mj.mjtDisableBit, "mjDSBL_AUTORESET"):  # a diverging run must stay visible
-            opt.disableflags |= int(mj.mjtDisableBit.mjDSBL_AUTORESET)
+        rigid_body_spec(mj, spec, self.timestep, integrator, self.robot.model.gravity.linear)
         fc = self.contact
         friction = [fc.friction, 0.005, 0.0001]
         ground = spec.worldbody.add_geom()
@@ -205,11 +192,7 @@ class MujocoBipedPlant:
             foot.name, foot.type, foot.size = f"{name}_foot", mj.mjtGeom.mjGEOM_SPHERE, [fc.radius, 0.0, 0.0]
             foot.contype, foot.conaffinity, foot.condim, foot.friction = _FOOT_BIT, _GROUND_BIT, 3, friction
             foot.solref, foot.solimp = list(fc.solref), list(fc.solimp)
-        for body_name, factor in self.scale_mass.items():
-            body = spec.body(body_name)
-            body.mass *= factor
-            body.inertia = np.asarray(body.inertia) * factor
-            body.fullinertia = np.asarray(body.fullinertia) * factor
+        scale_spec_masses(spec, self.scale_mass)
 
     # -------------------------------------------------------------- mapping
     def _physical(self, x: np.ndarray) -> np.ndarray:
