@@ -25,7 +25,7 @@ def _params(args, **changes):
     from ..experiments.biped.walk import BipedParams
 
     kw = {"horizon": args.horizon, "gamma": args.gamma, "plant": args.plant, "torso_mass_scale": args.torso_mass,
-          "iterations": getattr(args, "iterations", 1)}
+          "iterations": args.iterations}
     if getattr(args, "startup", None) is not None:
         kw["startup"] = args.startup
     if getattr(args, "backward_steps", None) is not None:
@@ -101,13 +101,19 @@ def _pushes(args) -> int:
     return 0
 
 
+def _iterations_option(p) -> None:
+    from ..experiments.biped.params import BipedParams
+
+    p.add_argument("--iterations", type=int, default=BipedParams.iterations,
+                   help=f"Algorithm I iterations per control step (the paper: 1; default {BipedParams.iterations})")
+
+
 def _shared(p, positive_float, horizon_help: str) -> None:
     from ..experiments.biped.walk import PLANTS
 
     p.add_argument("--horizon", type=positive_float, default=1.0, help=horizon_help)
     p.add_argument("--gamma", type=positive_float, default=0.1, help="alpha_d = -gamma J (Table II: 0.1)")
-    p.add_argument("--iterations", type=int, default=1,
-                   help="Algorithm I iterations per control step (the paper: 1; default 1)")
+    _iterations_option(p)
     p.add_argument("--plant", choices=PLANTS, default="hybrid",
                    help="hybrid: the hybrid model by RK4, 2 substeps; mujoco: MuJoCo on the URDF with soft point "
                         "feet (default hybrid)")
@@ -164,6 +170,7 @@ def register(sub, run_sub) -> None:
     p.add_argument("--recover", type=_positive_float, default=4.0, help="no fall this long after [s] (default 4)")
     p.add_argument("--horizon", type=_positive_float, default=1.0, help="NVC horizon T [s] (default 1.0)")
     p.add_argument("--gamma", type=_positive_float, default=0.1, help="alpha_d = -gamma J (Table II: 0.1)")
+    _iterations_option(p)
     p.add_argument("--torso-mass", type=_positive_float, default=1.0, metavar="F", help="the plant's torso x F")
     p.add_argument("--jobs", type=int, default=2, help="parallel workers (default 2)")
     p.add_argument("--json", metavar="FILE")
