@@ -1,13 +1,15 @@
 """Three-link biped closed loop (NVC, Table II: T = 1.0 s, ts = 0.01 s, N = 100): time per control step.
 
-Walks from rest for ``--duration`` seconds twice in one run, with the compiled loops
-(``nvc_pin/backends/native/hybrid_sweeps.cpp`` and the other native modules) and with the pure-Python
-path (a child process under ``NVC_PIN_NATIVE=0``), and prints medians per 10 ms control step: the controller, the
-plant (RK4, 2 substeps), the whole period (controller + plant + bookkeeping), and the
-real-time factors of the whole loop (simulated time / wall time, and / this process's CPU
-time). This machine is shared: quote ratios from one run.
+Walks from rest for ``--duration`` seconds with the compiled loops
+(``nvc_pin/backends/native/hybrid_sweeps.cpp`` and the other native modules), once per number of
+Algorithm I iterations per control step in ``--iterations``, and once with the pure-Python path (a
+child process under ``NVC_PIN_NATIVE=0``, the default iterations), and prints medians per 10 ms
+control step: the controller, the line search's cost evaluations (mean), the plant (RK4, 2
+substeps), the whole period (controller + plant + bookkeeping), and the real-time factors of the
+whole loop (simulated time / wall time, and / this process's CPU time). This machine is shared:
+quote ratios from one run.
 
-Run: ``python benchmarks/bench_biped.py [--duration 20] [--python-duration 10] [--json F]``.
+Run: ``python benchmarks/bench_biped.py [--duration 20] [--iterations 1,2,3] [--python-duration 10] [--json F]``.
 """
 
 from __future__ import annotations
@@ -24,19 +26,30 @@ import numpy as np
 import pinocchio as pin
 
 from nvc_pin.backends import native
-from nvc_pin.experiments.biped.walk import BipedParams, run_biped
+from nvc_pin.experiments.biped.walk import BipedLoop, BipedParams, summarize
+from nvc_pin.systems.biped import model as biped
 
 
-def measure(duration: float) -> dict:
+def measure(duration: float, iterations: int) -> dict:
     """One walk from rest in this process; per-step medians [ms] and whole-loop real-time factors."""
     use_native = native.load("hybrid_sweeps") is not None
-    run, s = run_biped(duration, params=BipedParams(native=use_native), progress=False)
+    loop = BipedLoop(BipedParams(native=use_native, iterations=iterations))
+    evaluations = []
+
+    def count(i, t, x, u):
+        evaluations.append(loop.controller.last_info.extra.get("evaluations", 0))
+
+    run = loop.run(biped.standing_state(), duration, callback=count)
+    run.plant = loop.plant_record()
+    s = summarize(run, loop)
     return {
         "path": "compiled" if use_native else "python (NVC_PIN_NATIVE=0)",
+        "iterations": iterations,
         "duration_s": s["duration"],
         "fell": s["fell"],
         "steps": s["steps"],
         "controller_ms": float(np.median(run.compute_times) * 1e3),
+        "evaluations": float(np.mean(evaluations)),
         "plant_ms": float(np.median(run.plant_times) * 1e3),
         "total_ms": float(np.median(run.loop_times) * 1e3),
         "total_p90_ms": float(np.percentile(run.loop_times, 90) * 1e3),
@@ -45,21 +58,33 @@ def measure(duration: float) -> dict:
     }
 
 
+def iteration_counts(text: str) -> list[int]:
+    """``"1,2,3"`` -> ``[1, 2, 3]``; each an integer >= 1."""
+    try:
+        counts = [int(t) for t in text.split(",")]
+    except ValueError:
+        raise SystemExit(f"--iterations: expected integers >= 1 separated by commas, got {text!r}") from None
+    if not counts or min(counts) < 1:
+        raise SystemExit(f"--iterations: expected integers >= 1 separated by commas, got {text!r}")
+    return counts
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--duration", type=float, default=20.0, help="simulated time of the compiled run [s]")
+    ap.add_argument("--iterations", default="1,2,3", help="iterations per control step of the compiled rows")
     ap.add_argument("--python-duration", type=float, default=10.0, help="simulated time of the Python run [s]")
     ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     ap.add_argument("--child", type=float, default=None, help=argparse.SUPPRESS)  # one measurement, JSON out
     args = ap.parse_args()
     if args.child is not None:
-        print(json.dumps(measure(args.child)))
+        print(json.dumps(measure(args.child, BipedParams.iterations)))
         return
     rows = []
     if native.load("hybrid_sweeps") is None:
         print(f"compiled hybrid sweeps unavailable: {native.status('hybrid_sweeps')['reason']}")
     else:
-        rows.append(measure(args.duration))
+        rows += [measure(args.duration, n) for n in iteration_counts(args.iterations)]
     env = dict(os.environ, NVC_PIN_NATIVE="0")
     out = subprocess.run(
         [sys.executable, os.path.abspath(__file__), "--child", str(args.python_duration)],
@@ -71,18 +96,23 @@ def main():
         f"walk from rest), {datetime.date.today()}, "
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, pin {pin.__version__}"
     )
-    head = ("path", "sim [s]", "steps", "ctrl ms", "plant ms", "total ms", "total p90", "RTF wall", "RTF cpu")
+    head = ("path", "iterations", "sim [s]", "steps", "ctrl ms", "evals/step", "plant ms", "total ms", "total p90", "RTF wall", "RTF cpu")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for r in rows:
         print(
-            f"| {r['path']} | {r['duration_s']:.0f} | {r['steps']} | {r['controller_ms']:.2f} | {r['plant_ms']:.3f} | "
+            f"| {r['path']} | {r['iterations']} | {r['duration_s']:.0f} | {r['steps']} | {r['controller_ms']:.2f} | "
+            f"{r['evaluations']:.1f} | {r['plant_ms']:.3f} | "
             f"{r['total_ms']:.2f} | {r['total_p90_ms']:.2f} | {r['rtf_wall']:.2f} | {r['rtf_cpu']:.2f} |"
         )
-    if len(rows) == 2:
-        print(
-            f"compiled / python speed-up of the whole period (medians): {rows[1]['total_ms'] / rows[0]['total_ms']:.1f}x"
-        )
+    python = rows[-1]
+    same = [r for r in rows[:-1] if r["iterations"] == python["iterations"]]
+    if same:
+        print(f"compiled / python speed-up of the whole period (medians, {python['iterations']} iterations): "
+              f"{python['total_ms'] / same[0]['total_ms']:.1f}x")
+    for r in rows[1:-1]:
+        print(f"{r['iterations']} / {rows[0]['iterations']} iterations, controller time (medians): "
+              f"{r['controller_ms'] / rows[0]['controller_ms']:.2f}x")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(rows, fh, indent=2)
