@@ -108,15 +108,23 @@ def _spy_discretizations(monkeypatch) -> list:
 
 def test_compiled_closed_loop_equals_the_python_path(monkeypatch):
     """The closed loop (controller's model and plant) with the compiled hybrid loops and with
-    the pure-Python path: the same walk to rounding, and both timings are recorded."""
+    the pure-Python path: the same walk to rounding, and both timings are recorded. With the
+    paper's one iteration per control step over 0.3 s; with the default three over 0.1 s, since
+    each iteration's accept / reject decision amplifies the paths' last-digit differences (about
+    tenfold per control step with three iterations: 1e-16 after 10 steps, 1e-7 after 15)."""
     require_native("hybrid_sweeps")
     made = _spy_discretizations(monkeypatch)
-    fast, sf = run_biped(0.3, params=BipedParams(native=True), progress=False)
+    fast, sf = run_biped(0.3, params=BipedParams(native=True, iterations=1), progress=False)
     assert [d.uses_native for d in made] == [True, True]  # the model and the plant ran compiled
-    slow, ss = run_biped(0.3, params=BipedParams(native=False), progress=False)
+    slow, ss = run_biped(0.3, params=BipedParams(native=False, iterations=1), progress=False)
     assert [d.uses_native for d in made[2:]] == [False, False]
     assert np.abs(fast.states - slow.states).max() <= CLOSED_LOOP_STATE_TOL
     assert np.abs(fast.controls - slow.controls).max() <= CLOSED_LOOP_CONTROL_TOL
+    fast3, _ = run_biped(0.1, params=BipedParams(native=True), progress=False)
+    slow3, _ = run_biped(0.1, params=BipedParams(native=False), progress=False)
+    assert fast3.controls.shape[0] == 10
+    assert np.abs(fast3.states - slow3.states).max() <= CLOSED_LOOP_STATE_TOL
+    assert np.abs(fast3.controls - slow3.controls).max() <= CLOSED_LOOP_CONTROL_TOL
     for s in (sf, ss):
         assert s["loop_ms_per_step"]["median"] >= s["compute_ms_per_step"]["median"]
         assert s["plant_ms_per_step"]["median"] > 0

@@ -61,7 +61,7 @@ def test_bad_params_say_what_is_valid(kwargs):
 
 def test_iterations_reach_the_controller():
     assert BipedLoop(BipedParams(iterations=2)).controller.iterations == 2
-    assert BipedLoop(BipedParams()).controller.iterations == 1  # the paper's loop
+    assert BipedLoop(BipedParams()).controller.iterations == 3  # the default; the paper's loop is 1
 
 
 def test_fall_criterion():
@@ -124,8 +124,9 @@ def test_kicks_validate_and_apply():
 
 def test_a_forward_fall_gets_a_kick_that_walks_in_the_prediction(robot):
     """Leaning 0.1 rad forward, the paper's loop keeps the swing foot below the ground and falls
-    over it (no touchdown); a swing-leg kick steps in the prediction, and the choice says so."""
-    loop = BipedLoop(BipedParams())
+    over it (no touchdown); a swing-leg kick steps in the prediction, and the choice says so
+    (this kick for the paper's one iteration per control step)."""
+    loop = BipedLoop(BipedParams(iterations=1))
     x0 = leaning_state(0.1)
     model = biped.make_hybrid_discretization(robot, 0.01)
     plain = predict(loop.make_controller, model, x0, StartupKick(), 0.01, 30.0, seconds=2.0, touchdowns=2)
@@ -148,8 +149,8 @@ def test_biped_starts_records_every_start(tmp_path):
 
 
 # ------------------------------------------------------------------ pushes on the compiled plant
-def _walking_snapshot(settle: float = 1.7):
-    loop = BipedLoop(BipedParams())
+def _walking_snapshot(settle: float = 1.7, iterations: int = BipedParams.iterations):
+    loop = BipedLoop(BipedParams(iterations=iterations))
     run = loop.run(biped.standing_state(), settle)
     assert run.status is RunStatus.COMPLETED and run.events  # walking, a touchdown made
     return loop, loop.snapshot(run.states[-1]), settle
@@ -176,7 +177,10 @@ def test_held_push_runs_compiled_and_equals_the_python_path(robot):
 
 
 def test_held_push_agrees_with_the_continuous_push():
-    loop, snap, t0 = _walking_snapshot()
+    # the paper's one iteration per control step: with three, the line search's accept / reject
+    # decisions amplify the two pushes' small difference in the plant over the 10 control steps
+    # (measured: 4 % of the push's effect on the final state, against below 0.2 % with one)
+    loop, snap, t0 = _walking_snapshot(iterations=1)
     held, cont = {}, {}
     assert push_trial(loop, snap, t0, 0.05, 200.0, recover=0.1, stats=held, held=True)
     assert push_trial(loop, snap, t0, 0.05, 200.0, recover=0.1, stats=cont, held=False)

@@ -177,3 +177,20 @@ def test_a_walk_with_more_iterations_says_so_and_gets_its_own_row():
     assert ", 2 iterations per step," in _biped_run_row(more)
     a, b = (Result(name=n, kind="biped-run", data=d, path="") for n, d in (("a", walk), ("b", more)))
     assert _group(a) != _group(b)
+
+
+def test_a_biped_result_of_another_iteration_count_than_the_default_says_how_to_re_measure_it():
+    from nvc_pin.experiments.biped.params import BipedParams
+    from nvc_pin.experiments.report.biped_tables import _biped_pushes_row, remeasure_note
+
+    n = BipedParams.iterations
+    old = {"params": {"horizon": 1.0}}  # written before the JSON recorded the iterations: one, the paper's loop
+    today = {"params": {"horizon": 1.0, "iterations": n}}
+    note = remeasure_note(old, "nvc-pin run biped --duration 300")
+    assert note.endswith(f"before the default became {n}: re-measure with `--iterations 1` added.")
+    assert remeasure_note(today, "nvc-pin run biped --duration 300") == ""
+    assert remeasure_note(old, "nvc-pin run biped --iterations 1") == ""
+    assert remeasure_note(old, "nvc-pin run cartpole") == ""
+    pushes = {"params": {"horizon": 1.0, "iterations": 3}, "range_N": [-100, 50], "tolerated_everywhere_N": [-50, 0],
+              "phases": []}
+    assert _biped_pushes_row(pushes).startswith("T = 1.0 s, 3 iterations per step: -100 N to +50 N")

@@ -84,6 +84,7 @@ def _biped(seconds: float, **params) -> dict:
 
     kick = params.pop("torso_kick", None)
     every = params.pop("every", None)
+    params.setdefault("iterations", 1)  # recorded with the paper's one iteration per control step
     run, _ = run_biped(seconds, torso_kick=kick, every=every, params=BipedParams(**params), progress=False)
     return {"states": run.states, "controls": run.controls, "contact_forces": run.contact_forces}
 

@@ -29,9 +29,11 @@ class BipedParams:
         ts: control period = model step [s].
         gamma: ``alpha_d = -gamma J`` [1/s]; R: NVC metric; k: backtracking factor.
         max_backtracks: line-search reductions.
-        iterations: Algorithm I iterations per control step (the paper: 1). More iterations take
-            the plan further at each state the plant reports: on MuJoCo with a changed torso the
-            difference between a fall and a walk (figures in ``docs/results/``).
+        iterations: Algorithm I iterations per control step (default 3; the paper's loop: 1).
+            More iterations take the plan further at each state the plant reports: with one, the
+            walk falls within 20 minutes on the hybrid plant and within 60 s on MuJoCo with the
+            torso mass x0.9 or x1.1; with three it walks all of them (figures in
+            ``docs/results/``). Each iteration costs a derivative sweep and a line search.
         step_memory: start each line search one step above the last accepted ``beta``
             (:class:`~nvc_pin.control.nvc.NVC` option; ``False`` is Algorithm I).
         plant: ``"hybrid"`` (the hybrid model by ``plant_scheme`` on ``plant_substeps`` substeps)
@@ -67,7 +69,7 @@ class BipedParams:
     R: float = 0.1
     k: float = 0.5
     max_backtracks: int = 12
-    iterations: int = 1
+    iterations: int = 3
     step_memory: bool = False
     plant: Literal["hybrid", "mujoco"] = "hybrid"
     plant_scheme: Literal["rk4", "euler"] = "rk4"

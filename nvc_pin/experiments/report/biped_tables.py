@@ -13,6 +13,20 @@ def biped_plant(d: dict) -> str:
     return {"hybrid": f"Pinocchio by {p.get('plant_scheme', 'rk4').upper()}", "mujoco": "MuJoCo"}.get(kind, str(kind))
 
 
+def remeasure_note(d: dict, command: str) -> str:
+    """For a biped result of another number of iterations per control step than today's default,
+    without ``--iterations`` in its command: the option that re-measures it; else ``""``."""
+    from ..biped.params import BipedParams
+
+    if "params" not in d or not command.startswith("nvc-pin ") or " biped" not in command:
+        return ""
+    n = d["params"].get("iterations", 1)
+    if n == BipedParams.iterations or "--iterations" in command:
+        return ""
+    return (f"Measured with {n} iteration{'s' if n != 1 else ''} per control step, before the default "
+            f"became {BipedParams.iterations}: re-measure with `--iterations {n}` added.")
+
+
 def iterations_note(d: dict) -> str:
     """``", 2 iterations per step"`` when a walk ran more than Algorithm I's one iteration per control step."""
     n = d.get("params", {}).get("iterations", 1)
@@ -47,7 +61,8 @@ def _biped_pushes(d: dict) -> str:
     lo, hi = (d.get("range_N") or [None, None])[:2]
     head = (f"Pulses of {num(d.get('pulse_s'), 'g')} s on the torso after {num(d.get('settle_s'), 'g')} s of "
             f"walking, forces on a grid of {num(d.get('df_N'), 'g')} N; range {num(lo, '+.0f')} to "
-            f"{num(hi, '+.0f')} N (paper: -32 to +18 N).\n\n")
+            f"{num(hi, '+.0f')} N (paper: -32 to +18 N); T = {d.get('params', {}).get('horizon')} s"
+            f"{iterations_note(d)}.\n\n")
     return head + table(["phase of the cycle", "largest forward push [N]", "largest backward push [N]"], rows)
 
 
@@ -84,7 +99,8 @@ def _biped_pushes_row(d: dict) -> str:
     per = "; ".join(f"{num(ph.get('phase'), '.1f')}: {num((ph.get('contiguous_range_N') or [None])[0], '+.0f')}"
                     f" to {num((ph.get('contiguous_range_N') or [None, None])[1], '+.0f')}"
                     for ph in d.get("phases", []))
-    return (f"{num(lo, '+.0f')} N to {num(hi, '+.0f')} N; at every phase {num(every[0], '+.0f')} to "
+    return (f"T = {d.get('params', {}).get('horizon')} s{iterations_note(d)}: "
+            f"{num(lo, '+.0f')} N to {num(hi, '+.0f')} N; at every phase {num(every[0], '+.0f')} to "
             f"{num(every[1], '+.0f')} N; per phase of the cycle [N]: {per}")
 
 

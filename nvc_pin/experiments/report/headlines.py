@@ -43,6 +43,8 @@ def _group(r: Result) -> tuple:
         return (plant_kind(r.data), r.data.get("params", {}).get("horizon"), iterations)
     if r.kind == "biped-starts":
         return (r.data.get("seed"), iterations)
+    if r.kind == "biped-pushes":
+        return (iterations,)
     return ()
 
 
