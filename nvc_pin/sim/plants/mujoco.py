@@ -59,11 +59,11 @@ def mujoco_timing(ts: float, timestep: float, integrator: str) -> tuple[float, f
     return ts, timestep, nstep, key
 
 
-def rigid_body_spec(mj, spec, timestep: float, integrator, gravity) -> None:
+def rigid_body_spec(mj, spec, timestep: float, integrator: str, gravity) -> None:
     """Make ``spec`` the rigid bodies of the URDF as Pinocchio holds them: inertias as written
     (none from geometry, no static fusing), every geom and mesh removed; MuJoCo's step
-    ``timestep`` [s], ``integrator`` and ``gravity`` (3,) [m/s^2]; no automatic reset of a
-    diverging run (it must stay visible)."""
+    ``timestep`` [s], ``integrator`` (a key of :data:`INTEGRATORS`) and ``gravity`` (3,)
+    [m/s^2]; no automatic reset of a diverging run (it must stay visible)."""
     c = spec.compiler
     c.fusestatic = False
     c.inertiafromgeom = mj.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
@@ -74,7 +74,7 @@ def rigid_body_spec(mj, spec, timestep: float, integrator, gravity) -> None:
         spec.delete(mesh)
     opt = spec.option
     opt.timestep = timestep
-    opt.integrator = integrator
+    opt.integrator = getattr(mj.mjtIntegrator, INTEGRATORS[integrator])
     opt.gravity = np.asarray(gravity, dtype=float)
     if hasattr(mj.mjtDisableBit, "mjDSBL_AUTORESET"):
         opt.disableflags |= int(mj.mjtDisableBit.mjDSBL_AUTORESET)
@@ -143,7 +143,7 @@ class MujocoPlant:
             raise URDFError(self.urdf_path, f"MuJoCo cannot load it: {str(exc).strip()}") from None
         self.scale_mass = mass_scales(scale_mass, [b.name for b in spec.bodies])
         self.damping = damping_per_dof(robot, damping)
-        self._edit(spec, getattr(mujoco.mjtIntegrator, INTEGRATORS[self.integrator]))
+        self._edit(spec)
         try:
             self.model = spec.compile()
         except Exception as exc:
@@ -164,10 +164,10 @@ class MujocoPlant:
         self._x = np.full(robot.nx, np.nan)
 
     # ----------------------------------------------------------------- spec
-    def _edit(self, spec, integrator) -> None:
+    def _edit(self, spec) -> None:
         """Make ``spec`` the rigid-body model Pinocchio holds (see the module's notes), with the options."""
         mj = self._mj
-        rigid_body_spec(mj, spec, self.timestep, integrator, self.robot.model.gravity.linear)
+        rigid_body_spec(mj, spec, self.timestep, self.integrator, self.robot.model.gravity.linear)
         if hasattr(spec.compiler, "alignfree"):
             spec.compiler.alignfree = False
         spec.option.disableflags |= int(mj.mjtDisableBit.mjDSBL_CONSTRAINT)

@@ -54,7 +54,7 @@ from ...exceptions import InvalidParameter, URDFError
 from ...model.robot import Robot
 from ...validation import positive_float
 from .base import mass_scales
-from .mujoco import INTEGRATORS, import_mujoco, mujoco_timing, rigid_body_spec, scale_spec_masses
+from .mujoco import import_mujoco, mujoco_timing, rigid_body_spec, scale_spec_masses
 from .mujoco_state import StateMap
 
 #: bit of the feet's ``contype`` and of the ground's ``conaffinity`` (feet collide with the ground only)
@@ -152,7 +152,7 @@ class MujocoBipedPlant:
             if name not in bodies:
                 raise URDFError(self.urdf_path, f"no toe body {name!r}; bodies: {', '.join(bodies)}")
         self.scale_mass = mass_scales(scale_mass, bodies)
-        self._edit(spec, getattr(mujoco.mjtIntegrator, INTEGRATORS[self.integrator]), stance_frames)
+        self._edit(spec, stance_frames)
         try:
             self.model = spec.compile()
         except Exception as exc:
@@ -177,10 +177,10 @@ class MujocoBipedPlant:
         self._clear_record()
 
     # ----------------------------------------------------------------- spec
-    def _edit(self, spec, integrator, toes) -> None:
+    def _edit(self, spec, toes) -> None:
         """Bodies and masses as in the URDF, foot spheres, a ground plane, the options."""
         mj = self._mj
-        rigid_body_spec(mj, spec, self.timestep, integrator, self.robot.model.gravity.linear)
+        rigid_body_spec(mj, spec, self.timestep, self.integrator, self.robot.model.gravity.linear)
         fc = self.contact
         friction = [fc.friction, 0.005, 0.0001]
         ground = spec.worldbody.add_geom()
