@@ -110,8 +110,8 @@ def test_compiled_closed_loop_equals_the_python_path(monkeypatch):
     """The closed loop (controller's model and plant) with the compiled hybrid loops and with
     the pure-Python path: the same walk to rounding, and both timings are recorded. With the
     paper's one iteration per control step over 0.3 s; with the default three over 0.1 s, since
-    each iteration's accept / reject decision amplifies the paths' last-digit differences (about
-    tenfold per control step with three iterations: 1e-16 after 10 steps, 1e-7 after 15)."""
+    each iteration's accept / reject decision amplifies the paths' last-digit differences (with
+    three iterations, measured: 2e-14 after 10 steps, 1e-7 after 15, 1e-2 after 30)."""
     require_native("hybrid_sweeps")
     made = _spy_discretizations(monkeypatch)
     fast, sf = run_biped(0.3, params=BipedParams(native=True, iterations=1), progress=False)

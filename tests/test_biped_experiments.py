@@ -179,7 +179,7 @@ def test_held_push_runs_compiled_and_equals_the_python_path(robot):
 def test_held_push_agrees_with_the_continuous_push():
     # the paper's one iteration per control step: with three, the line search's accept / reject
     # decisions amplify the two pushes' small difference in the plant over the 10 control steps
-    # (measured: 4 % of the push's effect on the final state, against below 0.2 % with one)
+    # (measured: 4 % of the push's effect on the final state; one iteration meets the 0.2 % below)
     loop, snap, t0 = _walking_snapshot(iterations=1)
     held, cont = {}, {}
     assert push_trial(loop, snap, t0, 0.05, 200.0, recover=0.1, stats=held, held=True)
