@@ -129,3 +129,23 @@ class MissingDependency(NvcError, ImportError):
         self.extra = extra
         what = f" (needed by {feature})" if feature else ""
         super().__init__(f"{package} is not installed{what}; pip install \"nvc_pin[{extra}]\"", name=package)
+
+
+class NoStabilisingSolution(InvalidParameter):
+    """The discrete LQR at a goal has no stabilising solution: a mode of the linearised step on or
+    outside the unit circle that the inputs cannot move (``cause="inputs"``: not stabilisable) or
+    that the running weight ``Q`` does not weigh (``cause="weights"``: not detectable).
+
+    Attributes:
+        eigenvalue: that mode's eigenvalue of the step's ``A`` (``None`` with ``cause="solver"``: none
+            is marginal, the solver failed on conditioning).
+        cause: ``"inputs"``, ``"weights"`` or ``"solver"``.
+        mode: the mode by state coordinate (``"0.97 slider velocity + 0.24 hinge velocity"``).
+        spectral_radius: of the closed loop of the solver's answer (``None``: it gave none).
+    """
+
+    def __init__(self, eigenvalue: complex | None, cause: str, mode: str, spectral_radius: float | None,
+                 what: str, valid: str):
+        self.eigenvalue, self.cause, self.mode, self.spectral_radius = eigenvalue, cause, mode, spectral_radius
+        self.name, self.value, self.valid = "terminal value", mode, valid
+        NvcError.__init__(self, f"no stabilising LQR terminal value at this goal: {what}; expected {valid}")
