@@ -149,3 +149,19 @@ class NoStabilisingSolution(InvalidParameter):
         self.eigenvalue, self.cause, self.mode, self.spectral_radius = eigenvalue, cause, mode, spectral_radius
         self.name, self.value, self.valid = "terminal value", mode, valid
         NvcError.__init__(self, f"no stabilising LQR terminal value at this goal: {what}; expected {valid}")
+
+
+class ModelMismatch(URDFError):
+    """The URDF a simulator loaded is not the robot the controller was built from: a joint's type,
+    axis or place, or the mass, centre of mass or inertia it moves, differs.
+
+    Attributes:
+        source: the simulator's URDF; joint: the joint by name; quantity: what differs;
+        simulator_value, robot_value: both values (text, with units); valid: what would be accepted.
+    """
+
+    def __init__(self, source: str, joint: str, quantity: str, simulator_value: str, robot_value: str, valid: str):
+        self.source, self.joint, self.quantity, self.valid = source, joint, quantity, valid
+        self.simulator_value, self.robot_value = simulator_value, robot_value
+        self.reason = f"joint {joint!r}: {quantity} is {simulator_value} in MuJoCo and {robot_value} in the robot's model"
+        NvcError.__init__(self, f"MuJoCo's model of {source!r} is not the robot's: {self.reason}; expected {valid}")

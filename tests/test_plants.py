@@ -24,7 +24,15 @@ import pinocchio as pin
 import pytest
 
 from nvc_pin import ModelPlant, MujocoPlant, Plant, make_discretization
-from nvc_pin.exceptions import InvalidParameter, JointNotFound, LinkNotFound, MissingDependency, NvcError, URDFError
+from nvc_pin.exceptions import (
+    InvalidParameter,
+    JointNotFound,
+    LinkNotFound,
+    MissingDependency,
+    ModelMismatch,
+    NvcError,
+    URDFError,
+)
 from nvc_pin.model.catalogue import project_urdf
 from nvc_pin.model.robot import Robot
 
@@ -392,6 +400,68 @@ def test_a_urdf_mujoco_cannot_load(cartpole, tmp_path):
         MujocoPlant(tmp_path / "missing.urdf", cartpole, TS)
     with pytest.raises(URDFError, match="biped3link.urdf.*no joint 'slider'"):
         MujocoPlant(project_urdf("biped3link"), cartpole, TS)
+
+
+#: Edits of the cart-pole's URDF, each another robot: (old text, new text, joint, quantity, MuJoCo's, the robot's).
+_OTHER_ROBOTS = {
+    "pole twice as heavy": ('<mass value="0.1"/>', '<mass value="0.2"/>', "hinge", "the mass it moves", "0.2", "0.1"),
+    "hinge axis flipped": ('<axis xyz="0 1 0"/>', '<axis xyz="0 -1 0"/>', "hinge", "the axis", "[0, -1, 0]", "[0, 1, 0]"),
+    "prismatic turned revolute": ('type="prismatic"', 'type="revolute"', "slider", "the joint type", "mjJNT_HINGE",
+                                  "JointModelPX"),
+    "bob 10 cm further": ('<origin xyz="0 0 0.5"/>\n      <mass', '<origin xyz="0 0 0.6"/>\n      <mass', "hinge",
+                          "the centre of mass", "[0, 0, 0.6]", "[0, 0, 0.5]"),
+    "hinge 10 cm up": ('<origin xyz="0 0 0"/>\n    <axis xyz="0 1 0"/>', '<origin xyz="0 0 0.1"/>\n    <axis xyz="0 1 0"/>',
+                       "hinge", "the anchor", "[0, 0, 0.1]", "[0, 0, 0]"),
+}
+
+
+@pytest.mark.parametrize("edit", sorted(_OTHER_ROBOTS))
+def test_a_urdf_of_another_robot_is_refused(cartpole, tmp_path, edit):
+    """The robot is the cart-pole's URDF; MuJoCo loads an edited copy: refused, naming the joint,
+    what differs and both values (each edit is checked to change the file)."""
+    old, new, joint, quantity, mj_value, robot_value = _OTHER_ROBOTS[edit]
+    with open(CARTPOLE, encoding="utf-8") as fh:
+        text = fh.read()
+    assert text.count(old) == 1
+    path = tmp_path / "other.urdf"
+    path.write_text(text.replace(old, new))
+    with pytest.raises(ModelMismatch) as err:
+        MujocoPlant(path, cartpole, TS)
+    e = err.value
+    assert (e.joint, e.source) == (joint, str(path)) and e.quantity.startswith(quantity)
+    assert e.simulator_value == mj_value and e.robot_value == robot_value
+    valid = "the same kind of joint" if quantity == "the joint type" else "the URDF the robot was built from"
+    assert isinstance(e, URDFError) and f"; expected {valid}" in str(e)
+    with pytest.raises(ModelMismatch):  # with the plant's own mass change too
+        MujocoPlant(path, cartpole, TS, scale_mass={"cart": 1.3})
+
+
+def test_the_robots_own_urdf_is_accepted(cartpole, solo):
+    """Legitimate differences pass: the plant's own mass changes (compared as such), links fused
+    by a fixed joint in Pinocchio (kept as bodies in MuJoCo), massless links raised to MuJoCo's
+    minimum (the biped's hip_x_link, 1e-9 kg), the free-flyer, and the biped's contact plant."""
+    from nvc_pin.sim.plants.mujoco_biped import MujocoBipedPlant
+    from nvc_pin.systems.biped import model as biped
+
+    for scale in (None, {"pole": 1.2, "cart": 0.7}):
+        assert MujocoPlant(CARTPOLE, cartpole, TS, scale_mass=scale).describe()["scale_mass"] == (scale or {})
+    assert MujocoPlant(solo.urdf_path, solo, TS, scale_mass={"base_link": 1.1}).model.nv == solo.nv
+    robot = Robot.from_urdf(project_urdf("biped3link"), load_visuals=False)
+    assert "hip_x_link" in MujocoPlant(project_urdf("biped3link"), robot, TS).describe()["mass_bounded"]
+    MujocoBipedPlant(biped.URDF_PATH, biped.make_robot(), TS, scale_mass={"torso": 1.1})
+
+
+def test_the_check_compares_the_scaled_robot(cartpole, tmp_path):
+    """A URDF whose pole is 1.2 times as heavy is the nominal robot's plant with scale_mass
+    pole=1.2 in every other way, yet it is refused: the check scales both sides."""
+    with open(CARTPOLE, encoding="utf-8") as fh:
+        text = fh.read()
+    path = tmp_path / "heavy.urdf"
+    path.write_text(_edited_urdf(text, {"pole": 1.2}))
+    heavy = Robot.from_urdf(path, ["slider"])
+    MujocoPlant(path, heavy, TS, scale_mass={"pole": 1.5})  # its own robot, scaled on both sides
+    with pytest.raises(ModelMismatch, match=r"joint 'hinge': the mass it moves \[kg\] is 0.12 in MuJoCo and 0.1 in"):
+        MujocoPlant(path, cartpole, TS)
 
 
 def test_missing_mujoco(cartpole, monkeypatch):

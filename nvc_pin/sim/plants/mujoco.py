@@ -14,7 +14,9 @@ MuJoCo integrates the rigid-body model Pinocchio holds:
   the Pinocchio model's.
 
 The control enters as ``data.qfrc_applied = B u`` (in MuJoCo's dof order), held over ``ts``.
-Joints are matched by name; :mod:`.mujoco_state` maps the states.
+Joints are matched by name; :mod:`.mujoco_state` maps the states. MuJoCo's model must be the
+robot's (:mod:`.mujoco_match`: joint types, axes, anchors, and the mass, centre of mass and inertia
+each joint moves, after the plant's own ``scale_mass``): a URDF of another robot is refused.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from ...exceptions import InvalidParameter, MissingDependency, URDFError
 from ...model.robot import Robot
 from ...validation import positive_float
 from .base import damping_per_dof, mass_scales, parameter_record
+from .mujoco_match import check_same_robot
 from .mujoco_state import FREE_FLYER, StateMap
 
 #: Mass [kg] and principal inertia [kg m^2] given to bodies that have less (MuJoCo's compiler bounds).
@@ -120,6 +123,8 @@ class MujocoPlant:
     Raises:
         MissingDependency: ``mujoco`` is not installed.
         URDFError: MuJoCo cannot load the file, or its joints are not the robot's.
+        ModelMismatch: the file is another robot (a joint's type, axis or anchor, or the mass,
+            centre of mass or inertia it moves, differs; :mod:`.mujoco_match`). A ``URDFError``.
         InvalidParameter: a step, integrator, factor or coefficient out of range, or a
             control acting on a free-flyer's translation.
         LinkNotFound, JointNotFound: an unknown name (the message lists the valid ones).
@@ -149,6 +154,8 @@ class MujocoPlant:
         except Exception as exc:
             raise URDFError(self.urdf_path, f"MuJoCo cannot compile it: {str(exc).strip()}") from None
         self.state_map = StateMap(mujoco, self.model, robot, self.urdf_path)
+        check_same_robot(mujoco, self.model, self.state_map, robot, self.urdf_path, self.scale_mass,
+                         (MIN_MASS, MIN_INERTIA))
         m, v_pin, v_mj = self.model, self.state_map.v_pin, self.state_map.v_mj
         m.dof_damping[v_mj] = self.damping[v_pin]
         m.dof_armature[v_mj] = robot.model.armature[v_pin]

@@ -54,7 +54,8 @@ from ...exceptions import InvalidParameter, URDFError
 from ...model.robot import Robot
 from ...validation import positive_float
 from .base import mass_scales
-from .mujoco import import_mujoco, mujoco_timing, rigid_body_spec, scale_spec_masses
+from .mujoco import MIN_INERTIA, MIN_MASS, import_mujoco, mujoco_timing, rigid_body_spec, scale_spec_masses
+from .mujoco_match import check_same_robot
 from .mujoco_state import StateMap
 
 #: bit of the feet's ``contype`` and of the ground's ``conaffinity`` (feet collide with the ground only)
@@ -121,6 +122,7 @@ class MujocoBipedPlant:
     Raises:
         MissingDependency: ``mujoco`` is not installed.
         URDFError: MuJoCo cannot load the file, or its joints or toe bodies are not the robot's.
+        ModelMismatch: the file is another robot (:mod:`.mujoco_match`; a ``URDFError``).
         InvalidParameter: a step, integrator or factor out of range.
         LinkNotFound: an unknown body in ``scale_mass`` (the message lists the valid ones).
     """
@@ -160,6 +162,7 @@ class MujocoBipedPlant:
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.state_map = StateMap(mujoco, m, robot, self.urdf_path)
+        check_same_robot(mujoco, m, self.state_map, robot, self.urdf_path, self.scale_mass, (MIN_MASS, MIN_INERTIA))
         obj = mujoco.mjtObj
         self._feet = [mujoco.mj_name2id(m, obj.mjOBJ_GEOM, f"{n}_foot") for n in stance_frames]
         self._toes = [mujoco.mj_name2id(m, obj.mjOBJ_BODY, n) for n in stance_frames]

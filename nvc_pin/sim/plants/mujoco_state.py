@@ -23,12 +23,15 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ...exceptions import URDFError
+from ...exceptions import ModelMismatch, URDFError
 from ...model.robot import Robot
 
+#: Pinocchio's revolute joints (one coordinate, the angle), MuJoCo's hinge.
+REVOLUTE_JOINTS = frozenset({"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"})
+#: Pinocchio's prismatic joints (one coordinate, the offset), MuJoCo's slide.
+PRISMATIC_JOINTS = frozenset({"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"})
 #: Pinocchio joint types with one coordinate, MuJoCo's hinge or slide.
-SCALAR_JOINTS = frozenset({"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
-                           "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"})
+SCALAR_JOINTS = REVOLUTE_JOINTS | PRISMATIC_JOINTS
 #: Pinocchio's continuous joints, ``(cos, sin)`` in ``q``, MuJoCo's hinge.
 CONTINUOUS_JOINTS = frozenset({"JointModelRUBX", "JointModelRUBY", "JointModelRUBZ",
                                "JointModelRevoluteUnboundedUnaligned"})
@@ -50,7 +53,8 @@ class StateMap:
         free: ``(idx_q, qposadr, idx_v, dofadr)`` of each free-flyer.
 
     Raises:
-        URDFError: a joint of the robot that MuJoCo's model lacks or models otherwise.
+        URDFError: a joint of the robot that MuJoCo's model lacks, or another number of degrees of freedom.
+        ModelMismatch: a joint of another type (a prismatic joint that MuJoCo's model has as a hinge).
     """
 
     def __init__(self, mujoco, mj_model, robot: Robot, source: str):
@@ -73,7 +77,7 @@ class StateMap:
             i = names.index(jname)
             kind, qa, va = int(m.jnt_type[i]), int(m.jnt_qposadr[i]), int(m.jnt_dofadr[i])
             short = joint.shortname()
-            if short in SCALAR_JOINTS and kind in (hinge, slide):
+            if (short in REVOLUTE_JOINTS and kind == hinge) or (short in PRISMATIC_JOINTS and kind == slide):
                 q_pin.append(joint.idx_q)
                 q_mj.append(qa)
             elif short in CONTINUOUS_JOINTS and kind == hinge:
@@ -82,9 +86,9 @@ class StateMap:
             elif short == FREE_FLYER and kind == free:
                 self.free.append((joint.idx_q, qa, joint.idx_v, va))
             else:
-                raise URDFError(source, f"joint {jname!r} is {short} in Pinocchio and {mj.mjtJoint(kind).name} in "
-                                        "MuJoCo; supported pairs: revolute or prismatic - hinge or slide, "
-                                        "continuous - hinge, free-flyer - free")
+                raise ModelMismatch(source, jname, "the joint type", mj.mjtJoint(kind).name, short,
+                                    "the same kind of joint: revolute or continuous - hinge, prismatic - slide, "
+                                    "free-flyer - free")
             v_pin.extend(range(joint.idx_v, joint.idx_v + joint.nv))
             v_mj.extend(range(va, va + joint.nv))
         if m.nv != model.nv:
