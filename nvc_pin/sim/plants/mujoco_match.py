@@ -15,9 +15,11 @@ The robot's side is :func:`~.model.scaled_model` of the plant's ``scale_mass``: 
 changes are intended and compared as such. Tolerances: :data:`RELATIVE` of the value (a URDF
 rounded to 7 significant digits passes), :data:`LENGTH` [m] on positions and axes, and per body of
 the group MuJoCo's lower bounds (``boundmass``, ``boundinertia``: a massless link weighs
-``MIN_MASS`` in MuJoCo). Measured on the plants' robots (cart-pole, biped, solo12, UR5, Panda):
-the largest difference is 1e-15 relative (masses, inertias) and 2e-16 m (anchors, centres of mass),
-besides the bounded links.
+``MIN_MASS`` in MuJoCo). Measured on the robots' own URDFs (cart-pole, biped, solo12, talos and
+the 17 fixed-base arms of example-robot-data): anchors agree to 5e-16 m and axes to 3e-15; masses
+exactly but for the bounded links (up to 1.1e-8 relative, UR5), centres of mass to 9e-10 m;
+inertias to 2e-14 relative on links above the bounds and to 2.3e-5 relative (1e-9 kg m^2, so101) where
+MuJoCo raised a principal inertia to its bound.
 """
 
 from __future__ import annotations
