@@ -8,14 +8,16 @@ measured state, and the first control is applied. ``u = controller(t, x)``.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
-from ..exceptions import InvalidLimits, InvalidParameter
+from ..exceptions import InvalidLimits, InvalidParameter, NvcError
 from ..ocp.problem import ControlProblem
 from ..validation import as_limit_vector
+from .loop_state import LoopState, copied, take
 from .status import UpdateStatus
 
 
@@ -100,6 +102,44 @@ class RecedingHorizonController:
     def shift(self) -> None:
         """Default control of the next step: the plan shifted by one step."""
         self.plan[:-1] = self.plan[1:]
+
+    # ------------------------------------------------------------- loop state
+    def snapshot(self) -> LoopState:
+        """What this controller carries to its next control step, as copied arrays
+        (:mod:`~nvc_pin.control.loop_state`): ``plan`` (N, nu), ``started`` (0 or 1) and each
+        subclass's memory. :meth:`restore` puts it back."""
+        return copied(self._memory())
+
+    def restore(self, state: Mapping[str, npt.ArrayLike]) -> None:
+        """Continue from ``state``, a :meth:`snapshot` of this controller or of one with the same
+        problem and settings (e.g. loaded from an ``.npz``): the next call runs the control step that
+        the snapshot's controller would have run. Nothing changes when ``state`` is refused.
+
+        Raises:
+            InvalidParameter: an entry is missing, or is not one of this controller's.
+            ShapeError, NonFiniteError: an entry of the wrong shape, or not finite.
+        """
+        before = self.snapshot()
+        rest = dict(state)
+        try:
+            self._recall(rest)
+            if rest:
+                raise InvalidParameter(f"{type(self).__name__} state", sorted(rest),
+                                       f"only the entries of its snapshot(): {', '.join(sorted(before))}")
+        except NvcError:
+            self._recall(dict(before))
+            raise
+
+    def _memory(self) -> dict:
+        """The loop state by name (subclasses add theirs; ``None``: no value yet)."""
+        return {"plan": self.plan, "started": float(self._started)}
+
+    def _recall(self, state: dict) -> None:
+        """Take this class's entries out of ``state`` and set them (subclasses take theirs, then call this)."""
+        owner = type(self).__name__
+        self.plan = take(state, "plan", (self.problem.N, self.problem.robot.nu), owner=owner)
+        self._started = bool(take(state, "started", (), owner=owner))
+        self.last_info = UpdateInfo()
 
     def __call__(self, t: float, x: npt.ArrayLike) -> np.ndarray:
         """Feedback: the control (nu,) to apply over ``[t, t + dt]`` from state ``x``."""

@@ -37,6 +37,7 @@ import numpy as np
 from ..exceptions import InvalidParameter
 from ..ocp.problem import AdjointSolution, ControlProblem, CostateRecursion
 from ..validation import check_count, positive_float
+from .loop_state import LoopState, copied, take
 
 
 class ClosedLoopTrajectory(NamedTuple):
@@ -138,6 +139,28 @@ class FeedbackRollout:
         if self.Xbar is not None:
             self.Xbar[:-1] = self.Xbar[1:]
             self.K[:-1] = self.K[1:]
+
+    def snapshot(self) -> LoopState:
+        """The nominal ``Xbar`` (N+1, nx; absent before the first update), the gains ``K``
+        (N, nu, 2 nv) and ``updates``, the count of nominal updates (the gain schedule), as copies."""
+        return copied({"Xbar": self.Xbar, "K": self.K, "updates": float(self._updates)})
+
+    def restore(self, state: dict) -> None:
+        """Put back a :meth:`snapshot`.
+
+        Raises:
+            InvalidParameter: a missing entry, or one that is not of a snapshot.
+            ShapeError, NonFiniteError: an entry of the wrong shape, or not finite.
+        """
+        p = self.problem
+        rest = dict(state)
+        Xbar = take(rest, "Xbar", (p.N + 1, p.robot.nx), optional=True, owner="FeedbackRollout")
+        K = take(rest, "K", self.K.shape, owner="FeedbackRollout")
+        updates = int(take(rest, "updates", (), owner="FeedbackRollout"))
+        if rest:
+            raise InvalidParameter("FeedbackRollout state", sorted(rest), "only 'Xbar', 'K' and 'updates'")
+        self.Xbar, self._updates = Xbar, updates
+        self.K[:] = K
 
     # ---------------------------------------------------------------- rollout
     def rollout(self, x0: np.ndarray, V: np.ndarray):

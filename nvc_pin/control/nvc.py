@@ -29,6 +29,7 @@ from ..validation import as_positive_definite
 from .base import RecedingHorizonController, UpdateInfo
 from .feedback_rollout import FeedbackRollout
 from .line_search import decrease_ratio, interpolated_beta
+from .loop_state import split_prefix, take, with_prefix
 from .nvc_settings import NVCSettings
 from .saturation import SATURATIONS
 from .status import UpdateStatus
@@ -138,6 +139,21 @@ class NVC(RecedingHorizonController):
         super().shift()
         if self._feedback is not None:
             self._feedback.shift()
+
+    def _memory(self) -> dict:
+        """The plan, the step memory (``beta_prev``, ``last_ratio``) and the feedback rollout's
+        nominal and gains (``feedback.*``, :meth:`FeedbackRollout.snapshot`)."""
+        memory = {**super()._memory(), "beta_prev": float(self._beta_prev), "last_ratio": self._last_ratio}
+        if self._feedback is not None:
+            memory.update(with_prefix("feedback", self._feedback.snapshot()))
+        return memory
+
+    def _recall(self, state: dict) -> None:
+        if self._feedback is not None:
+            self._feedback.restore(split_prefix("feedback", state))
+        self._beta_prev = int(take(state, "beta_prev", (), owner="NVC"))
+        self._last_ratio = float(take(state, "last_ratio", (), owner="NVC"))
+        super()._recall(state)
 
     @property
     def feedback(self) -> FeedbackRollout | None:

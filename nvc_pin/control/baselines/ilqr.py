@@ -46,6 +46,7 @@ from ...ocp.cost import QuadraticCost
 from ...ocp.problem import ControlProblem
 from ...validation import positive_float
 from ..base import RecedingHorizonController, UpdateInfo
+from ..loop_state import take
 from ..status import UpdateStatus
 from .riccati import BackwardPass, box_gains, single_input_backward
 
@@ -139,6 +140,14 @@ class ILQR(RecedingHorizonController):
     def reset(self) -> None:
         super().reset()
         self.mu = self.mu_init
+
+    def _memory(self) -> dict:
+        """The plan and the regularisation ``mu`` carried to the next step."""
+        return {**super()._memory(), "mu": self.mu}
+
+    def _recall(self, state: dict) -> None:
+        self.mu = float(take(state, "mu", (), owner="ILQR"))
+        super()._recall(state)
 
     # ------------------------------------------------------------- derivatives
     def linearize(self, x0: np.ndarray, U: np.ndarray):

@@ -28,6 +28,7 @@ from ...exceptions import InvalidParameter
 from ...ocp.problem import ControlProblem
 from ...validation import as_positive_definite, positive_float
 from ..base import RecedingHorizonController, UpdateInfo
+from ..loop_state import take
 from ..status import UpdateStatus
 
 
@@ -81,6 +82,21 @@ class SAC(RecedingHorizonController):
         if self._action is not None:
             a, b = self._action[0] - 1, self._action[1] - 1
             self._action = (max(a, 0), b) if b > 0 else None
+
+    def _memory(self) -> dict:
+        """The plan and the last action's ``[start, end)`` plan indices (absent when none is active)."""
+        return {**super()._memory(), "action": self._action}
+
+    def _recall(self, state: dict) -> None:
+        action = take(state, "action", (2,), optional=True, owner="SAC")
+        if action is not None:
+            a, b = (int(i) for i in action)
+            if not (a == action[0] and b == action[1] and 0 <= a < b <= self.problem.N):
+                raise InvalidParameter("SAC state 'action'", action.tolist(),
+                                       f"two integers 0 <= start < end <= {self.problem.N}")
+            action = (a, b)
+        self._action = action
+        super()._recall(state)
 
     # ------------------------------------------------------------------ (7)
     def optimal_action(self, p: np.ndarray, V: np.ndarray, J: float) -> np.ndarray:
