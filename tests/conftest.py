@@ -119,17 +119,9 @@ class AllowedSkip(NamedTuple):
     why: str
 
 
-#: Skips that CI accepts besides the compiled-module ones under ``NVC_PIN_NATIVE=0``.
-ALLOWED_SKIPS: tuple[AllowedSkip, ...] = (
-    AllowedSkip(
-        test="tests/test_same_numbers.py::*",
-        reason="off the recording machine, rounding decides this run within its first steps",
-        why="the cart-pole hanging exactly at rest picks its swing direction by the last digit, so on a CPU "
-            "whose BLAS rounds otherwise the run is another (equally valid) run from the first step; these "
-            "runs are compared bit for bit on the recording machine, and the same controllers from 2.6 rad "
-            "are compared on every machine",
-    ),
-)
+#: Skips that CI accepts besides the compiled-module ones under ``NVC_PIN_NATIVE=0`` (none today:
+#: every test runs on every machine; tests/test_same_numbers.py checks what any machine reproduces).
+ALLOWED_SKIPS: tuple[AllowedSkip, ...] = ()
 
 
 def in_ci() -> bool:
