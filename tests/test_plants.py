@@ -405,13 +405,14 @@ def test_a_urdf_mujoco_cannot_load(cartpole, tmp_path):
 #: Edits of the cart-pole's URDF, each another robot: (old text, new text, joint, quantity, MuJoCo's, the robot's).
 _OTHER_ROBOTS = {
     "pole twice as heavy": ('<mass value="0.1"/>', '<mass value="0.2"/>', "hinge", "the mass it moves", "0.2", "0.1"),
-    "hinge axis flipped": ('<axis xyz="0 1 0"/>', '<axis xyz="0 -1 0"/>', "hinge", "the axis", "[0, -1, 0]", "[0, 1, 0]"),
+    "hinge axis flipped": ('<axis xyz="0 1 0"/>', '<axis xyz="0 -1 0"/>', "hinge", "the axis", "[0, -1, 0]",
+                           "[0, 1, 0]"),
     "prismatic turned revolute": ('type="prismatic"', 'type="revolute"', "slider", "the joint type", "mjJNT_HINGE",
                                   "JointModelPX"),
     "bob 10 cm further": ('<origin xyz="0 0 0.5"/>\n      <mass', '<origin xyz="0 0 0.6"/>\n      <mass', "hinge",
                           "the centre of mass", "[0, 0, 0.6]", "[0, 0, 0.5]"),
-    "hinge 10 cm up": ('<origin xyz="0 0 0"/>\n    <axis xyz="0 1 0"/>', '<origin xyz="0 0 0.1"/>\n    <axis xyz="0 1 0"/>',
-                       "hinge", "the anchor", "[0, 0, 0.1]", "[0, 0, 0]"),
+    "hinge 10 cm up": ('<origin xyz="0 0 0"/>\n    <axis', '<origin xyz="0 0 0.1"/>\n    <axis', "hinge", "the anchor",
+                       "[0, 0, 0.1]", "[0, 0, 0]"),
 }
 
 
