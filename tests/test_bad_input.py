@@ -375,6 +375,11 @@ CLI_BAD = {
     "unknown system": (["run", "hexapod"], "hexapod"),
     "unknown command": (["fly"], "fly"),
     "duration below one control period": (["run", "cartpole", "--duration", "0.001", "--quiet"], "duration"),
+    "zero trials": (["montecarlo", "cartpole", "--trials", "0"],
+                    "argument --trials: '0' is invalid; expected an integer >= 1"),
+    "output in a file, not a directory": (["montecarlo", "cartpole", "--json", "/dev/null/out.json"],
+                                          "argument --json: cannot write '/dev/null/out.json': directory '/dev/null' "
+                                          "is not a directory"),
 }
 
 
@@ -397,7 +402,8 @@ def test_cli_bad_input_exits_2_with_one_error_line(kind, capsys):
     _one_line_error(capsys.readouterr().err, fragment)
 
 
-@pytest.mark.parametrize("kind", ["negative force limit", "unknown system", "duration below one control period"])
+@pytest.mark.parametrize("kind", ["negative force limit", "unknown system", "duration below one control period",
+                                  "output in a file, not a directory"])
 def test_cli_subprocess_bad_input_no_traceback(kind):
     argv, fragment = CLI_BAD[kind]
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, os.environ.get("PYTHONPATH", "")]))

@@ -3,14 +3,18 @@ errors in one line with exit status 2."""
 
 from __future__ import annotations
 
+import argparse
 import json
+import os
 import subprocess
 import sys
 
 import pytest
 
 from nvc_pin.backends import native
-from nvc_pin.cli.main import main
+from nvc_pin.cli import main as cli_main
+from nvc_pin.cli.arguments import OUTPUT_OPTIONS
+from nvc_pin.cli.main import build_parser, main
 from nvc_pin.model.catalogue import project_urdf
 from nvc_pin.systems.cartpole import CartPoleParams
 
@@ -179,8 +183,8 @@ def test_run_cartpole_prints_the_plant(capsys):
         (["--noise", "-0.1"], "standard deviations must be finite and >= 0"),
         (["--noise", "a,b"], "not comma-separated numbers"),
         (["--delay", "1.5"], "'1.5' is not an integer"),
-        (["--delay", "-1"], "must be >= 0"),
-        (["--plant-substeps", "0"], "must be >= 1"),
+        (["--delay", "-1"], "argument --delay: '-1' is invalid; expected an integer >= 0"),
+        (["--plant-substeps", "0"], "argument --plant-substeps: '0' is invalid; expected an integer >= 1"),
     ],
 )
 def test_bad_plant_options_are_one_line_errors(capsys, argv, fragment):
@@ -196,3 +200,167 @@ def test_urdf_command_takes_the_plant_options(tmp_path):
           "--delay", "1", "--json", str(out), "--quiet"])
     p = json.loads(out.read_text())["plant"]
     assert (p["kind"], p["noise"], p["delay"], p["urdf"]) == ("mujoco", [0.001] * 4, 1, project_urdf("cartpole"))
+
+
+# ------------------------------------------------------------------ failing early
+def _subparsers(parser: argparse.ArgumentParser):
+    """``(prog, subparser)`` of every leaf command (``run cartpole``, ``montecarlo``, ...)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                if any(isinstance(a, argparse._SubParsersAction) for a in sub._actions):
+                    yield from _subparsers(sub)
+                else:
+                    yield sub.prog, sub
+
+
+@pytest.fixture
+def nothing_runs(monkeypatch):
+    """Every command's function replaced by one that fails the test: what main() reports came
+    before any command ran."""
+    real = build_parser
+
+    def parser_that_must_not_run():
+        parser = real()
+        for prog, sub in _subparsers(parser):
+            def ran(args, prog=prog):
+                raise AssertionError(f"{prog} ran")
+
+            sub.set_defaults(func=ran)
+        return parser
+
+    monkeypatch.setattr(cli_main, "build_parser", parser_that_must_not_run)
+
+
+@pytest.fixture
+def unwritable_dir(tmp_path):
+    """A directory this process cannot create a file in: read-only for a user; as root, who
+    writes anywhere on a normal file system, /sys (sysfs refuses new files)."""
+    folder = tmp_path / "read_only"
+    folder.mkdir()
+    folder.chmod(0o500)
+    try:
+        if not os.access(folder, os.W_OK):
+            yield str(folder)
+        elif os.path.isdir("/sys") and _refuses_files("/sys"):
+            yield "/sys"
+        else:
+            pytest.skip("no directory here refuses this process's files (root without /sys)")
+    finally:
+        folder.chmod(0o700)
+
+
+def _refuses_files(folder: str) -> bool:
+    try:
+        with open(os.path.join(folder, "nvc_pin_probe"), "x"):
+            pass
+    except OSError:
+        return True
+    os.remove(os.path.join(folder, "nvc_pin_probe"))
+    return False
+
+
+#: each command that writes files, with the arguments it needs, and its output options
+_WRITERS = [
+    (["run", "cartpole"], ("json", "plot", "html")),
+    (["run", "biped"], ("json", "plot", "html")),
+    (["urdf", "ur5"], ("json", "plot", "html")),
+    (["montecarlo", "cartpole"], ("json", "plot")),
+    (["figure", "fig3"], ("json", "plot")),
+    (["figure", "fig4a"], ("json", "plot")),
+    (["sweep", "cartpole-q"], ("json", "plot")),
+    (["sweep-merge", "a.json", "b.json"], ("json", "plot")),
+    (["biped-starts"], ("json", "plot")),
+    (["biped-pushes"], ("json", "plot")),
+    (["bench", "cartpole"], ("json",)),
+    (["bench", "scaling"], ("json",)),
+]
+
+
+@pytest.mark.parametrize("kind", ["missing directory", "a directory", "no permission"])
+@pytest.mark.parametrize("argv, options", _WRITERS, ids=[" ".join(a[:2]) for a, _ in _WRITERS])
+def test_an_unwritable_output_fails_before_the_run(request, tmp_path, nothing_runs, capsys, argv, options, kind):
+    if kind == "missing directory":
+        path, reason = str(tmp_path / "no_such_dir" / "out.file"), "does not exist"
+    elif kind == "a directory":
+        path, reason = str(tmp_path), "it is a directory"
+    else:
+        path, reason = os.path.join(request.getfixturevalue("unwritable_dir"), "out.file"), "ermission denied"
+    for option in options:
+        assert main([*argv, f"--{option}", path, "--quiet"]) == 2
+        err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+        assert len(err) == 1 and f"argument --{option}: cannot write {path!r}: " in err[0], err
+        assert reason in err[0] and "; expected " in err[0], err
+    assert not os.path.exists(path) or os.path.isdir(path)  # nothing made
+    assert not (tmp_path / "no_such_dir").exists()
+
+
+def test_every_file_option_is_checked():
+    """Each option of each command that names a FILE is one of the options main() checks before
+    the command runs (a command added later with another name for its output fails here)."""
+    files = {(prog, a.dest) for prog, sub in _subparsers(build_parser()) for a in sub._actions if a.metavar == "FILE"}
+    assert {dest for _, dest in files} <= set(OUTPUT_OPTIONS), files
+    tested = {("nvc-pin " + " ".join(argv[: 2 if argv[0] == "run" else 1]), o) for argv, opts in _WRITERS for o in opts}
+    assert tested <= files  # the commands above are all found
+
+
+def test_the_check_leaves_no_file_behind(tmp_path, nothing_runs):
+    """A new path is created and removed again; an existing file keeps its bytes and its time."""
+    new, old = tmp_path / "new.json", tmp_path / "old.png"
+    old.write_bytes(b"keep me")
+    os.utime(old, (1_000_000_000, 1_000_000_000))
+    with pytest.raises(AssertionError, match="nvc-pin montecarlo ran"):  # the check passed: the command ran
+        main(["montecarlo", "cartpole", "--json", str(new), "--plot", str(old), "--quiet"])
+    assert not new.exists() and old.read_bytes() == b"keep me" and old.stat().st_mtime == 1_000_000_000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.png"]
+
+
+def test_two_options_naming_one_file_is_an_error(tmp_path, nothing_runs, capsys):
+    path = str(tmp_path / "same")
+    assert main(["run", "cartpole", "--json", path, "--html", path, "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--json and --html name the same file" in err[0]
+
+
+#: counts and sizes that must be positive (or >= 2, >= 0), per command: (argv, option, bad value, valid)
+_COUNTS = [
+    (["montecarlo", "cartpole"], "--trials", "0", "an integer >= 1"),
+    (["montecarlo", "cartpole"], "--trials", "-3", "an integer >= 1"),
+    (["montecarlo", "cartpole"], "--jobs", "0", "an integer >= 1"),
+    (["montecarlo", "cartpole"], "--jobs", "-1", "an integer >= 1"),
+    (["montecarlo", "cartpole"], "--seed", "-1", "an integer >= 0"),
+    (["montecarlo", "cartpole"], "--duration", "0", "a number > 0"),
+    (["montecarlo", "cartpole"], "--u-max", "-20", "a number > 0"),
+    (["sweep", "cartpole-q"], "--grid", "1", "an integer >= 2"),
+    (["sweep", "cartpole-q"], "--grid", "0", "an integer >= 2"),
+    (["sweep", "cartpole-q"], "--jobs", "0", "an integer >= 1"),
+    (["sweep", "cartpole-q"], "--decades", "0", "a number > 0"),
+    (["figure", "fig4a"], "--jobs", "0", "an integer >= 1"),
+    (["figure", "fig3"], "--limits", "5,-1", "comma-separated numbers > 0"),
+    (["figure", "fig3"], "--limit-duration", "0", "a number > 0"),
+    (["biped-starts"], "--trials", "0", "an integer >= 1"),
+    (["biped-starts"], "--jobs", "0", "an integer >= 1"),
+    (["biped-starts"], "--seed", "-2", "an integer >= 0"),
+    (["biped-starts"], "--iterations", "0", "an integer >= 1"),
+    (["biped-starts"], "--angle-sigma", "-0.1", "a number >= 0"),
+    (["biped-pushes"], "--phases", "0", "an integer >= 1"),
+    (["biped-pushes"], "--jobs", "-4", "an integer >= 1"),
+    (["biped-pushes"], "--iterations", "0", "an integer >= 1"),
+    (["run", "biped"], "--iterations", "0", "an integer >= 1"),
+    (["bench", "cartpole"], "--rounds", "0", "an integer >= 1"),
+    (["bench", "scaling"], "--repeats", "-1", "an integer >= 1"),
+    (["urdf", "ur5"], "--sweep-goals", "0", "an integer >= 1"),
+]
+
+
+@pytest.mark.parametrize("argv, option, value, valid", _COUNTS, ids=[f"{a[0]} {o} {v}" for a, o, v, _ in _COUNTS])
+def test_a_count_out_of_range_is_a_usage_error(nothing_runs, capsys, argv, option, value, valid):
+    assert main([*argv, option, value, "--quiet"]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and f"argument {option}: {value!r} is invalid; expected {valid}" in err[0], err
+
+
+def test_a_count_that_is_not_a_whole_number(nothing_runs, capsys):
+    assert main(["montecarlo", "cartpole", "--trials", "2.5", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "argument --trials: '2.5' is not an integer; expected an integer >= 1" in err

@@ -13,17 +13,8 @@ import argparse
 import json
 
 from ..exceptions import InvalidParameter
+from .arguments import add_file_options, count, positive_float
 from .plant import add_plant_options, plant_spec
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
-    return value
 
 
 def _run(args) -> int:
@@ -32,8 +23,6 @@ def _run(args) -> int:
     from ..experiments.bench.crocoddyl_peer import crocoddyl_python
 
     if args.what == "cartpole":
-        if not args.duration > 0:
-            raise InvalidParameter("duration", args.duration, "a time > 0 [s]")
         names = [s.strip() for s in args.controllers.split(",") if s.strip()]
         valid = [b + s for b in bench.CARTPOLE_BASES for s in ("", "@pinocchio")]
         for n in names:
@@ -64,8 +53,8 @@ def register(sub, run_sub) -> None:
     p = sub.add_parser("bench", help="performance tables: cart-pole against iLQR and Crocoddyl, scaling",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("what", choices=("cartpole", "scaling"))
-    p.add_argument("--duration", type=float, default=6.0, help="cartpole: closed-loop length per round [s]")
-    p.add_argument("--rounds", type=_positive_int, default=3, help="cartpole: alternating rounds")
+    p.add_argument("--duration", type=positive_float, default=6.0, help="cartpole: closed-loop length per round [s]")
+    p.add_argument("--rounds", type=count(1), default=3, help="cartpole: alternating rounds")
     p.add_argument("--controllers", default="nvc,nvc-paper,ilqr,nvc@pinocchio,ilqr@pinocchio",
                    help="cartpole: ours to time (nvc: the robust default; nvc-paper: Table II's setting; ilqr: our "
                         "box-iLQR on nvc's problem; name@pinocchio: on Pinocchio's compiled algorithms instead of "
@@ -74,9 +63,9 @@ def register(sub, run_sub) -> None:
     p.add_argument("--crocoddyl-paper", action="store_true",
                    help="cartpole: also run Crocoddyl on Table II's problem (T = 2.2 s, Q only)")
     p.add_argument("--no-crocoddyl", action="store_true", help="cartpole: skip the Crocoddyl peer")
-    p.add_argument("--repeats", type=_positive_int, default=20, help="scaling: repeats per measurement")
+    p.add_argument("--repeats", type=count(1), default=20, help="scaling: repeats per measurement")
     p.add_argument("--no-python-path", action="store_true", help="scaling: skip the NVC_PIN_NATIVE=0 column")
-    p.add_argument("--json", metavar="FILE", help="write the results here")
+    add_file_options(p, "write the results here", plot_help=None)
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     add_plant_options(p)
     p.set_defaults(func=_run)

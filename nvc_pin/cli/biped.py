@@ -6,6 +6,8 @@ import json
 
 import numpy as np
 
+from .arguments import add_file_options, count, finite_float, nonnegative_float, positive_float
+
 
 def _display_map(run):
     """``to_display_q(t, q)``: undo the relabelling so each drawn leg stays the same leg."""
@@ -104,11 +106,11 @@ def _pushes(args) -> int:
 def _iterations_option(p) -> None:
     from ..experiments.biped.params import BipedParams
 
-    p.add_argument("--iterations", type=int, default=BipedParams.iterations,
+    p.add_argument("--iterations", type=count(1), default=BipedParams.iterations,
                    help=f"Algorithm I iterations per control step (the paper: 1; default {BipedParams.iterations})")
 
 
-def _shared(p, positive_float, horizon_help: str) -> None:
+def _shared(p, horizon_help: str) -> None:
     from ..experiments.biped.walk import PLANTS
 
     p.add_argument("--horizon", type=positive_float, default=1.0, help=horizon_help)
@@ -124,56 +126,55 @@ def _shared(p, positive_float, horizon_help: str) -> None:
 def register(sub, run_sub) -> None:
     """Add ``run biped``, ``biped-starts`` and ``biped-pushes``."""
     from ..experiments.biped.params import STARTUPS
-    from .main import _finite_float, _positive_float, add_output_options
+    from .main import add_output_options
 
     b = run_sub.add_parser("biped", help="three-link biped: walk from rest (Section V-B, Table II)")
-    b.add_argument("--duration", type=_positive_float, default=10.0, help="simulated time [s] (default 10)")
-    _shared(b, _positive_float, "NVC horizon T [s] (Table II and default: 1.0)")
+    b.add_argument("--duration", type=positive_float, default=10.0, help="simulated time [s] (default 10)")
+    _shared(b, "NVC horizon T [s] (Table II and default: 1.0)")
     b.add_argument("--startup", choices=STARTUPS, default="none",
                    help="none: the paper's loop; predict: a start-up kick chosen by prediction (default none)")
     b.add_argument("--backward-steps", choices=("on", "off"), default="off",
                    help="on: the touchdown guard counts a backward step too (hybrid plant only; default off)")
-    b.add_argument("--torso-kick", type=_finite_float, default=None, help="torso rate jump [rad/s], e.g. -0.15")
-    b.add_argument("--every", type=_positive_float, default=None, help="kick period [s], e.g. 8")
+    b.add_argument("--torso-kick", type=finite_float, default=None, help="torso rate jump [rad/s], e.g. -0.15")
+    b.add_argument("--every", type=positive_float, default=None, help="kick period [s], e.g. 8")
     add_output_options(b)
     b.set_defaults(func=_run_biped)
 
     s = sub.add_parser("biped-starts", help="random perturbed standing starts: the fraction that walk")
-    s.add_argument("--trials", type=int, default=20, help="number of starts (default 20)")
-    s.add_argument("--seed", type=int, default=0, help="seed; start i draws from [seed, i] (default 0)")
-    s.add_argument("--duration", type=_positive_float, default=30.0, help="walk of each start [s] (default 30)")
-    s.add_argument("--hip-height", type=_positive_float, nargs=2, default=(0.995, 1.0), metavar=("LOW", "HIGH"),
+    s.add_argument("--trials", type=count(1), default=20, help="number of starts (default 20)")
+    s.add_argument("--seed", type=count(0), default=0, help="seed; start i draws from [seed, i] (default 0)")
+    s.add_argument("--duration", type=positive_float, default=30.0, help="walk of each start [s] (default 30)")
+    s.add_argument("--hip-height", type=positive_float, nargs=2, default=(0.995, 1.0), metavar=("LOW", "HIGH"),
                    help="hip height U(LOW, HIGH) [m]: the stance leg's forward lean arccos(h) (default 0.995 1)")
-    s.add_argument("--angle-sigma", type=float, default=0.05, help="joint angle errors N(0, s) [rad] (default 0.05)")
-    s.add_argument("--rate-sigma", type=float, default=0.2,
+    s.add_argument("--angle-sigma", type=nonnegative_float, default=0.05,
+                   help="joint angle errors N(0, s) [rad] (default 0.05)")
+    s.add_argument("--rate-sigma", type=nonnegative_float, default=0.2,
                    help="swing-leg and torso rates N(0, s) [rad/s] (default 0.2)")
-    s.add_argument("--stance-rate-sigma", type=float, default=None,
+    s.add_argument("--stance-rate-sigma", type=nonnegative_float, default=None,
                    help="stance-leg rate N(0, s) [rad/s] (= the hip's speed per m; default: --rate-sigma)")
-    _shared(s, _positive_float, "NVC horizon T [s] (default 1.0)")
+    _shared(s, "NVC horizon T [s] (default 1.0)")
     s.add_argument("--startup", choices=STARTUPS, default="predict",
                    help="start-up plan: predict (default) or none (the paper's loop)")
     s.add_argument("--backward-steps", choices=("on", "off"), default="on",
                    help="on (default): the touchdown guard counts a backward step too, and the start-up "
                         "search tries kicks that step backward (starts that fall backward); off: forward only")
-    s.add_argument("--jobs", type=int, default=2, help="parallel workers (default 2)")
-    s.add_argument("--json", metavar="FILE")
-    s.add_argument("--plot", metavar="FILE")
+    s.add_argument("--jobs", type=count(1), default=2, help="parallel workers (default 2)")
+    add_file_options(s, "write every start's record here", "write the starts' figure (PNG) here")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=_starts)
 
     p = sub.add_parser("biped-pushes", help="push map: torso pushes over gait phase x force (Fig. 8)")
-    p.add_argument("--phases", type=int, default=10, help="phases of the cycle (default 10)")
-    p.add_argument("--df", type=_positive_float, default=50.0, help="force step [N] (default 50)")
-    p.add_argument("--f-limit", type=_positive_float, default=3000.0, help="largest |F| simulated [N]")
-    p.add_argument("--settle", type=_positive_float, default=20.0, help="walk this long first [s] (default 20)")
-    p.add_argument("--pulse", type=_positive_float, default=0.02, help="push duration [s] (paper: 0.02)")
-    p.add_argument("--recover", type=_positive_float, default=4.0, help="no fall this long after [s] (default 4)")
-    p.add_argument("--horizon", type=_positive_float, default=1.0, help="NVC horizon T [s] (default 1.0)")
-    p.add_argument("--gamma", type=_positive_float, default=0.1, help="alpha_d = -gamma J (Table II: 0.1)")
+    p.add_argument("--phases", type=count(1), default=10, help="phases of the cycle (default 10)")
+    p.add_argument("--df", type=positive_float, default=50.0, help="force step [N] (default 50)")
+    p.add_argument("--f-limit", type=positive_float, default=3000.0, help="largest |F| simulated [N]")
+    p.add_argument("--settle", type=positive_float, default=20.0, help="walk this long first [s] (default 20)")
+    p.add_argument("--pulse", type=positive_float, default=0.02, help="push duration [s] (paper: 0.02)")
+    p.add_argument("--recover", type=positive_float, default=4.0, help="no fall this long after [s] (default 4)")
+    p.add_argument("--horizon", type=positive_float, default=1.0, help="NVC horizon T [s] (default 1.0)")
+    p.add_argument("--gamma", type=positive_float, default=0.1, help="alpha_d = -gamma J (Table II: 0.1)")
     _iterations_option(p)
-    p.add_argument("--torso-mass", type=_positive_float, default=1.0, metavar="F", help="the plant's torso x F")
-    p.add_argument("--jobs", type=int, default=2, help="parallel workers (default 2)")
-    p.add_argument("--json", metavar="FILE")
-    p.add_argument("--plot", metavar="FILE")
+    p.add_argument("--torso-mass", type=positive_float, default=1.0, metavar="F", help="the plant's torso x F")
+    p.add_argument("--jobs", type=count(1), default=2, help="parallel workers (default 2)")
+    add_file_options(p, "write every cell of the push map here", "write the push map (PNG) here")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_pushes, plant="hybrid")

@@ -15,6 +15,7 @@ import argparse
 import json
 
 from ..exceptions import InvalidParameter
+from .arguments import add_file_options, count, positive_float, positive_floats
 from .plant import add_paper_option, add_plant_options, cartpole_params, plant_spec
 
 
@@ -31,7 +32,7 @@ def _controllers(text: str) -> list[str]:
 
 
 def _parallel_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--jobs", type=int, default=1, help="parallel workers (default 1)")
+    p.add_argument("--jobs", type=count(1), default=1, help="parallel workers (default 1)")
     p.add_argument("--backend", choices=("joblib", "dask"), default="joblib")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a local cluster)")
 
@@ -43,16 +44,13 @@ def _files(p: argparse.ArgumentParser) -> None:
                    help="NVC runs Algorithm I verbatim (every line search starts at beta = 0)")
     p.add_argument("--no-generated", action="store_true",
                    help="Pinocchio's compiled algorithms instead of the cart-pole's generated step")
-    p.add_argument("--json", metavar="FILE", help="write the results here")
-    p.add_argument("--plot", metavar="FILE", help="write the figure (PNG) here")
+    add_file_options(p, "write the results here")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
 
 
 def _params(args):
     p = cartpole_params(args)
     if getattr(args, "u_max", None) is not None:
-        if not args.u_max > 0:
-            raise InvalidParameter("u_max", args.u_max, "a force limit > 0 [N]")
         p.u_max = float(args.u_max)
     if getattr(args, "no_step_memory", False):
         p.step_memory = False
@@ -61,17 +59,9 @@ def _params(args):
     return p
 
 
-def _check_duration(d: float | None) -> None:
-    if d is not None and not d > 0:
-        raise InvalidParameter("duration", d, "a time > 0 [s]")
-
-
 def _montecarlo(args) -> int:
     from ..experiments.cartpole.montecarlo import montecarlo
 
-    if args.trials < 1:
-        raise InvalidParameter("trials", args.trials, "an integer >= 1")
-    _check_duration(args.duration)
     data = montecarlo(_controllers(args.controller), trials=args.trials, seed=args.seed, duration=args.duration,
                       jobs=args.jobs, backend=args.backend, scheduler=args.scheduler, json_path=args.json,
                       plot_path=args.plot, params=_params(args), progress=not args.quiet,
@@ -102,9 +92,6 @@ def _overrides(pairs) -> dict:
 def _sweep(args) -> int:
     from ..experiments.cartpole.sweep import sweep_q
 
-    if args.grid < 2:
-        raise InvalidParameter("grid", args.grid, "an integer >= 2")
-    _check_duration(args.duration)
     data = sweep_q(_controllers(args.controllers), grid=args.grid, decades=args.decades, duration=args.duration,
                    jobs=args.jobs, backend=args.backend, scheduler=args.scheduler, json_path=args.json,
                    plot_path=args.plot, params=_params(args), progress=not args.quiet, plant=plant_spec(args))
@@ -136,14 +123,13 @@ def _sweep_merge(args) -> int:
 def _figure(args) -> int:
     from ..experiments.cartpole import figures
 
-    _check_duration(args.duration)
     kw = dict(json_path=args.json, plot_path=args.plot, progress=not args.quiet, jobs=args.jobs, params=_params(args),
               plant=plant_spec(args))
     if args.duration is not None:
         kw["duration"] = args.duration
     if args.name == "fig3":
         if args.limits:
-            kw["limits"] = [float(s) for s in args.limits.split(",")]
+            kw["limits"] = args.limits
         if args.limit_duration is not None:
             kw["limit_duration"] = args.limit_duration
         data = figures.fig3(**kw)
@@ -158,11 +144,11 @@ def register(subparsers, run_subparsers=None) -> None:
     """Add ``montecarlo``, ``sweep`` and ``figure`` to the top-level ``nvc-pin`` parser."""
     mc = subparsers.add_parser("montecarlo", help="Monte Carlo over initial angles (Fig. 4b)")
     mc.add_argument("system", choices=("cartpole",))
-    mc.add_argument("--trials", type=int, default=50)
+    mc.add_argument("--trials", type=count(1), default=50, help="trials per controller (default 50)")
     mc.add_argument("--controller", default="nvc", help="a name or a comma-separated list (nvc,sac,...)")
-    mc.add_argument("--seed", type=int, default=0)
-    mc.add_argument("--duration", type=float, default=15.0, help="simulated time per trial [s] (default 15)")
-    mc.add_argument("--u-max", type=float, default=None, help="force limit [N] (default 20)")
+    mc.add_argument("--seed", type=count(0), default=0, help="trial i draws its angle from [seed, i] (default 0)")
+    mc.add_argument("--duration", type=positive_float, default=15.0, help="simulated time per trial [s] (default 15)")
+    mc.add_argument("--u-max", type=positive_float, default=None, help="force limit [N] (default 20)")
     mc.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="controller argument beyond Table II, repeatable (e.g. --set gamma=1.0)")
     _parallel_options(mc)
@@ -171,27 +157,28 @@ def register(subparsers, run_subparsers=None) -> None:
 
     sw = subparsers.add_parser("sweep", help="sweep over the theta and x_c weights of Q (Fig. 5)")
     sw.add_argument("system", choices=("cartpole-q",))
-    sw.add_argument("--grid", type=int, default=7, help="points per axis (default 7)")
-    sw.add_argument("--decades", type=float, default=2.0, help="decades each way of Table II's weight (default 2)")
+    sw.add_argument("--grid", type=count(2), default=7, help="points per axis (default 7)")
+    sw.add_argument("--decades", type=positive_float, default=2.0,
+                    help="decades each way of Table II's weight (default 2)")
     sw.add_argument("--controllers", default="nvc,ilqr")
-    sw.add_argument("--duration", type=float, default=15.0)
-    sw.add_argument("--u-max", type=float, default=None)
+    sw.add_argument("--duration", type=positive_float, default=15.0, help="simulated time per cell [s] (default 15)")
+    sw.add_argument("--u-max", type=positive_float, default=None, help="force limit [N] (default 20)")
     _parallel_options(sw)
     _files(sw)
     sw.set_defaults(func=_sweep)
 
     sm = subparsers.add_parser("sweep-merge", help="merge sweeps of separately run controllers into one figure")
     sm.add_argument("inputs", nargs="+", metavar="SWEEP.json", help="JSON files written by 'nvc-pin sweep'")
-    sm.add_argument("--json", metavar="FILE", help="write the merged sweep here")
-    sm.add_argument("--plot", metavar="FILE", help="write the figure (PNG) here")
+    add_file_options(sm, "write the merged sweep here")
     sm.add_argument("--quiet", action="store_true", help="no summary")
     sm.set_defaults(func=_sweep_merge)
 
     fg = subparsers.add_parser("figure", help="the paper's cart-pole figures (fig3, fig4a)")
     fg.add_argument("name", choices=("fig3", "fig4a"))
-    fg.add_argument("--duration", type=float, default=None, help="simulated time [s] (default 15)")
-    fg.add_argument("--limits", default=None, help="fig3: comma-separated force limits to search [N]")
-    fg.add_argument("--limit-duration", type=float, default=None, help="fig3: time given to each limit [s]")
-    fg.add_argument("--jobs", type=int, default=1)
+    fg.add_argument("--duration", type=positive_float, default=None, help="simulated time [s] (default 15)")
+    fg.add_argument("--limits", type=positive_floats, default=None,
+                    help="fig3: comma-separated force limits to search [N]")
+    fg.add_argument("--limit-duration", type=positive_float, default=None, help="fig3: time given to each limit [s]")
+    fg.add_argument("--jobs", type=count(1), default=1, help="parallel workers (default 1)")
     _files(fg)
     fg.set_defaults(func=_figure)

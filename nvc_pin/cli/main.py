@@ -5,7 +5,10 @@
 controller's model (RK4, 5 substeps per period, unless ``--plant`` says otherwise; the options
 are :mod:`nvc_pin.cli.plant`'s) and prints a one-screen summary. Other
 subcommands are registered by the modules that own them (``register(subparsers)``). User
-errors (:class:`~nvc_pin.exceptions.NvcError`) print one line and exit with status 2.
+errors (:class:`~nvc_pin.exceptions.NvcError`) print one line and exit with status 2, and so do
+usage errors, found before anything runs: numbers out of range (:mod:`nvc_pin.cli.arguments`) and
+output files (``--json``, ``--plot``, ``--html`` of any command) that cannot be written
+(:func:`check_output_files`).
 """
 
 from __future__ import annotations
@@ -14,29 +17,18 @@ import argparse
 import importlib
 import json
 import math
+import os
 import sys
 
 from ..exceptions import NvcError
+from .arguments import OUTPUT_OPTIONS, finite_float, output_file, positive_float
 
 #: modules that add subcommands through ``register(subparsers)``; absent ones are skipped
 SUBCOMMAND_MODULES = ("nvc_pin.cli.biped", "nvc_pin.cli.experiments", "nvc_pin.cli.urdf", "nvc_pin.cli.bench")
 
 
-def _finite_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    value = _finite_float(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
-    return value
+#: kept for the modules that import them from here (:mod:`nvc_pin.cli.arguments` defines them)
+_finite_float, _positive_float = finite_float, positive_float
 
 
 def add_output_options(p: argparse.ArgumentParser) -> None:
@@ -145,8 +137,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (no usage dump): ``nvc-pin: error: ...``, exit status 2."""
 
     def error(self, message: str):  # noqa: D401 - argparse API
-        print(f"nvc-pin: error: {message} (see {self.prog} --help)", file=sys.stderr)
-        raise SystemExit(2)
+        _usage_error(self.prog, message)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -158,10 +149,10 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a controller on a robot in closed loop")
     run_sub = run.add_subparsers(dest="system", required=True)
     cp = run_sub.add_parser("cartpole", help="cart-pole inversion (Table II)")
-    cp.add_argument("--u-max", type=_positive_float, default=20.0, help="force limit [N] (default 20)")
-    cp.add_argument("--theta0", type=_finite_float, default=math.pi, help="initial angle [rad] (default pi)")
-    cp.add_argument("--duration", type=_positive_float, default=15.0, help="simulated time [s] (default 15)")
-    cp.add_argument("--gamma", type=_positive_float, default=None, help="alpha_d = -gamma J (default 0.1; 0.003 with --paper)")
+    cp.add_argument("--u-max", type=positive_float, default=20.0, help="force limit [N] (default 20)")
+    cp.add_argument("--theta0", type=finite_float, default=math.pi, help="initial angle [rad] (default pi)")
+    cp.add_argument("--duration", type=positive_float, default=15.0, help="simulated time [s] (default 15)")
+    cp.add_argument("--gamma", type=positive_float, default=None, help="alpha_d = -gamma J (default 0.1; 0.003 with --paper)")
     cp.add_argument("--saturation", choices=("clip", "stretch", "scale", "qp"), default="clip")
     cp.add_argument("--no-step-memory", action="store_true",
                     help="Algorithm I verbatim: every line search starts at beta = 0")
@@ -183,11 +174,38 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def check_output_files(args: argparse.Namespace) -> None:
+    """Every output file of :data:`~nvc_pin.cli.arguments.OUTPUT_OPTIONS` that ``args`` names can be
+    written (:func:`~nvc_pin.cli.arguments.output_file`), and no two name one file: else a usage
+    error (one line, exit status 2) before the command runs."""
+    prog = " ".join(["nvc-pin"] + [str(getattr(args, k)) for k in ("command", "system") if getattr(args, k, None)])
+    seen: dict[str, str] = {}
+    for name in OUTPUT_OPTIONS:
+        path = getattr(args, name, None)
+        if path is None:
+            continue
+        try:
+            output_file(path)
+        except argparse.ArgumentTypeError as exc:
+            _usage_error(prog, f"argument --{name}: {exc}")
+        key = os.path.realpath(path)
+        if key in seen:
+            _usage_error(prog, f"--{seen[key]} and --{name} name the same file {path!r}; expected a file for each")
+        seen[key] = name
+
+
+def _usage_error(prog: str, message: str):
+    """Print ``nvc-pin: error: MESSAGE (see PROG --help)`` and exit with status 2."""
+    print(f"nvc-pin: error: {message} (see {prog} --help)", file=sys.stderr)
+    raise SystemExit(2)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``nvc-pin``; returns the exit status."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        check_output_files(args)
     except SystemExit as exc:  # --help (0) or a usage error (2), already printed
         return int(exc.code or 0)
     try:

@@ -13,6 +13,7 @@ import argparse
 import math
 
 from ..sim.plants import PLANT_KINDS, PlantSpec, parse_damping, parse_mass_scale
+from .arguments import count
 
 
 def _noise(text: str) -> tuple[float, ...]:
@@ -26,26 +27,13 @@ def _noise(text: str) -> tuple[float, ...]:
     return values
 
 
-def _count(minimum: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"{text!r} must be >= {minimum}")
-        return value
-
-    return parse
-
-
 def add_plant_options(parser: argparse.ArgumentParser) -> None:
     """Add the plant, noise and delay options (one argument group) to ``parser``."""
     g = parser.add_argument_group("plant", "the simulated robot and what the controller sees of it")
     g.add_argument("--plant", choices=PLANT_KINDS, default="rk4",
                    help="model: the controller's own discretization; rk4: RK4 on Pinocchio's model with "
                         "--plant-substeps steps per period; mujoco: MuJoCo on the robot's URDF (default rk4)")
-    g.add_argument("--plant-substeps", type=_count(1), default=5, metavar="N",
+    g.add_argument("--plant-substeps", type=count(1), default=5, metavar="N",
                    help="rk4: integration steps per control period (default 5)")
     g.add_argument("--plant-mass-scale", action="append", metavar="LINK=F",
                    help="multiply a link's mass and rotational inertia by F > 0 (repeatable), e.g. pole=1.2")
@@ -54,8 +42,8 @@ def add_plant_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--noise", type=_noise, default=None, metavar="SIGMAS",
                    help="measurement noise: comma-separated standard deviations on the tangent space, one for "
                         "all or 2 nv values (cart-pole: x_c, theta, xdot_c, thetadot, e.g. 0.001,0.002,0.01,0.02)")
-    g.add_argument("--noise-seed", type=_count(0), default=0, metavar="N", help="seed of the noise (default 0)")
-    g.add_argument("--delay", type=_count(0), default=0, metavar="STEPS",
+    g.add_argument("--noise-seed", type=count(0), default=0, metavar="N", help="seed of the noise (default 0)")
+    g.add_argument("--delay", type=count(0), default=0, metavar="STEPS",
                    help="actuation delay in control periods (default 0)")
 
 

@@ -150,8 +150,9 @@ def _run(args) -> int:
 def register(sub, run_sub) -> None:
     """Add ``urdf``."""
     from ..systems.reach import DURATION, POSITION_TOL, VELOCITY_TOL
-    from .main import _positive_float, add_output_options
-    from .plant import _count, add_plant_options
+    from .arguments import count, positive_float
+    from .main import add_output_options
+    from .plant import add_plant_options
 
     p = sub.add_parser("urdf", help="drive any fixed-base URDF (file or example-robot-data name) to a goal posture "
                                     "with NVC, settings chosen from the model")
@@ -162,24 +163,26 @@ def register(sub, run_sub) -> None:
     p.add_argument("--goal-q", default=None, help="goal: one position per joint [rad or m] (or nq entries); "
                                                   "default neutral")
     p.add_argument("--start-q", default=None, help="start, same form; default neutral, moved inside the limits")
-    p.add_argument("--duration", type=_positive_float, default=DURATION, help=f"simulated time [s] (default {DURATION:g})")
-    p.add_argument("--dt", type=_positive_float, default=None, help="control period = model step [s] (default: from "
+    p.add_argument("--duration", type=positive_float, default=DURATION,
+                   help=f"simulated time [s] (default {DURATION:g})")
+    p.add_argument("--dt", type=positive_float, default=None, help="control period = model step [s] (default: from "
                                                                     "the fastest mode)")
-    p.add_argument("--horizon", type=_positive_float, default=None, help="NVC horizon T [s] (default: 1 / bandwidth "
+    p.add_argument("--horizon", type=positive_float, default=None, help="NVC horizon T [s] (default: 1 / bandwidth "
                                                                          "within [0.25, 0.5])")
-    p.add_argument("--bandwidth", type=_positive_float, default=None, help="closed-loop natural frequency [rad/s] "
+    p.add_argument("--bandwidth", type=positive_float, default=None, help="closed-loop natural frequency [rad/s] "
                                                                            "(default: 4, lowered by the effort limits)")
-    p.add_argument("--u-max", type=_positive_float, default=None, help="one limit for every input (default: URDF efforts)")
+    p.add_argument("--u-max", type=positive_float, default=None,
+                   help="one limit for every input (default: URDF efforts)")
     p.add_argument("--no-generated", action="store_true", help="do not compile the model's generated step")
-    p.add_argument("--tol", type=_positive_float, default=POSITION_TOL,
+    p.add_argument("--tol", type=positive_float, default=POSITION_TOL,
                    help=f"reached: every joint error below this [rad] (prismatic: x 0.1 m) (default {POSITION_TOL:g})")
-    p.add_argument("--velocity-tol", type=_positive_float, default=VELOCITY_TOL,
+    p.add_argument("--velocity-tol", type=positive_float, default=VELOCITY_TOL,
                    help=f"reached: every joint speed below this [rad/s] (default {VELOCITY_TOL:g})")
-    p.add_argument("--sweep-goals", type=_count(1), default=None, metavar="K",
+    p.add_argument("--sweep-goals", type=count(1), default=None, metavar="K",
                    help="reach K random goals instead of --goal-q (only --json is written)")
-    p.add_argument("--seed", type=_count(0), default=0, help="seed of --sweep-goals (default 0)")
-    p.add_argument("--sweep-low", type=_positive_float, default=0.4, help="smallest random offset [rad] (default 0.4)")
-    p.add_argument("--sweep-high", type=_positive_float, default=0.8, help="largest random offset [rad] (default 0.8)")
+    p.add_argument("--seed", type=count(0), default=0, help="seed of --sweep-goals (default 0)")
+    p.add_argument("--sweep-low", type=positive_float, default=0.4, help="smallest random offset [rad] (default 0.4)")
+    p.add_argument("--sweep-high", type=positive_float, default=0.8, help="largest random offset [rad] (default 0.8)")
     add_plant_options(p)
     add_output_options(p)
     p.set_defaults(func=_run)
