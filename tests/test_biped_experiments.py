@@ -302,3 +302,70 @@ def test_mujoco_plant_rejects_bad_contact_settings():
         BipedLoop(BipedParams(plant="mujoco", contact=FootContact(solref=(0.0005, 1.0))))
     with pytest.raises(InvalidParameter, match="hybrid"):
         _mujoco_loop().push(10.0)
+
+
+# ------------------------------------------------------------------ the commands, through main()
+#: three short starts (0.5 s, 50 control steps each, the paper's loop without the start-up search)
+STARTS = ["biped-starts", "--trials", "3", "--seed", "5", "--duration", "0.5", "--startup", "none", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def starts_serial(tmp_path_factory):
+    from nvc_pin.cli.main import main
+
+    d = tmp_path_factory.mktemp("starts")
+    rc = main([*STARTS, "--jobs", "1", "--json", str(d / "s.json"), "--plot", str(d / "s.png")])
+    return rc, d
+
+
+def test_biped_starts_command_records_every_start(starts_serial):
+    rc, d = starts_serial
+    s = json.loads((d / "s.json").read_text())
+    assert rc == 0 and (s["trials"], s["seed"], s["duration_s"]) == (3, 5, 0.5)
+    assert 0 <= s["walked"] <= 3 and s["fraction"] == s["walked"] / 3
+    assert [r["index"] for r in s["runs"]] == [0, 1, 2]
+    for i, r in enumerate(s["runs"]):
+        assert r["start_paper"] == pytest.approx(biped.to_paper(StandingStarts().sample(5, i)).tolist(), abs=1e-15)
+        assert r["walked"] == (r["status"] == "completed") and r["startup"] is None
+        assert r["duration_s"] == (0.5 if r["walked"] else r["duration_s"]) and r["steps"] >= 0
+    assert s["failed_xi_rad"] == sorted(r["xi_rad"] for r in s["runs"] if not r["walked"])
+    p = s["params"]  # the command's defaults: Table II, three iterations, backward steps on
+    assert (p["horizon"], p["iterations"], p["startup"], p["backward_steps"]) == (1.0, BipedParams.iterations, "none",
+                                                                                  True)
+    assert s["distribution"]["hip_height"] == [0.995, 1.0]
+    assert (d / "s.png").stat().st_size > 10_000
+
+
+def test_biped_starts_do_not_depend_on_the_worker_count(starts_serial, tmp_path):
+    """The three whole starts on three worker processes: the same records bit for bit (but the wall time)."""
+    from nvc_pin.cli.main import main
+
+    _, d = starts_serial
+    assert main([*STARTS, "--jobs", "3", "--json", str(tmp_path / "p.json")]) == 0
+
+    def runs(path):
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in json.loads(path.read_text())["runs"]]
+
+    assert runs(tmp_path / "p.json") == runs(d / "s.json")
+
+
+def test_biped_pushes_command_maps_every_cell(tmp_path):
+    """Two phases, forces in steps of 1500 N up to 3000 N, one iteration per control step (cheap)."""
+    from nvc_pin.cli.main import main
+
+    out, png = tmp_path / "p.json", tmp_path / "p.png"
+    assert main(["biped-pushes", "--phases", "2", "--df", "1500", "--f-limit", "3000", "--settle", "1.5", "--recover",
+                 "0.6", "--iterations", "1", "--jobs", "1", "--quiet", "--json", str(out), "--plot", str(png)]) == 0
+    d = json.loads(out.read_text())
+    assert (d["n_phases"], d["df_N"], d["settle_s"], d["recover_s"], d["pulse_s"]) == (2, 1500.0, 1.5, 0.6, 0.02)
+    assert d["params"]["iterations"] == 1 and d["params"]["plant"] == "hybrid" and d["cycle_period_s"] > 0
+    forces = sorted({c["force_N"] for c in d["cells"]})
+    assert 0.0 in forces and d["simulated_cells"] == len(d["cells"]) == 2 * len(forces)
+    assert all(c["tolerated"] for c in d["cells"] if c["force_N"] == 0.0)
+    assert not any(c["tolerated"] for c in d["cells"] if abs(c["force_N"]) >= 3000.0)
+    assert [ph["phase"] for ph in d["phases"]] == [0.0, 0.5]
+    for ph in d["phases"]:
+        lo, hi = ph["contiguous_range_N"]
+        assert lo <= 0.0 <= hi
+    lo, hi = d["tolerated_everywhere_N"]
+    assert lo <= 0.0 <= hi and png.stat().st_size > 10_000

@@ -13,6 +13,11 @@ from nvc_pin.systems.cartpole import CartPoleParams
 
 DUR = "0.02"  # 4 control steps: the commands, not the physics
 
+#: whole trials for the worker-count tests: 1.5 s simulated (300 control steps) with measurement
+#: noise, so that each trial's seed and its whole closed loop take part (about 0.3 s a trial here)
+WHOLE = "1.5"
+NOISE = "0.001,0.002,0.01,0.02"
+
 VOLATILE = ("compute_ms_median", "compute_ms_p90")
 
 
@@ -28,8 +33,8 @@ def _stable(trials):
 @pytest.fixture(scope="module")
 def mc_serial(tmp_path_factory):
     d = tmp_path_factory.mktemp("mc")
-    args = ["montecarlo", "cartpole", "--trials", "2", "--controller", "nvc,sac", "--seed", "7", "--duration", DUR,
-            "--quiet", "--json", str(d / "a.json"), "--plot", str(d / "a.png")]
+    args = ["montecarlo", "cartpole", "--trials", "3", "--controller", "nvc,ilqr", "--seed", "7", "--duration", WHOLE,
+            "--noise", NOISE, "--quiet", "--json", str(d / "a.json"), "--plot", str(d / "a.png")]
     assert main(args + ["--jobs", "1"]) == 0
     return d, args
 
@@ -37,26 +42,33 @@ def mc_serial(tmp_path_factory):
 def test_montecarlo_writes_json_and_png(mc_serial):
     d, _ = mc_serial
     data = _load(d / "a.json")
-    assert set(data["summary"]) == {"nvc", "sac"}
-    assert data["summary"]["nvc"]["trials"] == 2 and len(data["trials"]) == 4
+    assert set(data["summary"]) == {"nvc", "ilqr"}
+    assert data["summary"]["nvc"]["trials"] == 3 and len(data["trials"]) == 6
     thetas = [t["theta0"] for t in data["trials"] if t["controller"] == "nvc"]
-    assert all(0 <= th < 6.2832 for th in thetas) and len(set(thetas)) == 2
+    assert all(0 <= th < 6.2832 for th in thetas) and len(set(thetas)) == 3
+    assert all(t["duration"] == 1.5 and t["status"] == "completed" for t in data["trials"])  # whole trials
     assert (d / "a.png").stat().st_size > 5000
 
 
-def test_montecarlo_results_do_not_depend_on_the_worker_count(mc_serial, tmp_path):
+def _rerun(mc_serial, tmp_path, *extra) -> list[dict]:
     d, args = mc_serial
-    args2 = [a if a != str(d / "a.json") else str(tmp_path / "b.json") for a in args]
-    assert main(args2 + ["--jobs", "2"]) == 0
-    assert _stable(_load(tmp_path / "b.json")["trials"]) == _stable(_load(d / "a.json")["trials"])
+    out = tmp_path / "b.json"
+    assert main([a if a != str(d / "a.json") else str(out) for a in args] + list(extra)) == 0
+    return _load(out)["trials"]
+
+
+def test_montecarlo_results_do_not_depend_on_the_worker_count(mc_serial, tmp_path):
+    """Whole trials on three worker processes give the serial run's numbers bit for bit (JSON keeps
+    every float exactly): each trial's angle and noise come from its index, not its worker."""
+    d, _ = mc_serial
+    assert _stable(_rerun(mc_serial, tmp_path, "--jobs", "3")) == _stable(_load(d / "a.json")["trials"])
 
 
 def test_montecarlo_on_a_dask_local_cluster_gives_the_same(mc_serial, tmp_path):
     pytest.importorskip("distributed")
-    d, args = mc_serial
-    args3 = [a if a != str(d / "a.json") else str(tmp_path / "c.json") for a in args]
-    assert main(args3 + ["--jobs", "2", "--backend", "dask"]) == 0
-    assert _stable(_load(tmp_path / "c.json")["trials"]) == _stable(_load(d / "a.json")["trials"])
+    d, _ = mc_serial
+    dask = _rerun(mc_serial, tmp_path, "--jobs", "3", "--backend", "dask")
+    assert _stable(dask) == _stable(_load(d / "a.json")["trials"])
 
 
 def test_sweep_two_by_two(tmp_path):
