@@ -3,11 +3,11 @@ on the cart-pole upright, the double pendulum upright (driven at both joints, an
 joint only) and the UR5 at a posture; the typed error when no stabilising solution exists.
 
 Measured figures these tolerances come from (the Riccati residual's largest entry relative to
-``max |P|``; AMD EPYC, OpenBLAS): cart-pole 4.3e-15 (Euler) and 1.6e-14 (RK4), double pendulum
-1.3e-15, double pendulum driven at its second joint 1.3e-15 after the Newton corrections
-(2.6e-12 as SciPy returns it), UR5 3.7e-15 (Euler) and 3.3e-15 (RK4): the bound 1e-13 is 6x the
-largest. Closed-loop spectral radii 0.9888 .. 0.9979; smallest eigenvalue of ``P`` relative to its
-largest 2.4e-6 .. 9.6e-3.
+``max |P|``; AMD EPYC, OpenBLAS): cart-pole with its own weights 9.9e-15 (Euler) and 1.8e-14 (RK4),
+double pendulum 1.3e-15, double pendulum driven at its second joint 1.3e-15 after the Newton
+corrections (2.6e-12 as SciPy returns it), UR5 3.7e-15 (Euler) and 3.3e-15 (RK4): the bound 1e-13
+is 5.7x the largest. Closed-loop spectral radii 0.98876 .. 0.99005; smallest eigenvalue of ``P``
+relative to its largest 2.4e-6 .. 9.6e-3.
 """
 
 from __future__ import annotations
