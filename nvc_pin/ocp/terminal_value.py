@@ -36,7 +36,7 @@ STABILITY_MARGIN = float(np.sqrt(np.finfo(float).eps))
 #: Modes with ``|lambda| >= 1 - MARGINAL`` are the ones a stabilising solution must control and see.
 MARGINAL = 1e-6
 #: SciPy's answer is refined by Newton corrections when its Riccati residual, relative to ``max |P|``,
-#: is above this (measured: 4e-15 on the cart-pole, Euler, and 2.6e-12 on the double pendulum driven
+#: is above this (measured: 9.9e-15 on the cart-pole, Euler, and 2.6e-12 on the double pendulum driven
 #: at its second joint, upright, where two corrections bring it to 1.3e-15).
 REFINE_ABOVE = 1e-13
 #: At most this many Newton corrections; the one with the smallest residual is kept.
