@@ -17,12 +17,73 @@ from typing import NamedTuple
 
 from ..exceptions import RobotNotFound
 
-#: name -> (URDF path under the robots folder, floating base). The floating flags follow
-#: example-robot-data's own loaders (``robots_loader.py``: ``free_flyer``); names follow them too
-#: where they have one.
+#: name -> (URDF path under the robots folder, floating base): every URDF of example-robot-data 6
+#: that Pinocchio loads (its ``ur_description/urdf/ur3.urdf`` has no robot name and does not).
+#: Names and floating flags follow example-robot-data's own loaders (``robots_loader.py``:
+#: ``ROBOTS`` and each loader's ``free_flyer``), with three exceptions: ``ur3`` is
+#: ``ur3_robot.urdf`` (the loader maps it to the UR5's file); ``so100`` and ``so101`` are fixed-base
+#: arms (a newer loader gives them a free flyer, which a bolted arm does not have). Files without a
+#: loader are named by their stem (``iris.urdf``, whose stem is the loader's name of
+#: ``iris_simple.urdf``, is ``iris_rotors``) and take their family's flag.
 EXAMPLE_ROBOTS: dict[str, tuple[str, bool]] = {
+    "a1": ("a1_description/urdf/a1.urdf", True),
+    "alex_nub_hands": ("alex_description/urdf/alex_nub_hands.urdf", False),
+    "alex_psyonic_hands": ("alex_description/urdf/alex_psyonic_hands.urdf", False),
+    "alex_sake_hands": ("alex_description/urdf/alex_sake_hands.urdf", False),
+    "alexander": ("alexander_description/urdf/alexander_v1.lowerBodyOnly.urdf", True),
+    "allegro_left_hand": ("allegro_hand_description/urdf/allegro_left_hand.urdf", False),
+    "allegro_right_hand": ("allegro_hand_description/urdf/allegro_right_hand.urdf", False),
+    "anymal": ("anymal_b_simple_description/robots/anymal.urdf", True),
+    "anymal_c": ("anymal_c_simple_description/urdf/anymal.urdf", True),
+    "anymal_kinova": ("anymal_b_simple_description/robots/anymal-kinova.urdf", True),
+    "asr_twodof": ("asr_twodof_description/urdf/TwoDofs.urdf", False),
+    "b1": ("b1_description/urdf/b1.urdf", True),
+    "b1_z1": ("b1_description/urdf/b1-z1.urdf", True),
+    "baxter": ("baxter_description/urdf/baxter.urdf", False),
+    "bolt": ("bolt_description/robots/bolt.urdf", True),
+    "borinot": ("borinot_description/urdf/borinot_flying_arm_2.urdf", True),
+    "centauro": ("centauro_description/urdf/centauro.urdf", True),
     "double_pendulum": ("double_pendulum_description/urdf/double_pendulum.urdf", False),
     "double_pendulum_continuous": ("double_pendulum_description/urdf/double_pendulum_continuous.urdf", False),
+    "double_pendulum_simple": ("double_pendulum_description/urdf/double_pendulum_simple.urdf", False),
+    "finger_edu": ("finger_edu_description/robots/finger_edu.urdf", False),
+    "g1": ("g1_description/urdf/g1_29dof_rev_1_0.urdf", True),
+    "g1_with_hands": ("g1_description/urdf/g1_29dof_with_hand_rev_1_0.urdf", True),
+    "go1": ("go1_description/urdf/go1.urdf", True),
+    "go2": ("go2_description/urdf/go2.urdf", True),
+    "hector": ("hector_description/robots/quadrotor_base.urdf", True),
+    "hextilt": ("hextilt_description/urdf/hextilt_flying_arm_5.urdf", True),
+    "human": ("human_description/robots/human.urdf", True),
+    "hyq": ("hyq_description/robots/hyq_no_sensors.urdf", True),
+    "icub": ("icub_description/robots/icub.urdf", True),
+    "icub_reduced": ("icub_description/robots/icub_reduced.urdf", True),
+    "iris": ("iris_description/robots/iris_simple.urdf", True),
+    "iris_rotors": ("iris_description/robots/iris.urdf", True),
+    "kinova": ("kinova_description/robots/kinova.urdf", False),
+    "laikago": ("laikago_description/urdf/laikago.urdf", True),
+    "panda": ("panda_description/urdf/panda.urdf", False),
+    "panda_collision": ("panda_description/urdf/panda_collision.urdf", False),
+    "pr2": ("pr2_description/urdf/pr2.urdf", True),
+    "quadruped": ("quadruped_description/urdf/quadruped.urdf", True),
+    "romeo": ("romeo_description/urdf/romeo.urdf", True),
+    "romeo_laas_small": ("romeo_description/urdf/romeo_laas_small.urdf", True),
+    "romeo_small": ("romeo_description/urdf/romeo_small.urdf", True),
+    "simple_humanoid": ("simple_humanoid_description/urdf/simple_humanoid.urdf", True),
+    "simple_humanoid_classical": ("simple_humanoid_description/urdf/simple_humanoid_classical.urdf", True),
+    "so100": ("so_arm_description/urdf/so100.urdf", False),
+    "so101": ("so_arm_description/urdf/so101.urdf", False),
+    "solo8": ("solo_description/robots/solo.urdf", True),
+    "solo12": ("solo_description/robots/solo12.urdf", True),
+    "talos": ("talos_data/robots/talos_reduced.urdf", True),
+    "talos_arm": ("talos_data/robots/talos_left_arm.urdf", False),
+    "talos_box": ("talos_data/robots/talos_reduced_box.urdf", True),
+    "talos_full": ("talos_data/robots/talos_full_v2.urdf", True),
+    "talos_full_box": ("talos_data/robots/talos_full_v2_box.urdf", True),
+    "talos_reduced_corrected": ("talos_data/robots/talos_reduced_corrected.urdf", True),
+    "tiago": ("tiago_description/robots/tiago.urdf", False),
+    "tiago_dual": ("tiago_description/robots/tiago_dual.urdf", False),
+    "tiago_no_hand": ("tiago_description/robots/tiago_no_hand.urdf", False),
+    "tiago_pro": ("tiago_pro_description/robots/tiago_pro.urdf", False),
     "ur3": ("ur_description/urdf/ur3_robot.urdf", False),
     "ur3_gripper": ("ur_description/urdf/ur3_gripper.urdf", False),
     "ur3_limited": ("ur_description/urdf/ur3_joint_limited_robot.urdf", False),
@@ -31,22 +92,8 @@ EXAMPLE_ROBOTS: dict[str, tuple[str, bool]] = {
     "ur5_limited": ("ur_description/urdf/ur5_joint_limited_robot.urdf", False),
     "ur10": ("ur_description/urdf/ur10_robot.urdf", False),
     "ur10_limited": ("ur_description/urdf/ur10_joint_limited_robot.urdf", False),
-    "panda": ("panda_description/urdf/panda.urdf", False),
-    "panda_collision": ("panda_description/urdf/panda_collision.urdf", False),
-    "kinova": ("kinova_description/robots/kinova.urdf", False),
-    "z1": ("z1_description/urdf/z1.urdf", False),
     "xarm7": ("xarm_description/urdf/xarm7.urdf", False),
-    "so100": ("so_arm_description/urdf/so100.urdf", False),
-    "so101": ("so_arm_description/urdf/so101.urdf", False),
-    "finger_edu": ("finger_edu_description/robots/finger_edu.urdf", False),
-    "talos_arm": ("talos_data/robots/talos_left_arm.urdf", False),
-    "hextilt": ("hextilt_description/urdf/hextilt_flying_arm_5.urdf", True),
-    "borinot": ("borinot_description/urdf/borinot_flying_arm_2.urdf", True),
-    "talos": ("talos_data/robots/talos_reduced.urdf", True),
-    "talos_full": ("talos_data/robots/talos_full_v2.urdf", True),
-    "solo12": ("solo_description/robots/solo12.urdf", True),
-    "hyq": ("hyq_description/robots/hyq_no_sensors.urdf", True),
-    "anymal": ("anymal_c_simple_description/urdf/anymal.urdf", True),
+    "z1": ("z1_description/urdf/z1.urdf", False),
 }
 
 
@@ -129,8 +176,12 @@ class ArmStructure(NamedTuple):
         robots, humanoids, hands and mobile manipulators branch at (or near) the root and fail
         the chain test."""
         rotations = sum(t in ("revolute", "continuous") for t in self.chain)
-        return (bool(self.types) and set(self.types) <= FLAT_URDF_JOINTS and rotations >= ARM_MIN_ROTATIONS
-                and all(b <= ARM_MAX_BRANCH_JOINTS for b in self.branches))
+        return (
+            bool(self.types)
+            and set(self.types) <= FLAT_URDF_JOINTS
+            and rotations >= ARM_MIN_ROTATIONS
+            and all(b <= ARM_MAX_BRANCH_JOINTS for b in self.branches)
+        )
 
 
 def arm_structure(path: str) -> ArmStructure:
