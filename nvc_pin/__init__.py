@@ -9,9 +9,11 @@ discretization ``x[k+1] = F(x[k], u[k])`` with exact ``F_x``, ``F_u``, hybrid sy
 :class:`Plant`: :class:`ModelPlant`, :class:`MujocoPlant`). :mod:`~nvc_pin.systems` holds the
 paper's systems and :func:`reach_problem`, which chooses all of it from the model for an arm
 driven to a joint posture; :mod:`~nvc_pin.experiments` the paper's figures; :mod:`~nvc_pin.viz`
-and :mod:`~nvc_pin.cli` the viewer and the command line.
+and :mod:`~nvc_pin.cli` the viewer and the command line; :func:`check_derivatives`
+(:mod:`~nvc_pin.checks`) checks every derivative against finite differences on any robot.
 """
 
+from .checks import check_derivatives
 from .control import NVC, NVCSettings, RecedingHorizonController, UpdateStatus
 from .dynamics.discretization import RK4, SemiImplicitEuler, make_discretization
 from .exceptions import NvcError
@@ -30,5 +32,5 @@ __version__ = "0.1.0"
 __all__ = [
     "NVC", "NVCSettings", "RK4", "ControlProblem", "ModelPlant", "MujocoPlant", "NvcError", "Plant", "QuadraticCost",
     "RecedingHorizonController", "Robot", "RunStatus", "SemiImplicitEuler", "SimulationResult", "StateManifold",
-    "UpdateStatus", "make_discretization", "reach_problem", "simulate",
+    "UpdateStatus", "check_derivatives", "make_discretization", "reach_problem", "simulate",
 ]
