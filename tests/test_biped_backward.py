@@ -127,3 +127,40 @@ def test_forward_only_prediction_counts_as_before(robot):
     x0 = leaning_state(0.1, 0.0)
     p = predict(loop.make_controller, model, x0, StartupKick(0.0, -30.0, 0.15), 0.01, 30.0, seconds=2.5, touchdowns=2)
     assert p["walked"] and p["touchdowns"] == p["all_touchdowns"] == 2
+
+
+@pytest.mark.parametrize("native", [False, True], ids=["python", "compiled"])
+def test_derivatives_through_a_backward_step_match_finite_differences(robot, native):
+    """Through a backward-step touchdown (``backward=True``, the event inside its step): the step's
+    ``F_x``, ``F_u`` (the Python reference, or one step of the compiled sweep) and ``dJ/dU`` of a
+    problem whose horizon crosses it, each entry within the checker's floor-based tolerance."""
+    from nvc_pin.checks.fd import SAFETY
+    from nvc_pin.checks.gradients import cost_magnitude, gradient_entry
+    from nvc_pin.checks.hybrid import touchdown_point
+    from nvc_pin.checks.report import RowBuilder
+    from nvc_pin.checks.samples import generator, random_cost
+    from nvc_pin.checks.steps import StepCheck, sweep_jacobians
+    from nvc_pin.ocp.problem import ControlProblem
+
+    if native:
+        require_native("hybrid_sweeps")
+    disc = biped.make_hybrid_discretization(robot, 0.01, native=native, backward=True)
+    assert disc.uses_native == native
+    draws = [touchdown_point(disc, True, generator(7, "backward", s)) for s in range(2)]
+    for X, _, k in draws:  # the touchdown is a backward step: the new stance toe behind the hip
+        stance, _ = biped.feet(robot, X[k + 1])
+        assert stance[0] < X[k + 1][0]
+    jac = sweep_jacobians(disc) if native else disc.step_jacobians
+    for row in StepCheck(robot, disc, [(X[k], U[k]) for X, U, k in draws], SAFETY).rows("backward", "", jac):
+        assert row.passed and row.ratio < 0.5, row
+    row = RowBuilder("dJ/dU", "dJ/dU")
+    for s, (X, U, k) in enumerate(draws):
+        x0, V = X[k - 2], np.zeros((8, 2))
+        V[:3] = U[k - 2 : k + 1]
+        prob = ControlProblem(robot, random_cost(robot, generator(7, "cost", s)), 0.08, 0.01, discretization=disc)
+        sol = prob.adjoint(x0, V)
+        assert len(disc.events) == 1  # the horizon holds the touchdown
+        gradient_entry(
+            row, s, robot, lambda W, p=prob, x0=x0: p.cost(x0, W), V, sol, cost_magnitude(robot, sol, V), SAFETY
+        )
+    assert row.row().passed and row.row().ratio < 0.5, row.row()

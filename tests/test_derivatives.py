@@ -1,4 +1,6 @@
-"""Derivatives against central finite differences on the manifold (pin.integrate perturbations).
+"""Derivatives against central finite differences on the manifold, through the checker a user runs
+on their own robot (:func:`nvc_pin.check_derivatives`): each entry within a tolerance set by the
+differences' own truncation and rounding floor (:mod:`nvc_pin.checks.fd`).
 
 Robots: the cart-pole (prismatic + continuous joint), example-robot-data's double pendulum and
 UR5, and Solo-12 (free-flyer quaternion base); several random states each, fixed seeds.
@@ -10,70 +12,93 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from nvc_pin import check_derivatives
 from nvc_pin.dynamics.continuous import Dynamics
 from nvc_pin.dynamics.discretization import RK4, SemiImplicitEuler
 from nvc_pin.model.manifold import StateManifold
 from nvc_pin.ocp.cost import QuadraticCost
 from nvc_pin.ocp.problem import ControlProblem
 
-H = 1e-6
+#: the largest err / tol a correct derivative may show: the tolerance is the floor times
+#: SAFETY = 10, so a difference whose error is all truncation sits at 0.1; measured at most 0.30
+#: over these robots, seeds 0-5 and OPENBLAS_CORETYPE Haswell and SkylakeX (README)
+WELL_BELOW_ONE = 0.5
 
 
-def fd_state_jacobian(f, S_in, S_out, x, y0, ndx):
-    """Central differences of x -> f(x) (-) y0 along tangent directions of x."""
-    cols = []
-    for i in range(ndx):
-        e = np.zeros(ndx)
-        e[i] = H
-        cols.append((S_out(y0, f(S_in(x, e))) - S_out(y0, f(S_in(x, -e)))) / (2 * H))
-    return np.array(cols).T
-
-
-def rel_err(A, B):
-    return np.abs(A - B).max() / max(1.0, np.abs(B).max())
+def _assert_passed(report, expected: set[str]) -> None:
+    """Every row passed, well below its tolerance, and the rows ``expected`` are among them."""
+    assert expected <= {r.quantity for r in report.rows}, report.format()
+    assert report.passed, report.format()
+    assert report.worst.ratio < WELL_BELOW_ONE, report.format()
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_aba_derivatives_match_finite_differences(robot, seed):
-    rng = np.random.default_rng(seed)
-    S = StateManifold(robot)
-    dyn = Dynamics(robot)
-    x = S.random_state(rng)
-    q, v = x[: robot.nq], x[robot.nq :]
-    u = rng.normal(size=robot.nu)
-    a, A, Bv, M = dyn.derivatives(q, v, u)
-    fd_q = np.array(
-        [(dyn.acceleration(pin.integrate(robot.model, q, H * e), v, u)
-          - dyn.acceleration(pin.integrate(robot.model, q, -H * e), v, u)) / (2 * H) for e in np.eye(robot.nv)]
-    ).T
-    fd_v = np.array([(dyn.acceleration(q, v + H * e, u) - dyn.acceleration(q, v - H * e, u)) / (2 * H)
-                     for e in np.eye(robot.nv)]).T
-    fd_u = np.array([(dyn.acceleration(q, v, u + H * e) - dyn.acceleration(q, v, u - H * e)) / (2 * H)
-                     for e in np.eye(robot.nu)]).T
-    assert np.allclose(a, dyn.acceleration(q, v, u), atol=1e-12)
-    assert rel_err(A, fd_q) < 1e-6
-    assert rel_err(Bv, fd_v) < 1e-6
-    assert rel_err(M, fd_u) < 1e-6
+    _assert_passed(check_derivatives(robot, seed=seed, only=["aba"]), {"aba da/dq", "aba da/dv", "aba da/du"})
+
+
+def test_the_derivative_pass_computes_aba(robot, rng):
+    """``Dynamics.derivatives``'s acceleration is ``pin.aba``'s (the checker compares its Jacobians)."""
+    dyn, S = Dynamics(robot), StateManifold(robot)
+    for _ in range(3):
+        x, u = S.random_state(rng), rng.normal(size=robot.nu)
+        q, v = x[: robot.nq], x[robot.nq :]
+        assert np.allclose(dyn.derivatives(q, v, u)[0], dyn.acceleration(q, v, u), atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_step_jacobians_match_finite_differences(robot, seed):
+    """Euler's per-step reference and its horizon sweeps (Python; compiled and generated where they
+    build), and RK4."""
+    report = check_derivatives(robot, seed=seed, only=["steps"])
+    _assert_passed(
+        report, {f"euler {f} ({p})" for f in ("F_x", "F_u") for p in ("reference", "python")} | {"rk4 F_x", "rk4 F_u"}
+    )
 
 
 @pytest.mark.parametrize("scheme", [SemiImplicitEuler, RK4])
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_step_jacobians_match_finite_differences(robot, scheme, seed):
-    rng = np.random.default_rng(seed)
-    S = StateManifold(robot)
-    D = scheme(robot, 0.01)
-    x = S.random_state(rng)
-    u = rng.normal(size=robot.nu)
-    xn, Fx, Fu = D.step_jacobians(x, u)
-    # the derivative pass and plain ABA agree to rounding (relative to the state's size)
-    assert np.abs(S.difference(xn, D.step(x, u))).max() < 1e-12 * max(1.0, np.abs(xn).max())
-    FDx = fd_state_jacobian(lambda y: D.step(y, u), S.integrate, S.difference, x, xn, robot.ndx)
-    FDu = np.array(
-        [(S.difference(xn, D.step(x, u + H * e)) - S.difference(xn, D.step(x, u - H * e))) / (2 * H)
-         for e in np.eye(robot.nu)]
-    ).T
-    assert rel_err(Fx, FDx) < 1e-7
-    assert rel_err(Fu, FDu) < 1e-7
+def test_the_derivative_step_is_the_plain_step(robot, scheme, rng):
+    """``step_jacobians``'s state equals ``step``'s to rounding (relative to the state's size)."""
+    S, D = StateManifold(robot), scheme(robot, 0.01)
+    for _ in range(3):
+        x, u = S.random_state(rng), rng.normal(size=robot.nu)
+        xn = D.step_jacobians(x, u)[0]
+        assert np.abs(S.difference(xn, D.step(x, u))).max() < 1e-12 * max(1.0, np.abs(xn).max())
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_gradient_and_costates_match_finite_differences(robot, seed):
+    """``dJ/dU`` and the costates of a problem with random weights, Euler and RK4."""
+    report = check_derivatives(robot, seed=seed, only=["gradients"])
+    _assert_passed(report, {"dJ/dU (euler, python)", "costates (euler, python)", "dJ/dU (rk4)"})
+
+
+def test_value_is_the_cost_the_line_search_compares(robot, rng):
+    problem, S = _problem(robot, rng)
+    x0 = S.random_state(rng, 0.3)
+    U = _controls(robot, rng, problem.N)
+    J, _ = problem.value_and_gradient(x0, U)
+    assert J == pytest.approx(problem.cost(x0, U), rel=1e-12)
+
+
+def test_feedback_gradient_on_flat_robots(robot):
+    """The pre-stabilised rollout's ``dJ/dV`` (gains active, some inputs clipped), Python and
+    compiled; a free-flyer robot is reported as not checked, with why."""
+    report = check_derivatives(robot, only=["feedback"])
+    if robot.is_flat:
+        _assert_passed(report, {"feedback dJ/dV (python)"})
+    else:
+        assert report.rows == () and any("flat robot" in s for s in report.skipped)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_err_over_tol_stays_far_below_one_across_seeds(seed):
+    """Solo-12's Euler ``F_x`` sat at 72 % of a fixed tolerance; with the floor-based one every step
+    row of the free-flyer robot stays far below 1 over seeds (and BLAS kernels, README)."""
+    from tests.conftest import load_robot
+
+    report = check_derivatives(load_robot("solo12"), seed=seed, only=["steps"])
+    _assert_passed(report, {"euler F_x (reference)"})
 
 
 def test_fast_sweep_equals_slow_reference(robot, rng):
@@ -124,39 +149,14 @@ def _controls(robot, rng, N):
 
 def _problem(robot, rng, scheme="euler", N=12):
     S = StateManifold(robot)
-    cost = QuadraticCost(robot, Q=rng.uniform(0.5, 2.0, robot.ndx), x_goal=S.random_state(rng, 0.0),
-                         P=rng.uniform(0.5, 2.0, robot.ndx), R_u=0.05)
+    cost = QuadraticCost(
+        robot,
+        Q=rng.uniform(0.5, 2.0, robot.ndx),
+        x_goal=S.random_state(rng, 0.0),
+        P=rng.uniform(0.5, 2.0, robot.ndx),
+        R_u=0.05,
+    )
     return ControlProblem(robot, cost, horizon=N * 0.01, dt=0.01, scheme=scheme), S
-
-
-@pytest.mark.parametrize("scheme", ["euler", "rk4"])
-@pytest.mark.parametrize("seed", [0, 1])
-def test_value_and_gradient_match_finite_differences(robot, scheme, seed):
-    rng = np.random.default_rng(100 + seed)
-    problem, S = _problem(robot, rng, scheme)
-    x0 = S.random_state(rng, 0.3)
-    U = _controls(robot, rng, problem.N)
-    J, G = problem.value_and_gradient(x0, U)
-    assert J == pytest.approx(problem.cost(x0, U), rel=1e-12)
-    FD = np.zeros_like(G)
-    for k in range(problem.N):
-        for i in range(robot.nu):
-            Up, Um = U.copy(), U.copy()
-            Up[k, i] += H
-            Um[k, i] -= H
-            FD[k, i] = (problem.cost(x0, Up) - problem.cost(x0, Um)) / (2 * H)
-    assert np.abs(G - FD).max() / np.abs(FD).max() < 1e-5
-
-
-def test_costates_are_state_gradients(robot, rng):
-    """rho[k] = dJ/dx_k: perturbing x0 along the tangent changes J by rho[0]."""
-    problem, S = _problem(robot, rng)
-    x0 = S.random_state(rng, 0.3)
-    U = _controls(robot, rng, problem.N)
-    sol = problem.adjoint(x0, U)
-    fd = np.array([(problem.cost(S.integrate(x0, H * e), U) - problem.cost(S.integrate(x0, -H * e), U)) / (2 * H)
-                   for e in np.eye(robot.ndx)])
-    assert np.abs(sol.rho[0] - fd).max() / np.abs(fd).max() < 1e-5
 
 
 def test_mode_insertion_gradient_matches_needle_insertion(rng):

@@ -7,10 +7,16 @@ import numpy as np
 import pytest
 from conftest import load_robot, require_native
 
+from nvc_pin.checks.check import FEEDBACK_LIMIT
+from nvc_pin.checks.feedback import feedback_gradient_row, primed_point
+from nvc_pin.checks.samples import generator, input_inertia
 from nvc_pin.control import NVC
 from nvc_pin.control.feedback_rollout import FeedbackRollout, riccati_gains
+from nvc_pin.dynamics.euler import SemiImplicitEuler
 from nvc_pin.exceptions import InvalidParameter
 from nvc_pin.model.catalogue import project_urdf
+from nvc_pin.model.manifold import StateManifold
+from nvc_pin.ocp.problem import ControlProblem
 from nvc_pin.sim.closed_loop import simulate
 from nvc_pin.sim.plants import ModelPlant, MujocoPlant
 from nvc_pin.systems.cartpole import CartPoleParams, cartpole_nvc, cartpole_problem, initial_state, inversion_outcome
@@ -32,35 +38,60 @@ def _primed(generated, native_paths: bool, rng, u_max: float = 20.0) -> tuple[Fe
     return fb, x1
 
 
-def _central_difference(fb: FeedbackRollout, x0: np.ndarray, V: np.ndarray, k: int, h: float = 1e-3) -> float:
-    """Central difference of the closed-loop cost in V[k] (h = 1e-3 N: J ~ 4e4, so smaller steps
-    drown in the rounding of J; the truncation error at 1e-3 is ~1e-8 relative)."""
-    Vp, Vm = V.copy(), V.copy()
-    Vp[k] += h
-    Vm[k] -= h
-    return (fb.cost(x0, Vp)[0] - fb.cost(x0, Vm)[0]) / (2 * h)
+def _feedback_problem(robot, cost, dt: float, steps: int, native: bool) -> ControlProblem:
+    """A problem of ``steps`` steps with ``cost``: on the pure-Python Euler step (``native=False``),
+    or on the compiled one with the model's generated step."""
+    disc = SemiImplicitEuler(robot, dt, native=native, generated="auto" if native else False)
+    return ControlProblem(robot, cost, steps * dt, dt, discretization=disc)
 
 
-@pytest.mark.parametrize("generated, native_paths", [(False, False), ("auto", True)])
-def test_closed_loop_gradient_matches_central_differences(generated, native_paths, rng):
-    """dJ/dV through the feedback, the clipping and the control cost equals the finite difference
-    of the very cost the line search compares (several random plans and steps)."""
-    if native_paths:
+def _check_feedback_gradient(problem, u_max, native: bool, label: str, weight=None, states: int = 3):
+    """The checker's row of ``dJ/dV`` (:func:`nvc_pin.checks.feedback.feedback_gradient_row`), and the
+    check that its random points had the feedback active and some inputs clipped and some free."""
+    row = feedback_gradient_row(problem, -u_max, u_max, native=native, label=label, states=states, weight=weight)
+    assert row.passed and row.ratio < 0.5 and row.states == states, row
+    w = 1.0 / input_inertia(problem.robot) ** 2 if weight is None else weight
+    fb = FeedbackRollout(problem, -u_max, u_max, weight=w, native=native)
+    for s in range(states):  # the same points, drawn again
+        x1, V = primed_point(fb, generator(0, "feedback", s))
+        _, _, S = fb.rollout(x1, V)
+        assert (S == 0).any() and (S == 1).any(), S
+        assert np.abs(fb.K).max() > 0 and np.abs(StateManifold(problem.robot).difference(fb.Xbar[0], x1)).max() > 0
+    return row
+
+
+@pytest.mark.parametrize("native", [False, True], ids=["python", "compiled"])
+def test_closed_loop_gradient_matches_central_differences(native):
+    """dJ/dV through the feedback, the clipping and the control cost equals the central difference of
+    the very cost the line search compares (the cart-pole, one input; three random plans)."""
+    if native:
         require_native("euler_sweeps", "ilqr_passes")
-    for trial in range(3):
-        fb, x1 = _primed(generated, native_paths, rng)
-        V = rng.normal(0.0, 3.0, (fb.problem.N, 1))
-        sol, _ = fb.adjoint(x1, V)
-        if native_paths:
-            assert fb.problem.discretization.uses_generated  # the costates came by the generated VJP
-        _, U, S = fb.rollout(x1, V)
-        for k in (0, 7, 60, fb.problem.N - 1):
-            if S[k, 0] == 0.0:  # clipped: the gradient is 0 there and the FD straddles the kink
-                assert sol.gradient[k, 0] == 0.0
-                continue
-            fd = _central_difference(fb, x1, V, k)
-            assert sol.gradient[k, 0] == pytest.approx(fd, rel=1e-6, abs=1e-9), (trial, k)
-        assert np.allclose(sol.p, sol.gradient / fb.problem.dt)
+    p = CartPoleParams(generated="auto" if native else False)
+    base = cartpole_problem(p)
+    problem = _feedback_problem(base.robot, base.cost_model, base.dt, 40, native)
+    if native:
+        assert problem.discretization.uses_generated  # the costates come by the generated VJP
+    _check_feedback_gradient(problem, np.full(1, p.u_max), native, "cartpole")
+
+
+@pytest.mark.parametrize("native", [False, True], ids=["python", "compiled"])
+@pytest.mark.parametrize("name", ["ur5", "finger_edu"])
+def test_closed_loop_gradient_with_several_inputs(name, native):
+    """The same on a reach's problem (nvc_pin.systems.reach: its cost with the gravity-torque
+    reference and the limit wall, its gains' weight) of the UR5 (6 inputs) and the finger (3), on
+    the Python and the compiled path. The limits are the goal's gravity torque plus three times the
+    inertia each input drives (the URDFs' 150 and 1000 N m would let a random plan throw the
+    finger's 10 g links about), so that some inputs clip."""
+    from nvc_pin.systems.reach import offset_goal, reach_problem, start_posture
+
+    if native:
+        require_native("euler_sweeps", "ilqr_passes")
+    robot = load_robot(name)
+    reach = reach_problem(robot, offset_goal(robot, start_posture(robot)), generated=False)
+    problem = _feedback_problem(robot, reach.problem.cost_model, reach.problem.dt, 12, native)
+    weight = reach.controller_kwargs["feedback_weight"]  # the reach's own gains
+    u_max = np.abs(reach.controller_kwargs["u_goal"]) + FEEDBACK_LIMIT * input_inertia(robot)
+    _check_feedback_gradient(problem, u_max, native, name, weight)
 
 
 def test_feedback_clips_and_saturated_inputs_get_no_gain(rng):

@@ -1,10 +1,15 @@
 """Hybrid machinery: stance dynamics, plastic impact, guard, event location and the step
-Jacobian through an impact, checked against central finite differences on the manifold."""
+Jacobian through an impact, checked against central finite differences on the manifold (through
+the checker's differences and floor-based tolerances, :mod:`nvc_pin.checks`)."""
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from nvc_pin.checks.fd import SAFETY
+from nvc_pin.checks.gradients import cost_magnitude, gradient_entry
+from nvc_pin.checks.report import RowBuilder
+from nvc_pin.checks.steps import StepCheck, aba_rows, state_map_row
 from nvc_pin.dynamics.hybrid import (
     FootGuard,
     HybridDiscretization,
@@ -21,12 +26,12 @@ from nvc_pin.ocp.problem import ControlProblem
 from nvc_pin.systems.biped import model as biped
 from tests.conftest import require_native
 
-H = 1e-6
-#: the README's claims for the compiled hybrid loops against the pure-Python path: states bit
-#: for bit, Jacobians to JAC_RTOL of their largest entry; and the gradient through an impact
-#: against central finite differences to GRAD_RTOL of its largest entry
+#: the README's claim for the compiled hybrid loops against the pure-Python path: states bit for
+#: bit, Jacobians to JAC_RTOL of their largest entry. Derivatives against central differences go
+#: through the checker (nvc_pin.checks): each entry within its floor-based tolerance, and every
+#: row at most WELL_BELOW_ONE of it (a difference whose error is all truncation sits at 0.1)
 JAC_RTOL = 2e-15
-GRAD_RTOL = 1e-5
+WELL_BELOW_ONE = 0.5
 
 
 @pytest.fixture(scope="module")
@@ -34,23 +39,22 @@ def robot():
     return biped.make_robot()
 
 
-def _oplus(model, x, dx):
-    nq = model.nq
-    return np.concatenate([pin.integrate(model, x[:nq], dx[: model.nv]), x[nq:] + dx[model.nv :]])
+def _passes(row) -> None:
+    """A checker row that passed, well below its tolerance."""
+    assert row.passed and row.ratio < WELL_BELOW_ONE, row
 
 
-def _fd(model, f, x, h=H):
-    """Central differences of a state-valued ``f`` w.r.t. the tangent of ``x``."""
-    cols = []
-    for i in range(2 * model.nv):
-        e = np.zeros(2 * model.nv)
-        e[i] = h
-        xp, xm = f(_oplus(model, x, e)), f(_oplus(model, x, -e))
-        cols.append(
-            np.concatenate([pin.difference(model, xm[: model.nq], xp[: model.nq]), xp[model.nq :] - xm[model.nq :]])
-            / (2 * h)
-        )
-    return np.array(cols).T
+def _step_rows(robot, disc, points):
+    """``F_x`` and ``F_u`` of ``disc.step_jacobians`` at ``points`` ``(x, u)`` against central differences."""
+    return StepCheck(robot, disc, points, SAFETY).rows("hybrid", "(python)", disc.step_jacobians)
+
+
+def _gradient_row(prob, x0, U):
+    """``dJ/dU`` of ``prob`` at ``(x0, U)`` against central differences of ``prob.cost``."""
+    sol = prob.adjoint(x0, U)
+    row = RowBuilder("dJ/dU", "dJ/dU")
+    gradient_entry(row, 0, prob.robot, lambda W: prob.cost(x0, W), U, sol, cost_magnitude(prob.robot, sol, U), SAFETY)
+    return row.row()
 
 
 def _random_states(rng, n):
@@ -79,27 +83,14 @@ def _momentum_about(model, data, x, point):
 
 # ------------------------------------------------------------------ stance dynamics
 def test_stance_dynamics_derivatives_match_finite_differences(robot):
+    """``da/dq``, ``da/dv``, ``da/du`` of the constrained dynamics (``pin.computeConstraintDynamicsDerivatives``)."""
     sd = StanceDynamics(robot.model, robot.actuation, "toe1")
     rng = np.random.default_rng(0)
-    for x in _random_states(rng, 4):
-        q, v = x[:5], x[5:]
-        u = rng.normal(size=2) * 10
-        a, A, Bv, Mu = sd.derivatives(q, v, u)
-        for M_ref, pert in ((A, "q"), (Bv, "v")):
-            fd = np.zeros((5, 5))
-            for i in range(5):
-                e = np.zeros(5)
-                e[i] = H
-                if pert == "q":
-                    fd[:, i] = (sd.acceleration(q + e, v, u) - sd.acceleration(q - e, v, u)) / (2 * H)
-                else:
-                    fd[:, i] = (sd.acceleration(q, v + e, u) - sd.acceleration(q, v - e, u)) / (2 * H)
-            assert np.abs(fd - M_ref).max() < 1e-6 * max(1.0, np.abs(M_ref).max())
-        fdu = np.array(
-            [(sd.acceleration(q, v, u + H * e) - sd.acceleration(q, v, u - H * e)) / (2 * H) for e in np.eye(2)]
-        ).T
-        assert np.allclose(fdu, Mu, atol=1e-7)
-        assert np.allclose(a, sd.acceleration(q, v, u), atol=1e-12)
+    points = [(x, rng.normal(size=2) * 10) for x in _random_states(rng, 4)]
+    for row in aba_rows(robot, 0, 4, SAFETY, dynamics=sd, points=points, name="stance"):
+        _passes(row)
+    for x, u in points:
+        assert np.allclose(sd.derivatives(x[:5], x[5:], u)[0], sd.acceleration(x[:5], x[5:], u), atol=1e-12)
 
 
 def test_stance_contact_holds_the_foot(robot):
@@ -134,12 +125,25 @@ def test_unknown_frame_lists_valid_names(robot):
 
 # ------------------------------------------------------------------ impact map
 def test_impact_jacobian_matches_finite_differences(robot):
-    imp = PlasticImpact(robot.model, "toe2")
-    rng = np.random.default_rng(2)
-    for x in _random_states(rng, 5):
-        _, D = imp.jacobian(x)
-        fd = _fd(robot.model, imp, x)
-        assert np.abs(fd - D).max() < 1e-6
+    """``D Omega`` is the Jacobian of the unregularised impact; the map is computed with a proximal
+    ``mu``, so the two differ by O(mu) (next test). At ``mu = 1e-12`` that bias is below the
+    differences' floor and the Jacobian must match them entry by entry."""
+    imp = PlasticImpact(robot.model, "toe2", mu=1e-12)
+    points = list(_random_states(np.random.default_rng(2), 5))
+    _passes(state_map_row(robot, "impact", "D Omega", points, imp, imp.jacobian, SAFETY))
+
+
+def test_impact_jacobian_differs_from_the_regularised_map_by_order_mu(robot):
+    """The largest error of ``D Omega`` against the map's central differences scales with the proximal
+    ``mu``: 2.8e-7, 2.8e-8 and 2.8e-9 of its largest entry at mu = 1e-8, 1e-9 and the default 1e-10
+    (measured), the bias of a Jacobian of the unregularised problem."""
+    points = list(_random_states(np.random.default_rng(2), 5))
+    errors = {}
+    for mu in (1e-8, 1e-9, 1e-10):
+        imp = PlasticImpact(robot.model, "toe2", mu=mu)
+        errors[mu] = state_map_row(robot, "impact", "D Omega", points, imp, imp.jacobian, SAFETY).largest_error
+    assert 8.0 < errors[1e-8] / errors[1e-9] < 12.0 and 8.0 < errors[1e-9] / errors[1e-10] < 12.0, errors
+    assert errors[1e-10] < 5e-9, errors  # the default's bias
 
 
 def test_impact_jacobian_is_the_same_on_repeated_calls(robot):
@@ -261,21 +265,16 @@ def _relative_error(a, b):
 # ------------------------------------------------------------------ step Jacobians and gradient
 def test_step_jacobian_through_impact_matches_finite_differences(robot):
     disc = biped.make_hybrid_discretization(robot, 0.01)
-    model = robot.model
-    x = _touchdown_state()
-    X = disc.rollout(x, np.zeros((40, 2))).copy()
+    X = disc.rollout(_touchdown_state(), np.zeros((40, 2))).copy()
     k, _ = disc.events[0]
     rng = np.random.default_rng(6)
-    for _ in range(2):
-        xk = X[k]
-        u = rng.normal(size=2)
+    points = [(X[k], rng.normal(size=2)) for _ in range(2)]
+    for xk, u in points:
         disc.events = []
-        _, Fx, Fu = disc.step_jacobians(xk, u)
-        assert len(disc.events) == 1
-        fdx = _fd(model, lambda y, u=u: disc.step(y, u), xk)
-        fdu = np.array([(disc.step(xk, u + H * e) - disc.step(xk, u - H * e)) / (2 * H) for e in np.eye(2)]).T
-        assert np.abs(fdx - Fx).max() < 1e-5 * max(1.0, np.abs(Fx).max())
-        assert np.abs(fdu - Fu).max() < 1e-6
+        disc.step_jacobians(xk, u)
+        assert len(disc.events) == 1  # the step holds the touchdown
+    for row in _step_rows(robot, disc, points):
+        _passes(row)
 
 
 @pytest.mark.parametrize("native", [True, False], ids=["compiled", "python"])
@@ -304,17 +303,9 @@ def test_gradient_over_a_horizon_with_an_impact_matches_finite_differences(robot
     rng = np.random.default_rng(seed)
     U = rng.normal(size=(30, 2)) * 3
     x0 = _touchdown_state()
-    J, g = prob.value_and_gradient(x0, U)
+    _passes(_gradient_row(prob, x0, U))
     assert len(prob.discretization.events) >= 1
-    fd = np.zeros_like(U)
-    for k in range(30):
-        for i in range(2):
-            Up, Um = U.copy(), U.copy()
-            Up[k, i] += H
-            Um[k, i] -= H
-            fd[k, i] = (prob.cost(x0, Up) - prob.cost(x0, Um)) / (2 * H)
-    assert np.abs(g - fd).max() < GRAD_RTOL * np.abs(fd).max()
-    assert J == pytest.approx(prob.cost(x0, U), rel=1e-12)
+    assert prob.value_and_gradient(x0, U)[0] == pytest.approx(prob.cost(x0, U), rel=1e-12)
 
 
 def test_gradient_without_the_event_time_term_would_be_wrong(robot):
@@ -346,17 +337,12 @@ def test_gradient_without_the_event_time_term_would_be_wrong(robot):
 
 def test_substepped_step_jacobian_through_impact_matches_finite_differences(robot):
     disc = biped.make_hybrid_discretization(robot, 0.01, substeps=2)
-    x = _touchdown_state()
-    X = disc.rollout(x, np.zeros((40, 2))).copy()
+    X = disc.rollout(_touchdown_state(), np.zeros((40, 2))).copy()
     assert len(disc.events) == 1
     k, s = disc.events[0]
     assert 0.0 < s < 0.01
-    u = np.array([2.0, -3.0])
-    _, Fx, Fu = disc.step_jacobians(X[k], u)
-    fdx = _fd(robot.model, lambda y: disc.step(y, u), X[k])
-    assert np.abs(fdx - Fx).max() < 1e-5 * max(1.0, np.abs(Fx).max())
-    fdu = np.array([(disc.step(X[k], u + H * e) - disc.step(X[k], u - H * e)) / (2 * H) for e in np.eye(2)]).T
-    assert np.abs(fdu - Fu).max() < 1e-6
+    for row in _step_rows(robot, disc, [(X[k], np.array([2.0, -3.0]))]):
+        _passes(row)
 
 
 def test_rk4_plant_agrees_with_the_euler_model_to_first_order(robot):
@@ -391,16 +377,8 @@ def test_continuous_joints_take_the_manifold_path():
     )
     rng = np.random.default_rng(3)
     U = rng.normal(size=(30, 2)) * 3
-    J, g = prob.value_and_gradient(x0, U)
+    _passes(_gradient_row(prob, x0, U))
     assert len(disc.events) == 1
-    fd = np.zeros_like(U)
-    for k in range(30):
-        for i in range(2):
-            Up, Um = U.copy(), U.copy()
-            Up[k, i] += H
-            Um[k, i] -= H
-            fd[k, i] = (prob.cost(x0, Up) - prob.cost(x0, Um)) / (2 * H)
-    assert np.abs(g - fd).max() < GRAD_RTOL * np.abs(fd).max()
     # and the trajectory equals the revolute model's
     Xr = biped.make_hybrid_discretization(rb, 0.01).rollout(x5, U).copy()
     Xc = disc.rollout(x0, U)
