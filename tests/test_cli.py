@@ -277,11 +277,12 @@ _WRITERS = [
 ]
 
 
-@pytest.mark.parametrize("kind", ["missing directory", "a directory", "no permission"])
+@pytest.mark.parametrize("kind", ["under a file", "a directory", "no permission"])
 @pytest.mark.parametrize("argv, options", _WRITERS, ids=[" ".join(a[:2]) for a, _ in _WRITERS])
 def test_an_unwritable_output_fails_before_the_run(request, tmp_path, nothing_runs, capsys, argv, options, kind):
-    if kind == "missing directory":
-        path, reason = str(tmp_path / "no_such_dir" / "out.file"), "does not exist"
+    if kind == "under a file":
+        (tmp_path / "a_file").write_text("")
+        path, reason = str(tmp_path / "a_file" / "no_such_dir" / "out.file"), "is not a directory"
     elif kind == "a directory":
         path, reason = str(tmp_path), "it is a directory"
     else:
@@ -292,7 +293,13 @@ def test_an_unwritable_output_fails_before_the_run(request, tmp_path, nothing_ru
         assert len(err) == 1 and f"argument --{option}: cannot write {path!r}: " in err[0], err
         assert reason in err[0] and "; expected " in err[0], err
     assert not os.path.exists(path) or os.path.isdir(path)  # nothing made
-    assert not (tmp_path / "no_such_dir").exists()
+
+
+def test_a_missing_output_directory_is_made_before_the_run(tmp_path):
+    """``--json new/dir/out.json``: the directories are made (as mkdir -p), the file is the run's."""
+    out = tmp_path / "new" / "dir" / "cp.json"
+    assert main(["run", "cartpole", "--duration", "0.05", "--plant", "model", "--json", str(out), "--quiet"]) in (0, 1)
+    assert json.loads(out.read_text())["duration"] == pytest.approx(0.05)
 
 
 def test_every_file_option_is_checked():

@@ -74,9 +74,10 @@ def count(minimum: int) -> Callable[[str], int]:
 
 
 def output_file(text: str) -> str:
-    """A path this process can write a file to, checked without leaving a file behind: an existing
-    file must be writable and not a directory; a new one's directory must exist and accept it (the
-    file is created and removed again). Returns ``text`` unchanged.
+    """A path this process can write a file to, checked before anything runs and without leaving a
+    file behind: an existing file must be writable and not a directory; a new one's directory is
+    made when missing (as ``mkdir -p``) and must accept the file (created and removed again).
+    Returns ``text`` unchanged.
     """
     if not text:
         raise argparse.ArgumentTypeError("'' is invalid; expected a file path")
@@ -86,12 +87,7 @@ def output_file(text: str) -> str:
         if not os.access(text, os.W_OK):
             raise argparse.ArgumentTypeError(f"cannot write {text!r}: permission denied; expected a writable file")
         return text
-    folder = os.path.dirname(os.path.abspath(text))
-    if not os.path.isdir(folder):
-        what = "is not a directory" if os.path.exists(folder) else "does not exist"
-        raise argparse.ArgumentTypeError(
-            f"cannot write {text!r}: directory {folder!r} {what}; expected a file in an existing directory"
-        )
+    _make_folder(text, os.path.dirname(os.path.abspath(text)))
     try:
         with open(text, "x"):
             pass
@@ -103,6 +99,26 @@ def output_file(text: str) -> str:
         ) from None
     os.remove(text)
     return text
+
+
+def _make_folder(text: str, folder: str) -> None:
+    """The directory ``folder`` of the output ``text``, made with its missing parents."""
+    if os.path.isdir(folder):
+        return
+    base = folder
+    while not os.path.exists(base):
+        base = os.path.dirname(base)
+    if not os.path.isdir(base):
+        raise argparse.ArgumentTypeError(
+            f"cannot write {text!r}: {base!r} is not a directory; expected a file in a directory"
+        )
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(
+            f"cannot write {text!r}: cannot make directory {folder!r}: {exc.strerror}; expected a file in a "
+            "directory that exists or can be made"
+        ) from None
 
 
 def add_file_options(
