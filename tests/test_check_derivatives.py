@@ -313,3 +313,47 @@ def test_cli_exits_one_and_names_the_failing_entry(monkeypatch, capsys):
     entry = f"da/du[a:{velocity_names(cartpole)[i]}, {input_names(cartpole)[j]}]"
     last = capsys.readouterr().out.strip().splitlines()[-1]
     assert last.startswith("result: FAIL") and "aba da/du" in last and entry in last
+
+
+# ------------------------------------------------------------------ what the checker works around
+def test_continuous_joint_differences_are_exact_where_pinocchio_reads_zero():
+    """``pin.difference`` on a continuous joint returns 0 for this 4.1e-11 rad difference (its SO(2)
+    log: a rounded trace above 2 means no rotation); the checker's difference reads it."""
+    import pinocchio as pin
+
+    from nvc_pin.checks.tangent import TangentDifference
+
+    robot = load_robot("double_pendulum_continuous")
+    a = np.array([0.6219704986070075, -0.7830406751009494])
+    b = np.array([0.6219704986394883, -0.7830406750751499])
+    y0 = np.concatenate([a, a, np.zeros(2)])
+    y = np.concatenate([b, a, np.zeros(2)])
+    assert pin.difference(robot.model, y0[:4], y[:4])[0] == 0.0  # Pinocchio 4.1 (else this workaround is moot)
+    d = TangentDifference(robot)(y0, y)
+    assert d[0] == pytest.approx(4.148031918e-11, rel=1e-6) and d[1] == 0.0
+
+
+def test_a_stiff_model_is_checked_with_a_step_that_resolves_its_fastest_mode():
+    """iCub's neck (links with mass but no rotational inertia): the fastest mode is over 1000 rad/s,
+    so the step is cut below 0.5 / omega and the report says so; the UR5 keeps 0.01 s."""
+    from nvc_pin.checks.robots import load_target
+    from nvc_pin.checks.samples import check_step, fastest_mode
+    from nvc_pin.checks.steps import random_points
+
+    icub = load_target("icub", False).robot
+    points = random_points(icub, "aba", 0, 3)
+    dt, note = check_step(icub, 0.01, points)
+    assert fastest_mode(icub, points) > 1000 and dt <= 0.5 / fastest_mode(icub, points) and "fastest mode" in note
+    assert check_step(load_robot("ur5"), 0.01, random_points(load_robot("ur5"), "aba", 0, 3)) == (0.01, None)
+
+
+def test_the_analytic_side_s_rounding_is_measured_on_an_ill_conditioned_model(monkeypatch):
+    """iCub on a free flyer (cond M ~ 1e10): ABA's analytic derivatives round at 5e-14 of their
+    largest entry; their measured noise ``E`` in the tolerance accounts for it (seed 2), and
+    without it the check would blame a correct derivative."""
+    import nvc_pin.checks.steps as steps
+
+    report = check_derivatives("icub", floating_base=True, only=["aba"], seed=2)
+    assert report.passed and report.worst.ratio < 0.5, report.format()
+    monkeypatch.setattr(steps, "jacobian_noise", lambda jacobian, sizes, seed=0: 0.0)
+    assert not check_derivatives("icub", floating_base=True, only=["aba"], seed=2).passed

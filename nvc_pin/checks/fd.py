@@ -24,12 +24,14 @@ and ``D(2h)`` likewise. What ``D(h)`` can be trusted to, entry by entry [unit y_
   in the WORLD convention, which semi-implicit Euler uses, is about 200 times noisier than in
   the LOCAL one on Talos; the located event time of an impact adds its own, :mod:`.hybrid`).
 
-* **the analytic side's own rounding**, ``E = eps kappa max_kl |A_kl|``: every derivative here goes
-  through ``M(q)^-1``, so its forward error grows with the condition number ``kappa`` of the mass
-  matrix at the point (``kappa`` is 1e2-1e5 for most robots, where ``E`` is far below the other
-  terms; iCub's neck, links with mass but no rotational inertia, gives 1e10).
+* **the analytic side's own rounding**, ``E_ij`` [unit y_i / unit z_j]: the analytic Jacobian is
+  computed in floating point too, and where the model is ill conditioned its rounding is far
+  above ``eps |A_ij|`` (iCub's neck, links with mass and no rotational inertia, cond ``M`` ~ 1e10:
+  ABA's derivatives are off by 5e-14 of their largest entry, 2e-8 of the entry itself). It is
+  measured like ``nu``: the analytic Jacobian at the probe points, minus a quadratic fit, the
+  largest residual (:func:`jacobian_noise`; for ABA and the steps, whose Jacobians are cheap).
 
-The tolerance of entry ``ij`` is ``tol_ij = SAFETY (T_ij + R_ij + E)`` [unit y_i / unit z_j], and the
+The tolerance of entry ``ij`` is ``tol_ij = SAFETY (T_ij + R_ij + E_ij)`` [unit y_i / unit z_j], and the
 entry passes when ``|A_ij - D_ij(h)| <= tol_ij``. :data:`SAFETY` = 10 because each term is an
 estimate within a small factor of the error it stands for (measured across the
 example-robot-data robots and seeds: the largest ``|A - D| / tol`` stays below 0.1 on correct
@@ -125,21 +127,27 @@ def rounding_magnitude(values: np.ndarray, jacobian: np.ndarray, sizes: np.ndarr
 
 
 def tolerance(
-    fd: CentralDifference, magnitude: np.ndarray, safety: float = SAFETY, analytic: float = 0.0
+    fd: CentralDifference, magnitude: np.ndarray, safety: float = SAFETY, analytic: np.ndarray | float = 0.0
 ) -> np.ndarray:
-    """``tol_ij = safety (T_ij + (eps m_i + nu_i) / h_j + E)`` (m, n) [unit y_i / unit z_j] (see the module).
+    """``tol_ij = safety (T_ij + (eps m_i + nu_i) / h_j + E_ij)`` (m, n) [unit y_i / unit z_j] (see the module).
 
     Args:
         fd: the central difference (its truncation ``T`` and measured noise ``nu``);
         magnitude: ``m_i`` (m,) [unit y_i] (:func:`rounding_magnitude`); safety: the factor on the floor.
-        analytic: ``E`` [unit y / unit z], the analytic side's rounding (:func:`analytic_rounding`).
+        analytic: ``E`` (m, n) or a scalar, the analytic side's rounding (:func:`jacobian_noise`).
     """
     floor = EPS * np.asarray(magnitude, dtype=float) + fd.noise
     return safety * (fd.truncation + np.atleast_1d(floor)[:, None] / fd.h[None, :] + analytic)
 
 
-def analytic_rounding(jacobian: np.ndarray, condition: float) -> float:
-    """``E = eps kappa max |A|`` [unit of A]: the rounding of an analytic derivative that goes through a
-    matrix of condition number ``kappa`` (see the module)."""
-    A = np.abs(np.asarray(jacobian, dtype=float))
-    return EPS * float(condition) * float(A[np.isfinite(A)].max(initial=0.0))
+def jacobian_noise(jacobian: Callable[[np.ndarray], np.ndarray], sizes: np.ndarray, seed: int = 0) -> np.ndarray:
+    """``E_ij`` (m, n): the largest residual of a quadratic fit to the analytic ``jacobian(dz)`` (the
+    Jacobian at ``z (+) dz``) at the probe points of :func:`probe_noise` (see the module)."""
+    sizes = np.asarray(sizes, dtype=float)
+    d = np.random.default_rng(seed).uniform(-1.0, 1.0, sizes.size) * sizes * PROBE
+    t = np.linspace(-1.0, 1.0, PROBE_POINTS)
+    Y = np.array([np.asarray(jacobian(ti * d), dtype=float) for ti in t])
+    V = np.vander(t, 3)
+    flat = Y.reshape(len(t), -1)
+    coef, *_ = np.linalg.lstsq(V, flat, rcond=None)
+    return np.abs(flat - V @ coef).max(axis=0).reshape(Y.shape[1:])

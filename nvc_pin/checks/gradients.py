@@ -25,13 +25,12 @@ from ..model.manifold import StateManifold
 from ..model.robot import Robot
 from ..ocp.adjoint import AdjointSolution
 from ..ocp.problem import ControlProblem
-from .fd import CentralDifference, analytic_rounding, central_difference, tolerance
+from .fd import CentralDifference, central_difference, tolerance
 from .names import input_names, step_names, tangent_names
 from .report import DerivativeRow, RowBuilder
 from .samples import (
     control_sizes,
     generator,
-    mass_condition,
     random_control,
     random_cost,
     random_state,
@@ -60,7 +59,7 @@ def gradient_entry(
     entries are named ``step k, u:<input>``."""
     N, gradient = U.shape[0], sol.gradient
     fd = central_difference(lambda dz: cost(U + dz.reshape(U.shape)), control_sizes(robot, U).ravel(), seed=state)
-    tol = tolerance(fd, np.array([magnitude]), safety, analytic_rounding(gradient, mass_condition(robot, sol.X)))
+    tol = tolerance(fd, np.array([magnitude]), safety)
     builder.add(state, gradient.reshape(1, -1), fd, tol, [""], step_names(N, input_names(robot)))
 
 
@@ -101,8 +100,7 @@ def costate_entry(
     """Compare ``rho[k]`` with the tail differences ``parts`` (:func:`costate_differences`) in one
     comparison over the steps, so the scale is the largest costate entry checked."""
     steps = costate_steps(sol.rho.shape[0] - 1)
-    E = analytic_rounding(sol.rho[steps], mass_condition(robot, sol.X))
-    tol = np.hstack([tolerance(p, np.array([magnitude]), safety, E) for p in parts])
+    tol = np.hstack([tolerance(p, np.array([magnitude]), safety) for p in parts])
     fd = CentralDifference(
         np.hstack([p.D for p in parts]),
         np.hstack([p.truncation for p in parts]),
@@ -142,15 +140,8 @@ def problem_rows(
         for path, problem in problems.items():
             sol = problem.adjoint(x0, U)
             m = cost_magnitude(robot, sol, U)
-            E = analytic_rounding(sol.gradient, mass_condition(robot, sol.X))
-            grads[path].add(
-                s,
-                sol.gradient.reshape(1, -1),
-                fd,
-                tolerance(fd, np.array([m]), safety, E),
-                [""],
-                step_names(N, input_names(robot)),
-            )
+            tol = tolerance(fd, np.array([m]), safety)
+            grads[path].add(s, sol.gradient.reshape(1, -1), fd, tol, [""], step_names(N, input_names(robot)))
             if costates:
                 costate_entry(rhos[path], s, robot, parts, sol, m, safety)
     return [r.row() for p in discs for r in ((grads[p], rhos[p]) if costates else (grads[p],))]

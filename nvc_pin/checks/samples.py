@@ -46,20 +46,6 @@ def input_inertia(robot: Robot, q: np.ndarray | None = None) -> np.ndarray:
     return np.maximum(np.einsum("ji,jk,ki->i", B, M, B), 1e-12)
 
 
-def mass_condition(robot: Robot, X: np.ndarray) -> float:
-    """The largest condition number of the mass matrix ``M(q)`` over the finite states of ``X`` ((nx,) or
-    (K, nx))."""
-    model = robot.model
-    data = model.createData()
-    worst = 1.0
-    for x in np.atleast_2d(X):
-        if not np.isfinite(x).all():
-            continue
-        M = pin.crba(model, data, x[: robot.nq])
-        worst = max(worst, float(np.linalg.cond(0.5 * (M + M.T))))
-    return worst
-
-
 def random_state(robot: Robot, rng: np.random.Generator, velocity_scale: float = 1.0) -> np.ndarray:
     """A random state inside the joint limits with normal velocities [rad/s, m/s]
     (:meth:`~nvc_pin.model.manifold.StateManifold.random_state`)."""
