@@ -11,7 +11,6 @@ import pytest
 
 from nvc_pin import check_derivatives
 from nvc_pin.checks import DerivativeReport
-from nvc_pin.checks.names import input_names, tangent_names, velocity_names
 from nvc_pin.cli.main import main
 from nvc_pin.control.feedback_rollout import FeedbackRollout
 from nvc_pin.dynamics.continuous import Dynamics
@@ -54,6 +53,22 @@ class WrongEntry:
             return put(out, A)
 
         monkeypatch.setattr(cls, method, wrapper)
+
+
+def _joint_coordinate(robot: Robot, i: int) -> str:
+    """The joint of velocity coordinate ``i``, named from the model (independently of the checker's
+    names): ``name`` or ``name[k]`` for the ``k``-th coordinate of a multi-dof joint."""
+    model = robot.model
+    for jid in range(1, model.njoints):
+        j = model.joints[jid]
+        if j.idx_v <= i < j.idx_v + j.nv:
+            return model.names[jid] if j.nv == 1 else f"{model.names[jid]}[{i - j.idx_v}]"
+    raise IndexError(i)
+
+
+def _tangent(robot: Robot, i: int) -> str:
+    """Tangent coordinate ``i`` of the state (2 nv): ``q:...`` then ``v:...``."""
+    return f"q:{_joint_coordinate(robot, i)}" if i < robot.nv else f"v:{_joint_coordinate(robot, i - robot.nv)}"
 
 
 def _row(report: DerivativeReport, quantity: str):
@@ -101,16 +116,16 @@ def test_a_wrong_aba_entry_is_caught_and_named(monkeypatch):
     )
     report = check_derivatives(ur5, only=["aba"])
     i, j = wrong.index
-    names = velocity_names(ur5)
     row = _row(report, "aba da/dq")
     assert not row.passed and row.ratio > 100
-    assert _names_entry(row, f"da/dq[a:{names[i]}, q:{names[j]}]"), row.where
+    assert _names_entry(row, f"da/dq[a:{_joint_coordinate(ur5, i)}, q:{_joint_coordinate(ur5, j)}]"), row.where
     assert _row(report, "aba da/dv").passed and _row(report, "aba da/du").passed
     assert not report.passed and report.failures() == [row]
 
 
 def test_a_wrong_reference_step_entry_is_caught_and_named(monkeypatch):
-    """Solo-12 (a free-flyer base): one entry of dv'/dq of the Euler reference ``step_jacobians``."""
+    """Solo-12: one entry of the Euler reference ``step_jacobians`` in its free-flyer block (the
+    base's velocity against the base's configuration: ``F_x[v:root_joint[a], q:root_joint[b]]``)."""
     solo = load_robot("solo12")
     nv = solo.nv
     wrong = WrongEntry(
@@ -119,14 +134,13 @@ def test_a_wrong_reference_step_entry_is_caught_and_named(monkeypatch):
         "step_jacobians",
         take=lambda out: out[1],
         put=lambda out, A: (out[0], A, out[2]),
-        block=(slice(nv, None), slice(0, nv)),
+        block=(slice(nv, nv + 6), slice(0, 6)),
     )
     report = check_derivatives(solo, only=["steps"], generated=False)
     i, j = wrong.index
-    names = tangent_names(solo)
     row = _row(report, "euler F_x (reference)")
     assert not row.passed
-    assert _names_entry(row, f"F_x[{names[i]}, {names[j]}]"), row.where
+    assert _names_entry(row, f"F_x[{_tangent(solo, i)}, {_tangent(solo, j)}]"), row.where
     assert [r.quantity for r in report.failures()] == ["euler F_x (reference)"]  # the sweeps do not use it
 
 
@@ -144,11 +158,10 @@ def test_a_wrong_sweep_entry_is_caught_on_every_sweep_path(monkeypatch):
     )
     report = check_derivatives(ur5, only=["steps"])
     _, i, j = wrong.index
-    names = tangent_names(ur5)
     sweeps = [r for r in report.rows if r.quantity.startswith("euler F_x (") and "reference" not in r.quantity]
     assert len(sweeps) >= 2  # python and compiled, generated where it builds
     for row in sweeps:
-        assert not row.passed and _names_entry(row, f"F_x[{names[i]}, {names[j]}]"), row
+        assert not row.passed and _names_entry(row, f"F_x[{_tangent(ur5, i)}, {_tangent(ur5, j)}]"), row
     assert _row(report, "euler F_x (reference)").passed
 
 
@@ -162,7 +175,7 @@ def test_a_wrong_gradient_entry_is_caught_and_named(monkeypatch):
     wrong = WrongEntry(monkeypatch, ControlProblem, "adjoint", take=lambda sol: sol.gradient, put=_wrong_gradient)
     report = check_derivatives(robot, only=["gradients"])
     k, i = wrong.index
-    entry = f"dJ/dU[step {k}, {input_names(robot)[i]}]"
+    entry = f"dJ/dU[step {k}, u:{robot.input_names[i]}]"
     grads = [r for r in report.rows if r.quantity.startswith("dJ/dU")]
     assert len(grads) >= 3  # euler on each path, rk4
     for row in grads:
@@ -184,7 +197,7 @@ def test_a_wrong_feedback_gradient_entry_is_caught_and_named(monkeypatch):
     rows = report.rows
     assert len(rows) == 2  # python, compiled
     for row in rows:
-        assert not row.passed and _names_entry(row, f"dJ/dV[step {k}, {input_names(robot)[i]}]"), row
+        assert not row.passed and _names_entry(row, f"dJ/dV[step {k}, u:{robot.input_names[i]}]"), row
 
 
 def test_a_wrong_impact_step_entry_is_caught_and_named(monkeypatch):
@@ -203,9 +216,8 @@ def test_a_wrong_impact_step_entry_is_caught_and_named(monkeypatch):
     )
     report = check_derivatives("biped", only=["hybrid"], states=2)
     i, j = wrong.index
-    names = tangent_names(robot)
     row = _row(report, "hybrid impact F_x (python)")
-    assert not row.passed and _names_entry(row, f"F_x[{names[i]}, {names[j]}]"), row.where
+    assert not row.passed and _names_entry(row, f"F_x[{_tangent(robot, i)}, {_tangent(robot, j)}]"), row.where
     assert _row(report, "hybrid stance F_x (python)").passed
     assert all(r.passed for r in report.rows if r.quantity == "hybrid impact F_x (compiled)")  # its own sweep
 
@@ -216,7 +228,7 @@ def test_a_wrong_gradient_through_a_touchdown_is_caught_and_named(monkeypatch):
     wrong = WrongEntry(monkeypatch, ControlProblem, "adjoint", take=lambda sol: sol.gradient, put=_wrong_gradient)
     report = check_derivatives("biped", only=["hybrid"], states=2)
     k, i = wrong.index
-    entry = f"dJ/dU[step {k}, {input_names(biped.make_robot())[i]}]"
+    entry = f"dJ/dU[step {k}, u:{biped.make_robot().input_names[i]}]"
     rows = [r for r in report.rows if r.quantity.startswith("hybrid dJ/dU")]
     assert len(rows) >= 2  # forward and backward touchdown (and their compiled paths)
     for row in rows:
@@ -310,7 +322,7 @@ def test_cli_exits_one_and_names_the_failing_entry(monkeypatch, capsys):
     )
     assert main(["check-derivatives", "cartpole", "--only", "aba"]) == 1
     i, j = wrong.index
-    entry = f"da/du[a:{velocity_names(cartpole)[i]}, {input_names(cartpole)[j]}]"
+    entry = f"da/du[a:{_joint_coordinate(cartpole, i)}, u:{cartpole.input_names[j]}]"
     last = capsys.readouterr().out.strip().splitlines()[-1]
     assert last.startswith("result: FAIL") and "aba da/du" in last and entry in last
 

@@ -43,7 +43,8 @@ def test_the_derivative_pass_computes_aba(robot, rng):
     for _ in range(3):
         x, u = S.random_state(rng), rng.normal(size=robot.nu)
         q, v = x[: robot.nq], x[robot.nq :]
-        assert np.allclose(dyn.derivatives(q, v, u)[0], dyn.acceleration(q, v, u), atol=1e-12)
+        a, a_aba = dyn.derivatives(q, v, u)[0], dyn.acceleration(q, v, u)
+        assert np.abs(a - a_aba).max() <= 1e-12 * max(1.0, np.abs(a_aba).max())
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
