@@ -22,21 +22,23 @@ and ``D(2h)`` likewise. What ``D(h)`` can be trusted to, entry by entry [unit y_
   ``z (+) t d`` along one random direction ``d`` with ``|t d_j| <= PROBE s_j``, minus a quadratic
   fit, the largest residual (an algorithm can round far worse than ``eps m``: Pinocchio's ABA
   in the WORLD convention, which semi-implicit Euler uses, is about 200 times noisier than in
-  the LOCAL one on Talos; the located event time of an impact adds its own, :mod:`.hybrid`).
-
+  the LOCAL one on Talos; the located event time of an impact adds its own, :mod:`.hybrid`);
 * **the analytic side's own rounding**, ``E_ij`` [unit y_i / unit z_j]: the analytic Jacobian is
   computed in floating point too, and where the model is ill conditioned its rounding is far
   above ``eps |A_ij|`` (iCub's neck, links with mass and no rotational inertia, cond ``M`` ~ 1e10:
   ABA's derivatives are off by 5e-14 of their largest entry, 2e-8 of the entry itself). It is
   measured like ``nu``: the analytic Jacobian at the probe points, minus a quadratic fit, the
-  largest residual (:func:`jacobian_noise`; for ABA and the steps, whose Jacobians are cheap).
+  largest residual (:func:`jacobian_noise`). It is taken for ABA and the reset maps, whose
+  Jacobians are cheap; the steps and the gradients carry ABA's derivatives scaled by ``dt``,
+  below their own floors (``E = 0`` there).
 
 The tolerance of entry ``ij`` is ``tol_ij = SAFETY (T_ij + R_ij + E_ij)`` [unit y_i / unit z_j], and the
 entry passes when ``|A_ij - D_ij(h)| <= tol_ij``. :data:`SAFETY` = 10 because each term is an
-estimate within a small factor of the error it stands for (measured across the
-example-robot-data robots and seeds: the largest ``|A - D| / tol`` stays below 0.1 on correct
-derivatives, ``python benchmarks/check_all_robots.py``), while a wrong entry by a relative
-``1e-4`` exceeds its tolerance by orders of magnitude.
+estimate within a small factor of the error it stands for: a difference whose error is all
+truncation sits at ``err / tol = 1 / SAFETY = 0.1``, and over the 126 checks of the
+example-robot-data robots, fixed and floating base (``python benchmarks/check_all_robots.py``),
+the largest ``err / tol`` of a correct derivative is 0.23; a wrong entry by a relative ``1e-4``
+exceeds its tolerance by orders of magnitude.
 """
 
 from __future__ import annotations
