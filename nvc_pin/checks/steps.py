@@ -146,17 +146,6 @@ class StepCheck:
         sizes = np.concatenate([tangent_sizes(self.robot, x), control_sizes(self.robot, u)])
         return y0, sizes, central_difference(f, sizes, seed=seed)
 
-    def _jacobian_noise(
-        self, jacobians: StepJacobians, x: np.ndarray, u: np.ndarray, sizes: np.ndarray, seed: int
-    ) -> np.ndarray:
-        """``E`` of :mod:`.fd`: the noise of ``[F_x F_u]`` of ``jacobians`` about ``(x, u)``."""
-        S, ndx = self.manifold, self.robot.ndx
-
-        def jac(dz):
-            return np.hstack(jacobians(S.integrate(x, dz[:ndx]), u + dz[ndx:])[1:])
-
-        return jacobian_noise(jac, sizes, seed)
-
     def rows(self, name: str, path: str, jacobians: StepJacobians) -> list[DerivativeRow]:
         """``F_x`` and ``F_u`` of ``jacobians`` against the stored differences: rows ``"<name> F_x <path>"``.
 
@@ -170,8 +159,7 @@ class StepCheck:
         for s, (x, u, (y0, sizes, fd)) in enumerate(self.points):
             _, Fx, Fu = jacobians(x, u)
             J = np.hstack([Fx, Fu])
-            E = self._jacobian_noise(jacobians, x, u, sizes, s)
-            tol = tolerance(fd, rounding_magnitude(state_values(robot, y0), J, sizes), self.safety, E)
+            tol = tolerance(fd, rounding_magnitude(state_values(robot, y0), J, sizes), self.safety)
             fx.add(s, Fx, columns(fd, slice(0, ndx)), tol[:, :ndx], outputs, states_in)
             fu.add(s, Fu, columns(fd, slice(ndx, None)), tol[:, ndx:], outputs, controls_in)
         return [fx.row(), fu.row()]
