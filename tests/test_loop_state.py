@@ -49,10 +49,12 @@ def test_a_restored_controller_continues_the_run_bit_for_bit(name, paper):
     second.restore(snapshot)
     replay = _steps(second, plant, x_mid, 25, 25)
     assert all(np.array_equal(a, b) for a, b in zip(after, replay)), f"{name}: the replay left the run"
-    # the snapshot is a copy: the first controller's later steps did not change it
-    third = _controller(name, paper)
-    third.restore(snapshot)
-    assert np.array_equal(third.plan, snapshot["plan"]) and not np.array_equal(third.plan, first.plan)
+    # the snapshot is a copy (the first controller's later steps did not change it), and restoring
+    # it on the used controller gives back every entry
+    assert not np.array_equal(first.plan, snapshot["plan"])
+    first.restore(snapshot)
+    again = first.snapshot()
+    assert again.keys() == snapshot.keys() and all(np.array_equal(again[k], snapshot[k]) for k in snapshot)
 
 
 def test_snapshots_survive_npz(tmp_path):
@@ -104,3 +106,32 @@ def test_sac_refuses_an_action_outside_the_plan():
     state["action"] = np.array([5.0, 500.0])
     with pytest.raises(InvalidParameter, match="start < end"):
         ctl.restore(state)
+
+
+def _changed(key: str, value: np.ndarray) -> np.ndarray:
+    """Another valid value of the loop-state entry ``key``."""
+    if key == "started":
+        return 1.0 - value
+    if key in ("beta_prev", "feedback.updates"):
+        return value + 3
+    if key == "action":
+        return np.array([1.0, 4.0])
+    return 0.5 * value + 0.25
+
+
+@pytest.mark.parametrize("name, paper", KINDS)
+def test_every_entry_is_restored(name, paper):
+    """Each entry changed to another valid value comes back from a fresh controller's snapshot."""
+    ctl = _controller(name, paper)
+    plant = make_plant("rk4", ctl.problem.robot, ctl.dt)
+    _steps(ctl, plant, initial_state(ctl.problem.robot, 2.6), 0, 5)
+    state = ctl.snapshot()
+    if name == "sac":  # an action, active or not at this step
+        state.setdefault("action", np.array([0.0, 2.0]))
+    changed = {k: _changed(k, v) for k, v in state.items()}
+    fresh = _controller(name, paper)
+    fresh.restore(changed)
+    got = fresh.snapshot()
+    assert got.keys() == changed.keys()
+    for key, value in changed.items():
+        assert np.array_equal(got[key], value), key
