@@ -108,7 +108,7 @@ class RecedingHorizonController:
         """What this controller carries to its next control step, as copied arrays
         (:mod:`~nvc_pin.control.loop_state`): ``plan`` (N, nu), ``started`` (0 or 1) and each
         subclass's memory. :meth:`restore` puts it back."""
-        return copied(self._memory())
+        return copied(self.loop_memory())
 
     def restore(self, state: Mapping[str, npt.ArrayLike]) -> None:
         """Continue from ``state``, a :meth:`snapshot` of this controller or of one with the same
@@ -122,20 +122,22 @@ class RecedingHorizonController:
         before = self.snapshot()
         rest = dict(state)
         try:
-            self._recall(rest)
+            self.recall_loop_memory(rest)
             if rest:
                 raise InvalidParameter(f"{type(self).__name__} state", sorted(rest),
                                        f"only the entries of its snapshot(): {', '.join(sorted(before))}")
         except NvcError:
-            self._recall(dict(before))
+            self.recall_loop_memory(dict(before))
             raise
 
-    def _memory(self) -> dict:
-        """The loop state by name (subclasses add theirs; ``None``: no value yet)."""
+    def loop_memory(self) -> dict:
+        """The loop state by name, not copied (the hook of :meth:`snapshot`: a controller with a
+        memory of its own extends it; ``None``: no value yet)."""
         return {"plan": self.plan, "started": float(self._started)}
 
-    def _recall(self, state: dict) -> None:
-        """Take this class's entries out of ``state`` and set them (subclasses take theirs, then call this)."""
+    def recall_loop_memory(self, state: dict) -> None:
+        """Take this class's entries out of ``state`` and set them (the hook of :meth:`restore`: a
+        controller with a memory of its own takes its entries, then calls this)."""
         owner = type(self).__name__
         self.plan = take(state, "plan", (self.problem.N, self.problem.robot.nu), owner=owner)
         self._started = bool(take(state, "started", (), owner=owner))

@@ -140,20 +140,20 @@ class NVC(RecedingHorizonController):
         if self._feedback is not None:
             self._feedback.shift()
 
-    def _memory(self) -> dict:
+    def loop_memory(self) -> dict:
         """The plan, the step memory (``beta_prev``, ``last_ratio``) and the feedback rollout's
         nominal and gains (``feedback.*``, :meth:`FeedbackRollout.snapshot`)."""
-        memory = {**super()._memory(), "beta_prev": float(self._beta_prev), "last_ratio": self._last_ratio}
+        memory = {**super().loop_memory(), "beta_prev": float(self._beta_prev), "last_ratio": self._last_ratio}
         if self._feedback is not None:
             memory.update(with_prefix("feedback", self._feedback.snapshot()))
         return memory
 
-    def _recall(self, state: dict) -> None:
+    def recall_loop_memory(self, state: dict) -> None:
         if self._feedback is not None:
             self._feedback.restore(split_prefix("feedback", state))
         self._beta_prev = int(take(state, "beta_prev", (), owner="NVC"))
         self._last_ratio = float(take(state, "last_ratio", (), owner="NVC"))
-        super()._recall(state)
+        super().recall_loop_memory(state)
 
     @property
     def feedback(self) -> FeedbackRollout | None:

@@ -134,18 +134,18 @@ class ConjugateGradient(GradientDescent):
             if arr is not None:
                 arr[:-1] = arr[1:]
 
-    def _memory(self) -> dict:
+    def loop_memory(self) -> dict:
         """The plan and the last gradient and direction (absent before the first update)."""
-        return {**super()._memory(), "g_prev": self._g_prev, "d_prev": self._d_prev}
+        return {**super().loop_memory(), "g_prev": self._g_prev, "d_prev": self._d_prev}
 
-    def _recall(self, state: dict) -> None:
+    def recall_loop_memory(self, state: dict) -> None:
         shape = (self.problem.N, self.problem.robot.nu)
         g = take(state, "g_prev", shape, optional=True, owner="ConjugateGradient")
         d = take(state, "d_prev", shape, optional=True, owner="ConjugateGradient")
         if (g is None) != (d is None):
             raise InvalidParameter("ConjugateGradient state", "one of g_prev and d_prev", "both or neither")
         self._g_prev, self._d_prev = g, d
-        super()._recall(state)
+        super().recall_loop_memory(state)
 
     def direction(self, gradient: np.ndarray, V: np.ndarray) -> np.ndarray:
         """``-g + beta d_prev`` (``-g`` on the first call and on restarts)."""

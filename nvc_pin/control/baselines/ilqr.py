@@ -141,13 +141,13 @@ class ILQR(RecedingHorizonController):
         super().reset()
         self.mu = self.mu_init
 
-    def _memory(self) -> dict:
+    def loop_memory(self) -> dict:
         """The plan and the regularisation ``mu`` carried to the next step."""
-        return {**super()._memory(), "mu": self.mu}
+        return {**super().loop_memory(), "mu": self.mu}
 
-    def _recall(self, state: dict) -> None:
+    def recall_loop_memory(self, state: dict) -> None:
         self.mu = float(take(state, "mu", (), owner="ILQR"))
-        super()._recall(state)
+        super().recall_loop_memory(state)
 
     # ------------------------------------------------------------- derivatives
     def linearize(self, x0: np.ndarray, U: np.ndarray):

@@ -83,11 +83,11 @@ class SAC(RecedingHorizonController):
             a, b = self._action[0] - 1, self._action[1] - 1
             self._action = (max(a, 0), b) if b > 0 else None
 
-    def _memory(self) -> dict:
+    def loop_memory(self) -> dict:
         """The plan and the last action's ``[start, end)`` plan indices (absent when none is active)."""
-        return {**super()._memory(), "action": self._action}
+        return {**super().loop_memory(), "action": self._action}
 
-    def _recall(self, state: dict) -> None:
+    def recall_loop_memory(self, state: dict) -> None:
         action = take(state, "action", (2,), optional=True, owner="SAC")
         if action is not None:
             a, b = (int(i) for i in action)
@@ -96,7 +96,7 @@ class SAC(RecedingHorizonController):
                                        f"two integers 0 <= start < end <= {self.problem.N}")
             action = (a, b)
         self._action = action
-        super()._recall(state)
+        super().recall_loop_memory(state)
 
     # ------------------------------------------------------------------ (7)
     def optimal_action(self, p: np.ndarray, V: np.ndarray, J: float) -> np.ndarray:
