@@ -367,5 +367,5 @@ def test_the_analytic_side_s_rounding_is_measured_on_an_ill_conditioned_model(mo
 
     report = check_derivatives("icub", floating_base=True, only=["aba"], seed=2)
     assert report.passed and report.worst.ratio < 0.5, report.format()
-    monkeypatch.setattr(steps, "jacobian_noise", lambda jacobian, sizes, seed=0: 0.0)
+    monkeypatch.setattr(steps, "jacobian_noise", lambda jacobian, sizes, seed=0, points=8: 0.0)
     assert not check_derivatives("icub", floating_base=True, only=["aba"], seed=2).passed

@@ -20,6 +20,8 @@ import time
 from collections.abc import Iterable
 from typing import NamedTuple
 
+import numpy as np
+
 from ..dynamics.discretization_base import Discretization
 from ..dynamics.euler import SemiImplicitEuler
 from ..dynamics.rk4 import RK4
@@ -28,11 +30,11 @@ from ..model.robot import Robot
 from ..ocp.problem import ControlProblem
 from ..validation import check_count, positive_float
 from .fd import SAFETY
-from .feedback import feedback_gradient_row
-from .gradients import problem_rows
+from .feedback import feedback_gradient_row, feedback_starts
+from .gradients import problem_draws, problem_rows
 from .report import DerivativeReport, DerivativeRow
 from .robots import load_target
-from .samples import check_step, generator, input_inertia, random_cost
+from .samples import check_step, generator, input_inertia, random_control, random_cost
 from .steps import StepCheck, aba_rows, random_points, sweep_jacobians
 
 #: bounds that keep a check to seconds
@@ -97,7 +99,7 @@ def check_derivatives(
     if hybrid and not target.hybrid:
         raise InvalidParameter("hybrid", hybrid, f"None or False for robot {bot.name!r} (the hybrid rows are the "
                                "biped's: check_derivatives('biped'))")  # fmt: skip
-    dt, note = check_step(bot, dt, random_points(bot, "aba", seed, states))
+    dt, note = check_step(bot, dt, _points(bot, seed, states, horizon))
     run = _Run(bot, seed, states, horizon, dt, safety)
     rows, skipped = run.rows(
         groups if target.hybrid and hybrid is not False else groups - {"hybrid"}, native, generated
@@ -134,6 +136,14 @@ class _Run(NamedTuple):
             more, why = hybrid_rows(bot, seed, states, horizon, dt, safety, native)
             rows, skipped = rows + more, skipped + why
         return rows, skipped
+
+
+def _points(robot: Robot, seed: int, states: int, horizon: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Every ``(x, u)`` the quantities start from (the step must resolve the fastest mode at each)."""
+    points = [p for key in ("aba", "euler", "rk4") for p in random_points(robot, key, seed, states)]
+    points += [(x0, U[0]) for _, x0, U in problem_draws(robot, seed, states, horizon)]
+    return points + [(x, random_control(robot, generator(seed, "omega", s)))
+                     for s, x in enumerate(feedback_starts(robot, seed, states))]  # fmt: skip
 
 
 def _groups(only: Iterable[str] | None) -> set[str]:

@@ -26,11 +26,10 @@ and ``D(2h)`` likewise. What ``D(h)`` can be trusted to, entry by entry [unit y_
 * **the analytic side's own rounding**, ``E_ij`` [unit y_i / unit z_j]: the analytic Jacobian is
   computed in floating point too, and where the model is ill conditioned its rounding is far
   above ``eps |A_ij|`` (iCub's neck, links with mass and no rotational inertia, cond ``M`` ~ 1e10:
-  ABA's derivatives are off by 5e-14 of their largest entry, 2e-8 of the entry itself). It is
-  measured like ``nu``: the analytic Jacobian at the probe points, minus a quadratic fit, the
-  largest residual (:func:`jacobian_noise`). It is taken for ABA and the reset maps, whose
-  Jacobians are cheap; the steps and the gradients carry ABA's derivatives scaled by ``dt``,
-  below their own floors (``E = 0`` there).
+  ABA's derivatives are off by 5e-14 of their largest entry, 2e-8 of the entry itself, and the
+  RK4 step's and its gradient's by more). It is measured like ``nu``: the analytic Jacobian at
+  points along the probe's direction (:data:`ANALYTIC_PROBE_POINTS` of them: each is a
+  derivative evaluation), minus a quadratic fit, the largest residual (:func:`jacobian_noise`).
 
 The tolerance of entry ``ij`` is ``tol_ij = SAFETY (T_ij + R_ij + E_ij)`` [unit y_i / unit z_j], and the
 entry passes when ``|A_ij - D_ij(h)| <= tol_ij``. :data:`SAFETY` = 10 because each term is an
@@ -59,6 +58,9 @@ SAFETY = 10.0
 #: a quadratic fits ``f`` there to far below its rounding, many enough for a fair largest residual
 PROBE_POINTS = 16
 PROBE = 1e-9
+#: the points of the analytic Jacobian's probe (:func:`jacobian_noise`): fewer, since each is a
+#: derivative evaluation (an RK4 step's Jacobian, an adjoint), but as far apart
+ANALYTIC_PROBE_POINTS = 8
 
 
 class CentralDifference(NamedTuple):
@@ -142,12 +144,15 @@ def tolerance(
     return safety * (fd.truncation + np.atleast_1d(floor)[:, None] / fd.h[None, :] + analytic)
 
 
-def jacobian_noise(jacobian: Callable[[np.ndarray], np.ndarray], sizes: np.ndarray, seed: int = 0) -> np.ndarray:
+def jacobian_noise(
+    jacobian: Callable[[np.ndarray], np.ndarray], sizes: np.ndarray, seed: int = 0, points: int = ANALYTIC_PROBE_POINTS
+) -> np.ndarray:
     """``E_ij`` (m, n): the largest residual of a quadratic fit to the analytic ``jacobian(dz)`` (the
-    Jacobian at ``z (+) dz``) at the probe points of :func:`probe_noise` (see the module)."""
+    Jacobian at ``z (+) dz``) at ``points`` points ``t d`` along the probe's direction of
+    :func:`probe_noise` (see the module)."""
     sizes = np.asarray(sizes, dtype=float)
     d = np.random.default_rng(seed).uniform(-1.0, 1.0, sizes.size) * sizes * PROBE
-    t = np.linspace(-1.0, 1.0, PROBE_POINTS)
+    t = np.linspace(-1.0, 1.0, points)
     Y = np.array([np.asarray(jacobian(ti * d), dtype=float) for ti in t])
     V = np.vander(t, 3)
     flat = Y.reshape(len(t), -1)

@@ -65,6 +65,11 @@ def _away_from_kinks(
     raise RuntimeError("no plan keeps every input of the pre-stabilised rollout away from its limits")
 
 
+def feedback_starts(robot, seed: int, states: int) -> list[np.ndarray]:
+    """The nominal's start of each state of :func:`feedback_gradient_row` (its first draw)."""
+    return [random_state(robot, generator(seed, "feedback", s), 0.3) for s in range(states)]
+
+
 def primed_point(fb: FeedbackRollout, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """``(x1, V)``: set ``fb``'s nominal and gains from a random plan, then a start off that nominal
     and a plan with some inputs clipped (see the module); a draw whose closed-loop cost is not
@@ -127,5 +132,6 @@ def feedback_gradient_row(
         x1, V = primed_point(fb, generator(seed, "feedback", s))
         sol, _ = fb.adjoint(x1, V)
         m = cost_magnitude(robot, sol, V)
-        gradient_entry(row, s, robot, lambda W, x1=x1: fb.cost(x1, W).J, V, sol, m, safety)
+        gradient_entry(row, s, robot, lambda W, x1=x1: fb.cost(x1, W).J, V, sol, m, safety,
+                       gradient_at=lambda W, x1=x1: fb.adjoint(x1, W)[0].gradient)  # fmt: skip
     return row.row()

@@ -24,8 +24,9 @@ from ..dynamics.discretization_base import Discretization
 from ..model.manifold import StateManifold
 from ..model.robot import Robot
 from ..ocp.adjoint import AdjointSolution
+from ..ocp.cost import QuadraticCost
 from ..ocp.problem import ControlProblem
-from .fd import CentralDifference, central_difference, tolerance
+from .fd import CentralDifference, central_difference, jacobian_noise, tolerance
 from .names import input_names, step_names, tangent_names
 from .report import DerivativeRow, RowBuilder
 from .samples import (
@@ -54,12 +55,17 @@ def gradient_entry(
     sol: AdjointSolution,
     magnitude: float,
     safety: float,
+    gradient_at: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> None:
     """Compare ``sol.gradient`` (N, nu) with central differences of ``cost(U)`` [cost]; the row's
-    entries are named ``step k, u:<input>``."""
+    entries are named ``step k, u:<input>``. ``gradient_at(V)`` (the analytic gradient at ``V``)
+    gives the analytic side's noise ``E`` (:func:`~.fd.jacobian_noise`); without it ``E = 0``."""
     N, gradient = U.shape[0], sol.gradient
-    fd = central_difference(lambda dz: cost(U + dz.reshape(U.shape)), control_sizes(robot, U).ravel(), seed=state)
-    tol = tolerance(fd, np.array([magnitude]), safety)
+    sizes = control_sizes(robot, U).ravel()
+    fd = central_difference(lambda dz: cost(U + dz.reshape(U.shape)), sizes, seed=state)
+    E = 0.0 if gradient_at is None else jacobian_noise(
+        lambda dz: np.ravel(gradient_at(U + dz.reshape(U.shape)))[None, :], sizes, state)  # fmt: skip
+    tol = tolerance(fd, np.array([magnitude]), safety, E)
     builder.add(state, gradient.reshape(1, -1), fd, tol, [""], step_names(N, input_names(robot)))
 
 
@@ -96,11 +102,12 @@ def costate_entry(
     sol: AdjointSolution,
     magnitude: float,
     safety: float,
+    analytic: np.ndarray | float = 0.0,
 ) -> None:
     """Compare ``rho[k]`` with the tail differences ``parts`` (:func:`costate_differences`) in one
     comparison over the steps, so the scale is the largest costate entry checked."""
     steps = costate_steps(sol.rho.shape[0] - 1)
-    tol = np.hstack([tolerance(p, np.array([magnitude]), safety) for p in parts])
+    tol = np.hstack([tolerance(p, np.array([magnitude]), safety) for p in parts]) + safety * np.asarray(analytic)
     fd = CentralDifference(
         np.hstack([p.D for p in parts]),
         np.hstack([p.truncation for p in parts]),
@@ -109,6 +116,30 @@ def costate_entry(
     )
     names = [f"step {k}, {name}" for k in steps for name in tangent_names(robot)]
     builder.add(state, sol.rho[steps].reshape(1, -1), fd, tol, [""], names)
+
+
+def _adjoint_noise(problem: ControlProblem, x0: np.ndarray, U: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``E`` (:func:`~.fd.jacobian_noise`) of the adjoint's gradient (1, N nu) and of its checked
+    costates (1, len(steps) 2nv), probed along one direction of ``U``."""
+    steps, n = costate_steps(problem.N), U.size
+
+    def both(dz):
+        sol = problem.adjoint(x0, U + dz[:n].reshape(U.shape))
+        return np.concatenate([sol.gradient.ravel(), sol.rho[steps].ravel()])[None, :]
+
+    E = jacobian_noise(both, control_sizes(problem.robot, U).ravel(), seed)
+    return E[:, :n], E[:, n:]
+
+
+def problem_draws(robot: Robot, seed: int, states: int, N: int) -> list[tuple[QuadraticCost, np.ndarray, np.ndarray]]:
+    """The random cost (:func:`~.samples.random_cost`), start ``x0`` (nx,) and plan ``U`` (N, nu) of
+    each state of :func:`problem_rows`."""
+    draws = []
+    for s in range(states):
+        rng = generator(seed, "problem", s)
+        cost = random_cost(robot, rng)
+        draws.append((cost, random_state(robot, rng, 0.3), random_control(robot, rng, (N,))))
+    return draws
 
 
 def problem_rows(
@@ -127,10 +158,7 @@ def problem_rows(
     differences are made once, on the first, and compared with each path's adjoint."""
     grads = {p: RowBuilder(f"dJ/dU ({scheme}{', ' + p if p else ''})", "dJ/dU") for p in discs}
     rhos = {p: RowBuilder(f"costates ({scheme}{', ' + p if p else ''})", "rho") for p in discs}
-    for s in range(states):
-        rng = generator(seed, "problem", s)
-        cost = random_cost(robot, rng)
-        x0, U = random_state(robot, rng, 0.3), random_control(robot, rng, (N,))
+    for s, (cost, x0, U) in enumerate(problem_draws(robot, seed, states, N)):
         problems = {p: ControlProblem(robot, cost, N * d.dt, d.dt, discretization=d) for p, d in discs.items()}
         first = next(iter(problems.values()))
         fd = central_difference(
@@ -140,8 +168,9 @@ def problem_rows(
         for path, problem in problems.items():
             sol = problem.adjoint(x0, U)
             m = cost_magnitude(robot, sol, U)
-            tol = tolerance(fd, np.array([m]), safety)
+            E_grad, E_rho = _adjoint_noise(problem, x0, U, s)
+            tol = tolerance(fd, np.array([m]), safety, E_grad)
             grads[path].add(s, sol.gradient.reshape(1, -1), fd, tol, [""], step_names(N, input_names(robot)))
             if costates:
-                costate_entry(rhos[path], s, robot, parts, sol, m, safety)
+                costate_entry(rhos[path], s, robot, parts, sol, m, safety, E_rho)
     return [r.row() for p in discs for r in ((grads[p], rhos[p]) if costates else (grads[p],))]

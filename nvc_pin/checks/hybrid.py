@@ -108,9 +108,8 @@ def _gradient_row(
         cost = random_cost(robot, generator(seed, "hybrid cost", state))
         problem = ControlProblem(robot, cost, N * disc.dt, disc.dt, discretization=disc)
         sol = problem.adjoint(x0, V)
-        gradient_entry(
-            row, state, robot, lambda W, p=problem, x0=x0: p.cost(x0, W), V, sol, cost_magnitude(robot, sol, V), safety
-        )
+        gradient_entry(row, state, robot, lambda W, p=problem, x0=x0: p.cost(x0, W), V, sol, cost_magnitude(robot, sol, V),
+                       safety, gradient_at=lambda W, p=problem, x0=x0: p.adjoint(x0, W).gradient)  # fmt: skip
     return row.row()
 
 

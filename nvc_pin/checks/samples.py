@@ -14,6 +14,7 @@ an RK4 step's stages grow without bound. :func:`check_step` keeps ``dt`` when ``
 
 from __future__ import annotations
 
+import weakref
 import zlib
 
 import numpy as np
@@ -33,17 +34,25 @@ def generator(seed: int, quantity: str, state: int) -> np.random.Generator:
     return np.random.default_rng([seed, zlib.crc32(quantity.encode()), state])
 
 
-def input_inertia(robot: Robot, q: np.ndarray | None = None) -> np.ndarray:
-    """``diag(B^T M(q) B)`` (nu,) [kg or kg m^2]: the inertia each input drives (neutral ``q`` by default).
-
-    An input of that many N (N m) gives its joint an acceleration of about 1 m/s^2 (rad/s^2), so
-    controls scaled by it move light and heavy links alike.
-    """
+def input_inertia(robot: Robot) -> np.ndarray:
+    """``diag(B^T M(q0) B)`` (nu,) [kg or kg m^2] at the neutral configuration ``q0``: the inertia each
+    input drives. An input of that many N (N m) gives its joint an acceleration of about 1 m/s^2
+    (rad/s^2), so controls scaled by it move light and heavy links alike. Computed once per robot."""
+    cached = _INERTIA.get(robot)
+    if cached is not None:
+        return cached
     model = robot.model
-    M = pin.crba(model, model.createData(), pin.neutral(model) if q is None else q)
+    M = pin.crba(model, model.createData(), pin.neutral(model))
     M = 0.5 * (M + M.T)
     B = robot.actuation
-    return np.maximum(np.einsum("ji,jk,ki->i", B, M, B), 1e-12)
+    out = np.maximum(np.einsum("ji,jk,ki->i", B, M, B), 1e-12)
+    out.setflags(write=False)
+    _INERTIA[robot] = out
+    return out
+
+
+#: :func:`input_inertia` of each live robot
+_INERTIA: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def random_state(robot: Robot, rng: np.random.Generator, velocity_scale: float = 1.0) -> np.ndarray:

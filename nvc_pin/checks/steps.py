@@ -23,7 +23,7 @@ from ..dynamics.continuous import Dynamics
 from ..dynamics.discretization_base import Discretization
 from ..model.manifold import StateManifold
 from ..model.robot import Robot
-from .fd import CentralDifference, central_difference, jacobian_noise, rounding_magnitude, tolerance
+from .fd import PROBE_POINTS, CentralDifference, central_difference, jacobian_noise, rounding_magnitude, tolerance
 from .names import input_names, tangent_names, velocity_names
 from .report import DerivativeRow, RowBuilder
 from .samples import (
@@ -73,7 +73,7 @@ def aba_rows(
             out = dyn.derivatives(pin.integrate(model, q, dz[:nv]), v + dz[nv : 2 * nv], u + dz[2 * nv :])
             return np.hstack(out[1:])
 
-        E = jacobian_noise(jac, sizes, seed=s)
+        E = jacobian_noise(jac, sizes, seed=s, points=PROBE_POINTS)  # ABA's Jacobians are cheap
         tol = tolerance(fd, rounding_magnitude(np.abs(a), J, sizes), safety, E)
         for key, cols in blocks.items():
             builders[key].add(s, J[:, cols], columns(fd, cols), tol[:, cols], outputs, inputs[cols])
@@ -146,6 +146,16 @@ class StepCheck:
         sizes = np.concatenate([tangent_sizes(self.robot, x), control_sizes(self.robot, u)])
         return y0, sizes, central_difference(f, sizes, seed=seed)
 
+    def _jacobian_noise(self, jacobians: StepJacobians, x: np.ndarray, u: np.ndarray, sizes: np.ndarray,
+                        seed: int) -> np.ndarray:  # fmt: skip
+        """``E`` of :mod:`.fd`: the noise of ``[F_x F_u]`` of ``jacobians`` about ``(x, u)``."""
+        S, ndx = self.manifold, self.robot.ndx
+
+        def jac(dz):
+            return np.hstack(jacobians(S.integrate(x, dz[:ndx]), u + dz[ndx:])[1:])
+
+        return jacobian_noise(jac, sizes, seed)
+
     def rows(self, name: str, path: str, jacobians: StepJacobians) -> list[DerivativeRow]:
         """``F_x`` and ``F_u`` of ``jacobians`` against the stored differences: rows ``"<name> F_x <path>"``.
 
@@ -159,7 +169,8 @@ class StepCheck:
         for s, (x, u, (y0, sizes, fd)) in enumerate(self.points):
             _, Fx, Fu = jacobians(x, u)
             J = np.hstack([Fx, Fu])
-            tol = tolerance(fd, rounding_magnitude(state_values(robot, y0), J, sizes), self.safety)
+            E = self._jacobian_noise(jacobians, x, u, sizes, s)
+            tol = tolerance(fd, rounding_magnitude(state_values(robot, y0), J, sizes), self.safety, E)
             fx.add(s, Fx, columns(fd, slice(0, ndx)), tol[:, :ndx], outputs, states_in)
             fu.add(s, Fu, columns(fd, slice(ndx, None)), tol[:, ndx:], outputs, controls_in)
         return [fx.row(), fu.row()]
