@@ -378,8 +378,8 @@ CLI_BAD = {
     "zero trials": (["montecarlo", "cartpole", "--trials", "0"],
                     "argument --trials: '0' is invalid; expected an integer >= 1"),
     "output in a file, not a directory": (["montecarlo", "cartpole", "--json", "/dev/null/out.json"],
-                                          "argument --json: cannot write '/dev/null/out.json': directory '/dev/null' "
-                                          "is not a directory"),
+                                          "argument --json: cannot write '/dev/null/out.json': '/dev/null' is not a "
+                                          "directory"),
 }
 
 
