@@ -122,13 +122,23 @@ class NativeUnavailable(NvcError, RuntimeError):
 
 
 class MissingDependency(NvcError, ImportError):
-    """An optional package that a feature needs is not installed; the message names the pip extra."""
+    """An optional package that a feature needs is not installed, or is older than the feature needs
+    (``installed`` and ``required`` are then set, e.g. ``"3.2.0"`` and ``">=3.3.4"``); the message
+    names the pip extra."""
 
-    def __init__(self, package: str, extra: str, feature: str = ""):
+    def __init__(self, package: str, extra: str, feature: str = "", installed: str | None = None,
+                 required: str | None = None):
         self.package = package
         self.extra = extra
+        self.installed, self.required = installed, required
         what = f" (needed by {feature})" if feature else ""
-        super().__init__(f"{package} is not installed{what}; pip install \"nvc_pin[{extra}]\"", name=package)
+        if installed is None:
+            message = f"{package} is not installed{what}; pip install \"nvc_pin[{extra}]\""
+        else:
+            who = feature or "nvc_pin"
+            message = (f"{package} {installed} is installed, {who} needs {package}{required}; "
+                       f"pip install -U \"nvc_pin[{extra}]\"")
+        super().__init__(message, name=package)
 
 
 class NoStabilisingSolution(InvalidParameter):

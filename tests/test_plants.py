@@ -473,6 +473,17 @@ def test_missing_mujoco(cartpole, monkeypatch):
     assert (err.value.package, err.value.extra) == ("mujoco", "mujoco")
 
 
+def test_too_old_mujoco(cartpole, monkeypatch):
+    """A MuJoCo whose MjSpec cannot load a file or delete an element (3.3.3 and older) is named, with
+    the version that is needed, before any model is built."""
+    import types
+    old = types.SimpleNamespace(__version__="3.2.0", MjSpec=type("MjSpec", (), {"from_file": None}))
+    monkeypatch.setitem(sys.modules, "mujoco", old)
+    with pytest.raises(MissingDependency, match=r"mujoco 3\.2\.0 is installed, MujocoPlant needs mujoco>=3\.3\.4; "
+                                                r"pip install -U \"nvc_pin\[mujoco\]\""):
+        MujocoPlant(CARTPOLE, cartpole, TS)
+
+
 def test_nvc_pin_imports_without_mujoco():
     code = ("import sys; sys.modules['mujoco'] = None\n"
             "import nvc_pin\n"

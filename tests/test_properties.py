@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from nvc_pin.dynamics.discretization import make_discretization
@@ -478,7 +478,7 @@ def run_urdf_fuzz(n: int) -> dict:
         deadline=None,
         database=None,
         suppress_health_check=list(HealthCheck),
-        phases=["generate"],
+        phases=[Phase.generate],
     )
     @given(data=st.data(), floating=st.booleans())
     def fuzz(kind, data, floating):

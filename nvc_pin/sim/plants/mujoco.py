@@ -93,11 +93,17 @@ def scale_spec_masses(spec, scale_mass: Mapping[str, float]) -> None:
 
 
 def import_mujoco():
-    """The ``mujoco`` module, or :class:`~nvc_pin.exceptions.MissingDependency` with the pip extra."""
+    """The ``mujoco`` module, or :class:`~nvc_pin.exceptions.MissingDependency` with the pip extra
+    when it is missing or older than 3.3.4."""
     try:
         import mujoco
     except ImportError:
         raise MissingDependency("mujoco", "mujoco", "MujocoPlant") from None
+    # the model editing below needs MjSpec.from_file and MjSpec.delete, both new in MuJoCo 3.3.4
+    spec = getattr(mujoco, "MjSpec", None)
+    if not (hasattr(spec, "from_file") and hasattr(spec, "delete")):
+        raise MissingDependency("mujoco", "mujoco", "MujocoPlant", installed=getattr(mujoco, "__version__", "?"),
+                                required=">=3.3.4")
     return mujoco
 
 
