@@ -37,7 +37,7 @@ def measure(duration: float, iterations: int) -> dict:
     evaluations = []
 
     def count(i, t, x, u):
-        evaluations.append(loop.controller.last_info.extra.get("evaluations", 0))
+        evaluations.append(loop.controller.last_info.evaluations)
 
     run = loop.run(biped.standing_state(), duration, callback=count)
     run.plant = loop.plant_record()

@@ -102,7 +102,7 @@ def update_split(steps: int, generated) -> dict:
 
     def after_step(*_):
         logs.append(timer.take())
-        evaluations.append(ctl.last_info.extra.get("evaluations", 0))
+        evaluations.append(ctl.last_info.evaluations)
 
     res = simulate(ctl, initial_state(robot, np.pi), steps * ctl.dt, plant=spec.build(robot, ctl.dt),
                    callback=after_step)

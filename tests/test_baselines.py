@@ -86,14 +86,14 @@ def test_sac_acts_only_when_the_mig_is_negative(problem, x0, V):
     mig = sac.mode_insertion_gradient(sol.p, V, U2)
     np.testing.assert_allclose(mig, problem.mode_insertion_gradient(x0, V, U2), rtol=1e-12, atol=1e-9)
     U, info = sac.improve(x0, V.copy())
-    assert info.accepted and info.extra["mig"] == pytest.approx(mig.min()) and mig.min() < 0
+    assert info.accepted and info.mig == pytest.approx(mig.min()) and mig.min() < 0
     changed = np.flatnonzero(np.any(U != V, axis=1))
     assert changed.size and np.all(U[changed] == U2[int(np.argmin(mig))])  # one constant action
     # the opposite action has MIG >= 0 everywhere: SAC must not act
     flipped = SAC(problem, u_min=-U_MAX, u_max=U_MAX, nominal="plan")
     flipped.optimal_action = lambda p, V_, J: V_ - (sac.optimal_action(p, V_, J) - V_)
     U, info = flipped.improve(x0, V.copy())
-    assert not info.accepted and info.extra["mig"] >= 0
+    assert not info.accepted and info.mig >= 0
     np.testing.assert_array_equal(U, V)
     # at the goal, at rest, with zero default: p = 0, MIG = 0, no action
     goal = initial_state(problem.robot, 0.0)

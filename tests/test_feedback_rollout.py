@@ -234,9 +234,9 @@ def test_compiled_update_equals_the_python_loop(changes):
         uf = fast(i * fast.dt, x)
         us = slow(i * slow.dt, x)
         a, b = fast.last_info, slow.last_info
-        assert bool(a.extra.get("compiled")) == (i > 0) and not b.extra.get("compiled")  # step 0: no nominal yet
+        assert a.compiled == (i > 0) and not b.compiled  # step 0: no nominal yet
         assert (a.iterations, a.backtracks, a.status, a.accepted) == (b.iterations, b.backtracks, b.status, b.accepted)
-        assert a.extra["evaluations"] == b.extra["evaluations"]
+        assert a.evaluations == b.evaluations
         assert a.J == pytest.approx(b.J, rel=1e-9, abs=1e-12)
         assert np.max(np.abs(fast.plan - slow.plan)) <= 1e-8 * (1.0 + np.abs(slow.plan).max())
         assert np.max(np.abs(uf - us)) <= 1e-8 * (1.0 + np.abs(us).max())

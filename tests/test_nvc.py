@@ -209,14 +209,14 @@ def test_step_memory_starts_where_documented(grow_ratio):
     for i in range(120):
         u = ctl(i * ctl.dt, x)
         info = ctl.last_info
-        if "beta0" in info.extra:
+        if info.beta0 is not None:
             grow = ratio >= grow_ratio
             want = max(0, beta_prev - 1) if grow else beta_prev
-            assert info.extra["beta0"] == want
+            assert info.beta0 == want
             checked += 1
             held += not grow
             if info.accepted:
-                beta_prev, ratio = info.backtracks, info.extra["decrease_ratio"]
+                beta_prev, ratio = info.backtracks, info.decrease_ratio
                 assert ratio > 0  # an accepted step decreased J along a descent direction
         x = disc.step(x, u)
     assert checked > 100

@@ -84,7 +84,7 @@ def _run_cartpole(args) -> int:
     spec = plant_spec(args)
     fallbacks = []
     result = simulate(ctl, x0, params.duration, plant=spec.build(robot, ctl.dt), progress=not args.quiet,
-                      callback=lambda i, t, x, u: fallbacks.append("qp_fallback" in ctl.last_info.extra),
+                      callback=lambda i, t, x, u: fallbacks.append(ctl.last_info.qp_fallback is not None),
                       **spec.sim_options())
     outcome = inversion_outcome(result)
     summary = result.summary()

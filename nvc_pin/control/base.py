@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -34,6 +34,15 @@ class UpdateInfo:
         status: an :class:`~nvc_pin.control.status.UpdateStatus` (``NO_DECREASE`` and ``NONFINITE``
             keep the default control).
         seconds: wall time of the update [s].
+        evaluations: cost evaluations of the line searches (every candidate rolled out).
+        beta0: the first ``beta`` of the last line search (``0``: Algorithm I; larger with NVC's
+            step memory); ``None`` when no line search ran.
+        decrease_ratio: the last accepted step's actual over its first-order predicted decrease
+            (eq. (12)), as NVC's step memory keeps it; ``None`` without the step memory or when
+            nothing was accepted.
+        qp_fallback: why the box QP (``saturation="qp"``) failed on this update, which then used
+            clipping; ``None`` when it did not fail (or no QP ran).
+        compiled: whether the whole update ran in the compiled kernel.
     """
 
     J_default: float = float("nan")
@@ -43,7 +52,11 @@ class UpdateInfo:
     iterations: int = 0
     status: UpdateStatus = UpdateStatus.OK
     seconds: float = 0.0
-    extra: dict = field(default_factory=dict)
+    evaluations: int = 0
+    beta0: int | None = None
+    decrease_ratio: float | None = None
+    qp_fallback: str | None = None
+    compiled: bool = False
 
 
 class RecedingHorizonController:

@@ -54,7 +54,7 @@ class NVC(RecedingHorizonController):
         k: backtracking factor in (0, 1) (Algorithm I).
         saturation: ``"clip"`` (paper), ``"stretch"``, ``"scale"`` or ``"qp"``. When the QP
             backend fails on an update, that update falls back to clipping and
-            ``last_info.extra["qp_fallback"]`` says why.
+            ``last_info.qp_fallback`` says why.
         variant: ``"update"`` (eq. (8), penalise ``|w|``) or ``"control"`` (eq. (15),
             penalise ``|u|``).
         alpha: ``"gamma"`` (``-gamma J``) or ``"eq16"`` (per step, eq. (16)).
@@ -189,7 +189,7 @@ class NVC(RecedingHorizonController):
             try:
                 w = self._qp.solve(p, self.alpha_d(J, p, U), U, lo, hi)
             except SolverError as exc:  # keep the loop alive: this update uses clipping (reported)
-                info.extra["qp_fallback"] = str(exc)
+                info.qp_fallback = str(exc)
             sat = SATURATIONS["clip"]
         if w is None:
             w = self.direction(sol, U)
@@ -203,7 +203,7 @@ class NVC(RecedingHorizonController):
         if self.step_memory:
             grow = self._last_ratio >= self.grow_ratio
             beta0 = max(0, self._beta_prev - 1) if grow else self._beta_prev
-        info.extra["beta0"] = beta0
+        info.beta0 = beta0
         return beta0
 
     def _remember(self, beta: int, ratio: float, info: UpdateInfo) -> None:
@@ -211,7 +211,7 @@ class NVC(RecedingHorizonController):
         (:func:`decrease_ratio`, eq. (12))."""
         if self.step_memory and beta >= 0:
             self._last_ratio, self._beta_prev = ratio, beta
-            info.extra["decrease_ratio"] = ratio
+            info.decrease_ratio = ratio
 
     def improve(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
         """Algorithm I from the default ``V``."""
@@ -254,7 +254,7 @@ class NVC(RecedingHorizonController):
             )
             if self.step_memory and beta >= 0:
                 self._remember(beta, decrease_ratio(p, self.problem.dt, U_new, Uc, J, J_new), info)
-            info.extra["evaluations"] = info.extra.get("evaluations", 0) + self.evaluations
+            info.evaluations += self.evaluations
             info.iterations = it + 1
             info.J = J_new
             if beta < 0:
@@ -269,14 +269,14 @@ class NVC(RecedingHorizonController):
         """``(plan, info)`` of the compiled update on the feedback rollout (the nominal updated)."""
         status, J_default, J, iterations, accepted, backtracks, evaluations, beta_prev, ratio, beta0 = record
         info = UpdateInfo(J_default=J_default, J=J, accepted=bool(accepted), backtracks=backtracks,
-                          iterations=iterations, status=COMPILED_STATUS[status])
-        info.extra.update(evaluations=evaluations, compiled=True)
+                          iterations=iterations, status=COMPILED_STATUS[status], evaluations=evaluations,
+                          compiled=True)
         if info.status == UpdateStatus.NONFINITE:
             return V_new, info
-        info.extra["beta0"] = beta0
+        info.beta0 = beta0
         if self.step_memory and accepted:
             self._beta_prev, self._last_ratio = beta_prev, ratio
-            info.extra["decrease_ratio"] = ratio
+            info.decrease_ratio = ratio
         self._feedback.update(X, U)
         return U, info
 
@@ -332,6 +332,6 @@ class NVC(RecedingHorizonController):
             if it + 1 == self.iterations or (self.iterate == "until_fit" and ratio >= self.fit_ratio):
                 break  # the last iteration, or the first-order model held on this step
             sol, _ = fb.adjoint(x0, V, found)
-        info.extra["evaluations"] = evaluations
+        info.evaluations = evaluations
         fb.update(X, U)
         return U, info

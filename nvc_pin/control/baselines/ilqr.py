@@ -34,6 +34,7 @@ forward pass's states equal :meth:`SemiImplicitEuler.step` bit for bit under equ
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -49,6 +50,14 @@ from ..base import RecedingHorizonController, UpdateInfo
 from ..loop_state import take
 from ..status import UpdateStatus
 from .riccati import BackwardPass, box_gains, single_input_backward
+
+
+@dataclass
+class ILQRUpdateInfo(UpdateInfo):
+    """What one iLQR update did: :class:`~nvc_pin.control.base.UpdateInfo` and ``mu``, the
+    Levenberg-Marquardt regularisation after it."""
+
+    mu: float = float("nan")
 
 
 class ILQR(RecedingHorizonController):
@@ -352,9 +361,9 @@ class ILQR(RecedingHorizonController):
         self._raise_mu()
         return U, J, False, -1, bp.dV
 
-    def improve(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
+    def improve(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, ILQRUpdateInfo]:
         """One (``limited``) or several (``unlimited``) iLQR iterations from the shifted plan."""
-        info = UpdateInfo()
+        info = ILQRUpdateInfo()
         lin = self.linearize(x0, V)
         J = lin[0]
         info.J_default = info.J = J
@@ -375,7 +384,7 @@ class ILQR(RecedingHorizonController):
             info.J = J
             if rel < self.tol:
                 break
-        info.extra = {"mu": self.mu}
+        info.mu = self.mu
         return U, info
 
 

@@ -19,6 +19,7 @@ trajectory (``nominal="plan"`` keeps the whole shifted plan instead).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -30,6 +31,22 @@ from ...validation import as_positive_definite, positive_float
 from ..base import RecedingHorizonController, UpdateInfo
 from ..loop_state import take
 from ..status import UpdateStatus
+
+
+@dataclass
+class SACUpdateInfo(UpdateInfo):
+    """What one SAC cycle did: :class:`~nvc_pin.control.base.UpdateInfo` and the action's figures.
+
+    Attributes:
+        mig: the most negative mode insertion gradient (5) of the saturated action [cost/s]
+            (``nan`` before one was computed); no action when it is ``>= 0``.
+        t_a: the application time of that action from the start of the horizon [s].
+        duration: the accepted action's duration ``lambda`` [s] (``nan`` when none was accepted).
+    """
+
+    mig: float = float("nan")
+    t_a: float = float("nan")
+    duration: float = float("nan")
 
 
 class SAC(RecedingHorizonController):
@@ -120,9 +137,9 @@ class SAC(RecedingHorizonController):
             V0[a:b] = V[a:b]
         return np.clip(V0, self.u_min, self.u_max)
 
-    def improve(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
+    def improve(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, SACUpdateInfo]:
         """One SAC cycle (Fig. 1) from the default ``V``."""
-        info = UpdateInfo()
+        info = SACUpdateInfo()
         V = self.default_control(V)
         sol = self.problem.evaluate_adjoint(x0, V)
         info.J_default = info.J = sol.J
@@ -133,7 +150,7 @@ class SAC(RecedingHorizonController):
         U2 = np.clip(self.optimal_action(sol.p, V, sol.J), self.u_min, self.u_max)
         mig = self.mode_insertion_gradient(sol.p, V, U2)
         ka = int(np.argmin(mig))
-        info.extra = {"mig": float(mig[ka]), "t_a": ka * self.dt}
+        info.mig, info.t_a = float(mig[ka]), ka * self.dt
         if not mig[ka] < 0.0:
             info.status = UpdateStatus.NO_DECREASE
             return V, info
@@ -147,7 +164,7 @@ class SAC(RecedingHorizonController):
             J_u = self.problem.evaluate_cost(x0, U)
             if np.isfinite(J_u) and J_u < sol.J:
                 info.accepted, info.backtracks, info.J = True, beta, J_u
-                info.extra["lambda"] = (b - a) * self.dt
+                info.duration = (b - a) * self.dt
                 self._action = (a, b)
                 return U, info
             if steps == 1:
