@@ -104,10 +104,6 @@ class SolverError(NvcError):
     """A QP backend failed or is missing."""
 
 
-class SimulationDiverged(NvcError):
-    """A closed-loop simulation left the finite or bounded state space."""
-
-
 class VisualizationError(NvcError):
     """A Meshcat server, recording or plot could not be made from the given inputs."""
 

@@ -33,7 +33,8 @@ from nvc_pin.model.catalogue import project_urdf
 from nvc_pin.model.robot import Robot
 from nvc_pin.ocp.cost import QuadraticCost
 from nvc_pin.ocp.problem import ControlProblem
-from nvc_pin.sim.closed_loop import Plant, simulate
+from nvc_pin.sim.closed_loop import simulate
+from nvc_pin.sim.plants import ModelPlant
 from nvc_pin.systems.cartpole import CartPoleParams, cartpole_problem, cartpole_robot
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -316,7 +317,7 @@ CASES = {
         ["max_velocity = -1.0", "> 0"],
     ),
     "plant substeps zero": (
-        lambda r, p, f: Plant(r, 0.01, substeps=0),
+        lambda r, p, f: ModelPlant(r, 0.01, substeps=0),
         InvalidParameter,
         ["substeps = 0", "integer >= 1"],
     ),

@@ -1,6 +1,6 @@
 """Plants (nvc_pin.sim.plants): MuJoCo against Pinocchio on the same URDF, the state mapping, the
 parameter changes (mass scaling checked against an edited URDF, damping against an ODE solver),
-the typed errors, and the backward-compatible ``nvc_pin.sim.closed_loop.Plant``.
+the typed errors, and the Euler ``ModelPlant`` that is the controller's own model.
 
 Agreement figures these tolerances come from (cart-pole, 1 s from a swinging state, 10 ms
 periods; max over the run of |x_mujoco - x_pinocchio|): MuJoCo RK4 and ModelPlant RK4 on the same
@@ -308,21 +308,16 @@ def test_the_default_model_plant_is_not_the_controllers_model(cartpole):
     assert np.abs(ModelPlant(cartpole, TS).step(x0, u) - own).max() > 1e-4  # rk4, 5 substeps
 
 
-def test_the_simulate_plant_keeps_its_defaults(cartpole):
-    from nvc_pin.sim.closed_loop import Plant as SimulatePlant
-
+def test_an_euler_model_plant_is_the_controllers_model(cartpole):
     x0, u = _swinging(cartpole), np.array([3.0])
-    old = SimulatePlant(cartpole, TS)
-    assert (old.scheme, old.substeps) == ("euler", 1)
-    assert np.array_equal(old.step(x0, u), make_discretization(cartpole, TS, "euler").step(x0, u))
-    three = SimulatePlant(cartpole, TS, scheme="euler", substeps=3)
+    own = ModelPlant(cartpole, TS, scheme="euler", substeps=1)
+    assert np.array_equal(own.step(x0, u), make_discretization(cartpole, TS, "euler").step(x0, u))
+    three = ModelPlant(cartpole, TS, scheme="euler", substeps=3)
     x = x0
     for _ in range(3):
         x = make_discretization(cartpole, TS / 3, "euler").step(x, u)
     assert np.array_equal(three.step(x0, u), x)
-    with pytest.raises(InvalidParameter, match="substeps = 0.*integer >= 1"):
-        SimulatePlant(cartpole, TS, substeps=0)
-    assert isinstance(old, Plant)
+    assert isinstance(own, Plant)
 
 
 def test_plants_follow_the_protocol_and_describe_themselves(cartpole):

@@ -1,6 +1,8 @@
 """How a :class:`~nvc_pin.ocp.problem.ControlProblem` evaluates its adjoint: one evaluator, chosen once.
 
-All three compute the same numbers to rounding; they differ in where the loops run:
+Every evaluator is an :class:`AdjointEvaluator` (the interface :class:`~nvc_pin.ocp.problem.ControlProblem`
+calls: :meth:`~AdjointEvaluator.adjoint`, :meth:`~AdjointEvaluator.nvc_update`). All three compute the
+same numbers to rounding; they differ in where the loops run:
 
 * :class:`PythonEvaluator` (``"python"``): the costates by LAPACK's banded solve or a Python
   loop (:class:`~nvc_pin.ocp.adjoint.CostateRecursion`), ``F_u^T rho`` by numpy. No compiled
@@ -9,9 +11,10 @@ All three compute the same numbers to rounding; they differ in where the loops r
 * :class:`CompiledEvaluator` (``"compiled"``): the costates and ``F_u^T rho`` in one compiled
   pass over the derivative sweep's Jacobians (:mod:`nvc_pin.backends.native`), and NVC's update
   (cost, costates, ``p`` and eq. (8)'s ``w``) in another when the cost's compiled form exists.
-* :class:`GeneratedVJPEvaluator` (``"generated"``): as the compiled one, but NVC's update takes the
-  costates by the generated step's vector-Jacobian products (:mod:`nvc_pin.backends.generated`):
-  a plain rollout, one reverse sweep per step, no ``F_x`` (the paper's two vector ODEs).
+* :class:`GeneratedVJPEvaluator` (``"generated"``, a :class:`CompiledEvaluator`): as the compiled
+  one, but NVC's update takes the costates by the generated step's vector-Jacobian products
+  (:mod:`nvc_pin.backends.generated`): a plain rollout, one reverse sweep per step, no ``F_x``
+  (the paper's two vector ODEs).
 
 :func:`choose_evaluator` picks one from the discretization's declared capabilities
 (:attr:`~nvc_pin.dynamics.discretization_base.Discretization.native`,
@@ -19,6 +22,8 @@ All three compute the same numbers to rounding; they differ in where the loops r
 """
 
 from __future__ import annotations
+
+from abc import ABC, abstractmethod
 
 import numpy as np
 
@@ -31,33 +36,38 @@ from .cost_base import Cost
 BACKENDS = ("python", "compiled", "generated")
 
 
-class PythonEvaluator:
-    """The adjoint in numpy and LAPACK (see the module).
+class AdjointEvaluator(ABC):
+    """How a :class:`~nvc_pin.ocp.problem.ControlProblem` evaluates its adjoint (see the module).
+
+    The derivative sweep, the cost and :meth:`adjoint`'s bookkeeping are shared; a subclass says
+    where the costate pass runs (:meth:`_costates_and_gradient`) and whether NVC's update has a
+    compiled form (:meth:`nvc_update`).
 
     Args:
         robot: the robot; discretization: its step map; cost: the cost.
         N: steps of the horizon; dt: step [s].
 
     Attributes:
-        name: ``"python"``.
+        name: the backend's name (one of :data:`BACKENDS`).
+        native: the compiled module the costate passes use, or ``None``.
         costates: the :class:`~nvc_pin.ocp.adjoint.CostateRecursion` whose ``rho`` buffer
             (N+1, 2nv) every evaluation writes.
     """
 
-    name = "python"
+    name: str
 
     def __init__(self, robot: Robot, discretization: Discretization, cost: Cost, N: int, dt: float):
         self.robot, self.discretization, self.cost, self.N, self.dt = robot, discretization, cost, N, dt
         self.native = self._native_module()
         self.costates = CostateRecursion(N, robot.ndx, self.native)
 
+    @abstractmethod
     def _native_module(self):
-        """The compiled module the costate passes use (``None`` here)."""
-        return None
+        """The compiled module the costate passes use, or ``None``."""
 
     @property
     def by_vjp(self) -> bool:
-        """Whether :meth:`nvc_update` computes the costates by vector-Jacobian products (``False`` here)."""
+        """Whether :meth:`nvc_update` computes the costates by vector-Jacobian products."""
         return False
 
     def adjoint(self, x0: np.ndarray, U: np.ndarray) -> AdjointSolution:
@@ -72,22 +82,44 @@ class PythonEvaluator:
             J = float("inf")
         return AdjointSolution(J=float(J), X=X.copy(), rho=rho.copy(), gradient=grad, p=p)
 
+    @abstractmethod
     def _costates_and_gradient(self, Fx: np.ndarray, Fu: np.ndarray, Gx: np.ndarray):
         """``(rho, F_u^T rho_{k+1})``: the costates (the :attr:`costates` buffer) and (N, nu)."""
+
+    @abstractmethod
+    def nvc_update(self, x0: np.ndarray, U: np.ndarray, R_inv: np.ndarray, gamma: float, lo: np.ndarray,
+                   hi: np.ndarray):
+        """NVC's compiled update (see :meth:`ControlProblem.evaluate_nvc_update
+        <nvc_pin.ocp.problem.ControlProblem.evaluate_nvc_update>`): ``(J, p, w, predicted)``, or
+        ``None`` when this evaluator has none for the cost."""
+
+
+class PythonEvaluator(AdjointEvaluator):
+    """The adjoint in numpy and LAPACK (see the module).
+
+    Args: as :class:`AdjointEvaluator`.
+    """
+
+    name = "python"
+
+    def _native_module(self):
+        """``None``: no compiled module."""
+        return None
+
+    def _costates_and_gradient(self, Fx: np.ndarray, Fu: np.ndarray, Gx: np.ndarray):
         rho = self.costates.solve(Fx, Gx)
         return rho, np.einsum("kij,ki->kj", Fu, rho[1:])
 
     def nvc_update(self, x0: np.ndarray, U: np.ndarray, R_inv: np.ndarray, gamma: float, lo: np.ndarray,
                    hi: np.ndarray):
-        """NVC's compiled update (see :meth:`ControlProblem.evaluate_nvc_update
-        <nvc_pin.ocp.problem.ControlProblem.evaluate_nvc_update>`): ``None`` here, there is none."""
+        """``None``: there is no compiled NVC update on this path."""
         return None
 
 
-class CompiledEvaluator(PythonEvaluator):
+class CompiledEvaluator(AdjointEvaluator):
     """The costate passes of the compiled Euler sweeps over the derivative sweep's Jacobians (see the module).
 
-    Args: as :class:`PythonEvaluator`; ``discretization.native`` must be the compiled module.
+    Args: as :class:`AdjointEvaluator`; ``discretization.native`` must be the compiled module.
     """
 
     name = "compiled"
@@ -97,6 +129,7 @@ class CompiledEvaluator(PythonEvaluator):
         self._G: np.ndarray | None = None  # the cost gradient's buffer (N+1, 2nv) of nvc_update
 
     def _native_module(self):
+        """The discretization's compiled sweeps."""
         return self.discretization.native
 
     def _costates_and_gradient(self, Fx: np.ndarray, Fu: np.ndarray, Gx: np.ndarray):
@@ -157,7 +190,7 @@ class GeneratedVJPEvaluator(CompiledEvaluator):
         return float(J), p, w, float(predicted)
 
 
-def choose_evaluator(robot: Robot, discretization: Discretization, cost: Cost, N: int, dt: float) -> PythonEvaluator:
+def choose_evaluator(robot: Robot, discretization: Discretization, cost: Cost, N: int, dt: float) -> AdjointEvaluator:
     """The evaluator that the discretization's capabilities allow: ``"generated"`` with the compiled
     sweeps and the generated step, ``"compiled"`` with the compiled sweeps alone, else ``"python"``."""
     if discretization.native is None:

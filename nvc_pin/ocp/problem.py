@@ -26,7 +26,7 @@ from ..model.robot import Robot
 from ..validation import as_array, positive_float
 from .adjoint import AdjointSolution, CostateRecursion
 from .cost_base import Cost
-from .evaluators import PythonEvaluator, choose_evaluator
+from .evaluators import AdjointEvaluator, choose_evaluator
 
 __all__ = ["AdjointSolution", "ControlProblem", "CostateRecursion"]
 
@@ -86,7 +86,7 @@ class ControlProblem:
             raise InvalidParameter("horizon / dt", n, "a whole number of steps >= 1")
         self.N = int(round(n))
         self.discretization = discretization or make_discretization(robot, self.dt, scheme, generated=generated)
-        self.evaluator: PythonEvaluator = choose_evaluator(robot, self.discretization, cost, self.N, self.dt)
+        self.evaluator: AdjointEvaluator = choose_evaluator(robot, self.discretization, cost, self.N, self.dt)
 
     @property
     def backend(self) -> str:

@@ -26,30 +26,12 @@ import numpy as np
 import numpy.typing as npt
 
 from ..exceptions import InvalidParameter, ShapeError
-from ..model.robot import Robot
 from ..validation import positive_float
 from . import plants
-from .plants import ModelPlant
 from .plants.factory import own_model_record
 from .result import SimulationResult, Trace
 from .sensing import ActuationDelay, MeasurementNoise, check_delay, check_noise, check_seed
 from .status import RunStatus
-
-
-class Plant(ModelPlant):
-    """:class:`~nvc_pin.sim.plants.ModelPlant` with one semi-implicit Euler step per period by default.
-
-    Args:
-        robot: the robot.
-        ts: control period [s]; the control is held over it.
-        scheme: ``"euler"`` or ``"rk4"``.
-        substeps: integration steps per period.
-        scale_mass, damping: parameter changes, as in :class:`~nvc_pin.sim.plants.ModelPlant`.
-    """
-
-    def __init__(self, robot: Robot, ts: float, scheme: str = "euler", substeps: int = 1, scale_mass=None,
-                 damping=None):
-        super().__init__(robot, ts, scheme=scheme, substeps=substeps, scale_mass=scale_mass, damping=damping)
 
 
 def _disturbed(disturbance: Callable, t: float, x: np.ndarray, nx: int) -> np.ndarray | None:

@@ -125,8 +125,6 @@ class HybridDiscretization(Discretization):
             guard.ground_height, guard.min_lead, rel.perm_x.astype(float), rel.perm_dx.astype(float),
         )  # fmt: skip
         if guard.backward:
-            if not hasattr(hs, "set_backward"):
-                return None  # a module built before backward steps: the Python path
             hs.set_backward(True)
         return hs
 
