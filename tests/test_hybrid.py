@@ -386,7 +386,7 @@ def test_continuous_joints_take_the_manifold_path():
     assert np.abs(angles - Xr[:, 2:5]).max() < 1e-9
 
 
-# ------------------------------------------------------------------ compiled path (nvc_pin/native)
+# ------------------------------------------------------------------ compiled path (nvc_pin/backends/native)
 def _native_pair(robot, **kw):
     """The same hybrid map with the compiled loops and with the pure-Python path."""
     return _discretization(robot, True, dt=0.01, **kw), _discretization(robot, False, dt=0.01, **kw)

@@ -14,7 +14,7 @@
   model adds this rotational inertia to the point-mass model). Torso: 10 kg at 0.5 m above
   the hip, 2.5 kg m^2 about its COM. Toe frames "toe1", "toe2" at (0, 0, -1) in the legs.
   Two motors, each between the torso and one leg (30 N m): the actuation matrix is built in
-  nvc_pin/biped.py, the effort limits here describe the motors.
+  nvc_pin/systems/biped/model.py, the effort limits here describe the motors.
 -->
 <robot name="biped3link">
   <link name="world"/>

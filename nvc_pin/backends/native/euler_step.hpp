@@ -1,8 +1,8 @@
-// One semi-implicit Euler step in the exact arithmetic of discretization.SemiImplicitEuler.step:
+// One semi-implicit Euler step in the exact arithmetic of SemiImplicitEuler.step (nvc_pin/dynamics/euler.py):
 // ABA in the WORLD convention (as pinocchio::computeABADerivatives uses it), a = ddq dt,
 // v' = v + a, q' = q (+) v' dt. Every compiled loop that integrates calls this, so their states
 // equal the Python path's bit for bit. a, dq and qn are scratch vectors; x_next receives (q', v').
-// GeneratedEulerStep below is the same step as a model's generated C (nvc_pin/generated.py).
+// GeneratedEulerStep below is the same step as a model's generated C (nvc_pin/backends/generated.py).
 #pragma once
 
 #include <pinocchio/multibody.hpp>
@@ -29,8 +29,8 @@ inline void euler_step(const pinocchio::Model& m, pinocchio::Data& d, Eigen::Vec
 
 namespace nvc_native {
 
-// A generated Euler step (nvc_pin/native/codegen.cpp, compiled per model by
-// nvc_pin/generated.py): void f(const double* x, double* y), x = [q, v, tau, dt],
+// A generated Euler step (nvc_pin/backends/native/codegen.cpp, compiled per model by
+// nvc_pin/backends/generated.py): void f(const double* x, double* y), x = [q, v, tau, dt],
 // y = [q', v'], called by address (0: none). It keeps its input buffer, allocated once.
 class GeneratedEulerStep {
  public:

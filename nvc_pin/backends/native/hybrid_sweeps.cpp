@@ -1,7 +1,7 @@
 // Compiled stance flow of nvc_pin's hybrid (legged) discretization: one C++ loop over a horizon
 // instead of one Python call per step, events included.
 //
-// It mirrors nvc_pin/hybrid/ (contact.py, flow.py, events.py, guard.py, impact.py, relabel.py and
+// It mirrors nvc_pin/dynamics/hybrid/ (contact.py, flow.py, events.py, guard.py, impact.py, relabel.py and
 // the fast paths of discretization.py) operation for operation, so the states, event times and
 // Jacobians equal the pure-Python path to rounding (tested):
 //   * stance: pinocchio::constraintDynamics with one CONTACT_3D at the stance toe, the proximal
@@ -59,7 +59,7 @@ class HybridSweeps {
     Jf_ = pinocchio::Data::Matrix6x::Zero(6, nv_);
   }
 
-  // ----------------------------------------------------------------- pieces (as in hybrid/*.py)
+  // --------------------------------------------------------- pieces (as in nvc_pin/dynamics/hybrid/*.py)
   // constrained acceleration at x (in d_.ddq); the stance kinematics of x stay in d_
   const Vec& accel(const Vec& x, const Vec& tau) {
     pinocchio::constraintDynamics(m_, d_, x.head(nq_), x.tail(nv_), tau, cms_, cds_, st_);

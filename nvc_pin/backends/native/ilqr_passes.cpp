@@ -1,13 +1,13 @@
-// Compiled passes of the box-constrained iLQR baseline (nvc_pin/controllers/ilqr.py):
+// Compiled passes of the box-constrained iLQR baseline (nvc_pin/control/baselines/ilqr.py):
 //
 // * backward: the Riccati recursion with the box-QP feedforward (Tassa, Mansard, Todorov 2014,
 //   "Control-limited differential dynamic programming": projected Newton with a free / clamped
 //   set, feedback on the free set only). Eigen only. One input uses the scalar formulas of
-//   ILQR._backward_single_input, several inputs those of ILQR.backward_pass and box_qp, in the
-//   same order, so the two paths agree to rounding.
+//   single_input_backward, several inputs those of ILQR.backward_pass, box_gains and box_qp
+//   (nvc_pin/control/baselines/riccati.py), in the same order, so the two paths agree to rounding.
 // * forward: the rollout under u = clip(u + alpha k + K (x_new (-) x)) with semi-implicit
 //   Euler, ABA in the WORLD convention, a = ddq * dt; v' = v + a; q' = q (+) v' dt, exactly the
-//   arithmetic of nvc_pin/discretization.py and euler_sweeps.cpp (states bit for bit equal to
+//   arithmetic of nvc_pin/dynamics/euler.py and euler_sweeps.cpp (states bit for bit equal to
 //   SemiImplicitEuler.step under the same controls).
 //
 // Arrays are C-contiguous numpy arrays, per-step matrices stacked by rows: Fx (N*n, n),
@@ -94,7 +94,7 @@ static void free_set(const Mat& H, const Vec& g, const Vec& lo, const Vec& hi, W
 }
 
 // min 1/2 x^T H x + g^T x s.t. lo <= x <= hi by projected Newton from clip(x0), as box_qp in
-// ilqr.py (30 Newton steps, 20 halvings, the same acceptance and stopping tests); the minimiser
+// riccati.py (30 Newton steps, 20 halvings, the same acceptance and stopping tests); the minimiser
 // in w.x, its free set in w.free.
 static void box_qp(const Mat& H, const Vec& g, const Vec& lo, const Vec& hi, const Vec& x0, Work& w,
                    int iterations = 30, double tol = 1e-10) {
@@ -298,7 +298,7 @@ int forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double d
   check(Q.rows() == n && Q.cols() == n && Ru.rows() == nu && Ru.cols() == nu,
         "forward: Q must be (2nv, 2nv) and R_u (nu, nu)");
   Vec q(nq), v(nv), qn(nq), qref(nq), dq(nv), dv(nv), a(nv), tau(nv), u(nu), step(nv), e(n), Qe(n), Ru_u(nu);
-  nvc_native::GeneratedEulerStep gen(step_fn, nq, nv);  // the generated step (nvc_pin/generated.py), if any
+  nvc_native::GeneratedEulerStep gen(step_fn, nq, nv);  // the generated step (nvc_pin/backends/generated.py), if any
   const Vec lov = lo, hiv = hi, qg = x_goal.head(nq), vg = x_goal.tail(nv);
   const bool early = std::isfinite(J_reject), with_ru = Ru.cwiseAbs().maxCoeff() > 0.0;
   const double limit = J_reject + 1e-9 * std::abs(J_reject);
