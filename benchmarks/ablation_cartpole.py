@@ -19,10 +19,11 @@ import json
 import os
 import platform
 import sys
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 
+from nvc_pin.control import NVCSettings
 from nvc_pin.experiments.parallel import parallel_map
 from nvc_pin.sim.closed_loop import simulate
 from nvc_pin.sim.plants import make_plant
@@ -60,7 +61,10 @@ def params_of(row: str, u_max: float) -> CartPoleParams:
     changes = ROWS[row]
     if changes == "paper":
         return CartPoleParams.paper(u_max=u_max)
-    return replace(CartPoleParams(u_max=u_max), **changes)
+    p = CartPoleParams(u_max=u_max)
+    options = {f.name for f in fields(NVCSettings)}
+    nvc = p.nvc.replace(**{k: v for k, v in changes.items() if k in options})
+    return replace(p, nvc=nvc, **{k: v for k, v in changes.items() if k not in options})
 
 
 def cell(item) -> dict:

@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from nvc_pin.backends import native
+from nvc_pin.control import NVCSettings
 from nvc_pin.experiments.biped.walk import BipedLoop, BipedParams, summarize
 from nvc_pin.systems.biped import model as biped
 
@@ -33,7 +34,7 @@ from nvc_pin.systems.biped import model as biped
 def measure(duration: float, iterations: int) -> dict:
     """One walk from rest in this process; per-step medians [ms] and whole-loop real-time factors."""
     use_native = native.load("hybrid_sweeps") is not None
-    loop = BipedLoop(BipedParams(native=use_native, iterations=iterations))
+    loop = BipedLoop(BipedParams(native=use_native, nvc=NVCSettings.biped(iterations=iterations)))
     evaluations = []
 
     def count(i, t, x, u):
@@ -78,7 +79,7 @@ def main():
     ap.add_argument("--child", type=float, default=None, help=argparse.SUPPRESS)  # one measurement, JSON out
     args = ap.parse_args()
     if args.child is not None:
-        print(json.dumps(measure(args.child, BipedParams.iterations)))
+        print(json.dumps(measure(args.child, BipedParams().nvc.iterations)))
         return
     rows = []
     if native.load("hybrid_sweeps") is None:

@@ -28,17 +28,18 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0, help="simulated time [s]")
     ap.add_argument("--horizon", type=float, default=BipedParams.horizon, help="NVC horizon T [s] (Table II: 1.0)")
-    ap.add_argument("--gamma", type=float, default=BipedParams.gamma, help="alpha_d = -gamma J")
-    ap.add_argument("--iterations", type=int, default=BipedParams.iterations,
-                    help=f"Algorithm I iterations per control step (the paper: 1; default {BipedParams.iterations})")
+    nvc = BipedParams().nvc  # Table II's biped controller, NVCSettings.biped()
+    ap.add_argument("--gamma", type=float, default=nvc.gamma, help=f"alpha_d = -gamma J (default {nvc.gamma:g})")
+    ap.add_argument("--iterations", type=int, default=nvc.iterations,
+                    help=f"Algorithm I iterations per control step (the paper: 1; default {nvc.iterations})")
     ap.add_argument("--step-memory", action="store_true", help="NVC line search starts near the last accepted step")
     ap.add_argument("--torso-kick", type=float, default=None, help="torso rate jump [rad/s], e.g. -0.15")
     ap.add_argument("--every", type=float, default=None, help="kick period [s], e.g. 8")
     ap.add_argument("--out", default=None, help="write PREFIX.json and PREFIX_phase*.png")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
-    params = BipedParams(horizon=args.horizon, gamma=args.gamma, iterations=args.iterations,
-                         step_memory=args.step_memory)
+    params = BipedParams(horizon=args.horizon,
+                         nvc=nvc.replace(gamma=args.gamma, iterations=args.iterations, step_memory=args.step_memory))
     _, summary = run_biped(
         args.duration,
         torso_kick=args.torso_kick,

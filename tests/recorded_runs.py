@@ -63,6 +63,7 @@ def _cartpole(name: str, seconds: float, plant: str = "rk4", paper: bool = False
 
 
 def _biped(seconds: float, **params) -> Setup:
+    from nvc_pin.control import NVCSettings
     from nvc_pin.experiments.biped.loop import StartingController
     from nvc_pin.experiments.biped.walk import BipedLoop, BipedParams, torso_kicks
     from nvc_pin.sim.closed_loop import simulate
@@ -70,7 +71,7 @@ def _biped(seconds: float, **params) -> Setup:
 
     kick = params.pop("torso_kick", None)
     every = params.pop("every", None)
-    params.setdefault("iterations", 1)  # the paper's one iteration per control step
+    params.setdefault("nvc", NVCSettings.biped(iterations=1))  # the paper's one iteration per control step
     loop = BipedLoop(BipedParams(**params))
 
     def run(controller) -> dict:

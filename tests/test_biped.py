@@ -10,6 +10,7 @@ import pinocchio as pin
 import pytest
 
 from nvc_pin.backends import native
+from nvc_pin.control import NVCSettings
 from nvc_pin.experiments.biped.walk import BipedLoop, BipedParams, run_biped
 from nvc_pin.systems.biped import model as biped
 from tests.conftest import require_native
@@ -114,9 +115,9 @@ def test_compiled_closed_loop_equals_the_python_path(monkeypatch):
     three iterations, measured: 2e-14 after 10 steps, 1e-7 after 15, 1e-2 after 30)."""
     require_native("hybrid_sweeps")
     made = _spy_discretizations(monkeypatch)
-    fast, sf = run_biped(0.3, params=BipedParams(native=True, iterations=1), progress=False)
+    fast, sf = run_biped(0.3, params=BipedParams(native=True, nvc=NVCSettings.biped(iterations=1)), progress=False)
     assert [d.uses_native for d in made] == [True, True]  # the model and the plant ran compiled
-    slow, ss = run_biped(0.3, params=BipedParams(native=False, iterations=1), progress=False)
+    slow, ss = run_biped(0.3, params=BipedParams(native=False, nvc=NVCSettings.biped(iterations=1)), progress=False)
     assert [d.uses_native for d in made[2:]] == [False, False]
     assert np.abs(fast.states - slow.states).max() <= CLOSED_LOOP_STATE_TOL
     assert np.abs(fast.controls - slow.controls).max() <= CLOSED_LOOP_CONTROL_TOL

@@ -119,10 +119,11 @@ def test_forward_only_prediction_counts_as_before(robot):
     """With the forward-only guard every touchdown advances the stance toe: the forward-progress
     count equals the touchdown count (the old criterion). The kick is one that walks with the
     paper's one iteration per control step."""
+    from nvc_pin.control import NVCSettings
     from nvc_pin.experiments.biped.walk import BipedLoop, BipedParams
     from nvc_pin.systems.biped.startup import StartupKick, predict
 
-    loop = BipedLoop(BipedParams(iterations=1))
+    loop = BipedLoop(BipedParams(nvc=NVCSettings.biped(iterations=1)))
     model = biped.make_hybrid_discretization(robot, 0.01)
     x0 = leaning_state(0.1, 0.0)
     p = predict(loop.make_controller, model, x0, StartupKick(0.0, -30.0, 0.15), 0.01, 30.0, seconds=2.5, touchdowns=2)

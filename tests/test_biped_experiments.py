@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 
+from nvc_pin.control import NVCSettings
 from nvc_pin.exceptions import InvalidParameter
 from nvc_pin.experiments.biped.pushes import _summarize, biped_push_map, plot_push_map, push_trial
 from nvc_pin.experiments.biped.starts import StandingStarts, biped_starts, capture_coordinate
@@ -37,7 +38,8 @@ def test_table_ii_is_the_default_setting():
     p = BipedParams()
     assert p.horizon == biped.TABLE_II["horizon"] == 1.0
     assert p.ts == biped.TABLE_II["ts"] and p.u_max == biped.TABLE_II["u_max"]
-    assert (p.gamma, p.R, p.k, p.step_memory, p.startup) == (0.1, 0.1, 0.5, False, "none")
+    assert (p.nvc.gamma, p.nvc.R, p.nvc.k, p.nvc.step_memory, p.startup) == (0.1, 0.1, 0.5, False, "none")
+    assert p.nvc == NVCSettings.biped()
     loop = BipedLoop(p)
     assert loop.problem.N == 100
     assert np.allclose(np.abs(biped.to_paper(np.diag(loop.problem.cost_model.Q))), biped.TABLE_II["Q"])
@@ -53,15 +55,18 @@ def test_cli_run_biped_defaults_to_table_ii(tmp_path):
 
 
 @pytest.mark.parametrize("kwargs", [{"plant": "bullet"}, {"startup": "magic"}, {"torso_mass_scale": 0.0},
-                                    {"iterations": 0}])
+                                    {"nvc": {"iterations": 0}}])
 def test_bad_params_say_what_is_valid(kwargs):
-    with pytest.raises(InvalidParameter, match="given|valid|one of|factor|integer"):
+    with pytest.raises(InvalidParameter, match="given|valid|one of|factor|integer|NVCSettings"):
         BipedParams(**kwargs)
+    with pytest.raises(InvalidParameter, match="iterations = 0 is invalid; expected an integer >= 1"):
+        NVCSettings.biped(iterations=0)
 
 
-def test_iterations_reach_the_controller():
-    assert BipedLoop(BipedParams(iterations=2)).controller.iterations == 2
-    assert BipedLoop(BipedParams()).controller.iterations == 3  # the default; the paper's loop is 1
+def test_nvc_settings_reach_the_controller():
+    assert BipedLoop(BipedParams(nvc=NVCSettings.biped(iterations=2))).controller.settings.iterations == 2
+    ctl = BipedLoop(BipedParams()).controller
+    assert ctl.settings == NVCSettings.biped() and ctl.settings.iterations == 3  # the paper's loop is 1
 
 
 def test_fall_criterion():
@@ -126,7 +131,7 @@ def test_a_forward_fall_gets_a_kick_that_walks_in_the_prediction(robot):
     """Leaning 0.1 rad forward, the paper's loop keeps the swing foot below the ground and falls
     over it (no touchdown); a swing-leg kick steps in the prediction, and the choice says so
     (this kick for the paper's one iteration per control step)."""
-    loop = BipedLoop(BipedParams(iterations=1))
+    loop = BipedLoop(BipedParams(nvc=NVCSettings.biped(iterations=1)))
     x0 = leaning_state(0.1)
     model = biped.make_hybrid_discretization(robot, 0.01)
     plain = predict(loop.make_controller, model, x0, StartupKick(), 0.01, 30.0, seconds=2.0, touchdowns=2)
@@ -149,8 +154,8 @@ def test_biped_starts_records_every_start(tmp_path):
 
 
 # ------------------------------------------------------------------ pushes on the compiled plant
-def _walking_snapshot(settle: float = 1.7, iterations: int = BipedParams.iterations):
-    loop = BipedLoop(BipedParams(iterations=iterations))
+def _walking_snapshot(settle: float = 1.7, iterations: int = NVCSettings.biped().iterations):
+    loop = BipedLoop(BipedParams(nvc=NVCSettings.biped(iterations=iterations)))
     run = loop.run(biped.standing_state(), settle)
     assert run.status is RunStatus.COMPLETED and run.events  # walking, a touchdown made
     return loop, loop.snapshot(run.states[-1]), settle
@@ -330,8 +335,8 @@ def test_biped_starts_command_records_every_start(starts_serial):
         assert r["duration_s"] == (0.5 if r["walked"] else r["duration_s"]) and r["steps"] >= 0
     assert s["failed_xi_rad"] == sorted(r["xi_rad"] for r in s["runs"] if not r["walked"])
     p = s["params"]  # the command's defaults: Table II, three iterations, backward steps on
-    assert (p["horizon"], p["iterations"], p["startup"], p["backward_steps"]) == (1.0, BipedParams.iterations, "none",
-                                                                                  True)
+    assert (p["horizon"], p["startup"], p["backward_steps"]) == (1.0, "none", True)
+    assert p["nvc"] == BipedParams().nvc.as_dict() and p["nvc"]["iterations"] == 3
     assert s["distribution"]["hip_height"] == [0.995, 1.0]
     assert (d / "s.png").stat().st_size > 10_000
 
@@ -358,7 +363,8 @@ def test_biped_pushes_command_maps_every_cell(tmp_path):
                  "0.6", "--iterations", "1", "--jobs", "1", "--quiet", "--json", str(out), "--plot", str(png)]) == 0
     d = json.loads(out.read_text())
     assert (d["n_phases"], d["df_N"], d["settle_s"], d["recover_s"], d["pulse_s"]) == (2, 1500.0, 1.5, 0.6, 0.02)
-    assert d["params"]["iterations"] == 1 and d["params"]["plant"] == "hybrid" and d["cycle_period_s"] > 0
+    assert d["params"]["nvc"] == NVCSettings.biped(iterations=1).as_dict()
+    assert d["params"]["plant"] == "hybrid" and d["cycle_period_s"] > 0
     forces = sorted({c["force_N"] for c in d["cells"]})
     assert 0.0 in forces and d["simulated_cells"] == len(d["cells"]) == 2 * len(forces)
     assert all(c["tolerated"] for c in d["cells"] if c["force_N"] == 0.0)

@@ -15,6 +15,7 @@ from nvc_pin.backends import native
 from nvc_pin.cli import main as cli_main
 from nvc_pin.cli.arguments import OUTPUT_OPTIONS
 from nvc_pin.cli.main import build_parser, main
+from nvc_pin.control import NVCSettings
 from nvc_pin.model.catalogue import project_urdf
 from nvc_pin.systems.cartpole import CartPoleParams
 
@@ -159,9 +160,10 @@ def test_run_cartpole_plant_defaults_and_the_paper_setting(tmp_path):
 
 
 def test_paper_selects_the_paper_setting(tmp_path, monkeypatch):
-    monkeypatch.setattr(CartPoleParams, "paper", classmethod(lambda cls, **changes: cls(**{"gamma": 0.0042, **changes})))
-    assert _run_json(tmp_path, "--paper")["params"]["gamma"] == 0.0042
-    assert _run_json(tmp_path)["params"]["gamma"] == CartPoleParams().gamma
+    monkeypatch.setattr(CartPoleParams, "paper",
+                        classmethod(lambda cls, **changes: cls(**{"nvc": NVCSettings.robust(gamma=0.0042), **changes})))
+    assert _run_json(tmp_path, "--paper")["params"]["nvc"]["gamma"] == 0.0042
+    assert _run_json(tmp_path)["params"]["nvc"] == CartPoleParams().nvc.as_dict()
 
 
 def test_run_cartpole_prints_the_plant(capsys):

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from nvc_pin.cli.main import main
+from nvc_pin.control import NVCSettings
 from nvc_pin.model.catalogue import project_urdf
 from nvc_pin.systems.cartpole import CartPoleParams
 
@@ -115,8 +116,7 @@ def test_experiments_run_the_documented_nvc(tmp_path):
 
     p = CartPoleParams()
     a, b = cartpole_controller("nvc", p), cartpole_nvc(p)
-    for attr in ("step_memory", "grow_ratio", "gamma", "k", "max_backtracks", "saturation"):
-        assert getattr(a, attr) == getattr(b, attr)
+    assert a.settings == b.settings == p.nvc
     assert np.array_equal(a.R, b.R) and np.array_equal(a.u_max, b.u_max)
     out = tmp_path / "o.json"
     assert main(["montecarlo", "cartpole", "--trials", "1", "--set", "step_memory=false", "--duration", DUR,
@@ -131,7 +131,7 @@ def test_no_step_memory_is_recorded(tmp_path, argv):
     out = tmp_path / "o.json"
     assert main([*argv, "--no-step-memory", "--duration", DUR, "--quiet", "--json", str(out)]) == 0
     data = _load(out)
-    assert data["params"]["step_memory"] is False
+    assert data["params"]["nvc"]["step_memory"] is False
     plant = data["plant"]  # the default plant: RK4 with 5 substeps, not the controller's model
     assert (plant["kind"], plant["scheme"], plant["substeps"], plant["noise"], plant["delay"]) == ("rk4", "rk4", 5,
                                                                                                  None, 0)
@@ -160,11 +160,12 @@ def test_the_experiments_record_their_plant(tmp_path, argv):
 @pytest.mark.parametrize("argv", [["montecarlo", "cartpole", "--trials", "1"], ["figure", "fig4a"],
                                   ["sweep", "cartpole-q", "--grid", "2", "--controllers", "nvc"]])
 def test_paper_selects_the_paper_setting(tmp_path, monkeypatch, argv):
-    monkeypatch.setattr(CartPoleParams, "paper", classmethod(lambda cls, **changes: cls(**{"gamma": 0.0042, **changes})))
-    for flag, gamma in (["--paper"], 0.0042), ([], CartPoleParams().gamma):
+    monkeypatch.setattr(CartPoleParams, "paper",
+                        classmethod(lambda cls, **changes: cls(**{"nvc": NVCSettings.robust(gamma=0.0042), **changes})))
+    for flag, gamma in (["--paper"], 0.0042), ([], CartPoleParams().nvc.gamma):
         out = tmp_path / "p.json"
         assert main([*argv, *flag, "--duration", DUR, "--quiet", "--json", str(out)]) == 0
-        assert _load(out)["params"]["gamma"] == gamma
+        assert _load(out)["params"]["nvc"]["gamma"] == gamma
 
 
 def test_an_experiment_on_its_plant_differs_from_the_model(tmp_path):

@@ -10,7 +10,7 @@ from conftest import load_robot, require_native
 from nvc_pin.checks.check import FEEDBACK_LIMIT
 from nvc_pin.checks.feedback import feedback_gradient_row, primed_point
 from nvc_pin.checks.samples import generator, input_inertia
-from nvc_pin.control import NVC
+from nvc_pin.control import NVC, NVCSettings
 from nvc_pin.control.feedback_rollout import FeedbackRollout, riccati_gains
 from nvc_pin.dynamics.euler import SemiImplicitEuler
 from nvc_pin.exceptions import InvalidParameter
@@ -89,7 +89,7 @@ def test_closed_loop_gradient_with_several_inputs(name, native):
     robot = load_robot(name)
     reach = reach_problem(robot, offset_goal(robot, start_posture(robot)), generated=False)
     problem = _feedback_problem(robot, reach.problem.cost_model, reach.problem.dt, 12, native)
-    weight = reach.controller_kwargs["feedback_weight"]  # the reach's own gains
+    weight = reach.settings.nvc.feedback_weight  # the reach's own gains
     u_max = np.abs(reach.controller_kwargs["u_goal"]) + FEEDBACK_LIMIT * input_inertia(robot)
     _check_feedback_gradient(problem, u_max, native, name, weight)
 
@@ -177,9 +177,10 @@ def test_feedback_rollout_needs_a_flat_robot_and_valid_options():
 
 def test_paper_setting_is_table_two():
     p = CartPoleParams.paper()
-    assert (p.horizon, p.gamma, p.rollout, p.R_u, p.terminal_R, p.iterations) == (2.2, 0.003, "open", None, None, 1)
+    assert (p.horizon, p.nvc.gamma, p.nvc.rollout, p.R_u, p.terminal_R, p.nvc.iterations) == (2.2, 0.003, "open", None,
+                                                                                              None, 1)
     robust = CartPoleParams()
-    assert robust.rollout == "feedback" and robust.terminal_R is not None
+    assert robust.nvc.rollout == "feedback" and robust.terminal_R is not None
 
 
 def test_robust_nvc_balances_a_heavier_pole_on_rk4():
@@ -212,7 +213,8 @@ def _nvc_pair(**changes) -> tuple[NVC, NVC]:
     Python loop over the same compiled rollouts."""
     from dataclasses import replace
 
-    p = replace(CartPoleParams(), **changes)
+    nvc = NVCSettings.robust(**{k: v for k, v in changes.items() if k != "u_max"})
+    p = replace(CartPoleParams(u_max=changes.get("u_max", CartPoleParams.u_max)), nvc=nvc)
     fast, slow = cartpole_nvc(p), cartpole_nvc(p)
     slow.use_compiled_update = False
     return fast, slow

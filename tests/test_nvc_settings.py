@@ -40,6 +40,16 @@ def test_presets_hold_the_measured_settings(preset, expected):
         assert getattr(s, name) == value and type(getattr(s, name)) is type(value), name
 
 
+def test_the_systems_hold_the_presets():
+    from nvc_pin.experiments.biped.params import BipedParams
+    from nvc_pin.systems.cartpole import CartPoleParams
+
+    assert CartPoleParams().nvc == NVCSettings.robust()
+    assert CartPoleParams.paper().nvc == NVCSettings.paper()
+    assert BipedParams().nvc == NVCSettings.biped()
+    assert CartPoleParams().nvc is not CartPoleParams().nvc  # each a fresh default
+
+
 def test_a_changed_preset_keeps_the_others():
     changed = NVCSettings.robust(gamma=2.0)
     assert changed.gamma == 2.0

@@ -30,6 +30,7 @@ from nvc_pin.systems.reach import (
     run_reach,
     start_posture,
 )
+from nvc_pin.systems.reach.settings import REACH_NVC
 
 
 def planar_arm(wrist_length: float = 0.2, wrist_mass: float = 0.5, effort: float = 50.0) -> str:
@@ -75,7 +76,7 @@ def test_a_lighter_wrist_pays_more_per_newton_metre_and_keeps_the_bandwidth():
     heavy, light = settings_of(planar_arm(wrist_mass=0.5)), settings_of(planar_arm(wrist_mass=0.05))
     R_heavy, R_light = heavy.problem.cost_model.R_u, light.problem.cost_model.R_u
     assert R_light[2, 2] > 10 * R_heavy[2, 2]  # torques priced as the accelerations they cause
-    W_heavy, W_light = heavy.controller_kwargs["feedback_weight"], light.controller_kwargs["feedback_weight"]
+    W_heavy, W_light = heavy.settings.nvc.feedback_weight, light.settings.nvc.feedback_weight
     assert W_light[2] > 10 * W_heavy[2]
     assert light.settings.bandwidth == heavy.settings.bandwidth == 4.0
 
@@ -99,7 +100,13 @@ def test_describe_and_the_weights(ur5):
     np.testing.assert_allclose(np.diag(c.Q), np.r_[np.ones(6), np.full(6, 2 / 16)])
     np.testing.assert_allclose(c.u_ref, s.u_goal)
     assert np.all(np.linalg.eigvalsh(c.P) > 0) and np.all(np.linalg.eigvalsh(c.R_u) > 0)
-    json.dumps(s.as_dict())
+    # NVC's settings: the reach's defaults with R and the gains' weight from the weights, and what the controller gets
+    assert s.nvc == REACH_NVC.replace(R=c.R_u, feedback_weight=s.nvc.feedback_weight)
+    assert (s.nvc.gamma, s.nvc.k, s.nvc.iterations, s.nvc.max_backtracks, s.nvc.gain_every) == (0.1, 0.5, 3, 25, 10)
+    assert reach.controller().settings == s.nvc and reach.controller(gamma=0.2).settings == s.nvc.replace(gamma=0.2)
+    d = json.loads(json.dumps(s.as_dict()))
+    assert d["nvc"]["R"] == c.R_u.tolist() and d["nvc"]["feedback_weight"] == np.asarray(s.nvc.feedback_weight).tolist()
+    assert d["nvc"]["gamma"] == 0.1 and "gamma" not in d
 
 
 def test_the_reach_cost_is_a_quadratic_cost_of_u_minus_u_ref_plus_the_wall(ur5):

@@ -50,7 +50,7 @@ def cartpole():
 
 
 def _nvc(problem, **kw):
-    p = SHORT
+    p = SHORT.nvc
     base = dict(R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks)
     base.update(kw)
     return NVC(problem, **base)
@@ -211,10 +211,10 @@ def test_line_search_never_accepts_an_increase_over_a_closed_loop_run():
     problem = cartpole_problem(params)
     ctl = NVC(
         problem,
-        R=params.R,
-        gamma=params.gamma,
-        k=params.k,
-        max_backtracks=params.max_backtracks,
+        R=params.nvc.R,
+        gamma=params.nvc.gamma,
+        k=params.nvc.k,
+        max_backtracks=params.nvc.max_backtracks,
         u_min=-params.u_max,
         u_max=params.u_max,
     )

@@ -183,9 +183,10 @@ def test_a_biped_result_of_another_iteration_count_than_the_default_says_how_to_
     from nvc_pin.experiments.biped.params import BipedParams
     from nvc_pin.experiments.report.biped_tables import _biped_pushes_row, remeasure_note
 
-    n = BipedParams.iterations
+    n = BipedParams().nvc.iterations
     old = {"params": {"horizon": 1.0}}  # written before the JSON recorded the iterations: one, the paper's loop
-    today = {"params": {"horizon": 1.0, "iterations": n}}
+    today = {"params": {"horizon": 1.0, "nvc": BipedParams().nvc.as_dict()}}
+    assert remeasure_note({"params": {"horizon": 1.0, "iterations": n}}, "nvc-pin run biped") == ""  # flat, older
     note = remeasure_note(old, "nvc-pin run biped --duration 300")
     assert note.endswith(f"before the default became {n}: re-measure with `--iterations 1` added.")
     assert remeasure_note(today, "nvc-pin run biped --duration 300") == ""
@@ -194,3 +195,31 @@ def test_a_biped_result_of_another_iteration_count_than_the_default_says_how_to_
     pushes = {"params": {"horizon": 1.0, "iterations": 3}, "range_N": [-100, 50], "tolerated_everywhere_N": [-50, 0],
               "phases": []}
     assert _biped_pushes_row(pushes).startswith("T = 1.0 s, 3 iterations per step: -100 N to +50 N")
+
+
+def test_nvc_settings_nested_under_nvc_read_as_the_flat_ones_of_older_files():
+    """Files record NVC's settings under ``params["nvc"]``; older ones have them flat in ``params``:
+    the tables and the README's choice of rows read both the same."""
+    from nvc_pin.experiments.report.biped_tables import _biped_run, _biped_run_row, iterations_note
+    from nvc_pin.experiments.report.cartpole_tables import _cartpole_run
+    from nvc_pin.experiments.report.format import params_of
+    from nvc_pin.experiments.report.headlines import _group, changes, paper_setting
+    from nvc_pin.experiments.report.results import Result
+
+    def nested(d):
+        flat = dict(d["params"])
+        nvc = {k: flat.pop(k) for k in ("gamma", "R", "rollout", "iterations", "iterate", "first_step") if k in flat}
+        return {**d, "params": {**flat, "nvc": nvc}}
+
+    run = {**SAMPLES["run"], "params": {**SAMPLES["run"]["params"], "iterate": "until_fit", "iterations": 3,
+                                        "first_step": "interpolate"}}
+    walk = {**SAMPLES["biped"], "params": {**SAMPLES["biped"]["params"], "iterations": 2, "plant": "hybrid"}}
+    for flat in (run, walk, {**run, "params": {**run["params"], "rollout": "open"}}):
+        assert params_of(nested(flat)) == params_of(flat) == flat["params"]
+        assert paper_setting(nested(flat)) == paper_setting(flat) and changes(nested(flat)) == changes(flat)
+    assert _cartpole_run(nested(run)) == _cartpole_run(run)
+    assert "gamma = 0.1, rollout feedback, 3 iterations (until the first-order model fits)" in _cartpole_run(run)
+    assert _biped_run(nested(walk)) == _biped_run(walk) and _biped_run_row(nested(walk)) == _biped_run_row(walk)
+    assert iterations_note(nested(walk)) == iterations_note(walk) == ", 2 iterations per step"
+    a, b = (Result(name=n, kind="biped-run", data=d, path="") for n, d in (("a", walk), ("b", nested(walk))))
+    assert _group(a) == _group(b)

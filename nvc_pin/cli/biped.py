@@ -26,8 +26,8 @@ def _params(args, **changes):
     """:class:`~nvc_pin.experiments.biped.walk.BipedParams` of the shared options."""
     from ..experiments.biped.walk import BipedParams
 
-    kw = {"horizon": args.horizon, "gamma": args.gamma, "plant": args.plant, "torso_mass_scale": args.torso_mass,
-          "iterations": args.iterations}
+    nvc = BipedParams().nvc.replace(gamma=args.gamma, iterations=args.iterations)
+    kw = {"horizon": args.horizon, "plant": args.plant, "torso_mass_scale": args.torso_mass, "nvc": nvc}
     if getattr(args, "startup", None) is not None:
         kw["startup"] = args.startup
     if getattr(args, "backward_steps", None) is not None:
@@ -103,19 +103,30 @@ def _pushes(args) -> int:
     return 0
 
 
-def _iterations_option(p) -> None:
+def _nvc_options(p) -> None:
+    """``--gamma`` and ``--iterations``, their defaults :class:`BipedParams`' NVC settings."""
     from ..experiments.biped.params import BipedParams
 
-    p.add_argument("--iterations", type=count(1), default=BipedParams.iterations,
-                   help=f"Algorithm I iterations per control step (the paper: 1; default {BipedParams.iterations})")
+    nvc = BipedParams().nvc
+    p.add_argument("--gamma", type=positive_float, default=nvc.gamma,
+                   help=f"alpha_d = -gamma J (Table II and default: {nvc.gamma})")
+    p.add_argument("--iterations", type=count(1), default=nvc.iterations,
+                   help=f"Algorithm I iterations per control step (the paper: 1; default {nvc.iterations})")
+
+
+def _horizon_option(p, help_text: str) -> None:
+    """``--horizon``, its default :class:`BipedParams`' (``{}`` in ``help_text`` says it)."""
+    from ..experiments.biped.params import BipedParams
+
+    p.add_argument("--horizon", type=positive_float, default=BipedParams.horizon,
+                   help=help_text.format(f"{BipedParams.horizon:g}"))
 
 
 def _shared(p, horizon_help: str) -> None:
     from ..experiments.biped.walk import PLANTS
 
-    p.add_argument("--horizon", type=positive_float, default=1.0, help=horizon_help)
-    p.add_argument("--gamma", type=positive_float, default=0.1, help="alpha_d = -gamma J (Table II: 0.1)")
-    _iterations_option(p)
+    _horizon_option(p, horizon_help)
+    _nvc_options(p)
     p.add_argument("--plant", choices=PLANTS, default="hybrid",
                    help="hybrid: the hybrid model by RK4, 2 substeps; mujoco: MuJoCo on the URDF with soft point "
                         "feet (default hybrid)")
@@ -130,7 +141,7 @@ def register(sub, run_sub) -> None:
 
     b = run_sub.add_parser("biped", help="three-link biped: walk from rest (Section V-B, Table II)")
     b.add_argument("--duration", type=positive_float, default=10.0, help="simulated time [s] (default 10)")
-    _shared(b, "NVC horizon T [s] (Table II and default: 1.0)")
+    _shared(b, "NVC horizon T [s] (Table II and default: {})")
     b.add_argument("--startup", choices=STARTUPS, default="none",
                    help="none: the paper's loop; predict: a start-up kick chosen by prediction (default none)")
     b.add_argument("--backward-steps", choices=("on", "off"), default="off",
@@ -152,7 +163,7 @@ def register(sub, run_sub) -> None:
                    help="swing-leg and torso rates N(0, s) [rad/s] (default 0.2)")
     s.add_argument("--stance-rate-sigma", type=nonnegative_float, default=None,
                    help="stance-leg rate N(0, s) [rad/s] (= the hip's speed per m; default: --rate-sigma)")
-    _shared(s, "NVC horizon T [s] (default 1.0)")
+    _shared(s, "NVC horizon T [s] (default {})")
     s.add_argument("--startup", choices=STARTUPS, default="predict",
                    help="start-up plan: predict (default) or none (the paper's loop)")
     s.add_argument("--backward-steps", choices=("on", "off"), default="on",
@@ -170,9 +181,8 @@ def register(sub, run_sub) -> None:
     p.add_argument("--settle", type=positive_float, default=20.0, help="walk this long first [s] (default 20)")
     p.add_argument("--pulse", type=positive_float, default=0.02, help="push duration [s] (paper: 0.02)")
     p.add_argument("--recover", type=positive_float, default=4.0, help="no fall this long after [s] (default 4)")
-    p.add_argument("--horizon", type=positive_float, default=1.0, help="NVC horizon T [s] (default 1.0)")
-    p.add_argument("--gamma", type=positive_float, default=0.1, help="alpha_d = -gamma J (Table II: 0.1)")
-    _iterations_option(p)
+    _horizon_option(p, "NVC horizon T [s] (default {})")
+    _nvc_options(p)
     p.add_argument("--torso-mass", type=positive_float, default=1.0, metavar="F", help="the plant's torso x F")
     p.add_argument("--jobs", type=count(1), default=2, help="parallel workers (default 2)")
     add_file_options(p, "write every cell of the push map here", "write the push map (PNG) here")

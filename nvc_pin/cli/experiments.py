@@ -40,8 +40,13 @@ def _parallel_options(p: argparse.ArgumentParser) -> None:
 def _files(p: argparse.ArgumentParser) -> None:
     add_paper_option(p)
     add_plant_options(p)
+    from ..systems.cartpole import CartPoleParams
+
+    memory = [name for name, on in (("the default", CartPoleParams().nvc.step_memory),
+                                    ("--paper", CartPoleParams.paper().nvc.step_memory)) if on]
     p.add_argument("--no-step-memory", action="store_true",
-                   help="NVC runs Algorithm I verbatim (every line search starts at beta = 0)")
+                   help="NVC runs Algorithm I verbatim (every line search starts at beta = 0; the step memory is on "
+                        f"with {' and '.join(memory) or 'neither setting'})")
     p.add_argument("--no-generated", action="store_true",
                    help="Pinocchio's compiled algorithms instead of the cart-pole's generated step")
     add_file_options(p, "write the results here")
@@ -53,7 +58,7 @@ def _params(args):
     if getattr(args, "u_max", None) is not None:
         p.u_max = float(args.u_max)
     if getattr(args, "no_step_memory", False):
-        p.step_memory = False
+        p.nvc = p.nvc.replace(step_memory=False)
     if getattr(args, "no_generated", False):
         p.generated = False
     return p
@@ -142,13 +147,16 @@ def _figure(args) -> int:
 
 def register(subparsers, run_subparsers=None) -> None:
     """Add ``montecarlo``, ``sweep`` and ``figure`` to the top-level ``nvc-pin`` parser."""
+    from ..systems.cartpole import CartPoleParams
+
     mc = subparsers.add_parser("montecarlo", help="Monte Carlo over initial angles (Fig. 4b)")
     mc.add_argument("system", choices=("cartpole",))
     mc.add_argument("--trials", type=count(1), default=50, help="trials per controller (default 50)")
     mc.add_argument("--controller", default="nvc", help="a name or a comma-separated list (nvc,sac,...)")
     mc.add_argument("--seed", type=count(0), default=0, help="trial i draws its angle from [seed, i] (default 0)")
     mc.add_argument("--duration", type=positive_float, default=15.0, help="simulated time per trial [s] (default 15)")
-    mc.add_argument("--u-max", type=positive_float, default=None, help="force limit [N] (default 20)")
+    mc.add_argument("--u-max", type=positive_float, default=None,
+                    help=f"force limit [N] (default {CartPoleParams.u_max:g})")
     mc.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="controller argument beyond Table II, repeatable (e.g. --set gamma=1.0)")
     _parallel_options(mc)
@@ -162,7 +170,8 @@ def register(subparsers, run_subparsers=None) -> None:
                     help="decades each way of Table II's weight (default 2)")
     sw.add_argument("--controllers", default="nvc,ilqr")
     sw.add_argument("--duration", type=positive_float, default=15.0, help="simulated time per cell [s] (default 15)")
-    sw.add_argument("--u-max", type=positive_float, default=None, help="force limit [N] (default 20)")
+    sw.add_argument("--u-max", type=positive_float, default=None,
+                    help=f"force limit [N] (default {CartPoleParams.u_max:g})")
     _parallel_options(sw)
     _files(sw)
     sw.set_defaults(func=_sweep)

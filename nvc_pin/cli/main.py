@@ -72,13 +72,14 @@ def _run_cartpole(args) -> int:
     from .plant import cartpole_params, plant_spec
 
     params = cartpole_params(args, u_max=args.u_max, theta0=args.theta0, duration=args.duration)
-    if args.gamma is not None:
-        params.gamma = args.gamma
+    changes = {name: value for name, value in (("gamma", args.gamma), ("saturation", args.saturation))
+               if value is not None}
     if args.no_step_memory:
-        params.step_memory = False
+        changes["step_memory"] = False
+    params.nvc = params.nvc.replace(**changes)
     if args.no_generated:
         params.generated = False
-    ctl = cartpole_nvc(params, saturation=args.saturation)
+    ctl = cartpole_nvc(params)
     robot = ctl.problem.robot
     x0 = initial_state(robot, params.theta0)
     spec = plant_spec(args)
@@ -89,14 +90,14 @@ def _run_cartpole(args) -> int:
     outcome = inversion_outcome(result)
     summary = result.summary()
     summary["plant"] = {"kind": spec.kind, **summary["plant"]}
-    if args.saturation == "qp":
+    if params.nvc.saturation == "qp":
         summary["qp_fallback_steps"] = int(sum(fallbacks))
     summary.update(outcome)
     summary["final_state_paper"] = dict(zip(("x_c", "xdot_c", "theta", "thetadot"),
                                             paper_state(result.states[-1])[0].tolist()))
     summary["params"] = params.as_dict()
     summary["paper_setting"] = bool(args.paper)
-    summary["saturation"] = args.saturation
+    summary["saturation"] = params.nvc.saturation
     summary["generated_step"] = ctl.problem.discretization.uses_generated
     markers = None
     if args.html or args.meshcat:
@@ -116,11 +117,12 @@ def format_cartpole_summary(s: dict) -> str:
     fs = s["final_state_paper"]
     ms = s["compute_ms_per_step"]
     p = s["params"]
+    nvc = p.get("nvc", p)  # NVC's settings are nested under "nvc" (flat in older files)
     conv = "never" if s["converged_at"] is None else f"{s['converged_at']:.2f} s"
     lines = [
         f"nvc-pin: cart-pole inversion by NVC ({s['saturation']} saturation)",
         f"  limits |u| <= {p['u_max']:g} N, theta0 = {p['theta0']:.4g} rad, T = {p['horizon']} s, "
-        f"ts = {p['ts']} s, gamma = {p['gamma']}, R = {p['R']}",
+        f"ts = {p['ts']} s, gamma = {nvc['gamma']}, R = {nvc['R']}",
         f"  plant         : {format_plant(s['plant'])}",
         f"  result        : {'INVERTED' if s['success'] else 'NOT inverted'} ({s['status']})",
         f"  converged at  : {conv}",
@@ -143,20 +145,29 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand."""
+    from ..control.nvc_settings import SATURATION_CHOICES
+    from ..systems.cartpole import CartPoleParams
     from .plant import add_paper_option, add_plant_options
 
+    robust, paper = CartPoleParams().nvc, CartPoleParams.paper().nvc
     parser = _Parser(prog="nvc-pin", description="Needle Variation Controller on Pinocchio robots")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a controller on a robot in closed loop")
     run_sub = run.add_subparsers(dest="system", required=True)
     cp = run_sub.add_parser("cartpole", help="cart-pole inversion (Table II)")
-    cp.add_argument("--u-max", type=positive_float, default=20.0, help="force limit [N] (default 20)")
+    cp.add_argument("--u-max", type=positive_float, default=CartPoleParams.u_max,
+                    help=f"force limit [N] (default {CartPoleParams.u_max:g})")
     cp.add_argument("--theta0", type=finite_float, default=math.pi, help="initial angle [rad] (default pi)")
-    cp.add_argument("--duration", type=positive_float, default=15.0, help="simulated time [s] (default 15)")
-    cp.add_argument("--gamma", type=positive_float, default=None, help="alpha_d = -gamma J (default 0.1; 0.003 with --paper)")
-    cp.add_argument("--saturation", choices=("clip", "stretch", "scale", "qp"), default="clip")
+    cp.add_argument("--duration", type=positive_float, default=CartPoleParams.duration,
+                    help=f"simulated time [s] (default {CartPoleParams.duration:g})")
+    cp.add_argument("--gamma", type=positive_float, default=None,
+                    help=f"alpha_d = -gamma J (default {robust.gamma}; {paper.gamma} with --paper)")
+    cp.add_argument("--saturation", choices=SATURATION_CHOICES, default=None,
+                    help=f"how v + w meets the limits (default {robust.saturation}; {paper.saturation} with --paper)")
     cp.add_argument("--no-step-memory", action="store_true",
-                    help="Algorithm I verbatim: every line search starts at beta = 0")
+                    help="Algorithm I verbatim: every line search starts at beta = 0 (the default "
+                         f"{'has' if robust.step_memory else 'has no'} step memory; --paper "
+                         f"{'has it' if paper.step_memory else 'has none'})")
     cp.add_argument("--no-generated", action="store_true",
                     help="Pinocchio's compiled algorithms instead of the cart-pole's generated step (the same "
                          "numbers to rounding; a closed loop follows its rounding)")

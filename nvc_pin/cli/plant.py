@@ -50,7 +50,9 @@ def add_plant_options(parser: argparse.ArgumentParser) -> None:
 def add_paper_option(parser: argparse.ArgumentParser) -> None:
     """Add ``--paper``: the cart-pole's Table II setting instead of the default parameters."""
     parser.add_argument("--paper", action="store_true",
-                        help="the paper's Table II setting (CartPoleParams.paper()) instead of the defaults")
+                        help="the paper's Table II setting (CartPoleParams.paper(): T = 2.2 s, Q only, "
+                             "NVCSettings.paper() on the open rollout) instead of the robust defaults; the NVC "
+                             "options given change it")
 
 
 def plant_spec(args: argparse.Namespace) -> PlantSpec:

@@ -150,6 +150,7 @@ def _run(args) -> int:
 def register(sub, run_sub) -> None:
     """Add ``urdf``."""
     from ..systems.reach import DURATION, POSITION_TOL, VELOCITY_TOL
+    from ..systems.reach.settings import BANDWIDTH, HORIZON_MAX, HORIZON_MIN, HORIZON_SPAN, STEP_CHOICES
     from .arguments import count, positive_float
     from .main import add_output_options
     from .plant import add_plant_options
@@ -165,12 +166,14 @@ def register(sub, run_sub) -> None:
     p.add_argument("--start-q", default=None, help="start, same form; default neutral, moved inside the limits")
     p.add_argument("--duration", type=positive_float, default=DURATION,
                    help=f"simulated time [s] (default {DURATION:g})")
-    p.add_argument("--dt", type=positive_float, default=None, help="control period = model step [s] (default: from "
-                                                                    "the fastest mode)")
-    p.add_argument("--horizon", type=positive_float, default=None, help="NVC horizon T [s] (default: 1 / bandwidth "
-                                                                         "within [0.25, 0.5])")
-    p.add_argument("--bandwidth", type=positive_float, default=None, help="closed-loop natural frequency [rad/s] "
-                                                                           "(default: 4, lowered by the effort limits)")
+    p.add_argument("--dt", type=positive_float, default=None,
+                   help=f"control period = model step [s] (default: the largest of {list(STEP_CHOICES)} that "
+                        "resolves the fastest mode)")
+    p.add_argument("--horizon", type=positive_float, default=None,
+                   help=f"NVC horizon T [s] (default: {HORIZON_SPAN:g} / bandwidth within [{HORIZON_MIN:g}, "
+                        f"{HORIZON_MAX:g}])")
+    p.add_argument("--bandwidth", type=positive_float, default=None,
+                   help=f"closed-loop natural frequency [rad/s] (default: {BANDWIDTH:g}, lowered by the effort limits)")
     p.add_argument("--u-max", type=positive_float, default=None,
                    help="one limit for every input (default: URDF efforts)")
     p.add_argument("--no-generated", action="store_true", help="do not compile the model's generated step")

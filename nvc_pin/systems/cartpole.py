@@ -8,11 +8,11 @@ tangent ordering ``(x_c, theta, xdot_c, thetadot)``, so the paper's
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from ..control import NVC
+from ..control import NVC, NVCSettings
 from ..dynamics.discretization import make_discretization
 from ..model.catalogue import project_urdf
 from ..model.robot import Robot
@@ -24,86 +24,60 @@ from ..sim.closed_loop import SimulationResult
 
 @dataclass
 class CartPoleParams:
-    """Table II (cart pendulum) plus the NVC parameters the paper leaves open.
+    """Table II (cart pendulum) and the NVC settings that go with it.
 
     The defaults are the *robust* setting, the one that inverts on plants other than the
     controller's model (a finer integrator, MuJoCo, changed masses, sensor noise):
     ``T = 1 s`` with an LQR terminal value (:mod:`nvc_pin.ocp.terminal_value`), a control cost
-    ``R_u``, eq. (8) with ``gamma = 1`` on the pre-stabilised rollout
-    (:mod:`nvc_pin.control.feedback_rollout`), up to three iterations per control step
-    (stopping once the first-order model held on an accepted step) and a line search of up to 25
-    halvings whose second candidate is interpolated. :meth:`paper` is Table II's setting (``T = 2.2 s``, no terminal
-    or control cost, open-loop rollout), which inverts only when the plant is its own model.
+    ``R_u`` and :meth:`NVCSettings.robust() <nvc_pin.control.nvc_settings.NVCSettings.robust>`
+    (eq. (8) with ``gamma = 1`` on the pre-stabilised rollout, up to three iterations per control
+    step, a line search of up to 25 halvings whose second candidate is interpolated). :meth:`paper`
+    is Table II's setting (``T = 2.2 s``, no terminal or control cost,
+    :meth:`NVCSettings.paper() <nvc_pin.control.nvc_settings.NVCSettings.paper>` on the open-loop
+    rollout), which inverts only when the plant is its own model.
 
     Attributes:
         Q_paper: weights on ``(x_c, xdot_c, theta, thetadot)``.
-        R: NVC metric [1/N^2].
         horizon: ``T`` [s]; ts: control period = step [s]; duration: ``t_f`` [s].
         u_max: force limit [N]; theta0: initial angle [rad].
-        gamma, k, max_backtracks: eq. (8) and Algorithm I (not given by the paper for the
-            cart-pole; chosen on measurements).
-        iterations: NVC iterations per control step (at most).
-        iterate, fit_ratio, first_step: when NVC stops iterating within a control step and how its
-            line search continues after a failed first candidate (:class:`~nvc_pin.control.NVC`).
-        step_memory, grow_ratio: start each line search at the last accepted step, one step
-            longer when that step achieved at least ``grow_ratio`` of its predicted decrease
-            (:class:`~nvc_pin.control.NVC`); ``step_memory=False`` is Algorithm I verbatim.
         R_u: control cost [cost/(N^2 s)] in ``J`` (``None``: none, as in Table II).
         terminal_R: ``None`` (no terminal cost, Table II) or the control weight [cost/(N^2 s)]
             of the LQR whose cost-to-go at the upright goal is the terminal weight ``P``.
-        rollout: ``"open"`` (the paper) or ``"feedback"`` (pre-stabilised).
-        feedback_weight: the feedback gains' control weight [cost/(N^2 s)]; gain_every: control
-            steps between two gain updates.
         generated: the discretization's ``generated`` (:class:`~nvc_pin.SemiImplicitEuler`):
             ``"auto"`` runs the rollouts and the derivatives on the cart-pole's generated step
             (compiled once, about a second) when it can be made.
+        nvc: NVC's settings (:class:`~nvc_pin.control.nvc_settings.NVCSettings`; the limits are
+            ``+-u_max``). Its ``R``, ``gamma``, ``k`` and ``max_backtracks`` also set the baselines'
+            (:func:`controller_params`).
     """
 
     Q_paper: tuple = (2e4, 0.0, 3e4, 0.0)
-    R: float = 0.2
     horizon: float = 1.0
     ts: float = 0.005
     duration: float = 15.0
     u_max: float = 20.0
     theta0: float = np.pi
-    gamma: float = 1.0
-    k: float = 0.5
-    max_backtracks: int = 25
-    iterations: int = 3
-    iterate: str = "until_fit"
-    fit_ratio: float = 0.5
-    first_step: str = "interpolate"
-    step_memory: bool = False
-    grow_ratio: float = 0.6
     R_u: float | None = 0.2
     terminal_R: float | None = 0.2
-    rollout: str = "feedback"
-    feedback_weight: float = 20.0
-    gain_every: int = 10
     generated: bool | str = "auto"
+    nvc: NVCSettings = field(default_factory=NVCSettings.robust)
 
     @classmethod
     def paper(cls, **changes) -> CartPoleParams:
-        """Table II verbatim (``T = 2.2 s``, ``Q`` only, open-loop rollout) with the open NVC
-        parameters chosen for it: ``gamma = 0.003``, ``k = 0.5``, 12 halvings, one iteration and
-        the step memory."""
-        base = dict(horizon=2.2, gamma=0.003, max_backtracks=12, iterations=1, step_memory=True, R_u=None,
-                    terminal_R=None, rollout="open", iterate="always", first_step="full")
+        """Table II verbatim (``T = 2.2 s``, ``Q`` only) with
+        :meth:`NVCSettings.paper() <nvc_pin.control.nvc_settings.NVCSettings.paper>` (open-loop
+        rollout, ``gamma = 0.003``, ``k = 0.5``, 12 halvings, one iteration and the step memory)."""
+        base = dict(horizon=2.2, R_u=None, terminal_R=None, nvc=NVCSettings.paper())
         base.update(changes)
         return cls(**base)
 
-    def nvc_options(self) -> dict:
-        """The :class:`~nvc_pin.control.NVC` arguments of these settings (limits ``+-u_max``)."""
-        return dict(R=self.R, gamma=self.gamma, k=self.k, max_backtracks=self.max_backtracks,
-                    iterations=self.iterations, iterate=self.iterate, fit_ratio=self.fit_ratio, first_step=self.first_step, u_min=-self.u_max, u_max=self.u_max, step_memory=self.step_memory,
-                    grow_ratio=self.grow_ratio, rollout=self.rollout, feedback_weight=self.feedback_weight,
-                    gain_every=self.gain_every)
-
     def as_dict(self) -> dict:
-        """JSON-ready parameters."""
-        d = asdict(self)
+        """JSON-ready parameters, NVC's settings under ``"nvc"`` (:meth:`NVCSettings.as_dict`)."""
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "nvc"}
         d["Q_paper"] = list(d["Q_paper"])
+        d["nvc"] = self.nvc.as_dict()
         return d
+
 
 def cartpole_robot(u_max: float = 20.0) -> Robot:
     """``urdf/cartpole.urdf`` with the cart force on ``slider`` limited to ``+-u_max`` [N]."""
@@ -137,11 +111,11 @@ def controller_params(name: str, p: CartPoleParams) -> dict:
     """Constructor arguments of ``name`` on the cart-pole with ``p`` (limits ``+-u_max``)."""
     kw: dict = {"u_min": -p.u_max, "u_max": p.u_max}
     if name == "nvc":
-        kw.update(p.nvc_options())
+        kw["settings"] = p.nvc
     elif name == "sac":
-        kw.update(R=p.R, gamma=p.gamma)
+        kw.update(R=p.nvc.R, gamma=p.nvc.gamma)
     elif name in ("gd", "cg"):
-        kw.update(k=p.k, max_backtracks=p.max_backtracks)
+        kw.update(k=p.nvc.k, max_backtracks=p.nvc.max_backtracks)
     return kw
 
 

@@ -59,10 +59,9 @@ class BipedLoop:
         self.startup: StartupChoice | None = None
 
     def make_controller(self) -> NVC:
-        """A fresh NVC on the controller's problem with :attr:`params`' settings."""
-        p = self.params
-        return NVC(self.problem, R=p.R, gamma=p.gamma, k=p.k, max_backtracks=p.max_backtracks,
-                   iterations=p.iterations, step_memory=p.step_memory)
+        """A fresh NVC on the controller's problem with :attr:`params`' settings (``params.nvc``; the
+        robot's limits, ``+-params.u_max``)."""
+        return NVC(self.problem, self.params.nvc)
 
     def _make_plant(self):
         p = self.params

@@ -8,6 +8,7 @@ from typing import Literal
 
 import numpy as np
 
+from ...control.nvc_settings import NVCSettings
 from ...exceptions import InvalidParameter
 from ...sim.plants.mujoco_biped import FootContact
 
@@ -27,15 +28,11 @@ class BipedParams:
             (longer walks without a fall, MuJoCo with a changed torso; figures in
             ``docs/results/biped_*.json``).
         ts: control period = model step [s].
-        gamma: ``alpha_d = -gamma J`` [1/s]; R: NVC metric; k: backtracking factor.
-        max_backtracks: line-search reductions.
-        iterations: Algorithm I iterations per control step (default 3; the paper's loop: 1).
-            More iterations take the plan further at each state the plant reports: with one, the
-            walk falls within 20 minutes on the hybrid plant and within 60 s on MuJoCo with the
-            torso mass x0.9 or x1.1; with three it walks all of them (figures in
-            ``docs/results/``). Each iteration costs a derivative sweep and a line search.
-        step_memory: start each line search one step above the last accepted ``beta``
-            (:class:`~nvc_pin.control.nvc.NVC` option; ``False`` is Algorithm I).
+        nvc: NVC's settings (:class:`~nvc_pin.control.nvc_settings.NVCSettings`), default
+            :meth:`NVCSettings.biped() <nvc_pin.control.nvc_settings.NVCSettings.biped>`: Table II's
+            ``gamma = 0.1``, ``R = 0.1``, ``k = 0.5``, 12 halvings, and three Algorithm I iterations
+            per control step (the paper's loop: 1; ``NVCSettings.biped(iterations=1)``). The limits
+            are ``+-u_max``.
         plant: ``"hybrid"`` (the hybrid model by ``plant_scheme`` on ``plant_substeps`` substeps)
             or ``"mujoco"`` (:class:`~nvc_pin.sim.plants.mujoco_biped.MujocoBipedPlant`).
         plant_scheme, plant_substeps: the hybrid plant's integrator.
@@ -65,12 +62,7 @@ class BipedParams:
 
     horizon: float = 1.0
     ts: float = 0.01
-    gamma: float = 0.1
-    R: float = 0.1
-    k: float = 0.5
-    max_backtracks: int = 12
-    iterations: int = 3
-    step_memory: bool = False
+    nvc: NVCSettings = field(default_factory=NVCSettings.biped)
     plant: Literal["hybrid", "mujoco"] = "hybrid"
     plant_scheme: Literal["rk4", "euler"] = "rk4"
     plant_substeps: int = 2
@@ -92,13 +84,16 @@ class BipedParams:
             raise InvalidParameter("plant", self.plant, f"one of {', '.join(PLANTS)}")
         if self.startup not in STARTUPS:
             raise InvalidParameter("startup", self.startup, f"one of {', '.join(STARTUPS)}")
-        if isinstance(self.iterations, bool) or int(self.iterations) != self.iterations or self.iterations < 1:
-            raise InvalidParameter("iterations", self.iterations, "an integer >= 1")
+        if not isinstance(self.nvc, NVCSettings):
+            raise InvalidParameter("nvc", self.nvc, "an NVCSettings (e.g. NVCSettings.biped(iterations=1))")
         if not (np.isfinite(self.torso_mass_scale) and self.torso_mass_scale > 0):
             raise InvalidParameter("torso_mass_scale", self.torso_mass_scale, "a finite factor > 0")
         if self.backward_steps and self.plant != "hybrid":
             raise InvalidParameter("backward_steps", self.backward_steps, "False on the MuJoCo plant (hybrid only)")
 
     def record(self) -> dict:
-        """JSON-ready copy of the settings."""
-        return dataclasses.asdict(self)
+        """JSON-ready copy of the settings, NVC's under ``"nvc"`` (:meth:`NVCSettings.as_dict`)."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "nvc"}
+        d["contact"] = dataclasses.asdict(self.contact)
+        d["nvc"] = self.nvc.as_dict()
+        return d

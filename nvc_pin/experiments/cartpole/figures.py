@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, replace
+from dataclasses import replace
 from functools import partial
 
 import numpy as np
@@ -48,7 +48,7 @@ def fig3(duration: float = 15.0, u_max: float = 5.0, limits=(1.0, 2.0, 3.0, 4.0)
         "limit_duration": limit_duration,
         "paper": {"nvc_5N": "inverts", "sac_5N": "needs >= 15 N [9]", "smallest_limit": "1 N given the time"},
     }
-    data = {"experiment": "fig3", "params": asdict(base), "plant": record, "summary": summary, "runs": runs,
+    data = {"experiment": "fig3", "params": base.as_dict(), "plant": record, "summary": summary, "runs": runs,
             "limit_runs": search}
     write_json(json_path, data)
     if plot_path:
@@ -68,7 +68,7 @@ def fig4a(duration: float = 15.0, controllers=("nvc", "sac", "ilqr", "ilqr-unlim
                         progress=progress)
     summary = {r["controller"]: {**{k: r[k] for k in ("success", "converged_at", "final_cost", "compute_ms_median")}}
                for r in runs}
-    data = {"experiment": "fig4a", "params": asdict(p), "plant": record, "summary": summary, "runs": runs}
+    data = {"experiment": "fig4a", "params": p.as_dict(), "plant": record, "summary": summary, "runs": runs}
     write_json(json_path, data)
     if plot_path:
         plot_fig4a(data, plot_path)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from dataclasses import asdict
 from functools import partial
 
 import numpy as np
@@ -84,7 +83,7 @@ def montecarlo(controllers=("nvc",), trials: int = 50, seed: int = 0, duration: 
                            progress=progress, on_result=log)
     data = {
         "experiment": "montecarlo", "system": "cartpole", "seed": int(seed), "trials_per_controller": int(trials),
-        "duration": float(duration), "params": asdict(p), "plant": record, "overrides": overrides or {},
+        "duration": float(duration), "params": p.as_dict(), "plant": record, "overrides": overrides or {},
         "summary": summarize(results), "trials": results,
         "paper": {"nvc": {"successes": "50/50", "converged": [4.7, 10.1]}, "sac": {"successes": "0/50"}},
     }

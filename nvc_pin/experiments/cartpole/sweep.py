@@ -6,7 +6,6 @@ Controllers can be run separately and their JSONs merged into one figure:
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from functools import partial
 
 import numpy as np
@@ -53,7 +52,7 @@ def sweep_q(controllers=("nvc", "ilqr"), grid: int = 7, decades: float = 2.0, du
         summary[c] = {"cells": len(rs), "inverted": sum(r["success"] for r in rs),
                       "median_final_cost": float(np.median([r["final_cost"] for r in rs]))}
     data = {"experiment": "sweep-q", "system": "cartpole", "duration": float(duration), "grid": int(grid),
-            "decades": float(decades), "q_theta": th_w.tolist(), "q_x": x_w.tolist(), "params": asdict(p),
+            "decades": float(decades), "q_theta": th_w.tolist(), "q_x": x_w.tolist(), "params": p.as_dict(),
             "plant": record, "summary": summary, "cells": res}
     write_json(json_path, data)
     if plot_path:

@@ -3,12 +3,12 @@
 
 from __future__ import annotations
 
-from .format import num, stat, table
+from .format import num, params_of, stat, table
 
 
 def biped_plant(d: dict) -> str:
     """The biped's plant in words: ``"Pinocchio by RK4"`` (the hybrid plant and its scheme) or ``"MuJoCo"``."""
-    p = d.get("params", {})
+    p = params_of(d)
     kind = p.get("plant", "hybrid")
     return {"hybrid": f"Pinocchio by {p.get('plant_scheme', 'rk4').upper()}", "mujoco": "MuJoCo"}.get(kind, str(kind))
 
@@ -20,21 +20,21 @@ def remeasure_note(d: dict, command: str) -> str:
 
     if "params" not in d or not command.startswith("nvc-pin ") or " biped" not in command:
         return ""
-    n = d["params"].get("iterations", 1)
-    if n == BipedParams.iterations or "--iterations" in command:
+    n, today = params_of(d).get("iterations", 1), BipedParams().nvc.iterations
+    if n == today or "--iterations" in command:
         return ""
     return (f"Measured with {n} iteration{'s' if n != 1 else ''} per control step, before the default "
-            f"became {BipedParams.iterations}: re-measure with `--iterations {n}` added.")
+            f"became {today}: re-measure with `--iterations {n}` added.")
 
 
 def iterations_note(d: dict) -> str:
     """``", 2 iterations per step"`` when a walk ran more than Algorithm I's one iteration per control step."""
-    n = d.get("params", {}).get("iterations", 1)
+    n = params_of(d).get("iterations", 1)
     return f", {n} iterations per step" if n != 1 else ""
 
 
 def _biped_run(d: dict) -> str:
-    p = d.get("params", {})
+    p = params_of(d)
     ms = d.get("compute_ms_per_step", {})
     contact = d.get("contact", {}).get("normal_force_N", {})
     rows = [
@@ -61,13 +61,13 @@ def _biped_pushes(d: dict) -> str:
     lo, hi = (d.get("range_N") or [None, None])[:2]
     head = (f"Pulses of {num(d.get('pulse_s'), 'g')} s on the torso after {num(d.get('settle_s'), 'g')} s of "
             f"walking, forces on a grid of {num(d.get('df_N'), 'g')} N; range {num(lo, '+.0f')} to "
-            f"{num(hi, '+.0f')} N (paper: -32 to +18 N); T = {d.get('params', {}).get('horizon')} s"
+            f"{num(hi, '+.0f')} N (paper: -32 to +18 N); T = {params_of(d).get('horizon')} s"
             f"{iterations_note(d)}.\n\n")
     return head + table(["phase of the cycle", "largest forward push [N]", "largest backward push [N]"], rows)
 
 
 def _biped_starts(d: dict) -> str:
-    p = d.get("params", {})
+    p = params_of(d)
     head = (f"{d.get('walked')} of {d.get('trials')} starts walk {num(d.get('duration_s'), 'g')} s (seed "
             f"{d.get('seed')}, T = {p.get('horizon')} s, start-up {p.get('startup')}, backward steps "
             f"{'on' if p.get('backward_steps') else 'off'}); xi of the starts that fell [rad]: "
@@ -81,13 +81,13 @@ def _biped_starts(d: dict) -> str:
 # ------------------------------------------------------------------ the README's rows
 def _biped_run_row(d: dict) -> str:
     fell = "fell" if d.get("fell") else "no fall"
-    return (f"{biped_plant(d)}, T = {d.get('params', {}).get('horizon')} s{iterations_note(d)}, "
+    return (f"{biped_plant(d)}, T = {params_of(d).get('horizon')} s{iterations_note(d)}, "
             f"{num(d.get('duration'), 'g')} s: {fell}, "
             f"{d.get('steps')} steps, {num(d.get('mean_speed'), '.2f')} m/s")
 
 
 def _biped_starts_row(d: dict) -> str:
-    p = d.get("params", {})
+    p = params_of(d)
     return (f"T = {p.get('horizon')} s{iterations_note(d)}, seed {d.get('seed')}: {d.get('walked')} of "
             f"{d.get('trials')} walk "
             f"{num(d.get('duration_s'), 'g')} s (backward steps {'on' if p.get('backward_steps') else 'off'})")
@@ -99,7 +99,7 @@ def _biped_pushes_row(d: dict) -> str:
     per = "; ".join(f"{num(ph.get('phase'), '.1f')}: {num((ph.get('contiguous_range_N') or [None])[0], '+.0f')}"
                     f" to {num((ph.get('contiguous_range_N') or [None, None])[1], '+.0f')}"
                     for ph in d.get("phases", []))
-    return (f"T = {d.get('params', {}).get('horizon')} s{iterations_note(d)}: "
+    return (f"T = {params_of(d).get('horizon')} s{iterations_note(d)}: "
             f"{num(lo, '+.0f')} N to {num(hi, '+.0f')} N; at every phase {num(every[0], '+.0f')} to "
             f"{num(every[1], '+.0f')} N; per phase of the cycle [N]: {per}")
 

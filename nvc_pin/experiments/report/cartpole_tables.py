@@ -3,7 +3,7 @@ limits (Fig. 3), NVC/SAC/iLQR from hanging (Fig. 4a) and the sweep over Q (Fig. 
 
 from __future__ import annotations
 
-from .format import num, plant_text, seconds, table
+from .format import num, params_of, plant_text, seconds, table
 
 
 def limit_value(smallest) -> float | None:
@@ -22,7 +22,7 @@ def _iteration_setting(p: dict) -> str:
 
 
 def _cartpole_run(d: dict) -> str:
-    p = d.get("params", {})
+    p = params_of(d)
     ms = d.get("compute_ms_per_step", {})
     setting = "Table II (`--paper`)" if d.get("paper_setting") else "robust (default)"
     rows = [
@@ -110,7 +110,7 @@ def _sweep(d: dict) -> str:
 def _cartpole_run_row(d: dict) -> str:
     setting = "Table II" if d.get("paper_setting") else "robust"
     res = f"inverted at {seconds(d.get('converged_at'))}" if d.get("success") else "not inverted"
-    return f"{setting} setting, {d.get('params', {}).get('u_max')} N, {plant_text(d)}: {res}"
+    return f"{setting} setting, {params_of(d).get('u_max')} N, {plant_text(d)}: {res}"
 
 
 def _montecarlo_row(d: dict) -> str:

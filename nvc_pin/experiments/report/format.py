@@ -12,6 +12,16 @@ def num(x, fmt: str = ".2f", none: str = "-") -> str:
     return format(x, fmt)
 
 
+def params_of(d: dict) -> dict:
+    """A result's ``"params"`` with NVC's settings at the top level: they are nested under ``"nvc"``
+    (:meth:`~nvc_pin.control.nvc_settings.NVCSettings.as_dict`), flat in older files."""
+    p = dict(d.get("params") or {})
+    nested = p.pop("nvc", None)
+    if isinstance(nested, dict):
+        p.update(nested)
+    return p
+
+
 def table(header: list[str], rows: list[list]) -> str:
     """A Markdown table; a ``|`` inside a cell is escaped."""
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]

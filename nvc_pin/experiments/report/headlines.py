@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from .format import params_of
 from .results import SECTIONS, Result
 
 #: plants in the order a headline row prefers them (a plant that is not the model first)
@@ -13,19 +14,19 @@ def plant_kind(d: dict) -> str:
     plant = d.get("plant")
     if isinstance(plant, dict):
         return str(plant.get("kind", plant.get("plant", "-")))
-    return str(plant or d.get("params", {}).get("plant", "-"))
+    return str(plant or params_of(d).get("plant", "-"))
 
 
 def paper_setting(d: dict) -> bool:
     """Whether a result is of Table II's setting (``--paper``, or the open-loop rollout)."""
-    return bool(d.get("paper_setting")) or d.get("params", {}).get("rollout") == "open"
+    return bool(d.get("paper_setting")) or params_of(d).get("rollout") == "open"
 
 
 def changes(d: dict) -> int:
     """How many ways a result departs from its experiment's plain setting (noise, a delay, changed
     masses or damping, another force limit or torso mass, controller overrides)."""
     plant = d.get("plant") if isinstance(d.get("plant"), dict) else {}
-    params = d.get("params", {})
+    params = params_of(d)
     n = sum(bool(plant.get(k)) for k in ("noise", "delay", "scale_mass", "damping"))
     n += params.get("u_max", 20.0) != 20.0 and d.get("robot", "cartpole") == "cartpole" and "fell" not in d
     n += params.get("torso_mass_scale", 1.0) != 1.0
@@ -38,9 +39,9 @@ def _group(r: Result) -> tuple:
         return (paper_setting(r.data), plant_kind(r.data) == "model")
     if r.kind == "montecarlo":
         return (paper_setting(r.data), plant_kind(r.data))
-    iterations = r.data.get("params", {}).get("iterations", 1)
+    iterations = params_of(r.data).get("iterations", 1)
     if r.kind == "biped-run":  # Table II's T = 1.0 s, another horizon, more iterations: different stories
-        return (plant_kind(r.data), r.data.get("params", {}).get("horizon"), iterations)
+        return (plant_kind(r.data), params_of(r.data).get("horizon"), iterations)
     if r.kind == "biped-starts":
         return (r.data.get("seed"), iterations)
     if r.kind == "biped-pushes":

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ...control import NVC
+from ...control import NVC, NVCSettings
 from ...exceptions import InvalidParameter
 from ...ocp.problem import ControlProblem
 
@@ -38,7 +38,10 @@ class TerminalPolicyNVC(NVC):
         problem: the finite-horizon problem (flat robot).
         u_goal: the policy's control at the goal (nu,) [N m or N].
         K_goal: the policy's gain (nu, 2nv) on the tangent error ``x (-) x_goal``.
-        **options: :class:`~nvc_pin.control.NVC`'s options; ``rollout`` must be ``"feedback"``.
+        settings: NVC's settings (:class:`~nvc_pin.control.nvc_settings.NVCSettings`; default its
+            defaults on the feedback rollout); their ``rollout`` must be ``"feedback"``.
+        **options: :class:`~nvc_pin.control.NVC`'s keyword arguments (``u_min``, ``u_max``,
+            ``U_init`` and changes to ``settings``).
 
     Raises:
         InvalidParameter: another rollout, or ``u_goal`` / ``K_goal`` of the wrong shape or not finite.
@@ -46,11 +49,14 @@ class TerminalPolicyNVC(NVC):
 
     name = "nvc"
 
-    def __init__(self, problem: ControlProblem, u_goal: npt.ArrayLike, K_goal: npt.ArrayLike, **options):
-        options.setdefault("rollout", "feedback")
-        if options["rollout"] != "feedback":
-            raise InvalidParameter("rollout", options["rollout"], "'feedback' (the terminal policy extends the "
-                                                                  "pre-stabilised rollout)")
+    def __init__(self, problem: ControlProblem, u_goal: npt.ArrayLike, K_goal: npt.ArrayLike,
+                 settings: NVCSettings | None = None, **options):
+        if settings is None:
+            options.setdefault("rollout", "feedback")
+        rollout = options.get("rollout", getattr(settings, "rollout", None))
+        if rollout != "feedback":
+            raise InvalidParameter("rollout", rollout, "'feedback' (the terminal policy extends the "
+                                                       "pre-stabilised rollout)")
         robot = problem.robot
         u = np.asarray(u_goal, dtype=float)
         K = np.asarray(K_goal, dtype=float)
@@ -59,7 +65,7 @@ class TerminalPolicyNVC(NVC):
         if K.shape != (robot.nu, robot.ndx) or not np.all(np.isfinite(K)):
             raise InvalidParameter("K_goal", K.shape, f"a finite ({robot.nu}, {robot.ndx}) gain")
         self.u_goal, self.K_goal = u, K
-        super().__init__(problem, **options)
+        super().__init__(problem, settings, **options)
 
     def shift(self) -> None:
         """:meth:`NVC.shift <nvc_pin.control.NVC.shift>`, then the appended step replaced by the

@@ -23,7 +23,7 @@
 * **Horizon** ``T = HORIZON_SPAN / omega`` within [:data:`HORIZON_MIN`, :data:`HORIZON_MAX`] (0.5 s
   at ``omega = 4``; 0.25 s lost 8 of 20 random Panda goals), with the discrete LQR cost-to-go at
   the goal as the terminal weight ``P`` (:mod:`nvc_pin.ocp.terminal_value`).
-* **Robust NVC.** Eq. (8) and Algorithm I on the pre-stabilised rollout (``rollout="feedback"``,
+* **Robust NVC** (:data:`REACH_NVC`). Eq. (8) and Algorithm I on the pre-stabilised rollout (``rollout="feedback"``,
   gains weight ``W = FEEDBACK_FACTOR r diag(A_u)``: gentle), ``gamma = 0.1``, 3 iterations, 25
   halvings, gains every 10 steps; eq. (8)'s metric ``R = METRIC_SCALE R_u``, the control cost's
   own (``p^T R^-1 p`` is then mostly >> 1: the update's size is set by ``alpha_d = -gamma J``, its
@@ -59,6 +59,7 @@ from .settings import (
     HORIZON_SPAN,
     LIMIT_FACTOR,
     METRIC_SCALE,
+    REACH_NVC,
     STEP_CHOICES,
     STEP_RESOLUTION,
     ReachSettings,
@@ -66,7 +67,7 @@ from .settings import (
 
 __all__ = [
     "BANDWIDTH", "EFFORT_SHARE", "FEEDBACK_FACTOR", "HORIZON_MAX", "HORIZON_MIN", "HORIZON_SPAN", "LIMIT_FACTOR",
-    "METRIC_SCALE", "STEP_CHOICES", "STEP_RESOLUTION", "Reach", "ReachSettings", "default_effort_limits",
+    "METRIC_SCALE", "REACH_NVC", "STEP_CHOICES", "STEP_RESOLUTION", "Reach", "ReachSettings", "default_effort_limits",
     "reach_problem",
 ]
 
@@ -76,7 +77,7 @@ class Reach(NamedTuple):
     Attributes:
         problem: the :class:`~nvc_pin.ocp.problem.ControlProblem` (its cost a :class:`~.cost.ReachCost`).
         controller_kwargs: the :class:`~.controller.TerminalPolicyNVC` arguments after ``problem``
-            (``u_goal``, ``K_goal`` and :class:`~nvc_pin.control.NVC`'s options).
+            (``u_goal``, ``K_goal``, ``settings`` = ``settings.nvc``, the limits and the first plan).
         settings: the :class:`ReachSettings`.
         x_start, x_goal: start and goal states at rest (nq+nv,).
     """
@@ -89,7 +90,7 @@ class Reach(NamedTuple):
 
     def controller(self, **overrides) -> TerminalPolicyNVC:
         """A fresh controller: :class:`~.controller.TerminalPolicyNVC` with :attr:`controller_kwargs`
-        updated by ``overrides``."""
+        updated by ``overrides`` (NVC's options among them change ``settings``: ``reach.controller(gamma=0.2)``)."""
         return TerminalPolicyNVC(self.problem, **{**self.controller_kwargs, **overrides})
 
 
@@ -241,13 +242,13 @@ def reach_problem(
     settings = ReachSettings(
         dt=step, horizon=problem.horizon, bandwidth=omega, bandwidth_limit=limited_by, fastest_mode=fastest,
         fastest_where=where, q_weight=w.q, v_weight=w.v, accel_weight=w.r, feedback_factor=FEEDBACK_FACTOR,
-        metric_scale=METRIC_SCALE, limit_weight=limit_weight, gamma=0.1, k=0.5, iterations=3, max_backtracks=25,
-        gain_every=10, u_max=tuple(hi.tolist()), u_goal=tuple(u_goal.tolist()), u_start=tuple(u_start.tolist()),
-        generated=generated,
+        metric_scale=METRIC_SCALE, limit_weight=limit_weight, nvc=REACH_NVC.replace(R=METRIC_SCALE * w.R_u,
+                                                                                    feedback_weight=w.W),
+        u_max=tuple(hi.tolist()), u_goal=tuple(u_goal.tolist()), u_start=tuple(u_start.tolist()), generated=generated,
         given=tuple(k for k, v in (("dt", dt), ("horizon", horizon), ("bandwidth", bandwidth), ("u_max", u_max))
                     if v is not None),
     )
-    kwargs = _controller_kwargs(settings, w, hi, u_goal, u_start, K_goal, problem.N)
+    kwargs = dict(u_goal=u_goal, K_goal=K_goal, settings=settings.nvc, u_min=-hi, u_max=hi, U_init=np.tile(u_start, (problem.N, 1)))
     return Reach(problem, kwargs, settings, np.concatenate([q0, np.zeros(robot.nv)]), x_goal)
 
 
@@ -282,13 +283,6 @@ def _terminal_policy(disc, x_goal: np.ndarray, u_goal: np.ndarray, w: _Weights) 
     P = lqr_terminal_weight(disc, x_goal, w.Q, w.R_u, u_goal=u_goal)
     _, A, B = disc.step_jacobians(x_goal, u_goal)
     return P, -np.linalg.solve(disc.dt * w.R_u + B.T @ P @ B, B.T @ P @ A)
-
-
-def _controller_kwargs(settings: ReachSettings, w: _Weights, hi, u_goal, u_start, K_goal, N: int) -> dict:
-    """:class:`~.controller.TerminalPolicyNVC`'s arguments after the problem (see the module)."""
-    return dict(u_goal=u_goal, K_goal=K_goal, R=METRIC_SCALE * w.R_u, gamma=settings.gamma, k=settings.k,
-                u_min=-hi, u_max=hi, iterations=settings.iterations, max_backtracks=settings.max_backtracks,
-                rollout="feedback", feedback_weight=w.W, gain_every=settings.gain_every, U_init=np.tile(u_start, (N, 1)))
 
 
 class _Weights(NamedTuple):

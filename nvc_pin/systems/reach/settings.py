@@ -6,9 +6,11 @@ for the reasoning); :class:`ReachSettings` records one reach's choices and says 
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
+
+from ...control.nvc_settings import NVCSettings
 
 #: Target closed-loop natural frequency [rad/s], before the effort limits lower it.
 BANDWIDTH = 4.0
@@ -28,6 +30,10 @@ FEEDBACK_FACTOR = 100.0
 METRIC_SCALE = 1.0
 #: The soft wall at the position limits over the position weight.
 LIMIT_FACTOR = 1e4
+#: NVC's settings of a reach before the weights set ``R`` and ``feedback_weight``: eq. (8) and
+#: Algorithm I on the pre-stabilised rollout, ``gamma = 0.1``, ``k = 0.5``, 3 iterations, up to 25
+#: halvings, the gains new every 10 control steps.
+REACH_NVC = NVCSettings(gamma=0.1, k=0.5, iterations=3, max_backtracks=25, rollout="feedback", gain_every=10)
 
 
 @dataclass(frozen=True)
@@ -44,7 +50,8 @@ class ReachSettings:
             errors (prismatic joints per :data:`~.postures.PRISMATIC_SCALE` m).
         accel_weight: ``r`` of ``R_u = r A_u`` [s^3/rad^2]; feedback_factor, metric_scale,
             limit_weight: see :data:`FEEDBACK_FACTOR`, :data:`METRIC_SCALE`, :data:`LIMIT_FACTOR`.
-        gamma, k, iterations, max_backtracks, gain_every: eq. (8) and Algorithm I.
+        nvc: NVC's settings (:class:`~nvc_pin.control.nvc_settings.NVCSettings`): :data:`REACH_NVC`
+            with ``R = metric_scale R_u`` and ``feedback_weight = feedback_factor r diag(A_u)``.
         u_max: input limits (nu,) [N m or N]; u_goal, u_start: gravity torques at the goal and start.
         generated: the discretization's generated step (``"auto"``, ``True`` or ``False``).
         given: the settings the caller gave instead of the defaults (``"dt"``, ``"horizon"``,
@@ -63,11 +70,7 @@ class ReachSettings:
     feedback_factor: float
     metric_scale: float
     limit_weight: float
-    gamma: float
-    k: float
-    iterations: int
-    max_backtracks: int
-    gain_every: int
+    nvc: NVCSettings
     u_max: tuple[float, ...]
     u_goal: tuple[float, ...]
     u_start: tuple[float, ...]
@@ -80,14 +83,16 @@ class ReachSettings:
         return int(round(self.horizon / self.dt))
 
     def as_dict(self) -> dict:
-        """JSON-ready settings."""
-        d = asdict(self)
-        for key in ("u_max", "u_goal", "u_start"):
+        """JSON-ready settings, NVC's under ``"nvc"`` (:meth:`NVCSettings.as_dict`: ``R`` a nested list)."""
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "nvc"}
+        for key in ("u_max", "u_goal", "u_start", "given"):
             d[key] = list(d[key])
+        d["nvc"] = self.nvc.as_dict()
         return d
 
     def describe(self) -> str:
         """What was chosen and why, one line per choice."""
+        nvc = self.nvc
         lim = f", lowered by {self.bandwidth_limit}" if self.bandwidth_limit else ""
         if "bandwidth" in self.given:
             lim = " (given)"
@@ -105,9 +110,9 @@ class ReachSettings:
             step,
             f"horizon T = {self.horizon:g} s ({self.steps} steps) {horizon}; terminal weight P = the discrete LQR "
             "cost-to-go at the goal, whose step each shift appends when it adds less to J than NVC's copy of the last step",
-            f"NVC: feedback rollout (gains weight {self.feedback_factor:g} r diag(A_u), new every {self.gain_every} "
-            f"steps), R = {self.metric_scale:g} R_u, gamma = {self.gamma:g}, k = {self.k:g}, {self.iterations} "
-            f"iterations, up to {self.max_backtracks} halvings; a soft wall at the position limits (weight "
+            f"NVC: {nvc.rollout} rollout (gains weight {self.feedback_factor:g} r diag(A_u), new every {nvc.gain_every} "
+            f"steps), R = {self.metric_scale:g} R_u, gamma = {nvc.gamma:g}, k = {nvc.k:g}, {nvc.iterations} "
+            f"iterations, up to {nvc.max_backtracks} halvings; a soft wall at the position limits (weight "
             f"{self.limit_weight:g})",
             f"limits |u| <= {np.round(self.u_max, 3).tolist()}{' (given)' if 'u_max' in self.given else ''}; gravity "
             "torque at the goal "
