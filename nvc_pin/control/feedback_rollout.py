@@ -38,11 +38,12 @@ from ..exceptions import InvalidParameter
 from ..ocp.problem import AdjointSolution, ControlProblem, CostateRecursion
 from ..validation import check_count, positive_float
 from .loop_state import LoopState, copied, take
+from .rollouts import Sensitivity
 
 
 class ClosedLoopTrajectory(NamedTuple):
     """One closed-loop rollout: ``J``, states ``X`` (N+1, nx), applied controls ``U`` (N, nu) and
-    ``S`` (N, nu), 1 where ``sat`` did not clip."""
+    ``S`` (N, nu), 1 where ``sat`` did not clip (``None`` when not kept)."""
 
     J: float
     X: np.ndarray
@@ -189,8 +190,9 @@ class FeedbackRollout:
             X[k + 1] = step(X[k], U[k])
         return X, U, (U == raw).astype(float)
 
-    def cost(self, x0: np.ndarray, V: np.ndarray) -> ClosedLoopTrajectory:
-        """The closed-loop rollout of the plan ``V`` and its cost (``J = inf`` if not finite)."""
+    def cost(self, x0: np.ndarray, V: np.ndarray, first: bool = False) -> ClosedLoopTrajectory:
+        """The closed-loop rollout of the plan ``V`` and its cost (``J = inf`` if not finite);
+        ``first`` (a search's first candidate) changes nothing here."""
         X, U, S = self.rollout(x0, V)
         J = float(self.problem.cost_model.total(X, U, self.problem.dt)) if np.isfinite(X).all() else float("inf")
         return ClosedLoopTrajectory(J if np.isfinite(J) else float("inf"), X, U, S)
@@ -213,30 +215,19 @@ class FeedbackRollout:
             J = float("inf")
         return AdjointSolution(J=float(J), X=X, rho=rho, gradient=grad, p=grad / p.dt), U
 
-    def compiled_nvc_update(self, x0: np.ndarray, V: np.ndarray, options: dict, memory: tuple[int, float]):
-        """NVC's update on this rollout in one compiled call (eq. (8) with ``alpha_d = -gamma J``,
-        clipping, Algorithm I): ``(V_new, X, U, record)`` as
-        :meth:`~nvc_pin.dynamics.discretization.SemiImplicitEuler.feedback_nvc_update` returns it, or ``None``
-        when it does not apply (no nominal yet, no generated step, a cost without compiled
-        arguments, the Python reference asked for). Does not change the nominal: call :meth:`update`.
+    def sensitivity(self, x0: np.ndarray, V: np.ndarray, trajectory: ClosedLoopTrajectory | None = None) -> Sensitivity:
+        """``J`` and ``p = (dJ/dV) / dt`` of the closed-loop rollout of ``V`` (:meth:`adjoint`), with the
+        rollout as the :class:`~nvc_pin.control.rollouts.Sensitivity`'s trajectory."""
+        sol, U = self.adjoint(x0, V, trajectory)
+        if trajectory is None:
+            trajectory = ClosedLoopTrajectory(sol.J, sol.X, U, None)
+        return Sensitivity(sol.J, sol.p, trajectory, None)
 
-        Args:
-            options: NVC's ``R_inv, gamma, k, max_backtracks, dJ_min, iterations, converged_tol,
-                until_fit, fit_ratio, step_memory, grow_ratio, interpolate`` by name.
-            memory: the step memory ``(beta_prev, last_ratio)``.
-        """
-        p = self.problem
-        args = p.cost_model.native_cost_args() if self.compiled and self.Xbar is not None else None
-        if args is None:
-            return None
-        state_args, R_u = args
-        o = options
-        settings = (p.discretization.B, self.u_min, self.u_max, p.dt, o["R_inv"], float(o["gamma"]), float(o["k"]),
-                    int(o["max_backtracks"]), float(o["dJ_min"]), int(o["iterations"]), float(o["converged_tol"]),
-                    np.ascontiguousarray(R_u, dtype=float), bool(o["until_fit"]), float(o["fit_ratio"]),
-                    bool(o["step_memory"]), float(o["grow_ratio"]), bool(o["interpolate"]))
-        return p.discretization.feedback_nvc_update(x0, V, self.K, self.Xbar, settings, state_args,
-                                                    (int(memory[0]), float(memory[1])))
+    def accept(self, V: np.ndarray, trajectory: ClosedLoopTrajectory) -> np.ndarray:
+        """Make the kept closed-loop ``trajectory`` (of the plan ``V``) the nominal (:meth:`update`);
+        the plan to keep is its applied controls."""
+        self.update(trajectory.X, trajectory.U)
+        return trajectory.U
 
     def _costates_by_jacobians(self, x0, U, S, G, Gu):
         """``(rho, dJ/dV)`` from the step Jacobians (the reference; any discretization)."""

@@ -3,7 +3,7 @@
 :func:`interpolated_beta` is the interpolated second candidate (``first_step="interpolate"``),
 :func:`decrease_ratio` the actual over eq. (12)'s first-order decrease that the step memory and
 ``iterate="until_fit"`` test; both have the same formulas in the compiled update
-(``feedback_nvc_update`` in ``nvc_pin/backends/native/euler_sweeps.cpp``).
+(``feedback_nvc_update`` in ``nvc_pin/backends/native/euler_sweeps.cpp``, :mod:`nvc_pin.control.compiled_update`).
 """
 
 from __future__ import annotations
@@ -19,22 +19,18 @@ ITERATE = ("always", "until_fit")
 FIRST_STEPS = ("full", "interpolate")
 
 
-def check_iteration_options(iterate: str, first_step: str, fit_ratio: float, rollout: str) -> tuple[str, str, float]:
-    """``(iterate, first_step, fit_ratio)`` checked (see :class:`NVC`); the non-default ones need
-    ``rollout="feedback"``.
+def check_iteration_options(iterate: str, first_step: str, fit_ratio: float, rollout: str = "open"
+                            ) -> tuple[str, str, float]:
+    """``(iterate, first_step, fit_ratio)`` checked (see :class:`NVC`); valid on every rollout
+    (``rollout`` is not used).
 
     Raises:
-        InvalidParameter: an unknown option, ``fit_ratio`` outside (0, 1], or a feedback-only
-            option with the open rollout.
+        InvalidParameter: an unknown option, or ``fit_ratio`` outside (0, 1].
     """
     if iterate not in ITERATE:
         raise InvalidParameter("iterate", iterate, f"one of {list(ITERATE)}")
     if first_step not in FIRST_STEPS:
         raise InvalidParameter("first_step", first_step, f"one of {list(FIRST_STEPS)}")
-    for name, value, default in (("iterate", iterate, "always"), ("first_step", first_step, "full")):
-        if value != default and rollout != "feedback":
-            raise InvalidParameter(name, value, f"{default!r} with rollout={rollout!r} (the others need "
-                                   "rollout='feedback')")
     ratio = positive_float(fit_ratio, "fit_ratio")
     if ratio > 1.0:
         raise InvalidParameter("fit_ratio", fit_ratio, "a number in (0, 1]")

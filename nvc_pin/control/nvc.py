@@ -16,6 +16,11 @@ penalises ``|u|`` instead of ``|w|``, with ``alpha_d`` from (16) (``alpha="eq16"
 equals steepest descent (14) when ``R = I`` (Propositions 3, 4); and ``rollout="feedback"``, which
 runs all of it on a pre-stabilised rollout (:mod:`nvc_pin.control.feedback_rollout`) so that
 the controller follows a plant that differs from its model.
+
+Algorithm I is written once here, over the rollout's interface (:mod:`nvc_pin.control.rollouts`):
+the open and the feedback rollout take every option. Its compiled twin on the feedback rollout
+(:mod:`nvc_pin.control.compiled_update`) is chosen once, when the controller is made
+(``backend``).
 """
 
 from __future__ import annotations
@@ -24,19 +29,17 @@ import numpy as np
 import numpy.typing as npt
 
 from ..exceptions import SolverError
-from ..ocp.problem import AdjointSolution, ControlProblem
+from ..ocp.problem import ControlProblem
 from ..validation import as_positive_definite
 from .base import RecedingHorizonController, UpdateInfo
+from .compiled_update import CompiledFeedbackUpdate, choose_backend
 from .feedback_rollout import FeedbackRollout
 from .line_search import decrease_ratio, interpolated_beta
 from .loop_state import split_prefix, take, with_prefix
 from .nvc_settings import NVCSettings
+from .rollouts import OpenRollout, Sensitivity
 from .saturation import SATURATIONS
 from .status import UpdateStatus
-
-#: the statuses of the compiled update on the feedback rollout, by its code
-#: the compiled update's status codes, in its order
-COMPILED_STATUS = (UpdateStatus.OK, UpdateStatus.CONVERGED, UpdateStatus.NO_DECREASE, UpdateStatus.NONFINITE)
 
 
 class NVC(RecedingHorizonController):
@@ -74,13 +77,12 @@ class NVC(RecedingHorizonController):
         iterate: ``"always"`` runs all ``iterations``; ``"until_fit"`` stops once an accepted step
             achieved at least ``fit_ratio`` of its first-order predicted decrease (eq. (12)): the
             linear model behind eq. (8) held, so the rest is left to the next control step, and
-            the iterations are spent where the model is poor (a swing-up). ``rollout="feedback"`` only.
+            the iterations are spent where the model is poor (a swing-up).
         fit_ratio: see ``iterate``, in (0, 1].
         first_step: ``"full"`` (Algorithm I: ``beta = 0, 1, 2, ...``) or ``"interpolate"``: when
             the first candidate fails, the next ``beta`` is the one the parabola through ``J``,
             eq. (12)'s slope and the failed candidate's cost points at
             (:func:`interpolated_beta`), then halvings again; the acceptance test is Algorithm I's.
-            ``rollout="feedback"`` only.
         rollout: ``"open"`` (the paper: ``x[k+1] = F(x_k, v_k)``) or ``"feedback"``: the
             pre-stabilised rollout ``u_k = sat(v_k + K_k (x_k (-) xbar_k))`` around the last
             nominal trajectory (:class:`~nvc_pin.control.feedback_rollout.FeedbackRollout`);
@@ -89,6 +91,13 @@ class NVC(RecedingHorizonController):
         feedback_weight: the feedback gains' control weight ``W`` [cost / (unit u^2 s)]
             (``rollout="feedback"``); larger is gentler feedback.
         gain_every: control steps between two gain updates (``rollout="feedback"``).
+        backend: ``"auto"`` (default), ``"python"`` or ``"compiled"``: which twin of the update runs,
+            chosen once here (:attr:`backend`); ``"compiled"`` raises
+            :class:`~nvc_pin.exceptions.NativeUnavailable` with the reason when this problem and these
+            settings have no compiled twin (:mod:`~nvc_pin.control.compiled_update`).
+
+    Raises:
+        NativeUnavailable: ``backend="compiled"`` where the compiled update cannot run.
     """
 
     name = "nvc"
@@ -98,32 +107,37 @@ class NVC(RecedingHorizonController):
                  U_init: npt.ArrayLike | None = None, **options):
         self.settings = s = NVCSettings.of(settings, **options)
         nu = problem.robot.nu
-        self.rollout = s.rollout
         self._feedback: FeedbackRollout | None = None
         self.R = as_positive_definite(s.R, nu, "R")
         self.R_inv = np.linalg.inv(self.R)
-        self.gamma, self.k = s.gamma, s.k
-        self.saturation, self.variant, self.alpha = s.saturation, s.variant, s.alpha
-        self.max_backtracks, self.iterations, self.dJ_min = s.max_backtracks, s.iterations, s.dJ_min
-        self.qp_solver, self.converged_tol = s.qp_solver, s.converged_tol
-        self.iterate, self.first_step, self.fit_ratio = s.iterate, s.first_step, s.fit_ratio
-        self.step_memory, self.grow_ratio = s.step_memory, s.grow_ratio
         self._beta_prev = 0
         self._last_ratio = 1.0
         super().__init__(problem, u_min=u_min, u_max=u_max, U_init=U_init)
         if s.rollout == "feedback":
             self._feedback = FeedbackRollout(problem, self.u_min, self.u_max, s.feedback_weight, s.gain_every)
+        self._backend = choose_backend(problem, s)
+        compiled = self._backend == "compiled"
+        #: the rollout Algorithm I acts on (:mod:`~nvc_pin.control.rollouts`)
+        self._rollout = self._feedback if self._feedback is not None else \
+            OpenRollout(problem, compiled, self.R_inv, s.gamma, self.u_min, self.u_max)
+        #: the compiled twin of the whole update on the feedback rollout (None: the Python loop)
+        self._compiled = (CompiledFeedbackUpdate(problem, s, self.R_inv, self.u_min, self.u_max)
+                          if compiled and self._feedback is not None else None)
         self._qp = None
-        #: eq. (8) with alpha_d = -gamma J and clipping: the compiled update applies when it builds
-        self._fast = s.compiled_open
-        #: the same setting on the feedback rollout: one compiled call per update when it builds
-        #: (``False``: the Python loop over the same rollouts, the reference)
-        self.use_compiled_update = True
-        self._compiled_feedback = s.compiled_feedback
         if s.saturation == "qp":
             from .box_qp import BoxQP
 
             self._qp = BoxQP(problem.N, nu, self.R, s.qp_solver)
+
+    @property
+    def backend(self) -> str:
+        """Which implementation of the update runs, chosen once when the controller is made:
+        ``"compiled"`` (on the feedback rollout the whole update is one compiled call,
+        :mod:`~nvc_pin.control.compiled_update`; on the open rollout the costates and eq. (8) are
+        one compiled pass, the line search rolls out in compiled loops) or ``"python"`` (the
+        Python loop below, the reference). On the feedback rollout the first control step after
+        :meth:`reset`, before a nominal exists, runs the Python loop."""
+        return self._backend
 
     # --------------------------------------------------------------- eq. (8)
     def reset(self) -> None:
@@ -162,24 +176,24 @@ class NVC(RecedingHorizonController):
 
     def alpha_d(self, J: float, p: np.ndarray, V: np.ndarray) -> np.ndarray:
         """Desired sensitivity per step (N,): ``-gamma J`` or eq. (16)."""
-        if self.alpha == "gamma":
-            return np.full(p.shape[0], -self.gamma * J)
+        if self.settings.alpha == "gamma":
+            return np.full(p.shape[0], -self.settings.gamma * J)
         return -(np.einsum("ki,ki->k", p, V) + np.einsum("ki,ki->k", p, p) + 1.0)
 
-    def direction(self, sol: AdjointSolution, V: np.ndarray) -> np.ndarray:
+    def direction(self, sol: Sensitivity, V: np.ndarray) -> np.ndarray:
         """The update ``w`` (N, nu) of eq. (8) (or (15)), before saturation."""
         p = sol.p
         a = self.alpha_d(sol.J, p, V)
         Rp = p @ self.R_inv  # R^-1 p per row (R symmetric)
         s = 1.0 + np.einsum("ki,ki->k", p, Rp)
-        if self.variant == "update":
+        if self.settings.variant == "update":
             return (a / s)[:, None] * Rp
         # eq. (15): w = -(Lambda + R)^-1 (R v - alpha_d p) = -(v - alpha_d R^-1 p) + R^-1 p (p^T (...)) / s
         x = V @ self.R - a[:, None] * p
         Rx = x @ self.R_inv
         return -(Rx - Rp * (np.einsum("ki,ki->k", p, Rx) / s)[:, None])
 
-    def _direction_and_decrease(self, sol: AdjointSolution, U: np.ndarray, info: UpdateInfo):
+    def _direction_and_decrease(self, sol: Sensitivity, U: np.ndarray, info: UpdateInfo):
         """``(w, sat, predicted)``: eq. (8)'s update (or the box QP's), the saturation that applies
         it and the first-order decrease ``-dt sum_k p_k^T (sat(v + w) - v)_k`` (eq. (12))."""
         lo, hi = self.u_min, self.u_max
@@ -193,15 +207,15 @@ class NVC(RecedingHorizonController):
             sat = SATURATIONS["clip"]
         if w is None:
             w = self.direction(sol, U)
-            sat = SATURATIONS[self.saturation if self._qp is None else "clip"]
+            sat = SATURATIONS[self.settings.saturation if self._qp is None else "clip"]
         predicted = -self.problem.dt * float(np.einsum("ki,ki->", p, sat(U, w, 1.0, lo, hi) - U))
         return w, sat, predicted
 
     def _first_beta(self, info: UpdateInfo) -> int:
         """Algorithm I's ``beta = 0``, or with the step memory the trust-region start."""
         beta0 = 0
-        if self.step_memory:
-            grow = self._last_ratio >= self.grow_ratio
+        if self.settings.step_memory:
+            grow = self._last_ratio >= self.settings.grow_ratio
             beta0 = max(0, self._beta_prev - 1) if grow else self._beta_prev
         info.beta0 = beta0
         return beta0
@@ -209,129 +223,81 @@ class NVC(RecedingHorizonController):
     def _remember(self, beta: int, ratio: float, info: UpdateInfo) -> None:
         """The step memory: the accepted ``beta`` and its actual / predicted decrease
         (:func:`decrease_ratio`, eq. (12))."""
-        if self.step_memory and beta >= 0:
+        if self.settings.step_memory and beta >= 0:
             self._last_ratio, self._beta_prev = ratio, beta
             info.decrease_ratio = ratio
 
     def improve(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
-        """Algorithm I from the default ``V``."""
-        if self._feedback is not None:
-            return self._improve_on_feedback_rollout(x0, V)
-        info = UpdateInfo()
-        U = V
-        lo, hi = self.u_min, self.u_max
-        for it in range(self.iterations):
-            # the paper's setting (eq. (8), alpha_d = -gamma J, clipping) in one compiled pass
-            fast = self._fast and self.problem.evaluate_nvc_update(x0, U, self.R_inv, self.gamma, lo, hi)
-            if fast:
-                J, p, w, predicted = fast
-            else:
-                sol = self.problem.evaluate_adjoint(x0, U)
-                J, p = sol.J, sol.p
-            if it == 0:
-                info.J_default = J
-            if not (np.isfinite(J) and np.isfinite(p).all()):
-                info.status = UpdateStatus.NONFINITE
-                info.J = J
-                return V, info
-            if fast:
-                sat = SATURATIONS["clip"]
-            else:
-                w, sat, predicted = self._direction_and_decrease(sol, U, info)
-            Uc = U
-            # below the floating-point resolution of J no line search can confirm a decrease
-            if not predicted > self.converged_tol * abs(J):
-                info.iterations = it + 1
-                info.J = J
-                info.status = UpdateStatus.CONVERGED if not info.accepted else UpdateStatus.OK
-                break
-            beta0 = self._first_beta(info)
-            # the compiled update by vector-Jacobian products needs no derivative sweep to remember
-            speculate = False if (fast and self.problem.discretization.uses_generated) else None
-            U_new, J_new, beta = self.line_search(
-                x0, Uc, J, lambda s, sat=sat, Uc=Uc, w=w, lo=lo, hi=hi: sat(Uc, w, s, lo, hi), self.k, self.max_backtracks,
-                self.dJ_min, beta0, speculate,
-            )
-            if self.step_memory and beta >= 0:
-                self._remember(beta, decrease_ratio(p, self.problem.dt, U_new, Uc, J, J_new), info)
-            info.evaluations += self.evaluations
-            info.iterations = it + 1
-            info.J = J_new
-            if beta < 0:
-                info.status = UpdateStatus.NO_DECREASE if not info.accepted else UpdateStatus.OK
-                break
-            info.accepted = True
-            info.backtracks = beta
-            U = U_new
-        return U, info
+        """Algorithm I from the default ``V``: the compiled twin (:attr:`backend`) or the Python loop."""
+        if self._compiled is not None and self._feedback.Xbar is not None:
+            return self._compiled_update(x0, V)
+        return self._algorithm_one(x0, V)
 
-    def _compiled_feedback_result(self, V_new: np.ndarray, X: np.ndarray, U: np.ndarray, record: tuple):
-        """``(plan, info)`` of the compiled update on the feedback rollout (the nominal updated)."""
-        status, J_default, J, iterations, accepted, backtracks, evaluations, beta_prev, ratio, beta0 = record
-        info = UpdateInfo(J_default=J_default, J=J, accepted=bool(accepted), backtracks=backtracks,
-                          iterations=iterations, status=COMPILED_STATUS[status], evaluations=evaluations,
-                          compiled=True)
-        if info.status == UpdateStatus.NONFINITE:
-            return V_new, info
-        info.beta0 = beta0
-        if self.step_memory and accepted:
-            self._beta_prev, self._last_ratio = beta_prev, ratio
-            info.decrease_ratio = ratio
-        self._feedback.update(X, U)
-        return U, info
-
-    def _improve_on_feedback_rollout(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
-        """Algorithm I on the pre-stabilised rollout: eq. (8) updates the feedforward ``V``, every
-        cost is that of the closed-loop rollout; returns its applied controls as the plan. The next
-        iteration's costates reuse the accepted candidate's rollout."""
+    def _compiled_update(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
+        """The whole update in one compiled call (:mod:`~nvc_pin.control.compiled_update`); the
+        feedback rollout's nominal follows the accepted trajectory."""
         fb = self._feedback
-        if self._compiled_feedback and self.use_compiled_update:
-            options = dict(R_inv=self.R_inv, gamma=self.gamma, k=self.k, max_backtracks=self.max_backtracks,
-                           dJ_min=self.dJ_min, iterations=self.iterations, converged_tol=self.converged_tol,
-                           until_fit=self.iterate == "until_fit", fit_ratio=self.fit_ratio,
-                           step_memory=self.step_memory, grow_ratio=self.grow_ratio,
-                           interpolate=self.first_step == "interpolate")
-            out = fb.compiled_nvc_update(x0, V, options, (self._beta_prev, self._last_ratio))
-            if out is not None:
-                return self._compiled_feedback_result(*out)
+        out = self._compiled(x0, V, fb.K, fb.Xbar, self._beta_prev, self._last_ratio)
+        r = out.record
+        info = UpdateInfo(J_default=r.J_default, J=r.J, accepted=bool(r.accepted), backtracks=r.backtracks,
+                          iterations=r.iterations, status=out.status, evaluations=r.evaluations, compiled=True)
+        if out.status == UpdateStatus.NONFINITE:
+            return out.V, info
+        info.beta0 = r.beta0
+        if self.settings.step_memory and r.accepted:
+            self._beta_prev, self._last_ratio = r.beta_prev, r.last_ratio
+            info.decrease_ratio = r.last_ratio
+        fb.update(out.X, out.U)
+        return out.U, info
+
+    def _algorithm_one(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
+        """Eq. (8) and Algorithm I on the rollout (:mod:`~nvc_pin.control.rollouts`), ``iterations``
+        times: ``u = sat(v + k^beta w)`` for ``beta = beta0, beta0 + 1, ...`` (``first_step="interpolate"``:
+        the second ``beta`` from :func:`interpolated_beta`) until ``J(v) - J(u) > dJ_min``; each
+        iteration's costates reuse the accepted candidate's rollout. ``iterate="until_fit"`` stops once an
+        accepted step achieved ``fit_ratio`` of its first-order predicted decrease (eq. (12))."""
+        s, rollout = self.settings, self._rollout
         info = UpdateInfo()
         lo, hi = self.u_min, self.u_max
-        sol, U = fb.adjoint(x0, V)
-        info.J_default = info.J = sol.J
-        if not (np.isfinite(sol.J) and np.isfinite(sol.p).all()):
+        sens = rollout.sensitivity(x0, V)
+        info.J_default = info.J = sens.J
+        if not (np.isfinite(sens.J) and np.isfinite(sens.p).all()):
             info.status = UpdateStatus.NONFINITE
             return V, info
-        X = sol.X
-        evaluations = 0
-        for it in range(self.iterations):
-            J = sol.J
-            w, sat, predicted = self._direction_and_decrease(sol, V, info)
+        kept = sens.trajectory
+        for it in range(s.iterations):
+            J = sens.J
+            if sens.step is not None:  # eq. (8) from the compiled pass
+                (w, predicted), sat = sens.step, SATURATIONS["clip"]
+            else:
+                w, sat, predicted = self._direction_and_decrease(sens, V, info)
             info.iterations = it + 1
-            if not predicted > self.converged_tol * abs(J):
+            # below the floating-point resolution of J no line search can confirm a decrease
+            if not predicted > s.converged_tol * abs(J):
                 info.status = UpdateStatus.CONVERGED if not info.accepted else UpdateStatus.OK
                 break
             beta0 = self._first_beta(info)
             beta, found = beta0, None
-            while beta <= self.max_backtracks:
-                step = self.k**beta
+            while beta <= s.max_backtracks:
+                step = s.k**beta
                 Vc = sat(V, w, step, lo, hi)
-                evaluations += 1
-                candidate = fb.cost(x0, Vc)
-                if np.isfinite(candidate.J) and J - candidate.J > self.dJ_min:
+                info.evaluations += 1
+                candidate = rollout.cost(x0, Vc, beta == beta0)
+                if np.isfinite(candidate.J) and J - candidate.J > s.dJ_min:
                     found = candidate
                     break
-                interpolate = self.first_step == "interpolate" and beta == beta0
-                beta = interpolated_beta(J, predicted, step, candidate.J, self.k, beta + 1) if interpolate else beta + 1
+                interpolate = s.first_step == "interpolate" and beta == beta0
+                beta = interpolated_beta(J, predicted, step, candidate.J, s.k, beta + 1) if interpolate else beta + 1
             if found is None:
                 info.status = UpdateStatus.NO_DECREASE if not info.accepted else UpdateStatus.OK
                 break
-            ratio = decrease_ratio(sol.p, self.problem.dt, Vc, V, J, found.J)
+            ratio = decrease_ratio(sens.p, self.problem.dt, Vc, V, J, found.J)
             self._remember(beta, ratio, info)
-            V, X, U = Vc, found.X, found.U
+            V, kept = Vc, found
             info.J, info.accepted, info.backtracks = found.J, True, beta
-            if it + 1 == self.iterations or (self.iterate == "until_fit" and ratio >= self.fit_ratio):
+            if it + 1 == s.iterations or (s.iterate == "until_fit" and ratio >= s.fit_ratio):
                 break  # the last iteration, or the first-order model held on this step
-            sol, _ = fb.adjoint(x0, V, found)
-        info.evaluations = evaluations
-        fb.update(X, U)
-        return U, info
+            sens = rollout.sensitivity(x0, V, found)
+            if not (np.isfinite(sens.J) and np.isfinite(sens.p).all()):
+                break  # no finite direction from here: keep the accepted plan
+        return rollout.accept(V, kept), info

@@ -135,8 +135,3 @@ class Discretization:
         <nvc_pin.dynamics.euler.SemiImplicitEuler.feedback_costates>`); ``None`` here: use the step Jacobians."""
         return None
 
-    def feedback_nvc_update(self, x0, V, K, Xbar, settings, cost_args, memory):
-        """NVC's whole update on a pre-stabilised rollout in one compiled call (see
-        :meth:`SemiImplicitEuler.feedback_nvc_update <nvc_pin.dynamics.euler.SemiImplicitEuler.feedback_nvc_update>`);
-        ``None`` here: the caller's Python loop."""
-        return None

@@ -193,38 +193,6 @@ class SemiImplicitEuler(Discretization):
                                            c(G), c(Gu), self.dt, rho, grad)
         return rho, grad
 
-    def feedback_nvc_update(self, x0: np.ndarray, V: np.ndarray, K: np.ndarray, Xbar: np.ndarray, settings: tuple,
-                            cost_args: tuple, memory: tuple[int, float]):
-        """NVC's update on the pre-stabilised rollout (eq. (8) with ``alpha_d = -gamma J``, clipping,
-        Algorithm I from ``beta = 0``, ``iterations`` times) in one compiled call over the
-        generated step and its vector-Jacobian product, the loop of
-        :meth:`~nvc_pin.control.nvc.NVC.improve` with ``rollout="feedback"``.
-
-        Args:
-            x0: the measured state (nx,); V: the plan (N, nu); K (N, nu, 2nv), Xbar (N+1, nx): the
-                rollout's gains and nominal.
-            settings: ``(B, lo, hi, dt, R_inv, gamma, k, max_backtracks, dJ_min, iterations,
-                converged_tol, R_u, until_fit, fit_ratio, step_memory, grow_ratio, interpolate)``.
-            cost_args: the quadratic cost's state arguments
-                (:meth:`~nvc_pin.ocp.cost.QuadraticCost.native_cost_args`).
-            memory: NVC's step memory ``(beta_prev, last_ratio)``.
-
-        Returns:
-            ``(V_new, X, U, (status, J_default, J, iterations, accepted, backtracks, evaluations,
-            beta_prev, last_ratio, beta0))`` with ``status`` 0 ok, 1 converged, 2 no decrease, 3
-            non-finite; or ``None`` without the generated step and its VJP (then the caller loops
-            in Python).
-        """
-        if self._generated is None or self._native is None:
-            return None
-        N, nu = V.shape
-        Vout, X, U = np.empty((N, nu)), np.empty((N + 1, self.robot.nx)), np.empty((N, nu))
-        c = np.ascontiguousarray
-        out = self._native.feedback_nvc_update(self.model, self._generated.step, self._generated.vjp, c(x0, dtype=float),
-                                               c(V, dtype=float), c(K).reshape(N * nu, -1), c(Xbar), settings,
-                                               cost_args, memory, Vout, X, U)
-        return Vout, X, U, out
-
     def _generated_jacobian(self) -> int | None:
         """The generated Jacobian's address (compiled on the first sweep), or ``None``: no
         generated step, a Jacobian too large to pay (:data:`~nvc_pin.backends.generated.JAC_MAX_BYTES`),

@@ -1,7 +1,7 @@
 // Compiled hot loops of nvc_pin: semi-implicit Euler rollouts and derivative sweeps over a
 // horizon, calling Pinocchio's C++ algorithms directly (no Python call per step).
 //
-// Arithmetic mirrors nvc_pin/discretization.py exactly (ABA in the WORLD convention as
+// Arithmetic mirrors nvc_pin/dynamics/euler.py exactly (ABA in the WORLD convention as
 // pinocchio::computeABADerivatives uses it; a = ddq * dt; v' = v + a; q' = q (+) v' dt),
 // so the states match the pure-Python path. Arrays are C-contiguous numpy arrays:
 // X (N+1, nq+nv), tau (N, nv), and per-step matrices stacked as (N*nv, nv).
@@ -262,8 +262,8 @@ bp::tuple adjoint_update(const Model& m, Eigen::Ref<const RowMat> X, const Eigen
 
 
 // ---------------------------------------------------------------------------------------------
-// The same loops over a generated step (nvc_pin/native/codegen.cpp, compiled per model by
-// nvc_pin/generated.py): functions void f(const double* x, double* y) passed by address.
+// The same loops over a generated step (nvc_pin/backends/native/codegen.cpp, compiled per model by
+// nvc_pin/backends/generated.py): functions void f(const double* x, double* y) passed by address.
 using GeneratedFn = void (*)(const double*, double*);
 
 // The address of a generated function that must be there (ValueError when 0).
@@ -293,7 +293,7 @@ Eigen::VectorXd step_generated(std::size_t step_fn, const Eigen::VectorXd& x, co
   return out;
 }
 
-// The pre-stabilised rollout of nvc_pin/controllers/feedback_rollout.py: from X[0],
+// The pre-stabilised rollout of nvc_pin/control/feedback_rollout.py: from X[0],
 //   u_k = clamp(V_k + K_k (x_k (-) xbar_k), lo, hi),  x_{k+1} = F(x_k, u_k),
 // with x (-) xbar = (difference(qbar, q), v - vbar) on the tangent space; F is the generated
 // step when step_fn != 0, else Pinocchio's (euler_step). K (N*nu, 2nv), Xbar (N+1, nx),
@@ -433,44 +433,71 @@ bp::tuple adjoint_update_vjp(const Model& m, Eigen::Ref<const RowMat> X, const b
 }
 
 // ---------------------------------------------------------------------------------------------
-// NVC on the pre-stabilised rollout in one call: the loop of NVC._improve_on_feedback_rollout
-// (nvc_pin/controllers/nvc.py) for its compiled case (eq. (8) with alpha_d = -gamma J, clip
+// NVC on the pre-stabilised rollout in one call: the twin of NVC._algorithm_one
+// (nvc_pin/control/nvc.py) for its compiled case (eq. (8) with alpha_d = -gamma J, clip
 // saturation, Algorithm I's backtracking from beta = 0), flat models on the generated step. The
 // arithmetic is that of the Python loop's pieces: feedback_rollout, state_cost + 1/2 dt u^T R_u u,
 // feedback_costates_vjp and nvc_direction; only the order of a few sums differs (rounding).
 
-// The settings tuple: (B (nv, nu), lo, hi (nu,), dt, R_inv (nu, nu), gamma, k, max_backtracks,
-// dJ_min, iterations, converged_tol, R_u (nu, nu); all zeros: no control cost, until_fit, fit_ratio,
-// step_memory, grow_ratio, interpolate).
+// NVC's settings for feedback_nvc_update, made once per controller from a dict by name
+// (nvc_pin.control.compiled_update builds it): B (nv, nu), lo, hi (nu,), dt, R_inv (nu, nu), gamma,
+// k, max_backtracks, dJ_min, iterations, converged_tol, R_u (nu, nu; all zeros: no control cost),
+// until_fit, fit_ratio, step_memory, grow_ratio, interpolate. A missing or unknown name raises.
 struct FeedbackNvcSettings {
   RowMat B, R_inv, Ru;
   Eigen::VectorXd lo, hi;
-  double dt, gamma, k, dJ_min, converged_tol, fit_ratio, grow_ratio;
-  int max_backtracks, iterations;
-  bool control_cost, until_fit, step_memory, interpolate;
-  explicit FeedbackNvcSettings(const bp::tuple& s) {
-    check(bp::len(s) == 17, "feedback_nvc_update: settings must be (B, lo, hi, dt, R_inv, gamma, k, max_backtracks, "
-                            "dJ_min, iterations, converged_tol, R_u, until_fit, fit_ratio, step_memory, grow_ratio, "
-                            "interpolate)");
-    B = bp::extract<RowMat>(s[0]);
-    lo = bp::extract<Eigen::VectorXd>(s[1]);
-    hi = bp::extract<Eigen::VectorXd>(s[2]);
-    dt = bp::extract<double>(s[3]);
-    R_inv = bp::extract<RowMat>(s[4]);
-    gamma = bp::extract<double>(s[5]);
-    k = bp::extract<double>(s[6]);
-    max_backtracks = bp::extract<int>(s[7]);
-    dJ_min = bp::extract<double>(s[8]);
-    iterations = bp::extract<int>(s[9]);
-    converged_tol = bp::extract<double>(s[10]);
-    Ru = bp::extract<RowMat>(s[11]);
-    until_fit = bp::extract<bool>(s[12]);
-    fit_ratio = bp::extract<double>(s[13]);
-    step_memory = bp::extract<bool>(s[14]);
-    grow_ratio = bp::extract<double>(s[15]);
-    interpolate = bp::extract<bool>(s[16]);
+  double dt = 0.0, gamma = 0.0, k = 0.0, dJ_min = 0.0, converged_tol = 0.0, fit_ratio = 0.0, grow_ratio = 0.0;
+  int max_backtracks = 0, iterations = 0;
+  bool control_cost = false, until_fit = false, step_memory = false, interpolate = false;
+
+  explicit FeedbackNvcSettings(const bp::dict& d) {
+    static const char* const names[] = {"B", "lo", "hi", "dt", "R_inv", "gamma", "k", "max_backtracks", "dJ_min",
+                                        "iterations", "converged_tol", "R_u", "until_fit", "fit_ratio",
+                                        "step_memory", "grow_ratio", "interpolate"};
+    const std::size_t count = sizeof(names) / sizeof(names[0]);
+    for (std::size_t i = 0; i < count; ++i)
+      if (!d.has_key(names[i])) {
+        const std::string what = std::string("FeedbackNvcSettings: missing setting '") + names[i] + "'";
+        check(false, what.c_str());
+      }
+    check(static_cast<std::size_t>(bp::len(d)) == count,
+          "FeedbackNvcSettings: takes exactly B, lo, hi, dt, R_inv, gamma, k, max_backtracks, dJ_min, iterations, "
+          "converged_tol, R_u, until_fit, fit_ratio, step_memory, grow_ratio, interpolate");
+    B = bp::extract<RowMat>(d["B"]);
+    lo = bp::extract<Eigen::VectorXd>(d["lo"]);
+    hi = bp::extract<Eigen::VectorXd>(d["hi"]);
+    dt = bp::extract<double>(d["dt"]);
+    R_inv = bp::extract<RowMat>(d["R_inv"]);
+    gamma = bp::extract<double>(d["gamma"]);
+    k = bp::extract<double>(d["k"]);
+    max_backtracks = bp::extract<int>(d["max_backtracks"]);
+    dJ_min = bp::extract<double>(d["dJ_min"]);
+    iterations = bp::extract<int>(d["iterations"]);
+    converged_tol = bp::extract<double>(d["converged_tol"]);
+    Ru = bp::extract<RowMat>(d["R_u"]);
+    until_fit = bp::extract<bool>(d["until_fit"]);
+    fit_ratio = bp::extract<double>(d["fit_ratio"]);
+    step_memory = bp::extract<bool>(d["step_memory"]);
+    grow_ratio = bp::extract<double>(d["grow_ratio"]);
+    interpolate = bp::extract<bool>(d["interpolate"]);
     control_cost = Ru.size() > 0 && (Ru.array() != 0.0).any();
+    const Eigen::Index nu = B.cols();
+    check(lo.size() == nu && hi.size() == nu && R_inv.rows() == nu && R_inv.cols() == nu &&
+              (Ru.size() == 0 || (Ru.rows() == nu && Ru.cols() == nu)),
+          "FeedbackNvcSettings: B (nv, nu), lo, hi (nu,), R_inv and R_u (nu, nu)");
+    check(iterations >= 1 && max_backtracks >= 0 && k > 0.0 && k < 1.0 && dt > 0.0,
+          "FeedbackNvcSettings: iterations >= 1, max_backtracks >= 0, 0 < k < 1, dt > 0");
   }
+};
+
+// What feedback_nvc_update did (UpdateInfo in nvc_pin.control.base, by name): status (0 ok,
+// 1 converged, 2 no decrease, 3 non-finite), the costs of the default and of the kept plan, the
+// iterations, whether a step was accepted and its backtracks, the cost evaluations, the step
+// memory after it (beta_prev, last_ratio) and beta0, the first beta of the last line search.
+struct FeedbackNvcResult {
+  int status = 0, iterations = 0, backtracks = -1, evaluations = 0, beta_prev = 0, beta0 = 0;
+  double J_default = 0.0, J = 0.0, last_ratio = 1.0;
+  bool accepted = false;
 };
 
 // One closed-loop trajectory of the pre-stabilised rollout and what the update needs of it.
@@ -633,7 +660,7 @@ inline int interpolated_beta(double J, double pred, double s, double J_s, double
   return beta > next ? static_cast<int>(std::min(beta, 1e6)) : next;
 }
 
-// Status codes of feedback_nvc_update (UpdateInfo.status in nvc.py).
+// Status codes of feedback_nvc_update (UpdateStatus in nvc_pin/control/status.py, by nvc_pin/control/compiled_update.py).
 enum FeedbackNvcStatus { kOk = 0, kConverged = 1, kNoDecrease = 2, kNonfinite = 3 };
 
 // The whole update: from the plan V, the rollout and p, then up to `iterations` times eq. (8)
@@ -642,35 +669,28 @@ enum FeedbackNvcStatus { kOk = 0, kConverged = 1, kNoDecrease = 2, kNonfinite = 
 // further iteration once an accepted step achieved at least fit_ratio of its first-order
 // predicted decrease (eq. (12)); with interpolate, the second candidate of a search is the one
 // interpolated_beta() gives instead of beta0 + 1. beta0 = 0 (Algorithm I), or
-// with step_memory NVC's trust-region start from memory = (beta_prev, last_ratio): beta_prev - 1
+// with step_memory NVC's trust-region start from its memory (beta_prev, last_ratio): beta_prev - 1
 // when last_ratio >= grow_ratio, else beta_prev; each accepted step updates the memory with its
-// beta and its actual / first-order predicted decrease (eq. (12)). Writes the accepted plan Vout
-// (N, nu), its closed-loop states X (N+1, nx) and applied controls U (N, nu) (the first
-// rollout's when nothing was accepted). Returns (status, J_default, J, iterations, accepted,
-// backtracks, evaluations, beta_prev, last_ratio, beta0 of the last search); status kNonfinite
-// leaves Vout = V and X, U undefined.
-bp::tuple feedback_nvc_update(const Model& m, std::size_t step_fn, std::size_t vjp_fn, const Eigen::VectorXd& x0,
-                              const Eigen::Ref<const RowMat>& V, const Eigen::Ref<const RowMat>& K,
-                              const Eigen::Ref<const RowMat>& Xbar, const bp::tuple& settings, const bp::tuple& cost,
-                              const bp::tuple& memory, Eigen::Ref<RowMat> Vout, Eigen::Ref<RowMat> X,
-                              Eigen::Ref<RowMat> U) {
-  const FeedbackNvcSettings s(settings);
+// beta and its actual / first-order predicted decrease (eq. (12)). The settings s are made once
+// per controller (FeedbackNvcSettings). Writes the accepted plan Vout (N, nu), its closed-loop
+// states X (N+1, nx) and applied controls U (N, nu) (the first rollout's when nothing was
+// accepted); returns a FeedbackNvcResult. Status kNonfinite leaves Vout = V and X, U undefined.
+FeedbackNvcResult feedback_nvc_update(const Model& m, std::size_t step_fn, std::size_t vjp_fn,
+                                      const Eigen::VectorXd& x0, const Eigen::Ref<const RowMat>& V,
+                                      const Eigen::Ref<const RowMat>& K, const Eigen::Ref<const RowMat>& Xbar,
+                                      const FeedbackNvcSettings& s, const bp::tuple& cost, int beta_prev,
+                                      double last_ratio, Eigen::Ref<RowMat> Vout, Eigen::Ref<RowMat> X,
+                                      Eigen::Ref<RowMat> U) {
   const StateCostArgs c(cost);
-  check(bp::len(memory) == 2, "feedback_nvc_update: memory must be (beta_prev, last_ratio)");
-  int beta_prev = bp::extract<int>(memory[0]);
-  double last_ratio = bp::extract<double>(memory[1]);
   const Eigen::Index N = V.rows(), nu = V.cols(), nq = m.nq, nv = m.nv, nx = nq + nv;
   check(c.flat, "feedback_nvc_update: flat models only");
   check(x0.size() == nx && Xbar.rows() == N + 1 && Xbar.cols() == nx && K.rows() == N * nu && K.cols() == 2 * nv,
         "feedback_nvc_update: x0 (nx,), Xbar (N+1, nx), K (N*nu, 2nv) with V (N, nu)");
-  check(s.B.rows() == nv && s.B.cols() == nu && s.lo.size() == nu && s.hi.size() == nu && s.R_inv.rows() == nu &&
-            s.R_inv.cols() == nu && (s.Ru.size() == 0 || (s.Ru.rows() == nu && s.Ru.cols() == nu)),
-        "feedback_nvc_update: B (nv, nu), lo, hi (nu,), R_inv and R_u (nu, nu)");
+  check(s.B.rows() == nv && s.B.cols() == nu, "feedback_nvc_update: the settings' B must be (nv, nu) with V (N, nu)");
   check(Vout.rows() == N && Vout.cols() == nu && X.rows() == N + 1 && X.cols() == nx && U.rows() == N &&
             U.cols() == nu,
         "feedback_nvc_update: Vout and U (N, nu), X (N+1, nx)");
-  check(s.iterations >= 1 && s.max_backtracks >= 0 && s.k > 0.0 && s.k < 1.0 && beta_prev >= 0,
-        "feedback_nvc_update: settings");
+  check(beta_prev >= 0, "feedback_nvc_update: beta_prev >= 0");
   check(K.outerStride() == K.cols() && Xbar.outerStride() == Xbar.cols() && V.outerStride() == V.cols(),
         "feedback_nvc_update: K, Xbar and V must be C-contiguous");
   FeedbackLoop loop(step_fn, vjp_fn, nq, nv, c, s, K, Xbar);
@@ -684,8 +704,14 @@ bp::tuple feedback_nvc_update(const Model& m, std::size_t step_fn, std::size_t v
   const bool finite = loop.sensitivity(cur, J, p);
   const double J_default = finite ? J : std::numeric_limits<double>::infinity();
   Vout = V;
-  if (!finite)
-    return bp::make_tuple(int(kNonfinite), J_default, J_default, 0, false, -1, 0, beta_prev, last_ratio, 0);
+  FeedbackNvcResult r;
+  r.J_default = r.J = J_default;
+  r.beta_prev = beta_prev;
+  r.last_ratio = last_ratio;
+  if (!finite) {
+    r.status = kNonfinite;
+    return r;
+  }
   int status = kOk, iterations = 0, backtracks = -1, evaluations = 0, beta0 = 0;
   bool accepted = false;
   for (int it = 0; it < s.iterations; ++it) {
@@ -728,12 +754,19 @@ bp::tuple feedback_nvc_update(const Model& m, std::size_t step_fn, std::size_t v
     if (it + 1 == s.iterations || (s.until_fit && ratio >= s.fit_ratio)) break;  // the first-order model held
     if (!loop.sensitivity(cur, J, p)) break;  // no finite direction: keep this plan
   }
-  J = cur.J;
   Vout = plan;
   X = cur.X;
   U = cur.U;
-  return bp::make_tuple(status, J_default, J, iterations, accepted, backtracks, evaluations, beta_prev, last_ratio,
-                        beta0);
+  r.status = status;
+  r.J = cur.J;
+  r.iterations = iterations;
+  r.accepted = accepted;
+  r.backtracks = backtracks;
+  r.evaluations = evaluations;
+  r.beta_prev = beta_prev;
+  r.last_ratio = last_ratio;
+  r.beta0 = beta0;
+  return r;
 }
 
 BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
@@ -765,9 +798,22 @@ BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
   bp::def("sweep_generated", &sweep_generated,
           (bp::arg("step"), bp::arg("jac"), bp::arg("tau"), bp::arg("B"), bp::arg("dt"), bp::arg("start"), bp::arg("X"),
            bp::arg("Fx"), bp::arg("Fu")));
+  bp::class_<FeedbackNvcSettings>("FeedbackNvcSettings", bp::init<bp::dict>(bp::arg("settings")));
+  bp::class_<FeedbackNvcResult>("FeedbackNvcResult")
+      .def_readonly("status", &FeedbackNvcResult::status)
+      .def_readonly("J_default", &FeedbackNvcResult::J_default)
+      .def_readonly("J", &FeedbackNvcResult::J)
+      .def_readonly("iterations", &FeedbackNvcResult::iterations)
+      .def_readonly("accepted", &FeedbackNvcResult::accepted)
+      .def_readonly("backtracks", &FeedbackNvcResult::backtracks)
+      .def_readonly("evaluations", &FeedbackNvcResult::evaluations)
+      .def_readonly("beta_prev", &FeedbackNvcResult::beta_prev)
+      .def_readonly("last_ratio", &FeedbackNvcResult::last_ratio)
+      .def_readonly("beta0", &FeedbackNvcResult::beta0);
   bp::def("feedback_nvc_update", &feedback_nvc_update,
           (bp::arg("model"), bp::arg("step"), bp::arg("vjp"), bp::arg("x0"), bp::arg("V"), bp::arg("K"), bp::arg("Xbar"),
-           bp::arg("settings"), bp::arg("cost"), bp::arg("memory"), bp::arg("Vout"), bp::arg("X"), bp::arg("U")));
+           bp::arg("settings"), bp::arg("cost"), bp::arg("beta_prev"), bp::arg("last_ratio"), bp::arg("Vout"),
+           bp::arg("X"), bp::arg("U")));
   bp::def("adjoint_update_vjp", &adjoint_update_vjp,
           (bp::arg("model"), bp::arg("X"), bp::arg("dyn"), bp::arg("cost"), bp::arg("dt"), bp::arg("G"), bp::arg("rho"),
            bp::arg("p"), bp::arg("R_inv"), bp::arg("gamma"), bp::arg("U"), bp::arg("lo"), bp::arg("hi"), bp::arg("W")));
