@@ -48,9 +48,9 @@ def _cartpole(name: str, seconds: float, plant: str = "rk4", paper: bool = False
     from nvc_pin.systems.cartpole import CartPoleParams, cartpole_controller, initial_state
 
     p = CartPoleParams.paper() if paper else CartPoleParams()
-    ctl = cartpole_controller(name, p, **overrides)
     if not compiled:
-        ctl.use_compiled_update = False
+        overrides["backend"] = "python"
+    ctl = cartpole_controller(name, p, **overrides)
     robot = ctl.problem.robot
     built = make_plant(plant, robot, ctl.dt)
 

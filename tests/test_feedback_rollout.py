@@ -215,8 +215,8 @@ def _nvc_pair(**changes) -> tuple[NVC, NVC]:
 
     nvc = NVCSettings.robust(**{k: v for k, v in changes.items() if k != "u_max"})
     p = replace(CartPoleParams(u_max=changes.get("u_max", CartPoleParams.u_max)), nvc=nvc)
-    fast, slow = cartpole_nvc(p), cartpole_nvc(p)
-    slow.use_compiled_update = False
+    fast, slow = cartpole_nvc(p), cartpole_nvc(p, backend="python")
+    assert (fast.backend, slow.backend) == ("compiled", "python")
     return fast, slow
 
 
@@ -269,7 +269,6 @@ def test_nvc_iteration_options_are_checked():
         NVC(cp, rollout="feedback", iterate="forever")
     with pytest.raises(InvalidParameter, match="first_step"):
         NVC(cp, rollout="feedback", first_step="guess")
-    with pytest.raises(InvalidParameter, match="rollout='feedback'"):
-        NVC(cp, iterate="until_fit")
+    assert NVC(cp, iterate="until_fit", first_step="interpolate").settings.rollout == "open"  # every rollout takes them
     with pytest.raises(InvalidParameter, match="fit_ratio"):
         NVC(cp, rollout="feedback", fit_ratio=1.5)

@@ -323,8 +323,7 @@ def test_compiled_update_gives_the_same_closed_loop(monkeypatch):
     p = CartPoleParams.paper(generated=False)
     runs = []
     for fast in (True, False):
-        ctl = cartpole_nvc(p)
-        ctl._fast = fast
+        ctl = cartpole_nvc(p, backend="compiled" if fast else "python")
         compiled = _count_compiled_updates(monkeypatch, ctl.problem)
         res = simulate(ctl, initial_state(ctl.problem.robot, np.pi), 0.5, progress=False)
         if fast:  # at least one compiled update per control step

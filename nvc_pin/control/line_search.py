@@ -19,10 +19,8 @@ ITERATE = ("always", "until_fit")
 FIRST_STEPS = ("full", "interpolate")
 
 
-def check_iteration_options(iterate: str, first_step: str, fit_ratio: float, rollout: str = "open"
-                            ) -> tuple[str, str, float]:
-    """``(iterate, first_step, fit_ratio)`` checked (see :class:`NVC`); valid on every rollout
-    (``rollout`` is not used).
+def check_iteration_options(iterate: str, first_step: str, fit_ratio: float) -> tuple[str, str, float]:
+    """``(iterate, first_step, fit_ratio)`` checked (see :class:`NVC`); valid on every rollout.
 
     Raises:
         InvalidParameter: an unknown option, or ``fit_ratio`` outside (0, 1].

@@ -81,8 +81,7 @@ class NVCSettings:
             raise InvalidParameter("variant", self.variant, "'update' (eq. (8)) or 'control' (eq. (15))")
         if self.alpha not in ("gamma", "eq16"):
             raise InvalidParameter("alpha", self.alpha, "'gamma' or 'eq16'")
-        iterate, first_step, fit_ratio = check_iteration_options(self.iterate, self.first_step, self.fit_ratio,
-                                                                 self.rollout)
+        iterate, first_step, fit_ratio = check_iteration_options(self.iterate, self.first_step, self.fit_ratio)
         checked = {
             "gamma": positive_float(self.gamma, "gamma"),
             "k": check_unit_interval("k", self.k),
@@ -188,19 +187,6 @@ class NVCSettings:
 
     def __hash__(self) -> int:  # from fields the checks make canonical (a float, an int, a string)
         return hash((self.gamma, self.iterations, self.rollout, self.backend))
-
-    @property
-    def compiled_feedback(self) -> bool:
-        """Eq. (8) with ``alpha_d = -gamma J`` and clipping on the feedback rollout: the setting
-        whose whole update is one compiled call when it builds."""
-        return (self.saturation == "clip" and self.variant == "update" and self.alpha == "gamma"
-                and self.rollout == "feedback")
-
-    @property
-    def compiled_open(self) -> bool:
-        """The same setting on the open rollout (the compiled costates and eq. (8) apply)."""
-        return (self.saturation == "clip" and self.variant == "update" and self.alpha == "gamma"
-                and self.rollout == "open")
 
 
 def _json_ready(value):
