@@ -126,3 +126,32 @@ def test_interpolated_second_candidate_on_the_open_rollout(monkeypatch):
                 checked += 1
         x = ctl.problem.discretization.step(x, ctl.plan[0])
     assert checked > 0
+
+
+def test_the_compiled_update_is_three_python_calls_deep(monkeypatch):
+    """From the controller's call to the compiled kernel: the controller, NVC.improve and the compiled
+    twin, nothing else on the way (the settings are bound once, not rebuilt per call)."""
+    import sys
+
+    from nvc_pin.backends import native
+
+    require_native("euler_sweeps", "codegen", "ilqr_passes")
+    module = native.load()
+    kernel = module.feedback_nvc_update
+    chains: list[list[str]] = []
+
+    def spy(*args):
+        chain, f = [], sys._getframe(1)
+        while f is not None and f.f_code.co_name != "test_the_compiled_update_is_three_python_calls_deep":
+            chain.append(f.f_code.co_qualname)
+            f = f.f_back
+        chains.append(chain[::-1])
+        return kernel(*args)
+
+    monkeypatch.setattr(module, "feedback_nvc_update", spy)
+    ctl = cartpole_nvc()
+    x = initial_state(ctl.problem.robot, np.pi)
+    ctl(0.0, x)  # the first step makes the nominal
+    ctl(ctl.dt, x)
+    assert ctl.last_info.compiled
+    assert chains == [["RecedingHorizonController.__call__", "NVC.improve", "CompiledFeedbackUpdate.__call__"]]

@@ -13,12 +13,13 @@ cannot have it.
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 
 from ..exceptions import NativeUnavailable
 from ..ocp.problem import ControlProblem
+from .base import UpdateInfo
+from .feedback_rollout import FeedbackRollout
+from .line_search import StepMemory
 from .nvc_settings import NVCSettings
 from .status import UpdateStatus
 
@@ -82,18 +83,6 @@ def choose_backend(problem: ControlProblem, settings: NVCSettings) -> str:
     return "python"
 
 
-class KernelResult(NamedTuple):
-    """One compiled update: the plan ``V`` (N, nu), the accepted closed-loop states ``X`` (N+1, nx)
-    and applied controls ``U`` (N, nu) (undefined when ``status`` is ``NONFINITE``), and the
-    kernel's record (status, costs, iterations, ..., the step memory after it)."""
-
-    V: np.ndarray
-    X: np.ndarray
-    U: np.ndarray
-    status: UpdateStatus
-    record: object
-
-
 class CompiledFeedbackUpdate:
     """The whole update of one control step in one call, its settings bound once.
 
@@ -102,12 +91,16 @@ class CompiledFeedbackUpdate:
             step; its cost a compiled form: :func:`compiled_feedback_unavailable` is ``None``).
         settings: NVC's settings; R_inv: the inverse of the checked metric ``R`` (nu, nu).
         u_min, u_max: the controller's limits (nu,).
+        feedback: the controller's feedback rollout (its gains and nominal; the nominal follows each
+            accepted trajectory).
+        memory: the controller's step memory (read and, with ``step_memory``, updated).
     """
 
     def __init__(self, problem: ControlProblem, settings: NVCSettings, R_inv: np.ndarray, u_min: np.ndarray,
-                 u_max: np.ndarray):
+                 u_max: np.ndarray, feedback: FeedbackRollout, memory: StepMemory):
         disc = problem.discretization
-        self.problem = problem
+        self.problem, self.feedback, self.memory = problem, feedback, memory
+        self._step_memory = bool(settings.step_memory)
         self._kernel = disc.native.feedback_nvc_update
         self._model, self._step, self._vjp = problem.robot.model, disc.generated.step, disc.generated.vjp
         _, R_u = problem.cost_model.native_cost_args()
@@ -122,15 +115,25 @@ class CompiledFeedbackUpdate:
             "interpolate": s.first_step == "interpolate",
         })
 
-    def __call__(self, x0: np.ndarray, V: np.ndarray, K: np.ndarray, Xbar: np.ndarray, beta_prev: int,
-                 last_ratio: float) -> KernelResult:
-        """The update from the measured state ``x0`` (nx,) and the plan ``V`` (N, nu) on the rollout
-        with gains ``K`` (N, nu, 2nv) around the nominal ``Xbar`` (N+1, nx), with NVC's step memory."""
+    def __call__(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
+        """``(plan, info)`` of the update from the measured state ``x0`` (nx,) and the plan ``V`` (N, nu),
+        on the feedback rollout's gains and nominal (which must exist)."""
+        fb, memory = self.feedback, self.memory
         N, nu = V.shape
         state_args, _ = self.problem.cost_model.native_cost_args()
-        Vout, X, U = np.empty((N, nu)), np.empty((N + 1, Xbar.shape[1])), np.empty((N, nu))
+        Vout, X, U = np.empty((N, nu)), np.empty((N + 1, fb.Xbar.shape[1])), np.empty((N, nu))
         c = np.ascontiguousarray
-        record = self._kernel(self._model, self._step, self._vjp, c(x0, dtype=float), c(V, dtype=float),
-                              c(K).reshape(N * nu, -1), c(Xbar), self._settings, state_args, int(beta_prev),
-                              float(last_ratio), Vout, X, U)
-        return KernelResult(Vout, X, U, KERNEL_STATUS[record.status], record)
+        r = self._kernel(self._model, self._step, self._vjp, c(x0, dtype=float), c(V, dtype=float),
+                         c(fb.K).reshape(N * nu, -1), c(fb.Xbar), self._settings, state_args, int(memory.beta_prev),
+                         float(memory.last_ratio), Vout, X, U)
+        status = KERNEL_STATUS[r.status]
+        info = UpdateInfo(J_default=r.J_default, J=r.J, accepted=bool(r.accepted), backtracks=r.backtracks,
+                          iterations=r.iterations, status=status, evaluations=r.evaluations, compiled=True)
+        if status == UpdateStatus.NONFINITE:
+            return Vout, info
+        info.beta0 = r.beta0
+        if self._step_memory and r.accepted:
+            memory.beta_prev, memory.last_ratio = r.beta_prev, r.last_ratio
+            info.decrease_ratio = r.last_ratio
+        fb.update(X, U)
+        return U, info

@@ -8,6 +8,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..exceptions import InvalidParameter
@@ -61,3 +63,25 @@ def decrease_ratio(p: np.ndarray, dt: float, U_new: np.ndarray, U: np.ndarray, J
     (0 when that is not positive)."""
     pred = -dt * float(np.einsum("ki,ki->", p, U_new - U))
     return (J - J_new) / pred if pred > 0 else 0.0
+
+
+@dataclass
+class StepMemory:
+    """NVC's step memory (``step_memory=True``), shared by the Python loop and its compiled twin.
+
+    Attributes:
+        beta_prev: the last accepted ``beta`` (0 before any).
+        last_ratio: that step's actual over its first-order predicted decrease (eq. (12)).
+    """
+
+    beta_prev: int = 0
+    last_ratio: float = 1.0
+
+    def first_beta(self, grow_ratio: float) -> int:
+        """A line search's first ``beta``: ``beta_prev - 1`` (one step longer) when the last accepted step
+        achieved at least ``grow_ratio`` of its predicted decrease, else ``beta_prev`` (a trust region)."""
+        return max(0, self.beta_prev - 1) if self.last_ratio >= grow_ratio else self.beta_prev
+
+    def forget(self) -> None:
+        """Back to no accepted step."""
+        self.beta_prev, self.last_ratio = 0, 1.0

@@ -34,7 +34,7 @@ from ..validation import as_positive_definite
 from .base import RecedingHorizonController, UpdateInfo
 from .compiled_update import CompiledFeedbackUpdate, choose_backend
 from .feedback_rollout import FeedbackRollout
-from .line_search import decrease_ratio, interpolated_beta
+from .line_search import StepMemory, decrease_ratio, interpolated_beta
 from .loop_state import split_prefix, take, with_prefix
 from .nvc_settings import NVCSettings
 from .rollouts import OpenRollout, Sensitivity
@@ -110,8 +110,7 @@ class NVC(RecedingHorizonController):
         self._feedback: FeedbackRollout | None = None
         self.R = as_positive_definite(s.R, nu, "R")
         self.R_inv = np.linalg.inv(self.R)
-        self._beta_prev = 0
-        self._last_ratio = 1.0
+        self.memory = StepMemory()
         super().__init__(problem, u_min=u_min, u_max=u_max, U_init=U_init)
         if s.rollout == "feedback":
             self._feedback = FeedbackRollout(problem, self.u_min, self.u_max, s.feedback_weight, s.gain_every)
@@ -121,7 +120,8 @@ class NVC(RecedingHorizonController):
         self._rollout = self._feedback if self._feedback is not None else \
             OpenRollout(problem, compiled, self.R_inv, s.gamma, self.u_min, self.u_max)
         #: the compiled twin of the whole update on the feedback rollout (None: the Python loop)
-        self._compiled = (CompiledFeedbackUpdate(problem, s, self.R_inv, self.u_min, self.u_max)
+        self._compiled = (CompiledFeedbackUpdate(problem, s, self.R_inv, self.u_min, self.u_max, self._feedback,
+                                                 self.memory)
                           if compiled and self._feedback is not None else None)
         self._qp = None
         if s.saturation == "qp":
@@ -143,8 +143,7 @@ class NVC(RecedingHorizonController):
     def reset(self) -> None:
         """Forget the plan and the step memory."""
         super().reset()
-        self._beta_prev = 0
-        self._last_ratio = 1.0
+        self.memory.forget()
         if self._feedback is not None:
             self._feedback.reset()
 
@@ -157,7 +156,8 @@ class NVC(RecedingHorizonController):
     def loop_memory(self) -> dict:
         """The plan, the step memory (``beta_prev``, ``last_ratio``) and the feedback rollout's
         nominal and gains (``feedback.*``, :meth:`FeedbackRollout.snapshot`)."""
-        memory = {**super().loop_memory(), "beta_prev": float(self._beta_prev), "last_ratio": self._last_ratio}
+        memory = {**super().loop_memory(), "beta_prev": float(self.memory.beta_prev),
+                  "last_ratio": self.memory.last_ratio}
         if self._feedback is not None:
             memory.update(with_prefix("feedback", self._feedback.snapshot()))
         return memory
@@ -165,8 +165,8 @@ class NVC(RecedingHorizonController):
     def recall_loop_memory(self, state: dict) -> None:
         if self._feedback is not None:
             self._feedback.restore(split_prefix("feedback", state))
-        self._beta_prev = int(take(state, "beta_prev", (), owner="NVC"))
-        self._last_ratio = float(take(state, "last_ratio", (), owner="NVC"))
+        self.memory.beta_prev = int(take(state, "beta_prev", (), owner="NVC"))
+        self.memory.last_ratio = float(take(state, "last_ratio", (), owner="NVC"))
         super().recall_loop_memory(state)
 
     @property
@@ -215,8 +215,7 @@ class NVC(RecedingHorizonController):
         """Algorithm I's ``beta = 0``, or with the step memory the trust-region start."""
         beta0 = 0
         if self.settings.step_memory:
-            grow = self._last_ratio >= self.settings.grow_ratio
-            beta0 = max(0, self._beta_prev - 1) if grow else self._beta_prev
+            beta0 = self.memory.first_beta(self.settings.grow_ratio)
         info.beta0 = beta0
         return beta0
 
@@ -224,31 +223,14 @@ class NVC(RecedingHorizonController):
         """The step memory: the accepted ``beta`` and its actual / predicted decrease
         (:func:`decrease_ratio`, eq. (12))."""
         if self.settings.step_memory and beta >= 0:
-            self._last_ratio, self._beta_prev = ratio, beta
+            self.memory.last_ratio, self.memory.beta_prev = ratio, beta
             info.decrease_ratio = ratio
 
     def improve(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
         """Algorithm I from the default ``V``: the compiled twin (:attr:`backend`) or the Python loop."""
         if self._compiled is not None and self._feedback.Xbar is not None:
-            return self._compiled_update(x0, V)
+            return self._compiled(x0, V)
         return self._algorithm_one(x0, V)
-
-    def _compiled_update(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
-        """The whole update in one compiled call (:mod:`~nvc_pin.control.compiled_update`); the
-        feedback rollout's nominal follows the accepted trajectory."""
-        fb = self._feedback
-        out = self._compiled(x0, V, fb.K, fb.Xbar, self._beta_prev, self._last_ratio)
-        r = out.record
-        info = UpdateInfo(J_default=r.J_default, J=r.J, accepted=bool(r.accepted), backtracks=r.backtracks,
-                          iterations=r.iterations, status=out.status, evaluations=r.evaluations, compiled=True)
-        if out.status == UpdateStatus.NONFINITE:
-            return out.V, info
-        info.beta0 = r.beta0
-        if self.settings.step_memory and r.accepted:
-            self._beta_prev, self._last_ratio = r.beta_prev, r.last_ratio
-            info.decrease_ratio = r.last_ratio
-        fb.update(out.X, out.U)
-        return out.U, info
 
     def _algorithm_one(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
         """Eq. (8) and Algorithm I on the rollout (:mod:`~nvc_pin.control.rollouts`), ``iterations``
