@@ -103,14 +103,13 @@ class CompiledFeedbackUpdate:
         self._step_memory = bool(settings.step_memory)
         self._kernel = disc.native.feedback_nvc_update
         self._model, self._step, self._vjp = problem.robot.model, disc.generated.step, disc.generated.vjp
-        _, R_u = problem.cost_model.native_cost_args()
         s = settings
         self._settings = disc.native.FeedbackNvcSettings({
             "B": np.ascontiguousarray(disc.B, dtype=float), "lo": np.asarray(u_min, float),
             "hi": np.asarray(u_max, float), "dt": float(problem.dt), "R_inv": np.ascontiguousarray(R_inv, float),
             "gamma": float(s.gamma), "k": float(s.k), "max_backtracks": int(s.max_backtracks),
             "dJ_min": float(s.dJ_min), "iterations": int(s.iterations), "converged_tol": float(s.converged_tol),
-            "R_u": np.ascontiguousarray(R_u, dtype=float), "until_fit": s.iterate == "until_fit",
+            "until_fit": s.iterate == "until_fit",
             "fit_ratio": float(s.fit_ratio), "step_memory": bool(s.step_memory), "grow_ratio": float(s.grow_ratio),
             "interpolate": s.first_step == "interpolate",
         })
@@ -120,11 +119,11 @@ class CompiledFeedbackUpdate:
         on the feedback rollout's gains and nominal (which must exist)."""
         fb, memory = self.feedback, self.memory
         N, nu = V.shape
-        state_args, _ = self.problem.cost_model.native_cost_args()
+        cost_args = self.problem.cost_model.native_cost_args()  # read per call: the goal may move
         Vout, X, U = np.empty((N, nu)), np.empty((N + 1, fb.Xbar.shape[1])), np.empty((N, nu))
         c = np.ascontiguousarray
         r = self._kernel(self._model, self._step, self._vjp, c(x0, dtype=float), c(V, dtype=float),
-                         c(fb.K).reshape(N * nu, -1), c(fb.Xbar), self._settings, state_args, int(memory.beta_prev),
+                         c(fb.K).reshape(N * nu, -1), c(fb.Xbar), self._settings, cost_args, int(memory.beta_prev),
                          float(memory.last_ratio), Vout, X, U)
         status = KERNEL_STATUS[r.status]
         info = UpdateInfo(J_default=r.J_default, J=r.J, accepted=bool(r.accepted), backtracks=r.backtracks,

@@ -1,12 +1,14 @@
 """Quadratic objective of the paper's form (2), sampled on the control grid.
 
 .. math::  J = \\sum_{k=0}^{N-1} dt\\, l(x_k, u_k) + m(x_N),\\quad
-           l = \\tfrac12 e_k^T Q e_k + \\tfrac12 u_k^T R_u u_k,\\quad m = \\tfrac12 e_N^T P e_N,
+           l = \\tfrac12 e_k^T Q e_k + \\tfrac12 (u_k - u_{ref})^T R_u (u_k - u_{ref}),\\quad
+           m = \\tfrac12 e_N^T P e_N,
 
 with the tangent-space error ``e = x (-) x_goal`` (``pin.difference`` on ``q``), so a
 continuous joint's angle error wraps by itself. ``Q`` and ``P`` are (2nv x 2nv) on the
 tangent ordering ``(dq, dv)``; ``R_u`` (nu x nu) is optional (0 in the paper's NVC,
-used by steepest descent (14)).
+used by steepest descent (14)), and so is the control reference ``u_ref`` it is measured from
+(e.g. the gravity torque at the goal, so that holding the goal costs nothing).
 
 When the compiled loops are available (:mod:`nvc_pin.backends.native`), ``J`` and its gradient are
 computed in one compiled pass over the trajectory (the same formulas, equal to rounding);
@@ -18,9 +20,10 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..exceptions import InvalidParameter
 from ..model.manifold import StateManifold
 from ..model.robot import Robot
-from ..validation import as_weight_matrix
+from ..validation import as_vector, as_weight_matrix
 from .cost_base import Cost
 
 
@@ -33,7 +36,12 @@ class QuadraticCost(Cost):
         x_goal: goal state (nq+nv,); default the neutral configuration at rest.
         P: terminal weight, same forms as ``Q``; default 0.
         R_u: running control weight (nu,) or (nu, nu); default 0.
+        u_ref: the control that costs nothing (nu,) [N m or N]; default zero. Needs ``R_u``.
         native: use the compiled cost when it builds; ``False``: always the numpy path.
+
+    Raises:
+        InvalidParameter: ``u_ref`` without ``R_u``; ShapeError, NonFiniteError: a ``u_ref`` of the
+            wrong size or not finite (and the checks of the weights and the goal).
     """
 
     def __init__(
@@ -44,6 +52,7 @@ class QuadraticCost(Cost):
         *,
         P: npt.ArrayLike | None = None,
         R_u: npt.ArrayLike | None = None,
+        u_ref: npt.ArrayLike | None = None,
         native: bool = True,
     ):
         self.robot = robot
@@ -54,6 +63,13 @@ class QuadraticCost(Cost):
         self.R_u = None if R_u is None else as_weight_matrix(R_u, robot.nu, "R_u")
         if self.R_u is not None and not np.any(self.R_u):
             self.R_u = None
+        if u_ref is not None:
+            if self.R_u is None:
+                raise InvalidParameter("u_ref", np.asarray(u_ref).tolist(), "a control reference with a control "
+                                       "cost R_u (without one no term is measured from it)")
+            u_ref = as_vector(u_ref, robot.nu, "u_ref")
+            u_ref = None if not np.any(u_ref) else u_ref
+        self.u_ref = u_ref
         self.x_goal = robot.neutral_state() if x_goal is None else robot.validate_state(x_goal, "x_goal")
         self._Q_diag = np.diag(self.Q).copy() if np.count_nonzero(self.Q - np.diag(np.diag(self.Q))) == 0 else None
         self._diag = bool(self._Q_diag is not None and np.count_nonzero(self.P - np.diag(np.diag(self.P))) == 0)
@@ -74,6 +90,10 @@ class QuadraticCost(Cost):
     def _use_native(self, X: np.ndarray) -> bool:
         return self._native is not None and X.dtype == np.float64 and X.flags.c_contiguous
 
+    def controls(self, U: np.ndarray) -> np.ndarray:
+        """``U - u_ref`` (``U`` itself without a reference), what the control term weighs."""
+        return U if self.u_ref is None else U - self.u_ref
+
     def errors(self, X: np.ndarray) -> np.ndarray:
         """Tangent errors ``X[k] (-) x_goal``, (K, 2nv)."""
         return self.manifold.difference_batch(self.x_goal, X)
@@ -86,7 +106,8 @@ class QuadraticCost(Cost):
         E = self.errors(X)
         out = 0.5 * np.einsum("ki,ki->k", E, self._weighted(E))
         if self.R_u is not None and U is not None:
-            out += 0.5 * np.einsum("ki,ij,kj->k", U, self.R_u, U)
+            D = self.controls(U)
+            out += 0.5 * np.einsum("ki,ij,kj->k", D, self.R_u, D)
         return out
 
     def total(self, X: np.ndarray, U: np.ndarray, dt: float) -> float:
@@ -94,12 +115,14 @@ class QuadraticCost(Cost):
         if self._use_native(X):
             J = self._state_cost(X, dt, None)
             if self.R_u is not None:
-                J += 0.5 * dt * float(np.einsum("ki,ij,kj->", U, self.R_u, U))
+                D = self.controls(U)
+                J += 0.5 * dt * float(np.einsum("ki,ij,kj->", D, self.R_u, D))
             return J
         E = self.errors(X)
         run = 0.5 * float(np.einsum("ki,ki->", E[:-1], self._weighted(E[:-1])))
         if self.R_u is not None:
-            run += 0.5 * float(np.einsum("ki,ij,kj->", U, self.R_u, U))
+            D = self.controls(U)
+            run += 0.5 * float(np.einsum("ki,ij,kj->", D, self.R_u, D))
         eN = E[-1]
         return dt * run + 0.5 * float(eN @ self.P @ eN)
 
@@ -116,24 +139,27 @@ class QuadraticCost(Cost):
         return None if args is None or self.R_u is not None else args[0]
 
     def native_cost_args(self) -> tuple | None:
-        """``(state_args, R_u)`` for a compiled pass that charges the control cost itself:
-        :meth:`native_state_cost_args`'s tuple (whatever ``R_u``) and ``R_u`` (nu, nu) (zeros
-        without one); ``None`` without the compiled module."""
+        """``(state_args, R_u, u_ref)`` for a compiled pass that charges the control cost itself:
+        :meth:`native_state_cost_args`'s tuple (whatever ``R_u``), ``R_u`` (nu, nu) (zeros without
+        one) and ``u_ref`` (nu,) (zeros without one); ``None`` without the compiled module."""
         if self._native is None:
             return None
-        R_u = np.zeros((self.robot.nu, self.robot.nu)) if self.R_u is None else self.R_u
-        return (self.x_goal, self.Q, self.P, self._diag, self.manifold.is_flat, *self._idx), R_u
+        nu = self.robot.nu
+        R_u = np.zeros((nu, nu)) if self.R_u is None else self.R_u
+        u_ref = np.zeros(nu) if self.u_ref is None else self.u_ref
+        return (self.x_goal, self.Q, self.P, self._diag, self.manifold.is_flat, *self._idx), R_u, u_ref
 
     def total_and_gradients(self, X: np.ndarray, U: np.ndarray, dt: float):
         """``(J, Gx, Gu)``: ``Gx[k] = dJ/dx_k`` on the tangent space (N+1, 2nv) holding
-        ``dt grad l`` for ``k < N`` and ``grad m`` at ``N``; ``Gu[k] = dt R_u u_k`` or ``None``."""
+        ``dt grad l`` for ``k < N`` and ``grad m`` at ``N``; ``Gu[k] = dt R_u (u_k - u_ref)`` or ``None``."""
         if self._use_native(X):
             Gx = np.empty((X.shape[0], self.robot.ndx))
             J = self._state_cost(X, dt, Gx)
             Gu = None
             if self.R_u is not None:
-                RU = U @ self.R_u
-                J += 0.5 * dt * float(np.einsum("ki,ki->", U, RU))
+                D = self.controls(U)
+                RU = D @ self.R_u
+                J += 0.5 * dt * float(np.einsum("ki,ki->", D, RU))
                 Gu = dt * RU
             return J, Gx, Gu
         E = self.errors(X)
@@ -145,8 +171,9 @@ class QuadraticCost(Cost):
         J += 0.5 * float(E[-1] @ Gx[-1])
         Gu = None
         if self.R_u is not None:
-            RU = U @ self.R_u
-            J += 0.5 * dt * float(np.einsum("ki,ki->", U, RU))
+            D = self.controls(U)
+            RU = D @ self.R_u
+            J += 0.5 * dt * float(np.einsum("ki,ki->", D, RU))
             Gu = dt * RU
         Jac = self.manifold.difference_jacobian_batch(self.x_goal, X)
         if Jac is not None:

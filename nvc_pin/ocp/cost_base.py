@@ -36,11 +36,13 @@ class Cost(ABC):
         robot: the robot whose states (nq+nv) and controls (nu) the cost takes; set it in
             ``__init__``.
         R_u: running control weight (nu, nu) [cost/(unit u^2 s)] that a controller may model
-            (``l`` holds ``1/2 u^T R_u u``), or ``None`` (default).
+            (``l`` holds ``1/2 (u - u_ref)^T R_u (u - u_ref)``), or ``None`` (default).
+        u_ref: the control that term is measured from (nu,) [N m or N], or ``None`` (default): zero.
     """
 
     robot: Robot
     R_u: np.ndarray | None = None
+    u_ref: np.ndarray | None = None
 
     @abstractmethod
     def total(self, X: np.ndarray, U: np.ndarray, dt: float) -> float:
@@ -69,6 +71,7 @@ class Cost(ABC):
         return None
 
     def native_cost_args(self) -> tuple | None:
-        """``(state_args, R_u)`` for a compiled pass that charges the control cost ``1/2 u^T R_u u``
-        itself; ``None`` (default): no compiled pass computes this cost."""
+        """``(state_args, R_u, u_ref)`` for a compiled pass that charges the control cost
+        ``1/2 (u - u_ref)^T R_u (u - u_ref)`` itself; ``None`` (default): no compiled pass computes
+        this cost."""
         return None

@@ -441,19 +441,19 @@ bp::tuple adjoint_update_vjp(const Model& m, Eigen::Ref<const RowMat> X, const b
 
 // NVC's settings for feedback_nvc_update, made once per controller from a dict by name
 // (nvc_pin.control.compiled_update builds it): B (nv, nu), lo, hi (nu,), dt, R_inv (nu, nu), gamma,
-// k, max_backtracks, dJ_min, iterations, converged_tol, R_u (nu, nu; all zeros: no control cost),
-// until_fit, fit_ratio, step_memory, grow_ratio, interpolate. A missing or unknown name raises.
+// k, max_backtracks, dJ_min, iterations, converged_tol, until_fit, fit_ratio, step_memory,
+// grow_ratio, interpolate. A missing or unknown name raises.
 struct FeedbackNvcSettings {
-  RowMat B, R_inv, Ru;
+  RowMat B, R_inv;
   Eigen::VectorXd lo, hi;
   double dt = 0.0, gamma = 0.0, k = 0.0, dJ_min = 0.0, converged_tol = 0.0, fit_ratio = 0.0, grow_ratio = 0.0;
   int max_backtracks = 0, iterations = 0;
-  bool control_cost = false, until_fit = false, step_memory = false, interpolate = false;
+  bool until_fit = false, step_memory = false, interpolate = false;
 
   explicit FeedbackNvcSettings(const bp::dict& d) {
     static const char* const names[] = {"B", "lo", "hi", "dt", "R_inv", "gamma", "k", "max_backtracks", "dJ_min",
-                                        "iterations", "converged_tol", "R_u", "until_fit", "fit_ratio",
-                                        "step_memory", "grow_ratio", "interpolate"};
+                                        "iterations", "converged_tol", "until_fit", "fit_ratio", "step_memory",
+                                        "grow_ratio", "interpolate"};
     const std::size_t count = sizeof(names) / sizeof(names[0]);
     for (std::size_t i = 0; i < count; ++i)
       if (!d.has_key(names[i])) {
@@ -462,7 +462,7 @@ struct FeedbackNvcSettings {
       }
     check(static_cast<std::size_t>(bp::len(d)) == count,
           "FeedbackNvcSettings: takes exactly B, lo, hi, dt, R_inv, gamma, k, max_backtracks, dJ_min, iterations, "
-          "converged_tol, R_u, until_fit, fit_ratio, step_memory, grow_ratio, interpolate");
+          "converged_tol, until_fit, fit_ratio, step_memory, grow_ratio, interpolate");
     B = bp::extract<RowMat>(d["B"]);
     lo = bp::extract<Eigen::VectorXd>(d["lo"]);
     hi = bp::extract<Eigen::VectorXd>(d["hi"]);
@@ -474,19 +474,31 @@ struct FeedbackNvcSettings {
     dJ_min = bp::extract<double>(d["dJ_min"]);
     iterations = bp::extract<int>(d["iterations"]);
     converged_tol = bp::extract<double>(d["converged_tol"]);
-    Ru = bp::extract<RowMat>(d["R_u"]);
     until_fit = bp::extract<bool>(d["until_fit"]);
     fit_ratio = bp::extract<double>(d["fit_ratio"]);
     step_memory = bp::extract<bool>(d["step_memory"]);
     grow_ratio = bp::extract<double>(d["grow_ratio"]);
     interpolate = bp::extract<bool>(d["interpolate"]);
-    control_cost = Ru.size() > 0 && (Ru.array() != 0.0).any();
     const Eigen::Index nu = B.cols();
-    check(lo.size() == nu && hi.size() == nu && R_inv.rows() == nu && R_inv.cols() == nu &&
-              (Ru.size() == 0 || (Ru.rows() == nu && Ru.cols() == nu)),
-          "FeedbackNvcSettings: B (nv, nu), lo, hi (nu,), R_inv and R_u (nu, nu)");
+    check(lo.size() == nu && hi.size() == nu && R_inv.rows() == nu && R_inv.cols() == nu,
+          "FeedbackNvcSettings: B (nv, nu), lo, hi (nu,), R_inv (nu, nu)");
     check(iterations >= 1 && max_backtracks >= 0 && k > 0.0 && k < 1.0 && dt > 0.0,
           "FeedbackNvcSettings: iterations >= 1, max_backtracks >= 0, 0 < k < 1, dt > 0");
+  }
+};
+
+// The control term of the cost, 1/2 (u - u_ref)^T R_u (u - u_ref) per step, from the cost's
+// (R_u (nu, nu), u_ref (nu,)); an all-zero R_u: no control term.
+struct ControlCostArgs {
+  RowMat Ru;
+  Eigen::VectorXd u_ref;
+  bool active = false;
+  ControlCostArgs(const bp::object& Ru_obj, const bp::object& u_ref_obj, Eigen::Index nu) {
+    Ru = bp::extract<RowMat>(Ru_obj);
+    u_ref = bp::extract<Eigen::VectorXd>(u_ref_obj);
+    check(Ru.rows() == nu && Ru.cols() == nu && u_ref.size() == nu,
+          "feedback_nvc_update: the cost's R_u must be (nu, nu) and u_ref (nu,)");
+    active = (Ru.array() != 0.0).any();
   }
 };
 
@@ -529,10 +541,12 @@ inline void small_matvec(const double* A, Eigen::Index r, Eigen::Index c, const 
 class FeedbackLoop {
  public:
   FeedbackLoop(std::size_t step_fn, std::size_t vjp_fn, Eigen::Index nq, Eigen::Index nv, const StateCostArgs& cost,
-               const FeedbackNvcSettings& s, const Eigen::Ref<const RowMat>& K, const Eigen::Ref<const RowMat>& Xbar)
-      : step_(generated_address(step_fn), nq, nv), vjp_(generated(vjp_fn)), c_(cost), s_(s), K_(K), Xbar_(Xbar),
-        nq_(nq), nv_(nv), nu_(s.B.cols()), n_(2 * nv), N_(Xbar.rows() - 1), Q_(cost.Q), P_(cost.P), Ru_(s.Ru),
-        B_(s.B), BT_(s.B.transpose()), dx_(n_), e_(n_), we_(n_), raw_(nu_), tau_(nv_), g_(nu_),
+               const ControlCostArgs& control, const FeedbackNvcSettings& s, const Eigen::Ref<const RowMat>& K,
+               const Eigen::Ref<const RowMat>& Xbar)
+      : step_(generated_address(step_fn), nq, nv), vjp_(generated(vjp_fn)), c_(cost), u_(control), s_(s), K_(K),
+        Xbar_(Xbar), nq_(nq), nv_(nv), nu_(s.B.cols()), n_(2 * nv), N_(Xbar.rows() - 1), Q_(cost.Q), P_(cost.P),
+        Ru_(control.Ru), B_(s.B), BT_(s.B.transpose()), dx_(n_), e_(n_), we_(n_), raw_(nu_), tau_(nv_), g_(nu_),
+        du_(nu_),
         in_(nq_ + nv_ + nv_ + 1 + nq_ + n_), out_(n_ + nv_), rho_(n_), G_(N_ + 1, n_), Gu_(N_, nu_) {
     q_diagonal_ = (Q_.array() - Eigen::MatrixXd(Q_.diagonal().asDiagonal()).array()).abs().maxCoeff() == 0.0;
   }
@@ -589,12 +603,13 @@ class FeedbackLoop {
           for (Eigen::Index i = 0; i < n_; ++i) G_(k, i) = we_[i];
       }
     }
-    if (s_.control_cost) {
+    if (u_.active) {
       double uRu = 0.0;
       for (Eigen::Index k = 0; k < N_; ++k) {
-        small_matvec(Ru_.data(), nu_, nu_, t.U.row(k).data(), g_.data());  // R_u symmetric
+        for (Eigen::Index i = 0; i < nu_; ++i) du_[i] = t.U(k, i) - u_.u_ref[i];
+        small_matvec(Ru_.data(), nu_, nu_, du_.data(), g_.data());  // R_u symmetric
         for (Eigen::Index i = 0; i < nu_; ++i) {
-          uRu += t.U(k, i) * g_[i];
+          uRu += du_[i] * g_[i];
           if (grad) Gu_(k, i) = s_.dt * g_[i];
         }
       }
@@ -636,13 +651,14 @@ class FeedbackLoop {
   nvc_native::GeneratedEulerStep step_;
   GeneratedFn vjp_;
   const StateCostArgs& c_;
+  const ControlCostArgs& u_;
   const FeedbackNvcSettings& s_;
   const Eigen::Ref<const RowMat>& K_;
   const Eigen::Ref<const RowMat>& Xbar_;
   Eigen::Index nq_, nv_, nu_, n_, N_;
   RowMat Q_, P_, Ru_, B_, BT_;
   bool q_diagonal_ = false;
-  Eigen::VectorXd dx_, e_, we_, raw_, tau_, g_, in_, out_, rho_;  // rho_: rho_{k+1}, then rho_k
+  Eigen::VectorXd dx_, e_, we_, raw_, tau_, g_, du_, in_, out_, rho_;  // rho_: rho_{k+1}, then rho_k
   RowMat G_, Gu_;
 };
 
@@ -672,7 +688,8 @@ enum FeedbackNvcStatus { kOk = 0, kConverged = 1, kNoDecrease = 2, kNonfinite = 
 // with step_memory NVC's trust-region start from its memory (beta_prev, last_ratio): beta_prev - 1
 // when last_ratio >= grow_ratio, else beta_prev; each accepted step updates the memory with its
 // beta and its actual / first-order predicted decrease (eq. (12)). The settings s are made once
-// per controller (FeedbackNvcSettings). Writes the accepted plan Vout (N, nu), its closed-loop
+// per controller (FeedbackNvcSettings); the cost, (state_args, R_u, u_ref) as QuadraticCost's
+// native_cost_args gives it, is read on every call. Writes the accepted plan Vout (N, nu), its closed-loop
 // states X (N+1, nx) and applied controls U (N, nu) (the first rollout's when nothing was
 // accepted); returns a FeedbackNvcResult. Status kNonfinite leaves Vout = V and X, U undefined.
 FeedbackNvcResult feedback_nvc_update(const Model& m, std::size_t step_fn, std::size_t vjp_fn,
@@ -681,8 +698,11 @@ FeedbackNvcResult feedback_nvc_update(const Model& m, std::size_t step_fn, std::
                                       const FeedbackNvcSettings& s, const bp::tuple& cost, int beta_prev,
                                       double last_ratio, Eigen::Ref<RowMat> Vout, Eigen::Ref<RowMat> X,
                                       Eigen::Ref<RowMat> U) {
-  const StateCostArgs c(cost);
+  check(bp::len(cost) == 3, "feedback_nvc_update: cost must be (state_args, R_u, u_ref)");
+  const bp::tuple state_args = bp::extract<bp::tuple>(cost[0]);
+  const StateCostArgs c(state_args);
   const Eigen::Index N = V.rows(), nu = V.cols(), nq = m.nq, nv = m.nv, nx = nq + nv;
+  const ControlCostArgs control(cost[1], cost[2], nu);
   check(c.flat, "feedback_nvc_update: flat models only");
   check(x0.size() == nx && Xbar.rows() == N + 1 && Xbar.cols() == nx && K.rows() == N * nu && K.cols() == 2 * nv,
         "feedback_nvc_update: x0 (nx,), Xbar (N+1, nx), K (N*nu, 2nv) with V (N, nu)");
@@ -693,7 +713,7 @@ FeedbackNvcResult feedback_nvc_update(const Model& m, std::size_t step_fn, std::
   check(beta_prev >= 0, "feedback_nvc_update: beta_prev >= 0");
   check(K.outerStride() == K.cols() && Xbar.outerStride() == Xbar.cols() && V.outerStride() == V.cols(),
         "feedback_nvc_update: K, Xbar and V must be C-contiguous");
-  FeedbackLoop loop(step_fn, vjp_fn, nq, nv, c, s, K, Xbar);
+  FeedbackLoop loop(step_fn, vjp_fn, nq, nv, c, control, s, K, Xbar);
   ClosedLoop cur(N, nx, nu), cand(N, nx, nu);
   cur.X.row(0) = x0.transpose();
   cand.X.row(0) = x0.transpose();

@@ -134,7 +134,7 @@ class ILQR(RecedingHorizonController):
         # every running term is >= 0, i.e. a QuadraticCost with Q, R_u positive semi-definite
         R = np.zeros((nu, nu)) if cost.R_u is None else cost.R_u
         self._early_reject = (
-            self._native_forward and isinstance(cost, QuadraticCost)
+            self._native_forward and isinstance(cost, QuadraticCost) and cost.u_ref is None
             and float(np.linalg.eigvalsh(cost.Q).min()) >= 0.0 and float(np.linalg.eigvalsh(R).min()) >= 0.0
         )
         if self._early_reject:
@@ -204,8 +204,9 @@ class ILQR(RecedingHorizonController):
         N, n = lx.shape[0] - 1, lx.shape[1]
         nu = U.shape[1]
         dt = self.problem.dt
-        R_u = self.problem.cost_model.R_u
-        lu = np.zeros((N, nu)) if R_u is None else dt * U @ R_u
+        cost = self.problem.cost_model
+        R_u = cost.R_u
+        lu = np.zeros((N, nu)) if R_u is None else dt * (U if cost.u_ref is None else U - cost.u_ref) @ R_u
         luu = self._luu if second_order else np.zeros((nu, nu))
         if self._passes is not None:
             return self._backward_native(U, Fx, Fu, lx, lxx, lu, luu, mu, second_order)
