@@ -22,7 +22,6 @@ from nvc_pin.ocp.cost import QuadraticCost
 from nvc_pin.sim.plants import make_plant
 from nvc_pin.systems.reach import (
     JointLimitError,
-    TerminalPolicyNVC,
     bounded_joints,
     offset_goal,
     random_goals,
@@ -222,17 +221,22 @@ def test_every_arm_loads_in_mujoco_and_falls_as_pinocchio_says():
 def test_the_shift_appends_the_terminal_policy(ur5):
     reach = reach_problem(ur5, offset_goal(ur5, start_posture(ur5)), generated=False)
     ctl = reach.controller()
-    assert isinstance(ctl, TerminalPolicyNVC) and isinstance(ctl, NVC)
+    policy = ctl.feedback.terminal_policy
+    assert type(ctl) is NVC and policy is not None
     ctl(0.0, reach.x_start)
     x_end = ctl.feedback.Xbar[-1].copy()
     ctl.shift()
     c = reach.problem.cost_model
-    u = np.clip(ctl.u_goal + ctl.K_goal @ c.manifold.difference(c.x_goal, x_end), ctl.u_min, ctl.u_max)
+    u = np.clip(policy.u_goal + policy.K_goal @ c.manifold.difference(c.x_goal, x_end), ctl.u_min, ctl.u_max)
     np.testing.assert_allclose(ctl.plan[-1], u, rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(ctl.feedback.K[-1], ctl.K_goal)
+    np.testing.assert_array_equal(ctl.feedback.K[-1], policy.K_goal)
     np.testing.assert_allclose(ctl.feedback.Xbar[-1], reach.problem.discretization.step(x_end, u), atol=1e-12)
-    with pytest.raises(InvalidParameter, match="rollout"):
+    with pytest.raises(InvalidParameter, match=r"terminal_policy.*rollout='open'"):
         reach.controller(rollout="open")
+    with pytest.raises(InvalidParameter, match=r"u_goal.*6 finite numbers"):
+        reach.controller(u_goal=np.zeros(5))
+    with pytest.raises(InvalidParameter, match=r"K_goal.*\(6, 12\)"):
+        reach.controller(K_goal=np.zeros((6, 11)))
 
 
 def test_without_the_terminal_policy_the_tail_drifts_and_the_arm_stalls(ur5):

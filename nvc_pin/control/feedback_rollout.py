@@ -39,6 +39,7 @@ from ..ocp.problem import AdjointSolution, ControlProblem, CostateRecursion
 from ..validation import check_count, positive_float
 from .loop_state import LoopState, copied, take
 from .rollouts import Sensitivity
+from .terminal_policy import TerminalPolicy
 
 
 class ClosedLoopTrajectory(NamedTuple):
@@ -86,6 +87,8 @@ class FeedbackRollout:
         gain_every: control steps between two gain updates (the gains are shifted in between).
         native: use the compiled Riccati pass (``ilqr_passes``) and, on semi-implicit Euler, the
             compiled rollout (``euler_sweeps``) when they build; ``False``: the Python reference.
+        terminal_policy: a :class:`~nvc_pin.control.terminal_policy.TerminalPolicy` whose step may
+            replace the shift's appended one (:meth:`shift`); ``None``: the copy of the last step.
 
     Raises:
         InvalidParameter: the robot's configuration space is not flat (free-flyer or spherical
@@ -93,13 +96,14 @@ class FeedbackRollout:
     """
 
     def __init__(self, problem: ControlProblem, u_min: np.ndarray, u_max: np.ndarray, weight=20.0,
-                 gain_every: int = 1, native: bool = True):
+                 gain_every: int = 1, native: bool = True, terminal_policy: TerminalPolicy | None = None):
         robot = problem.robot
         if not robot.is_flat:
             raise InvalidParameter("rollout", "feedback", "a robot with only revolute, prismatic and continuous "
                                    f"joints (robot {robot.name!r} has a free-flyer or spherical joint)")
         self.problem = problem
         self.u_min, self.u_max = u_min, u_max
+        self.terminal_policy = terminal_policy
         nu, n, N = robot.nu, robot.ndx, problem.N
         w = np.broadcast_to(np.asarray(weight, dtype=float), (nu,)) if np.ndim(weight) <= 1 else None
         if w is None or w.shape != (nu,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
@@ -135,11 +139,16 @@ class FeedbackRollout:
         self.K[:] = 0.0
         self._updates = 0
 
-    def shift(self) -> None:
-        """The nominal and the gains of the next control step: shifted by one step (last repeated)."""
+    def shift(self, plan: np.ndarray | None = None) -> None:
+        """The nominal and the gains of the next control step: shifted by one step (last repeated).
+        With a terminal policy and the shifted ``plan`` (N, nu), the appended step may become the
+        policy's (:meth:`TerminalPolicy.append <nvc_pin.control.terminal_policy.TerminalPolicy.append>`,
+        which writes ``plan[-1]``)."""
         if self.Xbar is not None:
             self.Xbar[:-1] = self.Xbar[1:]
             self.K[:-1] = self.K[1:]
+            if self.terminal_policy is not None and plan is not None:
+                self.terminal_policy.append(plan, self.K, self.Xbar, self.u_min, self.u_max)
 
     def snapshot(self) -> LoopState:
         """The nominal ``Xbar`` (N+1, nx; absent before the first update), the gains ``K``

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ..exceptions import SolverError
+from ..exceptions import InvalidParameter, SolverError
 from ..ocp.problem import ControlProblem
 from ..validation import as_positive_definite
 from .base import RecedingHorizonController, UpdateInfo
@@ -40,6 +40,7 @@ from .nvc_settings import NVCSettings
 from .rollouts import OpenRollout, Sensitivity
 from .saturation import SATURATIONS
 from .status import UpdateStatus
+from .terminal_policy import TerminalPolicy
 
 
 class NVC(RecedingHorizonController):
@@ -50,6 +51,8 @@ class NVC(RecedingHorizonController):
         settings: the options below as one :class:`~nvc_pin.control.nvc_settings.NVCSettings`
             (default its defaults); keyword options change single ones (``NVC(problem, gamma=1.0)``).
         u_min, u_max: limits (default the robot's); U_init: the first plan (N, nu).
+        terminal_policy: a :class:`~nvc_pin.control.terminal_policy.TerminalPolicy` whose step may
+            replace the copy that the receding-horizon shift appends (``rollout="feedback"``).
 
     Options (keyword only, the fields of :class:`~nvc_pin.control.nvc_settings.NVCSettings`):
         R: metric of the update (nu,) diagonal, (nu, nu) or scalar; positive definite.
@@ -104,7 +107,7 @@ class NVC(RecedingHorizonController):
 
     def __init__(self, problem: ControlProblem, settings: NVCSettings | None = None, *,
                  u_min: npt.ArrayLike | None = None, u_max: npt.ArrayLike | None = None,
-                 U_init: npt.ArrayLike | None = None, **options):
+                 U_init: npt.ArrayLike | None = None, terminal_policy: TerminalPolicy | None = None, **options):
         self.settings = s = NVCSettings.of(settings, **options)
         nu = problem.robot.nu
         self._feedback: FeedbackRollout | None = None
@@ -112,8 +115,12 @@ class NVC(RecedingHorizonController):
         self.R_inv = np.linalg.inv(self.R)
         self.memory = StepMemory()
         super().__init__(problem, u_min=u_min, u_max=u_max, U_init=U_init)
+        if terminal_policy is not None and s.rollout != "feedback":
+            raise InvalidParameter("terminal_policy", type(terminal_policy).__name__,
+                                   "None with rollout='open' (the policy extends the pre-stabilised rollout)")
         if s.rollout == "feedback":
-            self._feedback = FeedbackRollout(problem, self.u_min, self.u_max, s.feedback_weight, s.gain_every)
+            self._feedback = FeedbackRollout(problem, self.u_min, self.u_max, s.feedback_weight, s.gain_every,
+                                             terminal_policy=terminal_policy)
         self._backend = choose_backend(problem, s)
         compiled = self._backend == "compiled"
         #: the rollout Algorithm I acts on (:mod:`~nvc_pin.control.rollouts`)
@@ -148,10 +155,11 @@ class NVC(RecedingHorizonController):
             self._feedback.reset()
 
     def shift(self) -> None:
-        """The shifted plan (and, with the feedback rollout, its nominal and gains)."""
+        """The shifted plan (and, with the feedback rollout, its nominal and gains, and the terminal
+        policy's appended step)."""
         super().shift()
         if self._feedback is not None:
-            self._feedback.shift()
+            self._feedback.shift(self.plan)
 
     def loop_memory(self) -> dict:
         """The plan, the step memory (``beta_prev``, ``last_ratio``) and the feedback rollout's

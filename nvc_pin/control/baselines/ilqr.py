@@ -204,9 +204,8 @@ class ILQR(RecedingHorizonController):
         N, n = lx.shape[0] - 1, lx.shape[1]
         nu = U.shape[1]
         dt = self.problem.dt
-        cost = self.problem.cost_model
-        R_u = cost.R_u
-        lu = np.zeros((N, nu)) if R_u is None else dt * (U if cost.u_ref is None else U - cost.u_ref) @ R_u
+        c = self.problem.cost_model
+        lu = np.zeros((N, nu)) if c.R_u is None else dt * (U if c.u_ref is None else U - c.u_ref) @ c.R_u
         luu = self._luu if second_order else np.zeros((nu, nu))
         if self._passes is not None:
             return self._backward_native(U, Fx, Fu, lx, lxx, lu, luu, mu, second_order)

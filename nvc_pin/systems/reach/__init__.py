@@ -2,8 +2,9 @@
 
 Data flow: :mod:`.postures` (goals, start, position limits) -> :mod:`.problem`
 (:func:`reach_problem`: weights, bandwidth, step, horizon, terminal value from the model;
-:class:`ReachSettings`, :class:`Reach`) with :mod:`.cost` (:class:`ReachCost`) and
-:mod:`.controller` (:class:`TerminalPolicyNVC`) -> :func:`~nvc_pin.sim.closed_loop.simulate` ->
+:class:`ReachSettings`, :class:`Reach`) with :mod:`.cost` (:class:`ReachCost`); ``reach.controller()``:
+:class:`~nvc_pin.control.NVC` with the terminal policy (:mod:`nvc_pin.control.terminal_policy`) ->
+:func:`~nvc_pin.sim.closed_loop.simulate` ->
 :mod:`.outcome` (:func:`reach_outcome`); :mod:`.run` (:func:`run_reach`, :func:`sweep_goals`) does all of it on a plant.
 
 .. code-block:: python
@@ -20,7 +21,6 @@ Data flow: :mod:`.postures` (goals, start, position limits) -> :mod:`.problem`
     # or in one call: nvc_pin.systems.reach.run_reach(robot, goal, plant="mujoco").outcome
 """
 
-from .controller import TerminalPolicyNVC
 from .cost import ReachCost
 from .outcome import POSITION_TOL, VELOCITY_TOL, ReachOutcome, reach_outcome
 from .postures import (
@@ -42,7 +42,7 @@ from .run import DURATION, ReachRun, run_reach, sweep_goals
 
 __all__ = [
     "DURATION", "POSITION_TOL", "PRISMATIC_SCALE", "VELOCITY_TOL", "BoundedJoint", "JointLimitError", "Reach",
-    "ReachCost", "ReachOutcome", "ReachRun", "ReachSettings", "TerminalPolicyNVC", "bounded_joints", "check_within_limits", "clip_inside",
+    "ReachCost", "ReachOutcome", "ReachRun", "ReachSettings", "bounded_joints", "check_within_limits", "clip_inside",
     "configuration", "default_effort_limits", "joint_scales", "limit_violation", "offset_goal", "random_goals",
     "reach_outcome", "reach_problem", "run_reach", "start_posture", "sweep_goals",
 ]

@@ -27,7 +27,7 @@
   gains weight ``W = FEEDBACK_FACTOR r diag(A_u)``: gentle), ``gamma = 0.1``, 3 iterations, 25
   halvings, gains every 10 steps; eq. (8)'s metric ``R = METRIC_SCALE R_u``, the control cost's
   own (``p^T R^-1 p`` is then mostly >> 1: the update's size is set by ``alpha_d = -gamma J``, its
-  shape by ``A_u``); and the terminal policy at each shift (:class:`~.controller.TerminalPolicyNVC`).
+  shape by ``A_u``); and the terminal policy at each shift (:mod:`nvc_pin.control.terminal_policy`).
 """
 
 from __future__ import annotations
@@ -40,6 +40,8 @@ import numpy.typing as npt
 import pinocchio as pin
 from scipy.linalg import solve_continuous_are
 
+from ...control import NVC
+from ...control.terminal_policy import TerminalPolicy
 from ...dynamics.discretization import make_discretization
 from ...exceptions import InvalidParameter
 from ...model.manifold import StateManifold
@@ -47,7 +49,6 @@ from ...model.robot import Robot
 from ...ocp.problem import ControlProblem
 from ...ocp.terminal_value import lqr_terminal_weight
 from ...validation import positive_float
-from .controller import TerminalPolicyNVC
 from .cost import ReachCost
 from .postures import check_within_limits, configuration, joint_scales, start_posture
 from .settings import (
@@ -76,8 +77,9 @@ class Reach(NamedTuple):
 
     Attributes:
         problem: the :class:`~nvc_pin.ocp.problem.ControlProblem` (its cost a :class:`~.cost.ReachCost`).
-        controller_kwargs: the :class:`~.controller.TerminalPolicyNVC` arguments after ``problem``
-            (``u_goal``, ``K_goal``, ``settings`` = ``settings.nvc``, the limits and the first plan).
+        controller_kwargs: the controller's arguments after ``problem``: the terminal policy's
+            ``u_goal`` and ``K_goal`` (:class:`~nvc_pin.control.terminal_policy.TerminalPolicy`),
+            ``settings`` = ``settings.nvc``, the limits and the first plan.
         settings: the :class:`ReachSettings`.
         x_start, x_goal: start and goal states at rest (nq+nv,).
     """
@@ -88,10 +90,13 @@ class Reach(NamedTuple):
     x_start: np.ndarray
     x_goal: np.ndarray
 
-    def controller(self, **overrides) -> TerminalPolicyNVC:
-        """A fresh controller: :class:`~.controller.TerminalPolicyNVC` with :attr:`controller_kwargs`
-        updated by ``overrides`` (NVC's options among them change ``settings``: ``reach.controller(gamma=0.2)``)."""
-        return TerminalPolicyNVC(self.problem, **{**self.controller_kwargs, **overrides})
+    def controller(self, **overrides) -> NVC:
+        """A fresh controller: :class:`~nvc_pin.control.NVC` on the feedback rollout with the terminal
+        policy, from :attr:`controller_kwargs` updated by ``overrides`` (NVC's options among them change
+        ``settings``: ``reach.controller(gamma=0.2)``)."""
+        kw = {**self.controller_kwargs, **overrides}
+        policy = TerminalPolicy(self.problem, kw.pop("u_goal"), kw.pop("K_goal"))
+        return NVC(self.problem, kw.pop("settings", None), terminal_policy=policy, **kw)
 
 
 def default_effort_limits(robot: Robot) -> np.ndarray:
