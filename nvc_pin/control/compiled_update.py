@@ -27,20 +27,35 @@ from .status import UpdateStatus
 KERNEL_STATUS = (UpdateStatus.OK, UpdateStatus.CONVERGED, UpdateStatus.NO_DECREASE, UpdateStatus.NONFINITE)
 
 
-def compiled_feedback_unavailable(problem: ControlProblem, settings: NVCSettings) -> str | None:
-    """Why the compiled update cannot run for this problem and these settings, or ``None`` when it can."""
-    s = settings
-    if s.rollout != "feedback":
-        return f"rollout={s.rollout!r}: the compiled update runs on the feedback rollout"
+def _rule_unavailable(s: NVCSettings) -> str | None:
+    """Why these settings are not the update both compiled passes compute (eq. (8) with
+    ``alpha_d = -gamma J`` and clipping), or ``None``."""
     if s.saturation != "clip":
         return f"saturation={s.saturation!r}: the compiled update clips"
     if s.variant != "update":
         return f"variant={s.variant!r}: the compiled update is eq. (8) (variant='update')"
     if s.alpha != "gamma":
         return f"alpha={s.alpha!r}: the compiled update takes alpha_d = -gamma J (alpha='gamma')"
+    return None
+
+
+def _sweeps_unavailable(problem: ControlProblem) -> str | None:
+    """Why the problem's discretization has no compiled sweeps, or ``None``."""
     disc = problem.discretization
     if disc.native is None:
-        return f"the {disc.name} discretization has no compiled sweeps (NVC_PIN_NATIVE=0, native=False, or no build)"
+        return (f"the {disc.name} discretization has no compiled sweeps (NVC_PIN_NATIVE=0, native=False, RK4, "
+                "or no build)")
+    return None
+
+
+def compiled_feedback_unavailable(problem: ControlProblem, settings: NVCSettings) -> str | None:
+    """Why the compiled update cannot run for this problem and these settings, or ``None`` when it can."""
+    if settings.rollout != "feedback":
+        return f"rollout={settings.rollout!r}: the compiled update runs on the feedback rollout"
+    reason = _rule_unavailable(settings) or _sweeps_unavailable(problem)
+    if reason is not None:
+        return reason
+    disc = problem.discretization
     if disc.generated is None:
         return (f"the {disc.name} discretization has no generated step (generated=False, or it cannot be "
                 "made for this model)")
@@ -52,16 +67,10 @@ def compiled_feedback_unavailable(problem: ControlProblem, settings: NVCSettings
 def compiled_open_unavailable(problem: ControlProblem, settings: NVCSettings) -> str | None:
     """Why the open rollout's compiled pass (``J``, the costates, ``p`` and eq. (8)'s ``w`` in one call,
     :meth:`~nvc_pin.ocp.problem.ControlProblem.evaluate_nvc_update`) cannot run, or ``None``."""
-    s = settings
-    if s.saturation != "clip" or s.variant != "update" or s.alpha != "gamma":
-        return (f"saturation={s.saturation!r}, variant={s.variant!r}, alpha={s.alpha!r}: the compiled pass is "
-                "eq. (8) with alpha_d = -gamma J and clipping")
-    if problem.backend == "python":
-        return (f"the {problem.discretization.name} discretization has no compiled sweeps (NVC_PIN_NATIVE=0, "
-                "native=False, RK4, or no build)")
-    if problem.cost_model.native_state_cost_args() is None:
-        return f"the cost ({type(problem.cost_model).__name__}) has no compiled form without a control cost"
-    return None
+    reason = _rule_unavailable(settings) or _sweeps_unavailable(problem)
+    if reason is None and problem.cost_model.native_state_cost_args() is None:
+        reason = f"the cost ({type(problem.cost_model).__name__}) has no compiled form without a control cost"
+    return reason
 
 
 def choose_backend(problem: ControlProblem, settings: NVCSettings) -> str:
@@ -71,14 +80,13 @@ def choose_backend(problem: ControlProblem, settings: NVCSettings) -> str:
     Raises:
         NativeUnavailable: ``backend="compiled"`` where it cannot run (the message says why).
     """
-    unavailable = (compiled_feedback_unavailable if settings.rollout == "feedback" else compiled_open_unavailable)
-    wanted = getattr(settings, "backend", "auto")
-    if wanted == "python":
+    if settings.backend == "python":
         return "python"
+    unavailable = compiled_feedback_unavailable if settings.rollout == "feedback" else compiled_open_unavailable
     reason = unavailable(problem, settings)
     if reason is None:
         return "compiled"
-    if wanted == "compiled":
+    if settings.backend == "compiled":
         raise NativeUnavailable(f"NVC backend='compiled' cannot run: {reason}")
     return "python"
 
@@ -101,6 +109,8 @@ class CompiledFeedbackUpdate:
         disc = problem.discretization
         self.problem, self.feedback, self.memory = problem, feedback, memory
         self._step_memory = bool(settings.step_memory)
+        #: the accepted trajectory's states, reused: the feedback rollout's update copies them
+        self._X = np.empty((problem.N + 1, problem.robot.nx))
         self._kernel = disc.native.feedback_nvc_update
         self._model, self._step, self._vjp = problem.robot.model, disc.generated.step, disc.generated.vjp
         s = settings
@@ -120,7 +130,7 @@ class CompiledFeedbackUpdate:
         fb, memory = self.feedback, self.memory
         N, nu = V.shape
         cost_args = self.problem.cost_model.native_cost_args()  # read per call: the goal may move
-        Vout, X, U = np.empty((N, nu)), np.empty((N + 1, fb.Xbar.shape[1])), np.empty((N, nu))
+        Vout, X, U = np.empty((N, nu)), self._X, np.empty((N, nu))  # the plans are the caller's, X is copied
         c = np.ascontiguousarray
         r = self._kernel(self._model, self._step, self._vjp, c(x0, dtype=float), c(V, dtype=float),
                          c(fb.K).reshape(N * nu, -1), c(fb.Xbar), self._settings, cost_args, int(memory.beta_prev),

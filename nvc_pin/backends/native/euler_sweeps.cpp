@@ -451,34 +451,34 @@ struct FeedbackNvcSettings {
   bool until_fit = false, step_memory = false, interpolate = false;
 
   explicit FeedbackNvcSettings(const bp::dict& d) {
-    static const char* const names[] = {"B", "lo", "hi", "dt", "R_inv", "gamma", "k", "max_backtracks", "dJ_min",
-                                        "iterations", "converged_tol", "until_fit", "fit_ratio", "step_memory",
-                                        "grow_ratio", "interpolate"};
-    const std::size_t count = sizeof(names) / sizeof(names[0]);
-    for (std::size_t i = 0; i < count; ++i)
-      if (!d.has_key(names[i])) {
-        const std::string what = std::string("FeedbackNvcSettings: missing setting '") + names[i] + "'";
+    long taken = 0;
+    auto take = [&](const char* name) {  // the setting by name; a missing one raises
+      if (!d.has_key(name)) {
+        const std::string what = std::string("FeedbackNvcSettings: missing setting '") + name + "'";
         check(false, what.c_str());
       }
-    check(static_cast<std::size_t>(bp::len(d)) == count,
+      ++taken;
+      return bp::object(d[name]);
+    };
+    B = bp::extract<RowMat>(take("B"));
+    lo = bp::extract<Eigen::VectorXd>(take("lo"));
+    hi = bp::extract<Eigen::VectorXd>(take("hi"));
+    dt = bp::extract<double>(take("dt"));
+    R_inv = bp::extract<RowMat>(take("R_inv"));
+    gamma = bp::extract<double>(take("gamma"));
+    k = bp::extract<double>(take("k"));
+    max_backtracks = bp::extract<int>(take("max_backtracks"));
+    dJ_min = bp::extract<double>(take("dJ_min"));
+    iterations = bp::extract<int>(take("iterations"));
+    converged_tol = bp::extract<double>(take("converged_tol"));
+    until_fit = bp::extract<bool>(take("until_fit"));
+    fit_ratio = bp::extract<double>(take("fit_ratio"));
+    step_memory = bp::extract<bool>(take("step_memory"));
+    grow_ratio = bp::extract<double>(take("grow_ratio"));
+    interpolate = bp::extract<bool>(take("interpolate"));
+    check(bp::len(d) == taken,
           "FeedbackNvcSettings: takes exactly B, lo, hi, dt, R_inv, gamma, k, max_backtracks, dJ_min, iterations, "
           "converged_tol, until_fit, fit_ratio, step_memory, grow_ratio, interpolate");
-    B = bp::extract<RowMat>(d["B"]);
-    lo = bp::extract<Eigen::VectorXd>(d["lo"]);
-    hi = bp::extract<Eigen::VectorXd>(d["hi"]);
-    dt = bp::extract<double>(d["dt"]);
-    R_inv = bp::extract<RowMat>(d["R_inv"]);
-    gamma = bp::extract<double>(d["gamma"]);
-    k = bp::extract<double>(d["k"]);
-    max_backtracks = bp::extract<int>(d["max_backtracks"]);
-    dJ_min = bp::extract<double>(d["dJ_min"]);
-    iterations = bp::extract<int>(d["iterations"]);
-    converged_tol = bp::extract<double>(d["converged_tol"]);
-    until_fit = bp::extract<bool>(d["until_fit"]);
-    fit_ratio = bp::extract<double>(d["fit_ratio"]);
-    step_memory = bp::extract<bool>(d["step_memory"]);
-    grow_ratio = bp::extract<double>(d["grow_ratio"]);
-    interpolate = bp::extract<bool>(d["interpolate"]);
     const Eigen::Index nu = B.cols();
     check(lo.size() == nu && hi.size() == nu && R_inv.rows() == nu && R_inv.cols() == nu,
           "FeedbackNvcSettings: B (nv, nu), lo, hi (nu,), R_inv (nu, nu)");
