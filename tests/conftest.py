@@ -194,3 +194,18 @@ def leaning_state(lean: float, rate: float = 0.0) -> np.ndarray:
     x[7:9] = rate
     x[5], x[6] = np.cos(lean) * rate, -np.sin(lean) * rate
     return x
+
+
+def twin_plan_tolerance(controller, x: np.ndarray) -> float:
+    """How far the plans of NVC's two update twins may differ after one update from ``x``.
+
+    The Python twin takes the costates from the step Jacobians, the compiled one from the generated
+    step's vector-Jacobian products, so ``p`` differs by rounding: measured at most 2e-15 of its
+    largest entry on the cart-pole swing-up. Eq. (8) scales ``p`` by ``gamma J R^-1``
+    (``w = alpha_d R^-1 p / (1 + p^T R^-1 p)``, ``|dw/dp| <= gamma J |R^-1|``), so a plan may differ
+    by up to that factor times 1e-13 of ``max |p|`` (50 times the measured rounding), plus 1e-8 of its
+    own size. ``max |p|`` is taken at the kept plan of ``controller`` (the Python twin)."""
+    J = controller.last_info.J_default
+    sens = controller.feedback.sensitivity(x, controller.plan)
+    scale = controller.settings.gamma * J * np.abs(controller.R_inv).max() * np.abs(sens.p).max()
+    return 1e-8 * (1.0 + np.abs(controller.plan).max()) + 1e-13 * scale

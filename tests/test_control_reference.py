@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import require_native
+from conftest import require_native, twin_plan_tolerance
 
 from nvc_pin.control import NVC, NVCSettings
 from nvc_pin.exceptions import InvalidParameter, ShapeError
@@ -86,10 +86,10 @@ def test_the_compiled_twin_charges_the_reference():
         uf = fast(i * fast.dt, x)
         slow(i * slow.dt, x)
         a, b = fast.last_info, slow.last_info
-        assert a.compiled == (i > 0)
+        assert a.compiled
         assert (a.iterations, a.backtracks, a.status, a.accepted) == (b.iterations, b.backtracks, b.status, b.accepted)
         assert a.J == pytest.approx(b.J, rel=1e-9, abs=1e-12)
-        assert np.max(np.abs(fast.plan - slow.plan)) <= 1e-8 * (1.0 + np.abs(slow.plan).max())
+        assert np.max(np.abs(fast.plan - slow.plan)) <= twin_plan_tolerance(slow, x)
         slow.plan, slow.feedback.Xbar, slow.feedback.K[:] = fast.plan.copy(), fast.feedback.Xbar.copy(), fast.feedback.K
         x = plant.step(x, uf)
     # the same start without the reference: the costs differ, so the reference reached the kernel

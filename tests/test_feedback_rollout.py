@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import load_robot, require_native
+from conftest import load_robot, require_native, twin_plan_tolerance
 
 from nvc_pin.checks.check import FEEDBACK_LIMIT
 from nvc_pin.checks.feedback import feedback_gradient_row, primed_point
@@ -27,7 +27,7 @@ def _primed(generated, native_paths: bool, rng, u_max: float = 20.0) -> tuple[Fe
     p = CartPoleParams(generated=generated, u_max=u_max)
     problem = cartpole_problem(p)
     lo, hi = np.full(1, -u_max), np.full(1, u_max)
-    fb = FeedbackRollout(problem, lo, hi, weight=20.0, native=native_paths)
+    fb = FeedbackRollout(problem, lo, hi, weight=20.0, backend="auto" if native_paths else "python")
     robot = problem.robot
     x0 = initial_state(robot, 0.3)
     V = rng.normal(0.0, 3.0, (problem.N, 1))
@@ -51,7 +51,7 @@ def _check_feedback_gradient(problem, u_max, native: bool, label: str, weight=No
     row = feedback_gradient_row(problem, -u_max, u_max, native=native, label=label, states=states, weight=weight)
     assert row.passed and row.ratio < 0.5 and row.states == states, row
     w = 1.0 / input_inertia(problem.robot) ** 2 if weight is None else weight
-    fb = FeedbackRollout(problem, -u_max, u_max, weight=w, native=native)
+    fb = FeedbackRollout(problem, -u_max, u_max, weight=w, backend="auto" if native else "python")
     for s in range(states):  # the same points, drawn again
         x1, V = primed_point(fb, generator(0, "feedback", s))
         _, _, S = fb.rollout(x1, V)
@@ -113,7 +113,7 @@ def test_compiled_rollout_and_costates_equal_the_reference(rng):
     require_native("euler_sweeps", "ilqr_passes")
     fast, x1 = _primed("auto", True, rng)
     assert fast.problem.discretization.uses_generated
-    slow = FeedbackRollout(fast.problem, fast.u_min, fast.u_max, weight=20.0, native=False)
+    slow = FeedbackRollout(fast.problem, fast.u_min, fast.u_max, weight=20.0, backend="python")
     slow.Xbar, slow.K[:] = fast.Xbar.copy(), fast.K
     V = rng.normal(0.0, 3.0, (fast.problem.N, 1))
     Xf, Uf, Sf = fast.rollout(x1, V)
@@ -149,7 +149,7 @@ def test_gains_stabilise_the_upright_linearisation():
     open-loop step is unstable: the reason the rollout is well conditioned."""
     p = CartPoleParams(generated=False)
     problem = cartpole_problem(p)
-    fb = FeedbackRollout(problem, np.full(1, -20.0), np.full(1, 20.0), native=False)
+    fb = FeedbackRollout(problem, np.full(1, -20.0), np.full(1, 20.0), backend="python")
     x_up = initial_state(problem.robot, 0.0)
     U = np.zeros((problem.N, 1))
     fb.update(problem.rollout(x_up, U), U)
@@ -236,11 +236,11 @@ def test_compiled_update_equals_the_python_loop(changes):
         uf = fast(i * fast.dt, x)
         us = slow(i * slow.dt, x)
         a, b = fast.last_info, slow.last_info
-        assert a.compiled == (i > 0) and not b.compiled  # step 0: no nominal yet
+        assert a.compiled and not b.compiled  # step 0 too: before a nominal, the kernel runs without feedback
         assert (a.iterations, a.backtracks, a.status, a.accepted) == (b.iterations, b.backtracks, b.status, b.accepted)
         assert a.evaluations == b.evaluations
         assert a.J == pytest.approx(b.J, rel=1e-9, abs=1e-12)
-        assert np.max(np.abs(fast.plan - slow.plan)) <= 1e-8 * (1.0 + np.abs(slow.plan).max())
+        assert np.max(np.abs(fast.plan - slow.plan)) <= twin_plan_tolerance(slow, x)
         assert np.max(np.abs(uf - us)) <= 1e-8 * (1.0 + np.abs(us).max())
         compared += a.iterations
         slow.plan, slow.feedback.Xbar, slow.feedback.K[:] = fast.plan.copy(), fast.feedback.Xbar.copy(), fast.feedback.K

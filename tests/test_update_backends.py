@@ -25,7 +25,8 @@ def test_the_robust_cartpole_runs_the_compiled_twin():
     assert cartpole_nvc(backend="python").backend == "python"
     x = initial_state(auto.problem.robot, np.pi)
     auto(0.0, x)
-    assert not auto.last_info.compiled  # no nominal yet: the first step runs the Python loop
+    assert auto.last_info.compiled  # no nominal yet: the kernel runs without feedback
+    assert auto.feedback.Xbar is not None  # and its trajectory became the nominal
     auto(auto.dt, x)
     assert auto.last_info.compiled
 
@@ -151,7 +152,7 @@ def test_the_compiled_update_is_three_python_calls_deep(monkeypatch):
     monkeypatch.setattr(module, "feedback_nvc_update", spy)
     ctl = cartpole_nvc()
     x = initial_state(ctl.problem.robot, np.pi)
-    ctl(0.0, x)  # the first step makes the nominal
+    ctl(0.0, x)  # the first step, before a nominal exists, too
     ctl(ctl.dt, x)
     assert ctl.last_info.compiled
-    assert chains == [["RecedingHorizonController.__call__", "NVC.improve", "CompiledFeedbackUpdate.__call__"]]
+    assert chains == [["RecedingHorizonController.__call__", "NVC.improve", "CompiledFeedbackUpdate.__call__"]] * 2

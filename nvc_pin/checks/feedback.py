@@ -117,7 +117,7 @@ def feedback_gradient_row(
         problem: a problem of a flat robot with a quadratic cost model (``Q``, ``P``); its
             discretization is the step under test.
         u_min, u_max: the limits of ``sat`` (nu,); finite limits make some inputs clip.
-        native: the compiled rollout, Riccati pass and costates (``FeedbackRollout(native=True)``),
+        native: the compiled rollout, Riccati pass and costates (``FeedbackRollout(backend="auto")``),
             or the Python reference.
         label: the path's name in the row; seed, states: the random points.
         weight: the gains' control weight (default ``1 / diag(B^T M B)^2``: a unit acceleration costs 1).
@@ -125,7 +125,7 @@ def feedback_gradient_row(
     robot = problem.robot
     w = 1.0 / input_inertia(robot) ** 2 if weight is None else weight
     fb = FeedbackRollout(
-        problem, np.asarray(u_min, dtype=float), np.asarray(u_max, dtype=float), weight=w, native=native
+        problem, np.asarray(u_min, dtype=float), np.asarray(u_max, dtype=float), weight=w, backend="auto" if native else "python"
     )
     row = RowBuilder(f"feedback dJ/dV {label}", "dJ/dV")
     for s in range(states):

@@ -109,8 +109,12 @@ class CompiledFeedbackUpdate:
         disc = problem.discretization
         self.problem, self.feedback, self.memory = problem, feedback, memory
         self._step_memory = bool(settings.step_memory)
+        N, nu, nx, n = problem.N, problem.robot.nu, problem.robot.nx, problem.robot.ndx
         #: the accepted trajectory's states, reused: the feedback rollout's update copies them
-        self._X = np.empty((problem.N + 1, problem.robot.nx))
+        self._X = np.empty((N + 1, nx))
+        #: before a nominal exists (the first step after a reset): no feedback, ``K = 0`` around any
+        #: nominal, so the rollout is the clipped open one, as the Python twin's
+        self._no_gains, self._no_nominal = np.zeros((N * nu, n)), np.empty((N + 1, nx))
         self._kernel = disc.native.feedback_nvc_update
         self._model, self._step, self._vjp = problem.robot.model, disc.generated.step, disc.generated.vjp
         s = settings
@@ -126,15 +130,20 @@ class CompiledFeedbackUpdate:
 
     def __call__(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
         """``(plan, info)`` of the update from the measured state ``x0`` (nx,) and the plan ``V`` (N, nu),
-        on the feedback rollout's gains and nominal (which must exist)."""
+        on the feedback rollout's gains and nominal (before the first nominal: no feedback)."""
         fb, memory = self.feedback, self.memory
         N, nu = V.shape
         cost_args = self.problem.cost_model.native_cost_args()  # read per call: the goal may move
         Vout, X, U = np.empty((N, nu)), self._X, np.empty((N, nu))  # the plans are the caller's, X is copied
         c = np.ascontiguousarray
-        r = self._kernel(self._model, self._step, self._vjp, c(x0, dtype=float), c(V, dtype=float),
-                         c(fb.K).reshape(N * nu, -1), c(fb.Xbar), self._settings, cost_args, int(memory.beta_prev),
-                         float(memory.last_ratio), Vout, X, U)
+        x0 = c(x0, dtype=float)
+        if fb.Xbar is None:
+            K, Xbar = self._no_gains, self._no_nominal
+            Xbar[:] = x0
+        else:
+            K, Xbar = c(fb.K).reshape(N * nu, -1), c(fb.Xbar)
+        r = self._kernel(self._model, self._step, self._vjp, x0, c(V, dtype=float), K, Xbar, self._settings,
+                         cost_args, int(memory.beta_prev), float(memory.last_ratio), Vout, X, U)
         status = KERNEL_STATUS[r.status]
         info = UpdateInfo(J_default=r.J_default, J=r.J, accepted=bool(r.accepted), backtracks=r.backtracks,
                           iterations=r.iterations, status=status, evaluations=r.evaluations, compiled=True)

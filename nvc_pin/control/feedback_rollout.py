@@ -34,12 +34,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..exceptions import InvalidParameter
+from ..exceptions import InvalidParameter, NativeUnavailable
 from ..ocp.problem import AdjointSolution, ControlProblem, CostateRecursion
 from ..validation import check_count, positive_float
 from .loop_state import LoopState, copied, take
 from .rollouts import Sensitivity
 from .terminal_policy import TerminalPolicy
+
+#: the implementations of the rollout's pieces (see :class:`FeedbackRollout`'s ``backend``)
+BACKENDS = ("auto", "python", "compiled")
 
 
 class ClosedLoopTrajectory(NamedTuple):
@@ -85,18 +88,22 @@ class FeedbackRollout:
         weight: the gains' control weight ``W`` [cost / (unit u^2 s)] (scalar or (nu,)): larger is
             gentler feedback. It shapes the rollout only; ``J`` is the problem's cost.
         gain_every: control steps between two gain updates (the gains are shifted in between).
-        native: use the compiled Riccati pass (``ilqr_passes``) and, on semi-implicit Euler, the
-            compiled rollout (``euler_sweeps``) when they build; ``False``: the Python reference.
+        backend: ``"python"``: the Python twin (the rollout stepped in Python, the costates from the step
+            Jacobians, the gains by numpy's Riccati recursion), the reference; ``"auto"`` (default):
+            the compiled rollout, costates and Riccati pass where they exist (the discretization's
+            compiled loops, ``ilqr_passes``); ``"compiled"``: those, or
+            :class:`~nvc_pin.exceptions.NativeUnavailable` when the compiled modules did not build.
         terminal_policy: a :class:`~nvc_pin.control.terminal_policy.TerminalPolicy` whose step may
             replace the shift's appended one (:meth:`shift`); ``None``: the copy of the last step.
 
     Raises:
         InvalidParameter: the robot's configuration space is not flat (free-flyer or spherical
-            joints: the Jacobian of ``x (-) xbar`` is then not the identity), or a bad weight.
+            joints: the Jacobian of ``x (-) xbar`` is then not the identity), a bad weight or backend.
+        NativeUnavailable: ``backend="compiled"`` without the compiled modules.
     """
 
     def __init__(self, problem: ControlProblem, u_min: np.ndarray, u_max: np.ndarray, weight=20.0,
-                 gain_every: int = 1, native: bool = True, terminal_policy: TerminalPolicy | None = None):
+                 gain_every: int = 1, backend: str = "auto", terminal_policy: TerminalPolicy | None = None):
         robot = problem.robot
         if not robot.is_flat:
             raise InvalidParameter("rollout", "feedback", "a robot with only revolute, prismatic and continuous "
@@ -116,12 +123,18 @@ class FeedbackRollout:
         self._lxx = np.broadcast_to(dt * cost.Q, (N + 1, n, n)).copy()
         self._lxx[-1] = cost.P
         self._zero_lx, self._zero_lu = np.zeros((N + 1, n)), np.zeros((N, nu))
+        if backend not in BACKENDS:
+            raise InvalidParameter("backend", backend, " or ".join(repr(b) for b in BACKENDS))
+        native = backend != "python"
         from ..backends import native as _native
 
         #: the compiled costate recursion (euler_sweeps), else numpy's
         self._sweeps = _native.load() if native else None
         self._costates = CostateRecursion(N, n, None)
         self._passes = _native.load("ilqr_passes") if native else None
+        if backend == "compiled" and (self._sweeps is None or self._passes is None):
+            raise NativeUnavailable("FeedbackRollout backend='compiled': the compiled modules euler_sweeps and "
+                                    "ilqr_passes did not build (python -m nvc_pin.backends.native says why)")
         #: the rollout in the discretization's compiled loop when it has one
         self.compiled = bool(native)
         self.K = np.zeros((N, nu, n))

@@ -95,7 +95,10 @@ class NVC(RecedingHorizonController):
             (``rollout="feedback"``); larger is gentler feedback.
         gain_every: control steps between two gain updates (``rollout="feedback"``).
         backend: ``"auto"`` (default), ``"python"`` or ``"compiled"``: which twin of the update runs,
-            chosen once here (:attr:`backend`); ``"compiled"`` raises
+            chosen once here (:attr:`backend`). ``"python"`` is the reference throughout: the Python
+            loop, and on the feedback rollout its Python twin (stepped in Python, costates from the
+            step Jacobians); ``"auto"`` runs the Python loop, over the compiled rollout pieces, only
+            where the compiled update lacks an option. ``"compiled"`` raises
             :class:`~nvc_pin.exceptions.NativeUnavailable` with the reason when this problem and these
             settings have no compiled twin (:mod:`~nvc_pin.control.compiled_update`).
 
@@ -120,6 +123,7 @@ class NVC(RecedingHorizonController):
                                    "None with rollout='open' (the policy extends the pre-stabilised rollout)")
         if s.rollout == "feedback":
             self._feedback = FeedbackRollout(problem, self.u_min, self.u_max, s.feedback_weight, s.gain_every,
+                                             backend="python" if s.backend == "python" else "auto",
                                              terminal_policy=terminal_policy)
         self._backend = choose_backend(problem, s)
         compiled = self._backend == "compiled"
@@ -142,8 +146,7 @@ class NVC(RecedingHorizonController):
         ``"compiled"`` (on the feedback rollout the whole update is one compiled call,
         :mod:`~nvc_pin.control.compiled_update`; on the open rollout the costates and eq. (8) are
         one compiled pass, the line search rolls out in compiled loops) or ``"python"`` (the
-        Python loop below, the reference). On the feedback rollout the first control step after
-        :meth:`reset`, before a nominal exists, runs the Python loop."""
+        Python loop below, the reference)."""
         return self._backend
 
     # --------------------------------------------------------------- eq. (8)
@@ -236,7 +239,7 @@ class NVC(RecedingHorizonController):
 
     def improve(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
         """Algorithm I from the default ``V``: the compiled twin (:attr:`backend`) or the Python loop."""
-        if self._compiled is not None and self._feedback.Xbar is not None:
+        if self._compiled is not None:
             return self._compiled(x0, V)
         return self._algorithm_one(x0, V)
 

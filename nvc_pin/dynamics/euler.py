@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InvalidParameter, NativeUnavailable
+from ..model.manifold import StateManifold
 from ..model.robot import Robot
 from .buffers import SweepBuffers
 from .discretization_base import Discretization
@@ -96,6 +97,7 @@ class SemiImplicitEuler(Discretization):
             reason = status() if native and self._native is not None else "the compiled sweeps are off or did not build"
             raise NativeUnavailable(f"the generated step of robot {robot.name!r} is not available: {reason}")
         self._empty = np.zeros((0, robot.nv))
+        self._tangents: tuple | None = None
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """One step from ``x`` (nq+nv,) with ``u`` (nu,)."""
@@ -174,8 +176,15 @@ class SemiImplicitEuler(Discretization):
         step = 0 if self._generated is None else self._generated.step
         c = np.ascontiguousarray
         self._native.feedback_rollout(self.model, self.data, step, c(V, dtype=float), c(K).reshape(N * nu, -1),
-                                      c(Xbar), self.B, lo, hi, self.dt, X, U, S)
+                                      c(Xbar), self.B, lo, hi, self.dt, self._tangent_lists(), X, U, S)
         return X, U, S
+
+    def _tangent_lists(self) -> tuple:
+        """The flat tangent's index lists ``(lin_q, lin_v, so2_q, so2_v)`` of the compiled ``x (-) xbar``."""
+        if self._tangents is None:
+            self._tangents = tuple(np.ascontiguousarray(a, dtype=np.int32)
+                                   for a in StateManifold(self.robot).index_lists)
+        return self._tangents
 
     def feedback_costates(self, X: np.ndarray, U: np.ndarray, S: np.ndarray, K: np.ndarray, G: np.ndarray,
                           Gu: np.ndarray):
@@ -189,8 +198,8 @@ class SemiImplicitEuler(Discretization):
         n = G.shape[1]
         rho, grad = np.empty((N + 1, n)), np.empty((N, nu))
         c = np.ascontiguousarray
-        self._native.feedback_costates_vjp(self._generated.vjp, X, c(U @ self.B.T), self.B, c(S), c(K).reshape(N * nu, n),
-                                           c(G), c(Gu), self.dt, rho, grad)
+        self._native.feedback_costates_vjp(self.model, self._generated.vjp, c(X), c(U, dtype=float), self.B, c(S),
+                                           c(K).reshape(N * nu, n), c(G), c(Gu), self.dt, rho, grad)
         return rho, grad
 
     def _generated_jacobian(self) -> int | None:

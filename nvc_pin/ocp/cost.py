@@ -1,18 +1,21 @@
 """Quadratic objective of the paper's form (2), sampled on the control grid.
 
 .. math::  J = \\sum_{k=0}^{N-1} dt\\, l(x_k, u_k) + m(x_N),\\quad
-           l = \\tfrac12 e_k^T Q e_k + \\tfrac12 (u_k - u_{ref})^T R_u (u_k - u_{ref}),\\quad
-           m = \\tfrac12 e_N^T P e_N,
+           l = \\tfrac12 e_k^T Q e_k + \\tfrac12 (u_k - u_{ref})^T R_u (u_k - u_{ref}) + W(x_k),\\quad
+           m = \\tfrac12 e_N^T P e_N + W(x_N),
 
 with the tangent-space error ``e = x (-) x_goal`` (``pin.difference`` on ``q``), so a
 continuous joint's angle error wraps by itself. ``Q`` and ``P`` are (2nv x 2nv) on the
 tangent ordering ``(dq, dv)``; ``R_u`` (nu x nu) is optional (0 in the paper's NVC,
 used by steepest descent (14)), and so is the control reference ``u_ref`` it is measured from
-(e.g. the gravity torque at the goal, so that holding the goal costs nothing).
+(e.g. the gravity torque at the goal, so that holding the goal costs nothing), and so is a soft
+wall ``W`` at position limits (:class:`~nvc_pin.ocp.limit_wall.LimitWall`, charged ``dt W`` on
+every state).
 
-When the compiled loops are available (:mod:`nvc_pin.backends.native`), ``J`` and its gradient are
-computed in one compiled pass over the trajectory (the same formulas, equal to rounding);
-``NVC_PIN_NATIVE=0`` keeps the numpy path.
+When the compiled loops are available (:mod:`nvc_pin.backends.native`), the state terms of ``J``
+and their gradient are computed in one compiled pass over the trajectory (the same formulas, equal
+to rounding); ``NVC_PIN_NATIVE=0`` keeps the numpy path. The compiled NVC update computes every term
+itself (:meth:`QuadraticCost.native_cost_args`).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from ..model.manifold import StateManifold
 from ..model.robot import Robot
 from ..validation import as_vector, as_weight_matrix
 from .cost_base import Cost
+from .limit_wall import LimitWall
 
 
 class QuadraticCost(Cost):
@@ -37,6 +41,8 @@ class QuadraticCost(Cost):
         P: terminal weight, same forms as ``Q``; default 0.
         R_u: running control weight (nu,) or (nu, nu); default 0.
         u_ref: the control that costs nothing (nu,) [N m or N]; default zero. Needs ``R_u``.
+        wall: a :class:`~nvc_pin.ocp.limit_wall.LimitWall` charged ``dt W(x_k)`` on every state
+            (``k = 0..N``); default none.
         native: use the compiled cost when it builds; ``False``: always the numpy path.
 
     Raises:
@@ -53,6 +59,7 @@ class QuadraticCost(Cost):
         P: npt.ArrayLike | None = None,
         R_u: npt.ArrayLike | None = None,
         u_ref: npt.ArrayLike | None = None,
+        wall: LimitWall | None = None,
         native: bool = True,
     ):
         self.robot = robot
@@ -70,6 +77,9 @@ class QuadraticCost(Cost):
             u_ref = as_vector(u_ref, robot.nu, "u_ref")
             u_ref = None if not np.any(u_ref) else u_ref
         self.u_ref = u_ref
+        if wall is not None and not isinstance(wall, LimitWall):
+            raise InvalidParameter("wall", type(wall).__name__, "a LimitWall or None")
+        self.wall = wall if wall is not None and wall.size else None
         self.x_goal = robot.neutral_state() if x_goal is None else robot.validate_state(x_goal, "x_goal")
         self._Q_diag = np.diag(self.Q).copy() if np.count_nonzero(self.Q - np.diag(np.diag(self.Q))) == 0 else None
         self._diag = bool(self._Q_diag is not None and np.count_nonzero(self.P - np.diag(np.diag(self.P))) == 0)
@@ -80,12 +90,18 @@ class QuadraticCost(Cost):
         self._idx = tuple(np.ascontiguousarray(a, dtype=np.int32) for a in m.index_lists)
         self._no_grad = np.zeros((0, ndx))
 
+    def _state_args(self) -> tuple:
+        """``(x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)``, the compiled state cost's form."""
+        return (self.x_goal, self.Q, self.P, self._diag, self.manifold.is_flat, *self._idx)
+
     def _state_cost(self, X: np.ndarray, dt: float, G: np.ndarray | None) -> float:
         """Compiled state part of ``J`` (and ``G`` when given); see :meth:`total_and_gradients`."""
-        return self._native.state_cost(
-            self.robot.model, X, self.x_goal, self.Q, self.P, dt, self._diag, self.manifold.is_flat, *self._idx,
-            G is not None, self._no_grad if G is None else G,
-        )
+        return self._native.state_cost(self.robot.model, X, self._state_args(), dt, G is not None,
+                                       self._no_grad if G is None else G)
+
+    def _wall_total(self, X: np.ndarray, dt: float, Gx: np.ndarray | None = None) -> float:
+        """``dt sum_k W(x_k)`` (0 without a wall), adding its gradient to ``Gx`` when given."""
+        return 0.0 if self.wall is None else self.wall.add_to(X, dt, Gx)
 
     def _use_native(self, X: np.ndarray) -> bool:
         return self._native is not None and X.dtype == np.float64 and X.flags.c_contiguous
@@ -108,6 +124,8 @@ class QuadraticCost(Cost):
         if self.R_u is not None and U is not None:
             D = self.controls(U)
             out += 0.5 * np.einsum("ki,ij,kj->k", D, self.R_u, D)
+        if self.wall is not None:
+            out += self.wall.evaluate(X)[0]
         return out
 
     def total(self, X: np.ndarray, U: np.ndarray, dt: float) -> float:
@@ -117,14 +135,14 @@ class QuadraticCost(Cost):
             if self.R_u is not None:
                 D = self.controls(U)
                 J += 0.5 * dt * float(np.einsum("ki,ij,kj->", D, self.R_u, D))
-            return J
+            return J + self._wall_total(X, dt)
         E = self.errors(X)
         run = 0.5 * float(np.einsum("ki,ki->", E[:-1], self._weighted(E[:-1])))
         if self.R_u is not None:
             D = self.controls(U)
             run += 0.5 * float(np.einsum("ki,ij,kj->", D, self.R_u, D))
         eN = E[-1]
-        return dt * run + 0.5 * float(eN @ self.P @ eN)
+        return dt * run + 0.5 * float(eN @ self.P @ eN) + self._wall_total(X, dt)
 
     def checks_finite_states(self, X: np.ndarray) -> bool:
         """Whether :meth:`total` of ``X`` is itself ``inf`` when ``X`` is not finite (the compiled
@@ -134,20 +152,25 @@ class QuadraticCost(Cost):
     def native_state_cost_args(self) -> tuple | None:
         """The arguments of the compiled state cost after ``(model, X)`` and ``dt`` are set
         apart: ``(x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)``; ``None`` without the
-        compiled module or with a control cost ``R_u`` (which the compiled passes omit)."""
-        args = self.native_cost_args()
-        return None if args is None or self.R_u is not None else args[0]
+        compiled module, or with a control cost ``R_u`` or a wall (which the open rollout's compiled
+        passes omit)."""
+        if self._native is None or self.R_u is not None or self.wall is not None:
+            return None
+        return self._state_args()
 
     def native_cost_args(self) -> tuple | None:
-        """``(state_args, R_u, u_ref)`` for a compiled pass that charges the control cost itself:
-        :meth:`native_state_cost_args`'s tuple (whatever ``R_u``), ``R_u`` (nu, nu) (zeros without
-        one) and ``u_ref`` (nu,) (zeros without one); ``None`` without the compiled module."""
+        """``(state_args, R_u, u_ref, wall)`` for a compiled pass that charges every term itself:
+        the state terms' tuple ``(x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)``, ``R_u``
+        (nu, nu) (zeros without one), ``u_ref`` (nu,) (zeros without one) and the wall's
+        :meth:`~nvc_pin.ocp.limit_wall.LimitWall.native_args` (empty without one); ``None`` without
+        the compiled module."""
         if self._native is None:
             return None
         nu = self.robot.nu
         R_u = np.zeros((nu, nu)) if self.R_u is None else self.R_u
         u_ref = np.zeros(nu) if self.u_ref is None else self.u_ref
-        return (self.x_goal, self.Q, self.P, self._diag, self.manifold.is_flat, *self._idx), R_u, u_ref
+        wall = LimitWall.none_args() if self.wall is None else self.wall.native_args()
+        return self._state_args(), R_u, u_ref, wall
 
     def total_and_gradients(self, X: np.ndarray, U: np.ndarray, dt: float):
         """``(J, Gx, Gu)``: ``Gx[k] = dJ/dx_k`` on the tangent space (N+1, 2nv) holding
@@ -161,7 +184,7 @@ class QuadraticCost(Cost):
                 RU = D @ self.R_u
                 J += 0.5 * dt * float(np.einsum("ki,ki->", D, RU))
                 Gu = dt * RU
-            return J, Gx, Gu
+            return J + self._wall_total(X, dt, Gx), Gx, Gu
         E = self.errors(X)
         WE = self._weighted(E[:-1])
         J = 0.5 * dt * float(np.einsum("ki,ki->", E[:-1], WE))
@@ -178,4 +201,4 @@ class QuadraticCost(Cost):
         Jac = self.manifold.difference_jacobian_batch(self.x_goal, X)
         if Jac is not None:
             Gx = np.einsum("kij,ki->kj", Jac, Gx)
-        return J, Gx, Gu
+        return J + self._wall_total(X, dt, Gx), Gx, Gu

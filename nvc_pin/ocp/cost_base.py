@@ -71,7 +71,8 @@ class Cost(ABC):
         return None
 
     def native_cost_args(self) -> tuple | None:
-        """``(state_args, R_u, u_ref)`` for a compiled pass that charges the control cost
-        ``1/2 (u - u_ref)^T R_u (u - u_ref)`` itself; ``None`` (default): no compiled pass computes
-        this cost."""
+        """``(state_args, R_u, u_ref, wall)`` for a compiled pass that charges the control cost
+        ``1/2 (u - u_ref)^T R_u (u - u_ref)`` and the limit wall itself
+        (:meth:`QuadraticCost.native_cost_args <nvc_pin.ocp.cost.QuadraticCost.native_cost_args>`);
+        ``None`` (default): no compiled pass computes this cost."""
         return None

@@ -111,64 +111,144 @@ void costates(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<const RowMat>
 }
 
 
-// Quadratic state cost of (2) sampled on the grid and its tangent gradient:
-//   e_k = X[k] (-) xg,  J = dt sum_{k<N} 1/2 e_k^T Q e_k + 1/2 e_N^T P e_N,
-//   G[k] = dt D_k^T Q e_k (k < N), G[N] = D_N^T P e_N,  D_k = d(e_k)/d(x_k) on the tangent space.
-// Flat models (the Python flat path's formulas, so both agree to rounding): q entries listed in
-// lin_q/lin_v subtract; SO(2) pairs (cos, sin) at so2_q give atan2(cg s - sg c, cg c + sg s) at
-// so2_v; D = I. Other models: pinocchio::difference and dDifference (ARG1). Q, P (n, n); with
-// diag the off-diagonal entries are ignored. G (N+1, n) is written when grad. Returns J
-// (+inf when X or J is not finite).
-double state_cost(const Model& m, Eigen::Ref<const RowMat> X, const Eigen::VectorXd& xg,
-                  const Eigen::Ref<const RowMat>& Q, const Eigen::Ref<const RowMat>& P, double dt, bool diag,
-                  bool flat, const Eigen::VectorXi& lin_q, const Eigen::VectorXi& lin_v, const Eigen::VectorXi& so2_q,
-                  const Eigen::VectorXi& so2_v, bool grad, Eigen::Ref<RowMat> G) {
-  const Eigen::Index nq = m.nq, nv = m.nv, n = 2 * nv, N = X.rows() - 1;
-  check(X.cols() == nq + nv && xg.size() == nq + nv && N >= 0, "state_cost: inconsistent state shapes");
-  check(Q.rows() == n && Q.cols() == n && P.rows() == n && P.cols() == n, "state_cost: Q and P must be (2nv, 2nv)");
-  check(!grad || (G.rows() == N + 1 && G.cols() == n), "state_cost: G must be (N+1, 2nv)");
-  check(lin_q.size() == lin_v.size() && so2_q.size() == so2_v.size(), "state_cost: index lists");
-  Eigen::VectorXd e(n), we(n), qg = xg.head(nq), qk(nq), dq(nv);  // scratch, none allocated per state
-  Eigen::MatrixXd D(nv, nv);
-  double run = 0.0, J = 0.0;
-  for (Eigen::Index k = 0; k <= N; ++k) {
-    auto x = X.row(k);
-    e.tail(nv) = (x.segment(nq, nv) - xg.tail(nv).transpose()).transpose();
-    if (flat) {
-      for (Eigen::Index i = 0; i < lin_q.size(); ++i) e[lin_v[i]] = x[lin_q[i]] - xg[lin_q[i]];
-      for (Eigen::Index i = 0; i < so2_q.size(); ++i) {
-        const int j = so2_q[i];
-        const double c = x[j], s = x[j + 1], cg = xg[j], sg = xg[j + 1];
-        e[so2_v[i]] = std::atan2(cg * s - sg * c, cg * c + sg * s);
-      }
-    } else {
-      qk = x.head(nq).transpose();
-      pinocchio::difference(m, qg, qk, dq);
-      e.head(nv) = dq;
+// y = A x for the small dense matrices of these loops (A row-major r x c, no temporaries); with
+// transpose, y = A^T x. Eigen's general kernels cost more than the arithmetic at these sizes.
+inline void small_matvec(const double* A, Eigen::Index r, Eigen::Index c, const double* x, double* y,
+                         bool transpose = false) {
+  if (!transpose) {
+    for (Eigen::Index i = 0; i < r; ++i) {
+      double acc = 0.0;
+      for (Eigen::Index j = 0; j < c; ++j) acc += A[i * c + j] * x[j];
+      y[i] = acc;
     }
-    const auto& W = (k < N) ? Q : P;
-    if (diag)
-      we = W.diagonal().cwiseProduct(e);
-    else
-      we.noalias() = W * e;
-    const double quad = 0.5 * e.dot(we);
-    if (k < N)
-      run += quad;
-    else
-      J = dt * run + quad;
-    if (grad) {
-      if (k < N) we *= dt;
-      if (flat) {
-        G.row(k) = we.transpose();
-      } else {
-        D.setZero();  // qk holds this state's configuration (set above)
-        pinocchio::dDifference(m, qg, qk, D, pinocchio::ARG1);
-        G.row(k).head(nv).noalias() = (D.transpose() * we.head(nv)).transpose();
-        G.row(k).tail(nv) = we.tail(nv).transpose();
-      }
+  } else {
+    for (Eigen::Index j = 0; j < c; ++j) y[j] = 0.0;
+    for (Eigen::Index i = 0; i < r; ++i)
+      for (Eigen::Index j = 0; j < c; ++j) y[j] += A[i * c + j] * x[i];
+  }
+}
+
+// The tangent difference x (-) xb of a flat model (only revolute, prismatic and continuous
+// joints), the formulas of the Python flat path (nvc_pin/model/manifold.py), so both agree to
+// rounding: the velocities and the q entries listed in lin_q (tangent index lin_v) subtract; the
+// SO(2) pairs (cos, sin) at so2_q give atan2(cb s - sb c, cb c + sb s) at so2_v.
+struct FlatTangent {
+  Eigen::Index nq = 0, nv = 0;
+  Eigen::VectorXi lin_q, lin_v, so2_q, so2_v;
+
+  FlatTangent() = default;
+  FlatTangent(Eigen::Index nq_, Eigen::Index nv_) : nq(nq_), nv(nv_) {}
+  // From (lin_q, lin_v, so2_q, so2_v), StateManifold.index_lists.
+  FlatTangent(Eigen::Index nq_, Eigen::Index nv_, const bp::object& lists) : nq(nq_), nv(nv_) {
+    check(bp::len(lists) == 4, "the tangent's index lists must be (lin_q, lin_v, so2_q, so2_v)");
+    lin_q = bp::extract<Eigen::VectorXi>(lists[0]);
+    lin_v = bp::extract<Eigen::VectorXi>(lists[1]);
+    so2_q = bp::extract<Eigen::VectorXi>(lists[2]);
+    so2_v = bp::extract<Eigen::VectorXi>(lists[3]);
+    check(lin_q.size() == lin_v.size() && so2_q.size() == so2_v.size(), "the tangent's index lists: lengths");
+  }
+
+  // The configuration part of x (-) xb into out[0..nv).
+  void difference_q(const double* x, const double* xb, double* out) const {
+    for (Eigen::Index i = 0; i < lin_q.size(); ++i) out[lin_v[i]] = x[lin_q[i]] - xb[lin_q[i]];
+    for (Eigen::Index i = 0; i < so2_q.size(); ++i) {
+      const int j = so2_q[i];
+      const double c = x[j], s = x[j + 1], cb = xb[j], sb = xb[j + 1];
+      out[so2_v[i]] = std::atan2(cb * s - sb * c, cb * c + sb * s);
     }
   }
-  return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
+
+  // out (2nv) = x (-) xb.
+  void difference(const double* x, const double* xb, double* out) const {
+    for (Eigen::Index i = 0; i < nv; ++i) out[nv + i] = x[nq + i] - xb[nq + i];
+    difference_q(x, xb, out);
+  }
+};
+
+// The quadratic state cost of (2) sampled on the grid and its tangent gradient:
+//   e_k = X[k] (-) xg,  J = dt sum_{k<N} 1/2 e_k^T Q e_k + 1/2 e_N^T P e_N,
+//   G[k] = dt D_k^T Q e_k (k < N), G[N] = D_N^T P e_N,  D_k = d(e_k)/d(x_k) on the tangent space.
+// Flat models: FlatTangent's formulas, D = I. Other models: pinocchio::difference and dDifference
+// (ARG1). Q, P (n, n); with diag the off-diagonal entries are ignored. Made from the tuple
+// (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v) (QuadraticCost.native_state_cost_args);
+// it keeps its scratch vectors, so a call allocates nothing per state.
+class StateCost {
+ public:
+  Eigen::VectorXd xg;
+  RowMat Q, P;
+  bool diag = false, flat = false;
+  FlatTangent tangent;
+
+  StateCost(const Model& m, const bp::object& cost) {
+    check(bp::len(cost) == 9, "cost must be (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)");
+    xg = bp::extract<Eigen::VectorXd>(cost[0]);
+    Q = bp::extract<RowMat>(cost[1]);
+    P = bp::extract<RowMat>(cost[2]);
+    diag = bp::extract<bool>(cost[3]);
+    flat = bp::extract<bool>(cost[4]);
+    tangent = FlatTangent(m.nq, m.nv, bp::make_tuple(cost[5], cost[6], cost[7], cost[8]));
+    const Eigen::Index n = 2 * m.nv;
+    check(xg.size() == m.nq + m.nv, "state cost: x_goal must be (nq+nv,)");
+    check(Q.rows() == n && Q.cols() == n && P.rows() == n && P.cols() == n, "state cost: Q and P must be (2nv, 2nv)");
+    e_.resize(n);
+    we_.resize(n);
+    qg_ = xg.head(m.nq);
+    qk_.resize(m.nq);
+    dq_.resize(m.nv);
+    D_.resize(m.nv, m.nv);
+  }
+
+  // J of the states X (N+1, nq+nv) (+inf when X or J is not finite); G (N+1, 2nv) written when grad.
+  double operator()(const Model& m, const Eigen::Ref<const RowMat>& X, double dt, bool grad, Eigen::Ref<RowMat> G) {
+    const Eigen::Index nq = m.nq, nv = m.nv, n = 2 * nv, N = X.rows() - 1;
+    check(X.cols() == nq + nv && N >= 0, "state cost: X must be (N+1, nq+nv)");
+    check(!grad || (G.rows() == N + 1 && G.cols() == n), "state cost: G must be (N+1, 2nv)");
+    check(X.innerStride() == 1, "state cost: X must be C-contiguous");
+    double run = 0.0, J = 0.0;
+    for (Eigen::Index k = 0; k <= N; ++k) {
+      if (flat) {
+        tangent.difference(X.row(k).data(), xg.data(), e_.data());
+      } else {
+        e_.tail(nv) = (X.row(k).segment(nq, nv) - xg.tail(nv).transpose()).transpose();
+        qk_ = X.row(k).head(nq).transpose();
+        pinocchio::difference(m, qg_, qk_, dq_);
+        e_.head(nv) = dq_;
+      }
+      const auto& W = (k < N) ? Q : P;
+      if (diag)
+        we_ = W.diagonal().cwiseProduct(e_);
+      else
+        we_.noalias() = W * e_;
+      const double quad = 0.5 * e_.dot(we_);
+      if (k < N)
+        run += quad;
+      else
+        J = dt * run + quad;
+      if (grad) {
+        if (k < N) we_ *= dt;
+        if (flat) {
+          G.row(k) = we_.transpose();
+        } else {
+          D_.setZero();  // qk_ holds this state's configuration (set above)
+          pinocchio::dDifference(m, qg_, qk_, D_, pinocchio::ARG1);
+          G.row(k).head(nv).noalias() = (D_.transpose() * we_.head(nv)).transpose();
+          G.row(k).tail(nv) = we_.tail(nv).transpose();
+        }
+      }
+    }
+    return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
+  }
+
+ private:
+  Eigen::VectorXd e_, we_, qg_, qk_, dq_;
+  Eigen::MatrixXd D_;
+};
+
+// StateCost for Python (QuadraticCost): cost as its tuple; G (N+1, 2nv) written when grad.
+double state_cost(const Model& m, Eigen::Ref<const RowMat> X, const bp::tuple& cost, double dt, bool grad,
+                  Eigen::Ref<RowMat> G) {
+  StateCost c(m, cost);
+  return c(m, X, dt, grad, G);
 }
 
 // Costates and the control gradient in one pass: rho as in costates(), and
@@ -185,27 +265,6 @@ void costates_gradient(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<cons
     rho.row(k).noalias() = G.row(k) + rho.row(k + 1) * Fx.middleRows(k * n, n);
   }
 }
-
-// The arguments of state_cost after X, passed as one tuple (Boost.Python takes at most 15
-// arguments): (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v).
-struct StateCostArgs {
-  Eigen::VectorXd xg;
-  RowMat Q, P;
-  bool diag, flat;
-  Eigen::VectorXi lin_q, lin_v, so2_q, so2_v;
-  explicit StateCostArgs(const bp::tuple& cost) {
-    check(bp::len(cost) == 9, "cost must be (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)");
-    xg = bp::extract<Eigen::VectorXd>(cost[0]);
-    Q = bp::extract<RowMat>(cost[1]);
-    P = bp::extract<RowMat>(cost[2]);
-    diag = bp::extract<bool>(cost[3]);
-    flat = bp::extract<bool>(cost[4]);
-    lin_q = bp::extract<Eigen::VectorXi>(cost[5]);
-    lin_v = bp::extract<Eigen::VectorXi>(cost[6]);
-    so2_q = bp::extract<Eigen::VectorXi>(cost[7]);
-    so2_v = bp::extract<Eigen::VectorXi>(cost[8]);
-  }
-};
 
 // Eq. (8) in Sherman-Morrison form with alpha_d = -gamma J, and eq. (12)'s first-order decrease
 // of the clipped full step (see adjoint_update). Writes W (N, nu), returns the decrease.
@@ -233,26 +292,26 @@ double nvc_direction(double J, const Eigen::Ref<const RowMat>& p, const Eigen::R
 
 // One NVC update from a derivative sweep (Section III, eq. (8) with alpha_d = -gamma J, clip
 // saturation), the arithmetic of ControlProblem._adjoint + NVC.direction in the same order:
-//   J and G = state_cost(X) (gradient on the tangent space), rho and F_u^T rho by
+//   J and G = StateCost(X) (gradient on the tangent space), rho and F_u^T rho by
 //   costates_gradient, p_k = (F_u^T rho)_k / dt (h^T rho of the paper),
 //   w_k = (-gamma J) / (1 + p_k^T R^-1 p_k) R^-1 p_k   (Sherman-Morrison form of eq. (8)),
 //   predicted = -dt sum_k p_k^T (clip(u_k + w_k) - u_k)   (eq. (12), first order).
-// cost = (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v), the arguments of state_cost (one
-// tuple: Boost.Python takes at most 15 arguments). Writes G (N+1, n), rho (N+1, n), p (N, nu),
+// cost = (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v), StateCost's tuple
+// (Boost.Python takes at most 15 arguments). Writes G (N+1, n), rho (N+1, n), p (N, nu),
 // W (N, nu). Returns (J, predicted); J = +inf (and predicted NaN) when X, J or p is not finite.
 bp::tuple adjoint_update(const Model& m, Eigen::Ref<const RowMat> X, const Eigen::Ref<const RowMat>& Fx,
                          const Eigen::Ref<const RowMat>& Fu, const bp::tuple& cost, double dt, Eigen::Ref<RowMat> G,
                          Eigen::Ref<RowMat> rho, Eigen::Ref<RowMat> p, const Eigen::Ref<const RowMat>& R_inv,
                          double gamma, const Eigen::Ref<const RowMat>& U, const Eigen::VectorXd& lo,
                          const Eigen::VectorXd& hi, Eigen::Ref<RowMat> W) {
-  const StateCostArgs c(cost);
+  StateCost c(m, cost);
   const Eigen::Index N = U.rows(), nu = U.cols();
   check(X.rows() == N + 1 && p.rows() == N && p.cols() == nu && W.rows() == N && W.cols() == nu,
         "adjoint_update: X (N+1, nx), p and W (N, nu) with U (N, nu)");
   check(R_inv.rows() == nu && R_inv.cols() == nu && lo.size() == nu && hi.size() == nu,
         "adjoint_update: R_inv (nu, nu), lo and hi (nu,)");
   const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
-  const double J = state_cost(m, X, c.xg, c.Q, c.P, dt, c.diag, c.flat, c.lin_q, c.lin_v, c.so2_q, c.so2_v, true, G);
+  const double J = c(m, X, dt, true, G);
   if (!std::isfinite(J)) return bp::make_tuple(inf, nan);
   costates_gradient(Fx, Fu, G, rho, p);
   p /= dt;
@@ -293,79 +352,6 @@ Eigen::VectorXd step_generated(std::size_t step_fn, const Eigen::VectorXd& x, co
   return out;
 }
 
-// The pre-stabilised rollout of nvc_pin/control/feedback_rollout.py: from X[0],
-//   u_k = clamp(V_k + K_k (x_k (-) xbar_k), lo, hi),  x_{k+1} = F(x_k, u_k),
-// with x (-) xbar = (difference(qbar, q), v - vbar) on the tangent space; F is the generated
-// step when step_fn != 0, else Pinocchio's (euler_step). K (N*nu, 2nv), Xbar (N+1, nx),
-// B (nv, nu); writes X[1..N], the applied U (N, nu) and S (N, nu): 1 where u was not clamped.
-void feedback_rollout(const Model& m, Data& d, std::size_t step_fn, const Eigen::Ref<const RowMat>& V,
-                      const Eigen::Ref<const RowMat>& K, const Eigen::Ref<const RowMat>& Xbar,
-                      const Eigen::Ref<const RowMat>& B, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
-                      double dt, Eigen::Ref<RowMat> X, Eigen::Ref<RowMat> U, Eigen::Ref<RowMat> S) {
-  const Eigen::Index N = V.rows(), nu = V.cols(), nq = m.nq, nv = m.nv, n = 2 * nv;
-  check(X.rows() == N + 1 && X.cols() == nq + nv && Xbar.rows() == N + 1 && Xbar.cols() == nq + nv,
-        "feedback_rollout: X and Xbar must be (N+1, nq+nv)");
-  check(K.rows() == N * nu && K.cols() == n, "feedback_rollout: K must be (N*nu, 2nv)");
-  check(B.rows() == nv && B.cols() == nu && lo.size() == nu && hi.size() == nu && U.rows() == N &&
-            U.cols() == nu && S.rows() == N && S.cols() == nu,
-        "feedback_rollout: B (nv, nu), lo, hi (nu,), U and S (N, nu)");
-  nvc_native::GeneratedEulerStep gen(step_fn, nq, nv);
-  Eigen::VectorXd q = X.row(0).head(nq).transpose(), v = X.row(0).tail(nv).transpose();
-  Eigen::VectorXd qbar(nq), dx(n), raw(nu), u(nu), tau(nv), qn(nq), a(nv), dq(nv);
-  for (Eigen::Index k = 0; k < N; ++k) {
-    qbar = Xbar.row(k).head(nq).transpose();
-    pinocchio::difference(m, qbar, q, dq);
-    dx.head(nv) = dq;
-    dx.tail(nv) = v - Xbar.row(k).tail(nv).transpose();
-    raw = V.row(k).transpose() + K.middleRows(k * nu, nu) * dx;
-    for (Eigen::Index i = 0; i < nu; ++i) {
-      u[i] = std::min(std::max(raw[i], lo[i]), hi[i]);
-      S(k, i) = u[i] == raw[i] ? 1.0 : 0.0;
-    }
-    U.row(k) = u.transpose();
-    tau = B * u;
-    if (gen) {
-      gen(q, v, tau, dt, X.row(k + 1).data());
-      q = X.row(k + 1).head(nq).transpose();
-      v = X.row(k + 1).tail(nv).transpose();
-    } else {
-      nvc_native::euler_step(m, d, q, v, tau, dt, a, dq, qn, X.row(k + 1));
-    }
-  }
-}
-
-// The costates of the pre-stabilised rollout by the generated vector-Jacobian product (no F_x):
-//   g_k = S_k (B^T F_tau^T rho_{k+1} + Gu_k) = dJ/dv_k,  rho_k = G_k + F_x^T rho_{k+1} + K_k^T g_k,
-// rho_N = G_N. X (N+1, nx) and tau = B u (N, nv) of the rollout, S and Gu (N, nu), K (N*nu, 2nv),
-// G (N+1, 2nv); writes rho (N+1, 2nv) and grad = g (N, nu).
-void feedback_costates_vjp(std::size_t vjp_fn, const Eigen::Ref<const RowMat>& X, const Eigen::Ref<const RowMat>& tau,
-                           const Eigen::Ref<const RowMat>& B, const Eigen::Ref<const RowMat>& S,
-                           const Eigen::Ref<const RowMat>& K, const Eigen::Ref<const RowMat>& G,
-                           const Eigen::Ref<const RowMat>& Gu, double dt, Eigen::Ref<RowMat> rho,
-                           Eigen::Ref<RowMat> grad) {
-  const GeneratedFn vjp = generated(vjp_fn);
-  const Eigen::Index N = tau.rows(), nv = tau.cols(), nx = X.cols(), nq = nx - nv, nu = B.cols(), n = 2 * nv;
-  check(X.rows() == N + 1 && B.rows() == nv && S.rows() == N && S.cols() == nu && Gu.rows() == N &&
-            Gu.cols() == nu && K.rows() == N * nu && K.cols() == n && G.rows() == N + 1 && G.cols() == n &&
-            rho.rows() == N + 1 && rho.cols() == n && grad.rows() == N && grad.cols() == nu,
-        "feedback_costates_vjp: inconsistent shapes");
-  Eigen::VectorXd in(nx + nv + 1 + nq + n), out(n + nv), g(nu);
-  in[nx + nv] = dt;
-  rho.row(N) = G.row(N);
-  for (Eigen::Index k = N - 1; k >= 0; --k) {
-    in.head(nx) = X.row(k).transpose();
-    in.segment(nx, nv) = tau.row(k).transpose();
-    in.segment(nx + nv + 1, nq) = X.row(k + 1).head(nq).transpose();
-    in.tail(n) = rho.row(k + 1).transpose();
-    vjp(in.data(), out.data());
-    g.noalias() = B.transpose() * out.tail(nv);
-    g = (g + Gu.row(k).transpose()).cwiseProduct(S.row(k).transpose());
-    grad.row(k) = g.transpose();
-    rho.row(k) = G.row(k) + out.head(n).transpose();
-    rho.row(k).noalias() += (K.middleRows(k * nu, nu).transpose() * g).transpose();
-  }
-}
-
 // sweep() with the generated nvc_step and nvc_jac: states and F_x, F_u = F_tau B of steps
 // start..N-1 from X[start]. Fx (N*2nv, 2nv), Fu (N*2nv, nu).
 void sweep_generated(std::size_t step_fn, std::size_t jac_fn, Eigen::Ref<const RowMat> tau,
@@ -403,7 +389,7 @@ bp::tuple adjoint_update_vjp(const Model& m, Eigen::Ref<const RowMat> X, const b
   check(bp::len(dyn) == 3, "adjoint_update_vjp: dyn must be (vjp address, tau, B)");
   const GeneratedFn vjp = generated(bp::extract<std::size_t>(dyn[0]));
   const RowMat tau = bp::extract<RowMat>(dyn[1]), B = bp::extract<RowMat>(dyn[2]);
-  const StateCostArgs c(cost);
+  StateCost c(m, cost);
   const Eigen::Index N = U.rows(), nu = U.cols(), nq = m.nq, nv = m.nv, nx = nq + nv, n = 2 * nv;
   check(X.rows() == N + 1 && X.cols() == nx && p.rows() == N && p.cols() == nu && W.rows() == N && W.cols() == nu,
         "adjoint_update_vjp: X (N+1, nx), p and W (N, nu) with U (N, nu)");
@@ -413,7 +399,7 @@ bp::tuple adjoint_update_vjp(const Model& m, Eigen::Ref<const RowMat> X, const b
             hi.size() == nu,
         "adjoint_update_vjp: rho (N+1, 2nv), R_inv (nu, nu), lo and hi (nu,)");
   const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
-  const double J = state_cost(m, X, c.xg, c.Q, c.P, dt, c.diag, c.flat, c.lin_q, c.lin_v, c.so2_q, c.so2_v, true, G);
+  const double J = c(m, X, dt, true, G);
   if (!std::isfinite(J)) return bp::make_tuple(inf, nan);
   Eigen::VectorXd in(nx + nv + 1 + nq + n), out(n + nv);
   in[nx + nv] = dt;
@@ -436,8 +422,8 @@ bp::tuple adjoint_update_vjp(const Model& m, Eigen::Ref<const RowMat> X, const b
 // NVC on the pre-stabilised rollout in one call: the twin of NVC._algorithm_one
 // (nvc_pin/control/nvc.py) for its compiled case (eq. (8) with alpha_d = -gamma J, clip
 // saturation, Algorithm I's backtracking from beta = 0), flat models on the generated step. The
-// arithmetic is that of the Python loop's pieces: feedback_rollout, state_cost + 1/2 dt u^T R_u u,
-// feedback_costates_vjp and nvc_direction; only the order of a few sums differs (rounding).
+// pieces are those the Python loop calls on its compiled path: ClosedLoopDynamics (feedback_rollout,
+// feedback_costates_vjp), StateCost and nvc_direction; its control and wall terms sum in another order (rounding).
 
 // NVC's settings for feedback_nvc_update, made once per controller from a dict by name
 // (nvc_pin.control.compiled_update builds it): B (nv, nu), lo, hi (nu,), dt, R_inv (nu, nu), gamma,
@@ -487,20 +473,111 @@ struct FeedbackNvcSettings {
   }
 };
 
-// The control term of the cost, 1/2 (u - u_ref)^T R_u (u - u_ref) per step, from the cost's
-// (R_u (nu, nu), u_ref (nu,)); an all-zero R_u: no control term.
-struct ControlCostArgs {
+// The control term of the cost, 1/2 (u - u_ref)^T R_u (u - u_ref) per step, from (R_u (nu, nu),
+// u_ref (nu,)); an all-zero R_u: no control term.
+struct ControlCost {
   RowMat Ru;
   Eigen::VectorXd u_ref;
   bool active = false;
-  ControlCostArgs(const bp::object& Ru_obj, const bp::object& u_ref_obj, Eigen::Index nu) {
+  ControlCost(const bp::object& Ru_obj, const bp::object& u_ref_obj, Eigen::Index nu) : du_(nu), g_(nu) {
     Ru = bp::extract<RowMat>(Ru_obj);
     u_ref = bp::extract<Eigen::VectorXd>(u_ref_obj);
-    check(Ru.rows() == nu && Ru.cols() == nu && u_ref.size() == nu,
-          "feedback_nvc_update: the cost's R_u must be (nu, nu) and u_ref (nu,)");
+    check(Ru.rows() == nu && Ru.cols() == nu && u_ref.size() == nu, "the cost's R_u must be (nu, nu) and u_ref (nu,)");
     active = (Ru.array() != 0.0).any();
   }
+  // dt sum_k 1/2 (u_k - u_ref)^T R_u (u_k - u_ref); with grad Gu[k] = dt R_u (u_k - u_ref) (0 inactive).
+  double operator()(const Eigen::Ref<const RowMat>& U, double dt, bool grad, Eigen::Ref<RowMat> Gu) {
+    if (!active) {
+      if (grad) Gu.setZero();
+      return 0.0;
+    }
+    const Eigen::Index nu = Ru.rows();
+    double uRu = 0.0;
+    for (Eigen::Index k = 0; k < U.rows(); ++k) {
+      for (Eigen::Index i = 0; i < nu; ++i) du_[i] = U(k, i) - u_ref[i];
+      small_matvec(Ru.data(), nu, nu, du_.data(), g_.data());  // R_u symmetric
+      for (Eigen::Index i = 0; i < nu; ++i) {
+        uRu += du_[i] * g_[i];
+        if (grad) Gu(k, i) = dt * g_[i];
+      }
+    }
+    return 0.5 * dt * uRu;
+  }
+
+ private:
+  Eigen::VectorXd du_, g_;
 };
+
+// The soft wall at the position limits, dt sum_{k=0..N} sum_j 1/2 w_j d_kj^2 with
+// d_kj = q_kj - clamp(q_kj, lo_j, hi_j) (every state, the last one included), from
+// (idx_q, idx_v (int32), lo, hi, w) of the bounded joints (LimitWall.native_args); empty: none.
+// With grad, G[k, idx_v_j] += dt w_j d_kj.
+struct LimitWallCost {
+  Eigen::VectorXi iq, iv;
+  Eigen::VectorXd lo, hi, w;
+  LimitWallCost(const bp::object& wall, Eigen::Index nq, Eigen::Index nv) {
+    check(bp::len(wall) == 5, "the cost's limit wall must be (idx_q, idx_v, lo, hi, w)");
+    iq = bp::extract<Eigen::VectorXi>(wall[0]);
+    iv = bp::extract<Eigen::VectorXi>(wall[1]);
+    lo = bp::extract<Eigen::VectorXd>(wall[2]);
+    hi = bp::extract<Eigen::VectorXd>(wall[3]);
+    w = bp::extract<Eigen::VectorXd>(wall[4]);
+    const Eigen::Index nb = iq.size();
+    check(iv.size() == nb && lo.size() == nb && hi.size() == nb && w.size() == nb,
+          "the limit wall: idx_q, idx_v, lo, hi and w of one length");
+    for (Eigen::Index j = 0; j < nb; ++j)
+      check(iq[j] >= 0 && iq[j] < nq && iv[j] >= 0 && iv[j] < nv, "the limit wall: an index outside the model");
+  }
+  double operator()(const Eigen::Ref<const RowMat>& X, double dt, bool grad, Eigen::Ref<RowMat> G) const {
+    double c = 0.0;
+    for (Eigen::Index k = 0; k < X.rows(); ++k)
+      for (Eigen::Index j = 0; j < iq.size(); ++j) {
+        const double q = X(k, iq[j]);
+        const double d = q - std::min(std::max(q, lo[j]), hi[j]);
+        if (d == 0.0) continue;
+        c += 0.5 * w[j] * d * d;
+        if (grad) G(k, iv[j]) += dt * w[j] * d;
+      }
+    return dt * c;
+  }
+};
+
+// J of a trajectory with all of QuadraticCost's terms: the state cost (2), the control term and the
+// limit wall, from the cost's tuple (state_args, R_u, u_ref, wall) (QuadraticCost.native_cost_args),
+// read on every call (a moved goal or reference is seen).
+class TrajectoryCost {
+ public:
+  TrajectoryCost(const Model& m, const bp::tuple& cost, Eigen::Index nu)
+      : state(m, checked(cost)[0]), control(cost[1], cost[2], nu), wall(cost[3], m.nq, m.nv) {}
+  // J of the states X (N+1, nx) under the applied controls U (N, nu) (+inf when not finite);
+  // with grad also G (N+1, 2nv) = dJ/dx_k and Gu (N, nu) = dJ/du_k beyond the dynamics.
+  double operator()(const Model& m, const Eigen::Ref<const RowMat>& X, const Eigen::Ref<const RowMat>& U, double dt,
+                    bool grad, Eigen::Ref<RowMat> G, Eigen::Ref<RowMat> Gu) {
+    double J = state(m, X, dt, grad, G);
+    if (!std::isfinite(J)) return J;
+    J += control(U, dt, grad, Gu);
+    J += wall(X, dt, grad, G);
+    return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
+  }
+  StateCost state;
+
+ private:
+  static const bp::tuple& checked(const bp::tuple& cost) {
+    check(bp::len(cost) == 4, "cost must be (state_args, R_u, u_ref, wall)");
+    return cost;
+  }
+  ControlCost control;
+  LimitWallCost wall;
+};
+
+// TrajectoryCost for Python (QuadraticCost's compiled pass): G (N+1, 2nv) and Gu (N, nu) written when grad.
+double trajectory_cost(const Model& m, Eigen::Ref<const RowMat> X, Eigen::Ref<const RowMat> U, const bp::tuple& cost,
+                       double dt, bool grad, Eigen::Ref<RowMat> G, Eigen::Ref<RowMat> Gu) {
+  check(X.rows() == U.rows() + 1, "trajectory_cost: X (N+1, nx) with U (N, nu)");
+  check(!grad || (Gu.rows() == U.rows() && Gu.cols() == U.cols()), "trajectory_cost: Gu must be (N, nu)");
+  TrajectoryCost c(m, cost, U.cols());
+  return c(m, X, U, dt, grad, G, Gu);
+}
 
 // What feedback_nvc_update did (UpdateInfo in nvc_pin.control.base, by name): status (0 ok,
 // 1 converged, 2 no decrease, 3 non-finite), the costs of the default and of the kept plan, the
@@ -519,146 +596,162 @@ struct ClosedLoop {
   ClosedLoop(Eigen::Index N, Eigen::Index nx, Eigen::Index nu) : X(N + 1, nx), U(N, nu), S(N, nu) {}
 };
 
-// y = A x for the small dense matrices of this loop (A row-major r x c, no temporaries); with
-// transpose, y = A^T x. Eigen's general kernels cost more than the arithmetic at these sizes.
-inline void small_matvec(const double* A, Eigen::Index r, Eigen::Index c, const double* x, double* y,
-                         bool transpose = false) {
-  if (!transpose) {
-    for (Eigen::Index i = 0; i < r; ++i) {
-      double acc = 0.0;
-      for (Eigen::Index j = 0; j < c; ++j) acc += A[i * c + j] * x[j];
-      y[i] = acc;
-    }
-  } else {
-    for (Eigen::Index j = 0; j < c; ++j) y[j] = 0.0;
-    for (Eigen::Index i = 0; i < r; ++i)
-      for (Eigen::Index j = 0; j < c; ++j) y[j] += A[i * c + j] * x[i];
-  }
-}
-
-// The rollout, cost and costates of the pre-stabilised loop with fixed gains K around Xbar
-// (flat models), reusing its scratch vectors: no allocation per step.
-class FeedbackLoop {
+// The pre-stabilised rollout of nvc_pin/control/feedback_rollout.py and its costates, with the gains
+// K (N*nu, 2nv) around the nominal Xbar (N+1, nx) fixed (flat models; FlatTangent's x (-) xbar):
+//   u_k = clamp(V_k + K_k (x_k (-) xbar_k), lo, hi),  x_{k+1} = F(x_k, B u_k),
+// F the generated step (step_fn; or Pinocchio's euler_step when step_fn = 0 and a Data is given),
+// and by the generated step's vector-Jacobian product (vjp_fn, no F_x):
+//   g_k = S_k (B^T F_tau^T rho_{k+1} + Gu_k) = dJ/dv_k,  rho_k = G_k + F_x^T rho_{k+1} + K_k^T g_k,
+//   rho_N = G_N.
+// S_k is 1 where u_k was not clamped. It keeps its scratch vectors: nothing is allocated per step.
+class ClosedLoopDynamics {
  public:
-  FeedbackLoop(std::size_t step_fn, std::size_t vjp_fn, Eigen::Index nq, Eigen::Index nv, const StateCostArgs& cost,
-               const ControlCostArgs& control, const FeedbackNvcSettings& s, const Eigen::Ref<const RowMat>& K,
-               const Eigen::Ref<const RowMat>& Xbar)
-      : step_(generated_address(step_fn), nq, nv), vjp_(generated(vjp_fn)), c_(cost), u_(control), s_(s), K_(K),
-        Xbar_(Xbar), nq_(nq), nv_(nv), nu_(s.B.cols()), n_(2 * nv), N_(Xbar.rows() - 1), Q_(cost.Q), P_(cost.P),
-        Ru_(control.Ru), B_(s.B), BT_(s.B.transpose()), dx_(n_), e_(n_), we_(n_), raw_(nu_), tau_(nv_), g_(nu_),
-        du_(nu_),
-        in_(nq_ + nv_ + nv_ + 1 + nq_ + n_), out_(n_ + nv_), rho_(n_), G_(N_ + 1, n_), Gu_(N_, nu_) {
-    q_diagonal_ = (Q_.array() - Eigen::MatrixXd(Q_.diagonal().asDiagonal()).array()).abs().maxCoeff() == 0.0;
+  ClosedLoopDynamics(const Model& m, Data* d, std::size_t step_fn, std::size_t vjp_fn, const FlatTangent& tangent,
+                     const Eigen::Ref<const RowMat>& B, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
+                     double dt, const Eigen::Ref<const RowMat>& K, const Eigen::Ref<const RowMat>& Xbar)
+      : m_(m), d_(d), step_(step_fn, m.nq, m.nv), vjp_(reinterpret_cast<GeneratedFn>(vjp_fn)), t_(tangent), B_(B),
+        BT_(B.transpose()), lo_(lo), hi_(hi), dt_(dt), K_(K), Xbar_(Xbar), nq_(m.nq), nv_(m.nv), nu_(B.cols()),
+        n_(2 * m.nv), N_(Xbar.rows() - 1), dx_(n_), raw_(nu_), tau_(nv_), g_(nu_), kg_(n_),
+        in_(m.nq + 2 * m.nv + 1 + m.nq + 2 * m.nv), out_(3 * m.nv), rho_(n_), q_(m.nq), v_(m.nv), qn_(m.nq), a_(m.nv),
+        dq_(m.nv) {
+    check(B.rows() == nv_ && lo.size() == nu_ && hi.size() == nu_, "closed loop: B (nv, nu), lo and hi (nu,)");
+    check(K.rows() == N_ * nu_ && K.cols() == n_ && Xbar.cols() == nq_ + nv_,
+          "closed loop: K (N*nu, 2nv) and Xbar (N+1, nx)");
+    check(K.outerStride() == K.cols() && Xbar.outerStride() == Xbar.cols() && B_.size() == nv_ * nu_,
+          "closed loop: K and Xbar must be C-contiguous");
   }
 
-  // out = x (-) xbar on the flat tangent space (the formulas of state_cost).
-  void difference(const double* x, const double* xb, double* out) const {
-    for (Eigen::Index i = 0; i < nv_; ++i) out[nv_ + i] = x[nq_ + i] - xb[nq_ + i];
-    for (Eigen::Index i = 0; i < c_.lin_q.size(); ++i) out[c_.lin_v[i]] = x[c_.lin_q[i]] - xb[c_.lin_q[i]];
-    for (Eigen::Index i = 0; i < c_.so2_q.size(); ++i) {
-      const int j = c_.so2_q[i];
-      const double cs = x[j], sn = x[j + 1], cb = xb[j], sb = xb[j + 1];
-      out[c_.so2_v[i]] = std::atan2(cb * sn - sb * cs, cb * cs + sb * sn);
+  // From X[0]: X[1..N] (N+1, nx), the applied U (N, nu) and S (N, nu) of the plan V (N, nu).
+  void rollout(const Eigen::Ref<const RowMat>& V, Eigen::Ref<RowMat> X, Eigen::Ref<RowMat> U, Eigen::Ref<RowMat> S) {
+    check(V.rows() == N_ && V.cols() == nu_ && X.rows() == N_ + 1 && X.cols() == nq_ + nv_ && U.rows() == N_ &&
+              U.cols() == nu_ && S.rows() == N_ && S.cols() == nu_,
+          "closed loop: V, U and S (N, nu), X (N+1, nx)");
+    check(step_ || d_ != nullptr, "closed loop: a generated step or Pinocchio's Data");
+    if (!step_) {
+      q_ = X.row(0).head(nq_).transpose();
+      v_ = X.row(0).tail(nv_).transpose();
     }
-  }
-
-  // u_k = clamp(V_k + K_k (x_k (-) xbar_k)), x_{k+1} = F(x_k, u_k) from out.X[0]; then out.J.
-  void rollout(const RowMat& V, ClosedLoop& out) {
     for (Eigen::Index k = 0; k < N_; ++k) {
-      difference(out.X.row(k).data(), Xbar_.row(k).data(), dx_.data());
+      t_.difference(X.row(k).data(), Xbar_.row(k).data(), dx_.data());
       small_matvec(K_.row(k * nu_).data(), nu_, n_, dx_.data(), raw_.data());
       for (Eigen::Index i = 0; i < nu_; ++i) {
         const double r = V(k, i) + raw_[i];
-        const double u = std::min(std::max(r, s_.lo[i]), s_.hi[i]);
-        out.U(k, i) = u;
-        out.S(k, i) = u == r ? 1.0 : 0.0;
+        const double u = std::min(std::max(r, lo_[i]), hi_[i]);
+        U(k, i) = u;
+        S(k, i) = u == r ? 1.0 : 0.0;
       }
-      small_matvec(B_.data(), nv_, nu_, out.U.row(k).data(), tau_.data());
-      step_(out.X.row(k).head(nq_).transpose(), out.X.row(k).tail(nv_).transpose(), tau_, s_.dt,
-            out.X.row(k + 1).data());
+      small_matvec(B_.data(), nv_, nu_, U.row(k).data(), tau_.data());
+      if (step_)
+        step_(X.row(k).head(nq_).transpose(), X.row(k).tail(nv_).transpose(), tau_, dt_, X.row(k + 1).data());
+      else
+        nvc_native::euler_step(m_, *d_, q_, v_, tau_, dt_, a_, dq_, qn_, X.row(k + 1));
     }
-    out.J = cost(out, false);
   }
 
-  // J of the trajectory, (2) with the control term (+inf when not finite); with grad also
-  // G[k] = dt Q e_k, G[N] = P e_N and Gu[k] = dt R_u u_k.
-  double cost(const ClosedLoop& t, bool grad) {
-    double run = 0.0, J = 0.0;
-    for (Eigen::Index k = 0; k <= N_; ++k) {
-      difference(t.X.row(k).data(), c_.xg.data(), e_.data());
-      if (k < N_ && q_diagonal_) {
-        for (Eigen::Index i = 0; i < n_; ++i) we_[i] = Q_(i, i) * e_[i];
-      } else {
-        small_matvec((k < N_ ? Q_ : P_).data(), n_, n_, e_.data(), we_.data());
-      }
-      double quad = 0.0;
-      for (Eigen::Index i = 0; i < n_; ++i) quad += e_[i] * we_[i];
-      if (k < N_) {
-        run += 0.5 * quad;
-        if (grad)
-          for (Eigen::Index i = 0; i < n_; ++i) G_(k, i) = s_.dt * we_[i];
-      } else {
-        J = s_.dt * run + 0.5 * quad;
-        if (grad)
-          for (Eigen::Index i = 0; i < n_; ++i) G_(k, i) = we_[i];
-      }
-    }
-    if (u_.active) {
-      double uRu = 0.0;
-      for (Eigen::Index k = 0; k < N_; ++k) {
-        for (Eigen::Index i = 0; i < nu_; ++i) du_[i] = t.U(k, i) - u_.u_ref[i];
-        small_matvec(Ru_.data(), nu_, nu_, du_.data(), g_.data());  // R_u symmetric
-        for (Eigen::Index i = 0; i < nu_; ++i) {
-          uRu += du_[i] * g_[i];
-          if (grad) Gu_(k, i) = s_.dt * g_[i];
-        }
-      }
-      J += 0.5 * s_.dt * uRu;
-    } else if (grad) {
-      Gu_.setZero();
-    }
-    return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
-  }
-
-  // J and p = (dJ/dv) / dt of the trajectory by the costates of the closed-loop step (the
-  // recursion of feedback_costates_vjp); false when J or p is not finite.
-  bool sensitivity(const ClosedLoop& t, double& J, RowMat& p) {
-    J = cost(t, true);
-    if (!std::isfinite(J)) return false;
+  // The costates of the rollout (X, U, S) under the cost's gradients G (N+1, 2nv) and Gu (N, nu):
+  // grad (N, nu) = g_k = dJ/dv_k, and rho (N+1, 2nv) when given.
+  void costates(const Eigen::Ref<const RowMat>& X, const Eigen::Ref<const RowMat>& U,
+                const Eigen::Ref<const RowMat>& S, const Eigen::Ref<const RowMat>& G,
+                const Eigen::Ref<const RowMat>& Gu, Eigen::Ref<RowMat> grad, RowMat* rho = nullptr) {
+    check(vjp_ != nullptr, "closed loop: costates need the generated vector-Jacobian product");
+    check(X.rows() == N_ + 1 && U.rows() == N_ && U.cols() == nu_ && S.rows() == N_ && S.cols() == nu_ &&
+              G.rows() == N_ + 1 && G.cols() == n_ && Gu.rows() == N_ && Gu.cols() == nu_ && grad.rows() == N_ &&
+              grad.cols() == nu_ && (rho == nullptr || (rho->rows() == N_ + 1 && rho->cols() == n_)),
+          "closed loop costates: X, G, rho (N+1, .), U, S, Gu, grad (N, nu)");
     const Eigen::Index nx = nq_ + nv_;
     double* in = in_.data();
     const double* out = out_.data();
-    for (Eigen::Index i = 0; i < n_; ++i) rho_[i] = G_(N_, i);
-    in[nx + nv_] = s_.dt;
+    for (Eigen::Index i = 0; i < n_; ++i) rho_[i] = G(N_, i);
+    if (rho != nullptr) rho->row(N_) = rho_.transpose();
+    in[nx + nv_] = dt_;
     for (Eigen::Index k = N_ - 1; k >= 0; --k) {
-      std::copy_n(t.X.row(k).data(), nx, in);
-      small_matvec(B_.data(), nv_, nu_, t.U.row(k).data(), in + nx);
-      std::copy_n(t.X.row(k + 1).data(), nq_, in + nx + nv_ + 1);
+      std::copy_n(X.row(k).data(), nx, in);
+      small_matvec(B_.data(), nv_, nu_, U.row(k).data(), in + nx);
+      std::copy_n(X.row(k + 1).data(), nq_, in + nx + nv_ + 1);
       std::copy_n(rho_.data(), n_, in + nx + nv_ + 1 + nq_);
       vjp_(in, out_.data());
       small_matvec(BT_.data(), nu_, nv_, out + n_, g_.data());
       for (Eigen::Index i = 0; i < nu_; ++i) {
-        g_[i] = (g_[i] + Gu_(k, i)) * t.S(k, i);
-        p(k, i) = g_[i] / s_.dt;
+        g_[i] = (g_[i] + Gu(k, i)) * S(k, i);
+        grad(k, i) = g_[i];
       }
-      small_matvec(K_.row(k * nu_).data(), nu_, n_, g_.data(), we_.data(), true);  // K_k^T g_k
-      for (Eigen::Index i = 0; i < n_; ++i) rho_[i] = G_(k, i) + out[i] + we_[i];
+      small_matvec(K_.row(k * nu_).data(), nu_, n_, g_.data(), kg_.data(), true);  // K_k^T g_k
+      for (Eigen::Index i = 0; i < n_; ++i) rho_[i] = G(k, i) + out[i] + kg_[i];
+      if (rho != nullptr) rho->row(k) = rho_.transpose();
     }
+  }
+
+ private:
+  const Model& m_;
+  Data* d_;
+  nvc_native::GeneratedEulerStep step_;
+  GeneratedFn vjp_;
+  const FlatTangent& t_;
+  RowMat B_, BT_;
+  Eigen::VectorXd lo_, hi_;
+  double dt_;
+  Eigen::Ref<const RowMat> K_, Xbar_;
+  Eigen::Index nq_, nv_, nu_, n_, N_;
+  Eigen::VectorXd dx_, raw_, tau_, g_, kg_, in_, out_, rho_;  // rho_: rho_{k+1}, then rho_k
+  Eigen::VectorXd q_, v_, qn_, a_, dq_;                        // Pinocchio's step (step_fn = 0)
+};
+
+// ClosedLoopDynamics::rollout for Python (FeedbackRollout's compiled rollout): tangent is
+// (lin_q, lin_v, so2_q, so2_v), step 0 takes Pinocchio's step; writes X[1..N], U and S.
+void feedback_rollout(const Model& m, Data& d, std::size_t step_fn, const Eigen::Ref<const RowMat>& V,
+                      const Eigen::Ref<const RowMat>& K, const Eigen::Ref<const RowMat>& Xbar,
+                      const Eigen::Ref<const RowMat>& B, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
+                      double dt, const bp::tuple& tangent, Eigen::Ref<RowMat> X, Eigen::Ref<RowMat> U,
+                      Eigen::Ref<RowMat> S) {
+  const FlatTangent t(m.nq, m.nv, tangent);
+  ClosedLoopDynamics loop(m, &d, step_fn, 0, t, B, lo, hi, dt, K, Xbar);
+  loop.rollout(V, X, U, S);
+}
+
+// ClosedLoopDynamics::costates for Python: writes rho (N+1, 2nv) and grad = g (N, nu).
+void feedback_costates_vjp(const Model& m, std::size_t vjp_fn, const Eigen::Ref<const RowMat>& X,
+                           const Eigen::Ref<const RowMat>& U, const Eigen::Ref<const RowMat>& B,
+                           const Eigen::Ref<const RowMat>& S, const Eigen::Ref<const RowMat>& K,
+                           const Eigen::Ref<const RowMat>& G, const Eigen::Ref<const RowMat>& Gu, double dt,
+                           Eigen::Ref<RowMat> rho, Eigen::Ref<RowMat> grad) {
+  const Eigen::Index nu = B.cols();
+  const FlatTangent none(m.nq, m.nv);  // the costates take no difference
+  const Eigen::VectorXd unbounded = Eigen::VectorXd::Constant(nu, std::numeric_limits<double>::infinity());
+  ClosedLoopDynamics loop(m, nullptr, 0, generated_address(vjp_fn), none, B, -unbounded, unbounded, dt, K, X);
+  RowMat r(X.rows(), 2 * m.nv);
+  loop.costates(X, U, S, G, Gu, grad, &r);
+  check(rho.rows() == r.rows() && rho.cols() == r.cols(), "feedback_costates_vjp: rho must be (N+1, 2nv)");
+  rho = r;
+}
+
+// What the update evaluates of a plan: the closed-loop rollout (ClosedLoopDynamics), its cost
+// (TrajectoryCost) and, for eq. (8), p = (dJ/dv) / dt by the costates; one set of buffers.
+class FeedbackLoop {
+ public:
+  FeedbackLoop(const Model& m, ClosedLoopDynamics& dynamics, TrajectoryCost& cost, double dt, Eigen::Index N,
+               Eigen::Index nu)
+      : m_(m), dyn_(dynamics), cost_(cost), dt_(dt), G_(N + 1, 2 * m.nv), Gu_(N, nu) {}
+
+  // The rollout of the plan V from out.X[0], and out.J.
+  void rollout(const RowMat& V, ClosedLoop& out) {
+    dyn_.rollout(V, out.X, out.U, out.S);
+    out.J = cost_(m_, out.X, out.U, dt_, false, G_, Gu_);
+  }
+
+  // J and p of the trajectory t; false when J or p is not finite.
+  bool sensitivity(const ClosedLoop& t, double& J, RowMat& p) {
+    J = cost_(m_, t.X, t.U, dt_, true, G_, Gu_);
+    if (!std::isfinite(J)) return false;
+    dyn_.costates(t.X, t.U, t.S, G_, Gu_, p);
+    p /= dt_;
     return p.allFinite();
   }
 
  private:
-  nvc_native::GeneratedEulerStep step_;
-  GeneratedFn vjp_;
-  const StateCostArgs& c_;
-  const ControlCostArgs& u_;
-  const FeedbackNvcSettings& s_;
-  const Eigen::Ref<const RowMat>& K_;
-  const Eigen::Ref<const RowMat>& Xbar_;
-  Eigen::Index nq_, nv_, nu_, n_, N_;
-  RowMat Q_, P_, Ru_, B_, BT_;
-  bool q_diagonal_ = false;
-  Eigen::VectorXd dx_, e_, we_, raw_, tau_, g_, du_, in_, out_, rho_;  // rho_: rho_{k+1}, then rho_k
+  const Model& m_;
+  ClosedLoopDynamics& dyn_;
+  TrajectoryCost& cost_;
+  double dt_;
   RowMat G_, Gu_;
 };
 
@@ -688,8 +781,8 @@ enum FeedbackNvcStatus { kOk = 0, kConverged = 1, kNoDecrease = 2, kNonfinite = 
 // with step_memory NVC's trust-region start from its memory (beta_prev, last_ratio): beta_prev - 1
 // when last_ratio >= grow_ratio, else beta_prev; each accepted step updates the memory with its
 // beta and its actual / first-order predicted decrease (eq. (12)). The settings s are made once
-// per controller (FeedbackNvcSettings); the cost, (state_args, R_u, u_ref) as QuadraticCost's
-// native_cost_args gives it, is read on every call. Writes the accepted plan Vout (N, nu), its closed-loop
+// per controller (FeedbackNvcSettings); the cost, (state_args, R_u, u_ref, wall) as QuadraticCost's
+// native_cost_args gives it (TrajectoryCost), is read on every call. Writes the accepted plan Vout (N, nu), its closed-loop
 // states X (N+1, nx) and applied controls U (N, nu) (the first rollout's when nothing was
 // accepted); returns a FeedbackNvcResult. Status kNonfinite leaves Vout = V and X, U undefined.
 FeedbackNvcResult feedback_nvc_update(const Model& m, std::size_t step_fn, std::size_t vjp_fn,
@@ -698,12 +791,9 @@ FeedbackNvcResult feedback_nvc_update(const Model& m, std::size_t step_fn, std::
                                       const FeedbackNvcSettings& s, const bp::tuple& cost, int beta_prev,
                                       double last_ratio, Eigen::Ref<RowMat> Vout, Eigen::Ref<RowMat> X,
                                       Eigen::Ref<RowMat> U) {
-  check(bp::len(cost) == 3, "feedback_nvc_update: cost must be (state_args, R_u, u_ref)");
-  const bp::tuple state_args = bp::extract<bp::tuple>(cost[0]);
-  const StateCostArgs c(state_args);
   const Eigen::Index N = V.rows(), nu = V.cols(), nq = m.nq, nv = m.nv, nx = nq + nv;
-  const ControlCostArgs control(cost[1], cost[2], nu);
-  check(c.flat, "feedback_nvc_update: flat models only");
+  TrajectoryCost cost_of(m, cost, nu);
+  check(cost_of.state.flat, "feedback_nvc_update: flat models only");
   check(x0.size() == nx && Xbar.rows() == N + 1 && Xbar.cols() == nx && K.rows() == N * nu && K.cols() == 2 * nv,
         "feedback_nvc_update: x0 (nx,), Xbar (N+1, nx), K (N*nu, 2nv) with V (N, nu)");
   check(s.B.rows() == nv && s.B.cols() == nu, "feedback_nvc_update: the settings' B must be (nv, nu) with V (N, nu)");
@@ -713,7 +803,9 @@ FeedbackNvcResult feedback_nvc_update(const Model& m, std::size_t step_fn, std::
   check(beta_prev >= 0, "feedback_nvc_update: beta_prev >= 0");
   check(K.outerStride() == K.cols() && Xbar.outerStride() == Xbar.cols() && V.outerStride() == V.cols(),
         "feedback_nvc_update: K, Xbar and V must be C-contiguous");
-  FeedbackLoop loop(step_fn, vjp_fn, nq, nv, c, control, s, K, Xbar);
+  ClosedLoopDynamics dynamics(m, nullptr, generated_address(step_fn), generated_address(vjp_fn),
+                              cost_of.state.tangent, s.B, s.lo, s.hi, s.dt, K, Xbar);
+  FeedbackLoop loop(m, dynamics, cost_of, s.dt, N, nu);
   ClosedLoop cur(N, nx, nu), cand(N, nx, nu);
   cur.X.row(0) = x0.transpose();
   cand.X.row(0) = x0.transpose();
@@ -798,9 +890,10 @@ BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
            bp::arg("X"), bp::arg("Fx"), bp::arg("Fu"), bp::arg("flat"), bp::arg("step") = 0));
   bp::def("costates", &costates, (bp::arg("Fx"), bp::arg("G"), bp::arg("rho")));
   bp::def("state_cost", &state_cost,
-          (bp::arg("model"), bp::arg("X"), bp::arg("x_goal"), bp::arg("Q"), bp::arg("P"), bp::arg("dt"),
-           bp::arg("diag"), bp::arg("flat"), bp::arg("lin_q"), bp::arg("lin_v"), bp::arg("so2_q"), bp::arg("so2_v"),
-           bp::arg("grad"), bp::arg("G")));
+          (bp::arg("model"), bp::arg("X"), bp::arg("cost"), bp::arg("dt"), bp::arg("grad"), bp::arg("G")));
+  bp::def("trajectory_cost", &trajectory_cost,
+          (bp::arg("model"), bp::arg("X"), bp::arg("U"), bp::arg("cost"), bp::arg("dt"), bp::arg("grad"), bp::arg("G"),
+           bp::arg("Gu")));
   bp::def("costates_gradient", &costates_gradient,
           (bp::arg("Fx"), bp::arg("Fu"), bp::arg("G"), bp::arg("rho"), bp::arg("grad")));
   bp::def("adjoint_update", &adjoint_update,
@@ -809,11 +902,12 @@ BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
            bp::arg("hi"), bp::arg("W")));
   bp::def("rollout_generated", &rollout_generated, (bp::arg("step"), bp::arg("tau"), bp::arg("dt"), bp::arg("X")));
   bp::def("feedback_costates_vjp", &feedback_costates_vjp,
-          (bp::arg("vjp"), bp::arg("X"), bp::arg("tau"), bp::arg("B"), bp::arg("S"), bp::arg("K"), bp::arg("G"),
+          (bp::arg("model"), bp::arg("vjp"), bp::arg("X"), bp::arg("U"), bp::arg("B"), bp::arg("S"), bp::arg("K"), bp::arg("G"),
            bp::arg("Gu"), bp::arg("dt"), bp::arg("rho"), bp::arg("grad")));
   bp::def("feedback_rollout", &feedback_rollout,
           (bp::arg("model"), bp::arg("data"), bp::arg("step"), bp::arg("V"), bp::arg("K"), bp::arg("Xbar"),
-           bp::arg("B"), bp::arg("lo"), bp::arg("hi"), bp::arg("dt"), bp::arg("X"), bp::arg("U"), bp::arg("S")));
+           bp::arg("B"), bp::arg("lo"), bp::arg("hi"), bp::arg("dt"), bp::arg("tangent"), bp::arg("X"), bp::arg("U"),
+           bp::arg("S")));
   bp::def("step_generated", &step_generated, (bp::arg("step"), bp::arg("x"), bp::arg("tau"), bp::arg("dt")));
   bp::def("sweep_generated", &sweep_generated,
           (bp::arg("step"), bp::arg("jac"), bp::arg("tau"), bp::arg("B"), bp::arg("dt"), bp::arg("start"), bp::arg("X"),
@@ -838,3 +932,4 @@ BOOST_PYTHON_MODULE(_nvc_euler_sweeps) {
           (bp::arg("model"), bp::arg("X"), bp::arg("dyn"), bp::arg("cost"), bp::arg("dt"), bp::arg("G"), bp::arg("rho"),
            bp::arg("p"), bp::arg("R_inv"), bp::arg("gamma"), bp::arg("U"), bp::arg("lo"), bp::arg("hi"), bp::arg("W")));
 }
+
