@@ -20,6 +20,7 @@ from .exceptions import NvcError
 from .model.manifold import StateManifold
 from .model.robot import Robot
 from .ocp.cost import QuadraticCost
+from .ocp.limit_wall import LimitWall
 from .ocp.problem import ControlProblem
 from .sim.closed_loop import simulate
 from .sim.plants import ModelPlant, MujocoPlant, Plant
@@ -30,7 +31,8 @@ from .systems.reach import reach_problem
 __version__ = "0.1.0"
 
 __all__ = [
-    "NVC", "NVCSettings", "RK4", "ControlProblem", "ModelPlant", "MujocoPlant", "NvcError", "Plant", "QuadraticCost",
+    "NVC", "NVCSettings", "RK4", "ControlProblem", "LimitWall", "ModelPlant", "MujocoPlant", "NvcError", "Plant",
+    "QuadraticCost",
     "RecedingHorizonController", "Robot", "RunStatus", "SemiImplicitEuler", "SimulationResult", "StateManifold",
     "UpdateStatus", "check_derivatives", "make_discretization", "reach_problem", "simulate",
 ]

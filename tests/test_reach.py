@@ -284,3 +284,29 @@ def test_sweep_goals_writes_its_json(tmp_path):
     assert s["final_position_error_max"] < 0.02 and set(s["compute_ms_per_step"]) == {"median", "p90"}
     robot = Robot.from_example_robot_data("finger_edu", load_visuals=False)
     np.testing.assert_allclose([r["goal"] for r in s["runs"]], random_goals(robot, start_posture(robot), 2, seed=7))
+
+
+def test_the_limit_wall_checks_its_arguments(ur5):
+    from nvc_pin.exceptions import ShapeError
+    from nvc_pin.ocp.limit_wall import LimitWall
+
+    with pytest.raises(InvalidParameter, match="idx_q"):
+        LimitWall(ur5, [ur5.nq], [0], [0.0], [1.0], 1.0)
+    with pytest.raises(InvalidParameter, match="idx_v"):
+        LimitWall(ur5, [0, 1], [0], [0.0, 0.0], [1.0, 1.0], 1.0)
+    with pytest.raises(InvalidParameter, match="lower"):
+        LimitWall(ur5, [0], [0], [1.0], [0.0], 1.0)
+    with pytest.raises(InvalidParameter, match="weight"):
+        LimitWall(ur5, [0], [0], [0.0], [1.0], -1.0)
+    with pytest.raises(ShapeError):
+        LimitWall(ur5, [0], [0], [0.0, 0.1], [1.0], 1.0)
+    with pytest.raises(InvalidParameter, match="wall"):
+        QuadraticCost(ur5, 1.0, wall="joint limits")
+    wall = LimitWall(ur5, [1], [1], [-0.5], [0.5], 4.0)
+    X = np.zeros((3, ur5.nx))
+    X[:, 1] = [0.0, 0.75, -1.0]  # inside, 0.25 past the upper bound, 0.5 past the lower one
+    c, g = wall.evaluate(X)
+    np.testing.assert_allclose(c, [0.0, 0.5 * 4.0 * 0.25**2, 0.5 * 4.0 * 0.5**2])
+    np.testing.assert_allclose(g[:, 0], [0.0, 4.0 * 0.25, -4.0 * 0.5])
+    cost = QuadraticCost(ur5, 0.0, wall=wall)
+    assert cost.total(X, np.zeros((2, ur5.nu)), 0.1) == pytest.approx(0.1 * c.sum(), rel=1e-14)

@@ -11,7 +11,9 @@
 #include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 
+#include "closed_loop.hpp"
 #include "euler_step.hpp"
+#include "trajectory_cost.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -111,139 +113,6 @@ void costates(const Eigen::Ref<const RowMat>& Fx, const Eigen::Ref<const RowMat>
 }
 
 
-// y = A x for the small dense matrices of these loops (A row-major r x c, no temporaries); with
-// transpose, y = A^T x. Eigen's general kernels cost more than the arithmetic at these sizes.
-inline void small_matvec(const double* A, Eigen::Index r, Eigen::Index c, const double* x, double* y,
-                         bool transpose = false) {
-  if (!transpose) {
-    for (Eigen::Index i = 0; i < r; ++i) {
-      double acc = 0.0;
-      for (Eigen::Index j = 0; j < c; ++j) acc += A[i * c + j] * x[j];
-      y[i] = acc;
-    }
-  } else {
-    for (Eigen::Index j = 0; j < c; ++j) y[j] = 0.0;
-    for (Eigen::Index i = 0; i < r; ++i)
-      for (Eigen::Index j = 0; j < c; ++j) y[j] += A[i * c + j] * x[i];
-  }
-}
-
-// The tangent difference x (-) xb of a flat model (only revolute, prismatic and continuous
-// joints), the formulas of the Python flat path (nvc_pin/model/manifold.py), so both agree to
-// rounding: the velocities and the q entries listed in lin_q (tangent index lin_v) subtract; the
-// SO(2) pairs (cos, sin) at so2_q give atan2(cb s - sb c, cb c + sb s) at so2_v.
-struct FlatTangent {
-  Eigen::Index nq = 0, nv = 0;
-  Eigen::VectorXi lin_q, lin_v, so2_q, so2_v;
-
-  FlatTangent() = default;
-  FlatTangent(Eigen::Index nq_, Eigen::Index nv_) : nq(nq_), nv(nv_) {}
-  // From (lin_q, lin_v, so2_q, so2_v), StateManifold.index_lists.
-  FlatTangent(Eigen::Index nq_, Eigen::Index nv_, const bp::object& lists) : nq(nq_), nv(nv_) {
-    check(bp::len(lists) == 4, "the tangent's index lists must be (lin_q, lin_v, so2_q, so2_v)");
-    lin_q = bp::extract<Eigen::VectorXi>(lists[0]);
-    lin_v = bp::extract<Eigen::VectorXi>(lists[1]);
-    so2_q = bp::extract<Eigen::VectorXi>(lists[2]);
-    so2_v = bp::extract<Eigen::VectorXi>(lists[3]);
-    check(lin_q.size() == lin_v.size() && so2_q.size() == so2_v.size(), "the tangent's index lists: lengths");
-  }
-
-  // The configuration part of x (-) xb into out[0..nv).
-  void difference_q(const double* x, const double* xb, double* out) const {
-    for (Eigen::Index i = 0; i < lin_q.size(); ++i) out[lin_v[i]] = x[lin_q[i]] - xb[lin_q[i]];
-    for (Eigen::Index i = 0; i < so2_q.size(); ++i) {
-      const int j = so2_q[i];
-      const double c = x[j], s = x[j + 1], cb = xb[j], sb = xb[j + 1];
-      out[so2_v[i]] = std::atan2(cb * s - sb * c, cb * c + sb * s);
-    }
-  }
-
-  // out (2nv) = x (-) xb.
-  void difference(const double* x, const double* xb, double* out) const {
-    for (Eigen::Index i = 0; i < nv; ++i) out[nv + i] = x[nq + i] - xb[nq + i];
-    difference_q(x, xb, out);
-  }
-};
-
-// The quadratic state cost of (2) sampled on the grid and its tangent gradient:
-//   e_k = X[k] (-) xg,  J = dt sum_{k<N} 1/2 e_k^T Q e_k + 1/2 e_N^T P e_N,
-//   G[k] = dt D_k^T Q e_k (k < N), G[N] = D_N^T P e_N,  D_k = d(e_k)/d(x_k) on the tangent space.
-// Flat models: FlatTangent's formulas, D = I. Other models: pinocchio::difference and dDifference
-// (ARG1). Q, P (n, n); with diag the off-diagonal entries are ignored. Made from the tuple
-// (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v) (QuadraticCost.native_state_cost_args);
-// it keeps its scratch vectors, so a call allocates nothing per state.
-class StateCost {
- public:
-  Eigen::VectorXd xg;
-  RowMat Q, P;
-  bool diag = false, flat = false;
-  FlatTangent tangent;
-
-  StateCost(const Model& m, const bp::object& cost) {
-    check(bp::len(cost) == 9, "cost must be (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)");
-    xg = bp::extract<Eigen::VectorXd>(cost[0]);
-    Q = bp::extract<RowMat>(cost[1]);
-    P = bp::extract<RowMat>(cost[2]);
-    diag = bp::extract<bool>(cost[3]);
-    flat = bp::extract<bool>(cost[4]);
-    tangent = FlatTangent(m.nq, m.nv, bp::make_tuple(cost[5], cost[6], cost[7], cost[8]));
-    const Eigen::Index n = 2 * m.nv;
-    check(xg.size() == m.nq + m.nv, "state cost: x_goal must be (nq+nv,)");
-    check(Q.rows() == n && Q.cols() == n && P.rows() == n && P.cols() == n, "state cost: Q and P must be (2nv, 2nv)");
-    e_.resize(n);
-    we_.resize(n);
-    qg_ = xg.head(m.nq);
-    qk_.resize(m.nq);
-    dq_.resize(m.nv);
-    D_.resize(m.nv, m.nv);
-  }
-
-  // J of the states X (N+1, nq+nv) (+inf when X or J is not finite); G (N+1, 2nv) written when grad.
-  double operator()(const Model& m, const Eigen::Ref<const RowMat>& X, double dt, bool grad, Eigen::Ref<RowMat> G) {
-    const Eigen::Index nq = m.nq, nv = m.nv, n = 2 * nv, N = X.rows() - 1;
-    check(X.cols() == nq + nv && N >= 0, "state cost: X must be (N+1, nq+nv)");
-    check(!grad || (G.rows() == N + 1 && G.cols() == n), "state cost: G must be (N+1, 2nv)");
-    check(X.innerStride() == 1, "state cost: X must be C-contiguous");
-    double run = 0.0, J = 0.0;
-    for (Eigen::Index k = 0; k <= N; ++k) {
-      if (flat) {
-        tangent.difference(X.row(k).data(), xg.data(), e_.data());
-      } else {
-        e_.tail(nv) = (X.row(k).segment(nq, nv) - xg.tail(nv).transpose()).transpose();
-        qk_ = X.row(k).head(nq).transpose();
-        pinocchio::difference(m, qg_, qk_, dq_);
-        e_.head(nv) = dq_;
-      }
-      const auto& W = (k < N) ? Q : P;
-      if (diag)
-        we_ = W.diagonal().cwiseProduct(e_);
-      else
-        we_.noalias() = W * e_;
-      const double quad = 0.5 * e_.dot(we_);
-      if (k < N)
-        run += quad;
-      else
-        J = dt * run + quad;
-      if (grad) {
-        if (k < N) we_ *= dt;
-        if (flat) {
-          G.row(k) = we_.transpose();
-        } else {
-          D_.setZero();  // qk_ holds this state's configuration (set above)
-          pinocchio::dDifference(m, qg_, qk_, D_, pinocchio::ARG1);
-          G.row(k).head(nv).noalias() = (D_.transpose() * we_.head(nv)).transpose();
-          G.row(k).tail(nv) = we_.tail(nv).transpose();
-        }
-      }
-    }
-    return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
-  }
-
- private:
-  Eigen::VectorXd e_, we_, qg_, qk_, dq_;
-  Eigen::MatrixXd D_;
-};
-
 // StateCost for Python (QuadraticCost): cost as its tuple; G (N+1, 2nv) written when grad.
 double state_cost(const Model& m, Eigen::Ref<const RowMat> X, const bp::tuple& cost, double dt, bool grad,
                   Eigen::Ref<RowMat> G) {
@@ -322,15 +191,8 @@ bp::tuple adjoint_update(const Model& m, Eigen::Ref<const RowMat> X, const Eigen
 
 // ---------------------------------------------------------------------------------------------
 // The same loops over a generated step (nvc_pin/backends/native/codegen.cpp, compiled per model by
-// nvc_pin/backends/generated.py): functions void f(const double* x, double* y) passed by address.
-using GeneratedFn = void (*)(const double*, double*);
-
-// The address of a generated function that must be there (ValueError when 0).
-inline std::size_t generated_address(std::size_t address) {
-  check(address != 0, "generated step: null function address");
-  return address;
-}
-inline GeneratedFn generated(std::size_t address) { return reinterpret_cast<GeneratedFn>(generated_address(address)); }
+// nvc_pin/backends/generated.py): functions void f(const double* x, double* y) passed by address
+// (GeneratedFn, closed_loop.hpp).
 
 // rollout() with the generated nvc_step. x = [q, v, tau, dt] -> y = [q', v'] (written into X[k+1]).
 void rollout_generated(std::size_t step_fn, Eigen::Ref<const RowMat> tau, double dt, Eigen::Ref<RowMat> X) {
@@ -473,103 +335,6 @@ struct FeedbackNvcSettings {
   }
 };
 
-// The control term of the cost, 1/2 (u - u_ref)^T R_u (u - u_ref) per step, from (R_u (nu, nu),
-// u_ref (nu,)); an all-zero R_u: no control term.
-struct ControlCost {
-  RowMat Ru;
-  Eigen::VectorXd u_ref;
-  bool active = false;
-  ControlCost(const bp::object& Ru_obj, const bp::object& u_ref_obj, Eigen::Index nu) : du_(nu), g_(nu) {
-    Ru = bp::extract<RowMat>(Ru_obj);
-    u_ref = bp::extract<Eigen::VectorXd>(u_ref_obj);
-    check(Ru.rows() == nu && Ru.cols() == nu && u_ref.size() == nu, "the cost's R_u must be (nu, nu) and u_ref (nu,)");
-    active = (Ru.array() != 0.0).any();
-  }
-  // dt sum_k 1/2 (u_k - u_ref)^T R_u (u_k - u_ref); with grad Gu[k] = dt R_u (u_k - u_ref) (0 inactive).
-  double operator()(const Eigen::Ref<const RowMat>& U, double dt, bool grad, Eigen::Ref<RowMat> Gu) {
-    if (!active) {
-      if (grad) Gu.setZero();
-      return 0.0;
-    }
-    const Eigen::Index nu = Ru.rows();
-    double uRu = 0.0;
-    for (Eigen::Index k = 0; k < U.rows(); ++k) {
-      for (Eigen::Index i = 0; i < nu; ++i) du_[i] = U(k, i) - u_ref[i];
-      small_matvec(Ru.data(), nu, nu, du_.data(), g_.data());  // R_u symmetric
-      for (Eigen::Index i = 0; i < nu; ++i) {
-        uRu += du_[i] * g_[i];
-        if (grad) Gu(k, i) = dt * g_[i];
-      }
-    }
-    return 0.5 * dt * uRu;
-  }
-
- private:
-  Eigen::VectorXd du_, g_;
-};
-
-// The soft wall at the position limits, dt sum_{k=0..N} sum_j 1/2 w_j d_kj^2 with
-// d_kj = q_kj - clamp(q_kj, lo_j, hi_j) (every state, the last one included), from
-// (idx_q, idx_v (int32), lo, hi, w) of the bounded joints (LimitWall.native_args); empty: none.
-// With grad, G[k, idx_v_j] += dt w_j d_kj.
-struct LimitWallCost {
-  Eigen::VectorXi iq, iv;
-  Eigen::VectorXd lo, hi, w;
-  LimitWallCost(const bp::object& wall, Eigen::Index nq, Eigen::Index nv) {
-    check(bp::len(wall) == 5, "the cost's limit wall must be (idx_q, idx_v, lo, hi, w)");
-    iq = bp::extract<Eigen::VectorXi>(wall[0]);
-    iv = bp::extract<Eigen::VectorXi>(wall[1]);
-    lo = bp::extract<Eigen::VectorXd>(wall[2]);
-    hi = bp::extract<Eigen::VectorXd>(wall[3]);
-    w = bp::extract<Eigen::VectorXd>(wall[4]);
-    const Eigen::Index nb = iq.size();
-    check(iv.size() == nb && lo.size() == nb && hi.size() == nb && w.size() == nb,
-          "the limit wall: idx_q, idx_v, lo, hi and w of one length");
-    for (Eigen::Index j = 0; j < nb; ++j)
-      check(iq[j] >= 0 && iq[j] < nq && iv[j] >= 0 && iv[j] < nv, "the limit wall: an index outside the model");
-  }
-  double operator()(const Eigen::Ref<const RowMat>& X, double dt, bool grad, Eigen::Ref<RowMat> G) const {
-    double c = 0.0;
-    for (Eigen::Index k = 0; k < X.rows(); ++k)
-      for (Eigen::Index j = 0; j < iq.size(); ++j) {
-        const double q = X(k, iq[j]);
-        const double d = q - std::min(std::max(q, lo[j]), hi[j]);
-        if (d == 0.0) continue;
-        c += 0.5 * w[j] * d * d;
-        if (grad) G(k, iv[j]) += dt * w[j] * d;
-      }
-    return dt * c;
-  }
-};
-
-// J of a trajectory with all of QuadraticCost's terms: the state cost (2), the control term and the
-// limit wall, from the cost's tuple (state_args, R_u, u_ref, wall) (QuadraticCost.native_cost_args),
-// read on every call (a moved goal or reference is seen).
-class TrajectoryCost {
- public:
-  TrajectoryCost(const Model& m, const bp::tuple& cost, Eigen::Index nu)
-      : state(m, checked(cost)[0]), control(cost[1], cost[2], nu), wall(cost[3], m.nq, m.nv) {}
-  // J of the states X (N+1, nx) under the applied controls U (N, nu) (+inf when not finite);
-  // with grad also G (N+1, 2nv) = dJ/dx_k and Gu (N, nu) = dJ/du_k beyond the dynamics.
-  double operator()(const Model& m, const Eigen::Ref<const RowMat>& X, const Eigen::Ref<const RowMat>& U, double dt,
-                    bool grad, Eigen::Ref<RowMat> G, Eigen::Ref<RowMat> Gu) {
-    double J = state(m, X, dt, grad, G);
-    if (!std::isfinite(J)) return J;
-    J += control(U, dt, grad, Gu);
-    J += wall(X, dt, grad, G);
-    return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
-  }
-  StateCost state;
-
- private:
-  static const bp::tuple& checked(const bp::tuple& cost) {
-    check(bp::len(cost) == 4, "cost must be (state_args, R_u, u_ref, wall)");
-    return cost;
-  }
-  ControlCost control;
-  LimitWallCost wall;
-};
-
 // TrajectoryCost for Python (QuadraticCost's compiled pass): G (N+1, 2nv) and Gu (N, nu) written when grad.
 double trajectory_cost(const Model& m, Eigen::Ref<const RowMat> X, Eigen::Ref<const RowMat> U, const bp::tuple& cost,
                        double dt, bool grad, Eigen::Ref<RowMat> G, Eigen::Ref<RowMat> Gu) {
@@ -587,113 +352,6 @@ struct FeedbackNvcResult {
   int status = 0, iterations = 0, backtracks = -1, evaluations = 0, beta_prev = 0, beta0 = 0;
   double J_default = 0.0, J = 0.0, last_ratio = 1.0;
   bool accepted = false;
-};
-
-// One closed-loop trajectory of the pre-stabilised rollout and what the update needs of it.
-struct ClosedLoop {
-  RowMat X, U, S;
-  double J = 0.0;
-  ClosedLoop(Eigen::Index N, Eigen::Index nx, Eigen::Index nu) : X(N + 1, nx), U(N, nu), S(N, nu) {}
-};
-
-// The pre-stabilised rollout of nvc_pin/control/feedback_rollout.py and its costates, with the gains
-// K (N*nu, 2nv) around the nominal Xbar (N+1, nx) fixed (flat models; FlatTangent's x (-) xbar):
-//   u_k = clamp(V_k + K_k (x_k (-) xbar_k), lo, hi),  x_{k+1} = F(x_k, B u_k),
-// F the generated step (step_fn; or Pinocchio's euler_step when step_fn = 0 and a Data is given),
-// and by the generated step's vector-Jacobian product (vjp_fn, no F_x):
-//   g_k = S_k (B^T F_tau^T rho_{k+1} + Gu_k) = dJ/dv_k,  rho_k = G_k + F_x^T rho_{k+1} + K_k^T g_k,
-//   rho_N = G_N.
-// S_k is 1 where u_k was not clamped. It keeps its scratch vectors: nothing is allocated per step.
-class ClosedLoopDynamics {
- public:
-  ClosedLoopDynamics(const Model& m, Data* d, std::size_t step_fn, std::size_t vjp_fn, const FlatTangent& tangent,
-                     const Eigen::Ref<const RowMat>& B, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
-                     double dt, const Eigen::Ref<const RowMat>& K, const Eigen::Ref<const RowMat>& Xbar)
-      : m_(m), d_(d), step_(step_fn, m.nq, m.nv), vjp_(reinterpret_cast<GeneratedFn>(vjp_fn)), t_(tangent), B_(B),
-        BT_(B.transpose()), lo_(lo), hi_(hi), dt_(dt), K_(K), Xbar_(Xbar), nq_(m.nq), nv_(m.nv), nu_(B.cols()),
-        n_(2 * m.nv), N_(Xbar.rows() - 1), dx_(n_), raw_(nu_), tau_(nv_), g_(nu_), kg_(n_),
-        in_(m.nq + 2 * m.nv + 1 + m.nq + 2 * m.nv), out_(3 * m.nv), rho_(n_), q_(m.nq), v_(m.nv), qn_(m.nq), a_(m.nv),
-        dq_(m.nv) {
-    check(B.rows() == nv_ && lo.size() == nu_ && hi.size() == nu_, "closed loop: B (nv, nu), lo and hi (nu,)");
-    check(K.rows() == N_ * nu_ && K.cols() == n_ && Xbar.cols() == nq_ + nv_,
-          "closed loop: K (N*nu, 2nv) and Xbar (N+1, nx)");
-    check(K.outerStride() == K.cols() && Xbar.outerStride() == Xbar.cols() && B_.size() == nv_ * nu_,
-          "closed loop: K and Xbar must be C-contiguous");
-  }
-
-  // From X[0]: X[1..N] (N+1, nx), the applied U (N, nu) and S (N, nu) of the plan V (N, nu).
-  void rollout(const Eigen::Ref<const RowMat>& V, Eigen::Ref<RowMat> X, Eigen::Ref<RowMat> U, Eigen::Ref<RowMat> S) {
-    check(V.rows() == N_ && V.cols() == nu_ && X.rows() == N_ + 1 && X.cols() == nq_ + nv_ && U.rows() == N_ &&
-              U.cols() == nu_ && S.rows() == N_ && S.cols() == nu_,
-          "closed loop: V, U and S (N, nu), X (N+1, nx)");
-    check(step_ || d_ != nullptr, "closed loop: a generated step or Pinocchio's Data");
-    if (!step_) {
-      q_ = X.row(0).head(nq_).transpose();
-      v_ = X.row(0).tail(nv_).transpose();
-    }
-    for (Eigen::Index k = 0; k < N_; ++k) {
-      t_.difference(X.row(k).data(), Xbar_.row(k).data(), dx_.data());
-      small_matvec(K_.row(k * nu_).data(), nu_, n_, dx_.data(), raw_.data());
-      for (Eigen::Index i = 0; i < nu_; ++i) {
-        const double r = V(k, i) + raw_[i];
-        const double u = std::min(std::max(r, lo_[i]), hi_[i]);
-        U(k, i) = u;
-        S(k, i) = u == r ? 1.0 : 0.0;
-      }
-      small_matvec(B_.data(), nv_, nu_, U.row(k).data(), tau_.data());
-      if (step_)
-        step_(X.row(k).head(nq_).transpose(), X.row(k).tail(nv_).transpose(), tau_, dt_, X.row(k + 1).data());
-      else
-        nvc_native::euler_step(m_, *d_, q_, v_, tau_, dt_, a_, dq_, qn_, X.row(k + 1));
-    }
-  }
-
-  // The costates of the rollout (X, U, S) under the cost's gradients G (N+1, 2nv) and Gu (N, nu):
-  // grad (N, nu) = g_k = dJ/dv_k, and rho (N+1, 2nv) when given.
-  void costates(const Eigen::Ref<const RowMat>& X, const Eigen::Ref<const RowMat>& U,
-                const Eigen::Ref<const RowMat>& S, const Eigen::Ref<const RowMat>& G,
-                const Eigen::Ref<const RowMat>& Gu, Eigen::Ref<RowMat> grad, RowMat* rho = nullptr) {
-    check(vjp_ != nullptr, "closed loop: costates need the generated vector-Jacobian product");
-    check(X.rows() == N_ + 1 && U.rows() == N_ && U.cols() == nu_ && S.rows() == N_ && S.cols() == nu_ &&
-              G.rows() == N_ + 1 && G.cols() == n_ && Gu.rows() == N_ && Gu.cols() == nu_ && grad.rows() == N_ &&
-              grad.cols() == nu_ && (rho == nullptr || (rho->rows() == N_ + 1 && rho->cols() == n_)),
-          "closed loop costates: X, G, rho (N+1, .), U, S, Gu, grad (N, nu)");
-    const Eigen::Index nx = nq_ + nv_;
-    double* in = in_.data();
-    const double* out = out_.data();
-    for (Eigen::Index i = 0; i < n_; ++i) rho_[i] = G(N_, i);
-    if (rho != nullptr) rho->row(N_) = rho_.transpose();
-    in[nx + nv_] = dt_;
-    for (Eigen::Index k = N_ - 1; k >= 0; --k) {
-      std::copy_n(X.row(k).data(), nx, in);
-      small_matvec(B_.data(), nv_, nu_, U.row(k).data(), in + nx);
-      std::copy_n(X.row(k + 1).data(), nq_, in + nx + nv_ + 1);
-      std::copy_n(rho_.data(), n_, in + nx + nv_ + 1 + nq_);
-      vjp_(in, out_.data());
-      small_matvec(BT_.data(), nu_, nv_, out + n_, g_.data());
-      for (Eigen::Index i = 0; i < nu_; ++i) {
-        g_[i] = (g_[i] + Gu(k, i)) * S(k, i);
-        grad(k, i) = g_[i];
-      }
-      small_matvec(K_.row(k * nu_).data(), nu_, n_, g_.data(), kg_.data(), true);  // K_k^T g_k
-      for (Eigen::Index i = 0; i < n_; ++i) rho_[i] = G(k, i) + out[i] + kg_[i];
-      if (rho != nullptr) rho->row(k) = rho_.transpose();
-    }
-  }
-
- private:
-  const Model& m_;
-  Data* d_;
-  nvc_native::GeneratedEulerStep step_;
-  GeneratedFn vjp_;
-  const FlatTangent& t_;
-  RowMat B_, BT_;
-  Eigen::VectorXd lo_, hi_;
-  double dt_;
-  Eigen::Ref<const RowMat> K_, Xbar_;
-  Eigen::Index nq_, nv_, nu_, n_, N_;
-  Eigen::VectorXd dx_, raw_, tau_, g_, kg_, in_, out_, rho_;  // rho_: rho_{k+1}, then rho_k
-  Eigen::VectorXd q_, v_, qn_, a_, dq_;                        // Pinocchio's step (step_fn = 0)
 };
 
 // ClosedLoopDynamics::rollout for Python (FeedbackRollout's compiled rollout): tangent is
@@ -723,37 +381,6 @@ void feedback_costates_vjp(const Model& m, std::size_t vjp_fn, const Eigen::Ref<
   check(rho.rows() == r.rows() && rho.cols() == r.cols(), "feedback_costates_vjp: rho must be (N+1, 2nv)");
   rho = r;
 }
-
-// What the update evaluates of a plan: the closed-loop rollout (ClosedLoopDynamics), its cost
-// (TrajectoryCost) and, for eq. (8), p = (dJ/dv) / dt by the costates; one set of buffers.
-class FeedbackLoop {
- public:
-  FeedbackLoop(const Model& m, ClosedLoopDynamics& dynamics, TrajectoryCost& cost, double dt, Eigen::Index N,
-               Eigen::Index nu)
-      : m_(m), dyn_(dynamics), cost_(cost), dt_(dt), G_(N + 1, 2 * m.nv), Gu_(N, nu) {}
-
-  // The rollout of the plan V from out.X[0], and out.J.
-  void rollout(const RowMat& V, ClosedLoop& out) {
-    dyn_.rollout(V, out.X, out.U, out.S);
-    out.J = cost_(m_, out.X, out.U, dt_, false, G_, Gu_);
-  }
-
-  // J and p of the trajectory t; false when J or p is not finite.
-  bool sensitivity(const ClosedLoop& t, double& J, RowMat& p) {
-    J = cost_(m_, t.X, t.U, dt_, true, G_, Gu_);
-    if (!std::isfinite(J)) return false;
-    dyn_.costates(t.X, t.U, t.S, G_, Gu_, p);
-    p /= dt_;
-    return p.allFinite();
-  }
-
- private:
-  const Model& m_;
-  ClosedLoopDynamics& dyn_;
-  TrajectoryCost& cost_;
-  double dt_;
-  RowMat G_, Gu_;
-};
 
 // After the first candidate of a line search failed: the parabola phi(s) = J - pred s + c s^2
 // through J at s = 0 with eq. (12)'s slope -pred (the full step's first-order decrease) and

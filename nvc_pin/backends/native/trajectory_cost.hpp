@@ -1,0 +1,243 @@
+// The costs of a trajectory that the compiled loops charge: the quadratic state cost of (2) on
+// the tangent space (StateCost), the control term measured from a reference (ControlCost), the
+// soft wall at position limits (LimitWallCost) and all three as QuadraticCost computes them
+// (TrajectoryCost), with the flat tangent difference they share (FlatTangent). The Python twins are
+// nvc_pin/ocp/cost.py and nvc_pin/ocp/limit_wall.py.
+#pragma once
+
+#include "common.hpp"
+#include <pinocchio/algorithm/joint-configuration.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+// y = A x for the small dense matrices of these loops (A row-major r x c, no temporaries); with
+// transpose, y = A^T x. Eigen's general kernels cost more than the arithmetic at these sizes.
+inline void small_matvec(const double* A, Eigen::Index r, Eigen::Index c, const double* x, double* y,
+                         bool transpose = false) {
+  if (!transpose) {
+    for (Eigen::Index i = 0; i < r; ++i) {
+      double acc = 0.0;
+      for (Eigen::Index j = 0; j < c; ++j) acc += A[i * c + j] * x[j];
+      y[i] = acc;
+    }
+  } else {
+    for (Eigen::Index j = 0; j < c; ++j) y[j] = 0.0;
+    for (Eigen::Index i = 0; i < r; ++i)
+      for (Eigen::Index j = 0; j < c; ++j) y[j] += A[i * c + j] * x[i];
+  }
+}
+
+// The tangent difference x (-) xb of a flat model (only revolute, prismatic and continuous
+// joints), the formulas of the Python flat path (nvc_pin/model/manifold.py), so both agree to
+// rounding: the velocities and the q entries listed in lin_q (tangent index lin_v) subtract; the
+// SO(2) pairs (cos, sin) at so2_q give atan2(cb s - sb c, cb c + sb s) at so2_v.
+struct FlatTangent {
+  Eigen::Index nq = 0, nv = 0;
+  Eigen::VectorXi lin_q, lin_v, so2_q, so2_v;
+
+  FlatTangent() = default;
+  FlatTangent(Eigen::Index nq_, Eigen::Index nv_) : nq(nq_), nv(nv_) {}
+  // From (lin_q, lin_v, so2_q, so2_v), StateManifold.index_lists.
+  FlatTangent(Eigen::Index nq_, Eigen::Index nv_, const bp::object& lists) : nq(nq_), nv(nv_) {
+    check(bp::len(lists) == 4, "the tangent's index lists must be (lin_q, lin_v, so2_q, so2_v)");
+    lin_q = bp::extract<Eigen::VectorXi>(lists[0]);
+    lin_v = bp::extract<Eigen::VectorXi>(lists[1]);
+    so2_q = bp::extract<Eigen::VectorXi>(lists[2]);
+    so2_v = bp::extract<Eigen::VectorXi>(lists[3]);
+    check(lin_q.size() == lin_v.size() && so2_q.size() == so2_v.size(), "the tangent's index lists: lengths");
+  }
+
+  // The configuration part of x (-) xb into out[0..nv).
+  void difference_q(const double* x, const double* xb, double* out) const {
+    for (Eigen::Index i = 0; i < lin_q.size(); ++i) out[lin_v[i]] = x[lin_q[i]] - xb[lin_q[i]];
+    for (Eigen::Index i = 0; i < so2_q.size(); ++i) {
+      const int j = so2_q[i];
+      const double c = x[j], s = x[j + 1], cb = xb[j], sb = xb[j + 1];
+      out[so2_v[i]] = std::atan2(cb * s - sb * c, cb * c + sb * s);
+    }
+  }
+
+  // out (2nv) = x (-) xb.
+  void difference(const double* x, const double* xb, double* out) const {
+    for (Eigen::Index i = 0; i < nv; ++i) out[nv + i] = x[nq + i] - xb[nq + i];
+    difference_q(x, xb, out);
+  }
+};
+
+// The quadratic state cost of (2) sampled on the grid and its tangent gradient:
+//   e_k = X[k] (-) xg,  J = dt sum_{k<N} 1/2 e_k^T Q e_k + 1/2 e_N^T P e_N,
+//   G[k] = dt D_k^T Q e_k (k < N), G[N] = D_N^T P e_N,  D_k = d(e_k)/d(x_k) on the tangent space.
+// Flat models: FlatTangent's formulas, D = I. Other models: pinocchio::difference and dDifference
+// (ARG1). Q, P (n, n); with diag the off-diagonal entries are ignored. Made from the tuple
+// (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v) (QuadraticCost.native_state_cost_args);
+// it keeps its scratch vectors, so a call allocates nothing per state.
+class StateCost {
+ public:
+  Eigen::VectorXd xg;
+  RowMat Q, P;
+  bool diag = false, flat = false;
+  FlatTangent tangent;
+
+  StateCost(const Model& m, const bp::object& cost) {
+    check(bp::len(cost) == 9, "cost must be (x_goal, Q, P, diag, flat, lin_q, lin_v, so2_q, so2_v)");
+    xg = bp::extract<Eigen::VectorXd>(cost[0]);
+    Q = bp::extract<RowMat>(cost[1]);
+    P = bp::extract<RowMat>(cost[2]);
+    diag = bp::extract<bool>(cost[3]);
+    flat = bp::extract<bool>(cost[4]);
+    tangent = FlatTangent(m.nq, m.nv, bp::make_tuple(cost[5], cost[6], cost[7], cost[8]));
+    const Eigen::Index n = 2 * m.nv;
+    check(xg.size() == m.nq + m.nv, "state cost: x_goal must be (nq+nv,)");
+    check(Q.rows() == n && Q.cols() == n && P.rows() == n && P.cols() == n, "state cost: Q and P must be (2nv, 2nv)");
+    e_.resize(n);
+    we_.resize(n);
+    qg_ = xg.head(m.nq);
+    qk_.resize(m.nq);
+    dq_.resize(m.nv);
+    D_.resize(m.nv, m.nv);
+  }
+
+  // J of the states X (N+1, nq+nv) (+inf when X or J is not finite); G (N+1, 2nv) written when grad.
+  double operator()(const Model& m, const Eigen::Ref<const RowMat>& X, double dt, bool grad, Eigen::Ref<RowMat> G) {
+    const Eigen::Index nq = m.nq, nv = m.nv, n = 2 * nv, N = X.rows() - 1;
+    check(X.cols() == nq + nv && N >= 0, "state cost: X must be (N+1, nq+nv)");
+    check(!grad || (G.rows() == N + 1 && G.cols() == n), "state cost: G must be (N+1, 2nv)");
+    check(X.innerStride() == 1, "state cost: X must be C-contiguous");
+    double run = 0.0, J = 0.0;
+    for (Eigen::Index k = 0; k <= N; ++k) {
+      if (flat) {
+        tangent.difference(X.row(k).data(), xg.data(), e_.data());
+      } else {
+        e_.tail(nv) = (X.row(k).segment(nq, nv) - xg.tail(nv).transpose()).transpose();
+        qk_ = X.row(k).head(nq).transpose();
+        pinocchio::difference(m, qg_, qk_, dq_);
+        e_.head(nv) = dq_;
+      }
+      const auto& W = (k < N) ? Q : P;
+      if (diag)
+        we_ = W.diagonal().cwiseProduct(e_);
+      else
+        we_.noalias() = W * e_;
+      const double quad = 0.5 * e_.dot(we_);
+      if (k < N)
+        run += quad;
+      else
+        J = dt * run + quad;
+      if (grad) {
+        if (k < N) we_ *= dt;
+        if (flat) {
+          G.row(k) = we_.transpose();
+        } else {
+          D_.setZero();  // qk_ holds this state's configuration (set above)
+          pinocchio::dDifference(m, qg_, qk_, D_, pinocchio::ARG1);
+          G.row(k).head(nv).noalias() = (D_.transpose() * we_.head(nv)).transpose();
+          G.row(k).tail(nv) = we_.tail(nv).transpose();
+        }
+      }
+    }
+    return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
+  }
+
+ private:
+  Eigen::VectorXd e_, we_, qg_, qk_, dq_;
+  Eigen::MatrixXd D_;
+};
+
+// The control term of the cost, 1/2 (u - u_ref)^T R_u (u - u_ref) per step, from (R_u (nu, nu),
+// u_ref (nu,)); an all-zero R_u: no control term.
+struct ControlCost {
+  RowMat Ru;
+  Eigen::VectorXd u_ref;
+  bool active = false;
+  ControlCost(const bp::object& Ru_obj, const bp::object& u_ref_obj, Eigen::Index nu) : du_(nu), g_(nu) {
+    Ru = bp::extract<RowMat>(Ru_obj);
+    u_ref = bp::extract<Eigen::VectorXd>(u_ref_obj);
+    check(Ru.rows() == nu && Ru.cols() == nu && u_ref.size() == nu, "the cost's R_u must be (nu, nu) and u_ref (nu,)");
+    active = (Ru.array() != 0.0).any();
+  }
+  // dt sum_k 1/2 (u_k - u_ref)^T R_u (u_k - u_ref); with grad Gu[k] = dt R_u (u_k - u_ref) (0 inactive).
+  double operator()(const Eigen::Ref<const RowMat>& U, double dt, bool grad, Eigen::Ref<RowMat> Gu) {
+    if (!active) {
+      if (grad) Gu.setZero();
+      return 0.0;
+    }
+    const Eigen::Index nu = Ru.rows();
+    double uRu = 0.0;
+    for (Eigen::Index k = 0; k < U.rows(); ++k) {
+      for (Eigen::Index i = 0; i < nu; ++i) du_[i] = U(k, i) - u_ref[i];
+      small_matvec(Ru.data(), nu, nu, du_.data(), g_.data());  // R_u symmetric
+      for (Eigen::Index i = 0; i < nu; ++i) {
+        uRu += du_[i] * g_[i];
+        if (grad) Gu(k, i) = dt * g_[i];
+      }
+    }
+    return 0.5 * dt * uRu;
+  }
+
+ private:
+  Eigen::VectorXd du_, g_;
+};
+
+// The soft wall at the position limits, dt sum_{k=0..N} sum_j 1/2 w_j d_kj^2 with
+// d_kj = q_kj - clamp(q_kj, lo_j, hi_j) (every state, the last one included), from
+// (idx_q, idx_v (int32), lo, hi, w) of the bounded joints (LimitWall.native_args); empty: none.
+// With grad, G[k, idx_v_j] += dt w_j d_kj.
+struct LimitWallCost {
+  Eigen::VectorXi iq, iv;
+  Eigen::VectorXd lo, hi, w;
+  LimitWallCost(const bp::object& wall, Eigen::Index nq, Eigen::Index nv) {
+    check(bp::len(wall) == 5, "the cost's limit wall must be (idx_q, idx_v, lo, hi, w)");
+    iq = bp::extract<Eigen::VectorXi>(wall[0]);
+    iv = bp::extract<Eigen::VectorXi>(wall[1]);
+    lo = bp::extract<Eigen::VectorXd>(wall[2]);
+    hi = bp::extract<Eigen::VectorXd>(wall[3]);
+    w = bp::extract<Eigen::VectorXd>(wall[4]);
+    const Eigen::Index nb = iq.size();
+    check(iv.size() == nb && lo.size() == nb && hi.size() == nb && w.size() == nb,
+          "the limit wall: idx_q, idx_v, lo, hi and w of one length");
+    for (Eigen::Index j = 0; j < nb; ++j)
+      check(iq[j] >= 0 && iq[j] < nq && iv[j] >= 0 && iv[j] < nv, "the limit wall: an index outside the model");
+  }
+  double operator()(const Eigen::Ref<const RowMat>& X, double dt, bool grad, Eigen::Ref<RowMat> G) const {
+    double c = 0.0;
+    for (Eigen::Index k = 0; k < X.rows(); ++k)
+      for (Eigen::Index j = 0; j < iq.size(); ++j) {
+        const double q = X(k, iq[j]);
+        const double d = q - std::min(std::max(q, lo[j]), hi[j]);
+        if (d == 0.0) continue;
+        c += 0.5 * w[j] * d * d;
+        if (grad) G(k, iv[j]) += dt * w[j] * d;
+      }
+    return dt * c;
+  }
+};
+
+// J of a trajectory with all of QuadraticCost's terms: the state cost (2), the control term and the
+// limit wall, from the cost's tuple (state_args, R_u, u_ref, wall) (QuadraticCost.native_cost_args),
+// read on every call (a moved goal or reference is seen).
+class TrajectoryCost {
+ public:
+  TrajectoryCost(const Model& m, const bp::tuple& cost, Eigen::Index nu)
+      : state(m, checked(cost)[0]), control(cost[1], cost[2], nu), wall(cost[3], m.nq, m.nv) {}
+  // J of the states X (N+1, nx) under the applied controls U (N, nu) (+inf when not finite);
+  // with grad also G (N+1, 2nv) = dJ/dx_k and Gu (N, nu) = dJ/du_k beyond the dynamics.
+  double operator()(const Model& m, const Eigen::Ref<const RowMat>& X, const Eigen::Ref<const RowMat>& U, double dt,
+                    bool grad, Eigen::Ref<RowMat> G, Eigen::Ref<RowMat> Gu) {
+    double J = state(m, X, dt, grad, G);
+    if (!std::isfinite(J)) return J;
+    J += control(U, dt, grad, Gu);
+    J += wall(X, dt, grad, G);
+    return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
+  }
+  StateCost state;
+
+ private:
+  static const bp::tuple& checked(const bp::tuple& cost) {
+    check(bp::len(cost) == 4, "cost must be (state_args, R_u, u_ref, wall)");
+    return cost;
+  }
+  ControlCost control;
+  LimitWallCost wall;
+};
