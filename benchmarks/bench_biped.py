@@ -34,7 +34,8 @@ from nvc_pin.systems.biped import model as biped
 def measure(duration: float, iterations: int) -> dict:
     """One walk from rest in this process; per-step medians [ms] and whole-loop real-time factors."""
     use_native = native.load("hybrid_sweeps") is not None
-    loop = BipedLoop(BipedParams(native=use_native, nvc=NVCSettings.biped(iterations=iterations)))
+    loop = BipedLoop(BipedParams(backend="auto" if use_native else "python",
+                                 nvc=NVCSettings.biped(iterations=iterations)))
     evaluations = []
 
     def count(i, t, x, u):

@@ -1,7 +1,7 @@
 """Our iLQR per control step: the compiled passes against the pure-Python passes.
 
-Table II cart-pole in closed loop from theta0 = pi, one controller with ``native=True``
-(``nvc_pin/backends/native/ilqr_passes.cpp``) and one with ``native=False`` (Python backward and
+Table II cart-pole in closed loop from theta0 = pi, one controller with ``backend="compiled"``
+(``nvc_pin/backends/native/ilqr_passes.cpp``) and one with ``backend="python"`` (Python backward and
 forward passes; both use the same compiled derivative sweep). At every step both start from
 the compiled one's default plan and regularisation and the same state, one right after the
 other, so they see the same load. Prints the medians and their ratio.
@@ -26,8 +26,8 @@ def main():
     args = ap.parse_args()
     p = CartPoleParams()
     problem = cartpole_problem(p)
-    fast = ILQR(problem, mode=args.mode, u_min=-p.u_max, u_max=p.u_max)
-    slow = ILQR(cartpole_problem(p), mode=args.mode, u_min=-p.u_max, u_max=p.u_max, native=False)
+    fast = ILQR(problem, mode=args.mode, u_min=-p.u_max, u_max=p.u_max, backend="compiled")
+    slow = ILQR(cartpole_problem(p), mode=args.mode, u_min=-p.u_max, u_max=p.u_max, backend="python")
     x = initial_state(problem.robot, np.pi)
     t_fast, t_slow = np.empty(args.steps), np.empty(args.steps)
     for i in range(args.steps):

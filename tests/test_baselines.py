@@ -225,8 +225,8 @@ def _assert_passes_agree(a, b, rtol):
 def test_native_ilqr_backward_pass_equals_python(ilqr_native, name, seed):
     problem, x0, U, lo, hi = _random_ilqr_problem(name, seed, R_u=0.01 if seed == 2 else None)
     fast = ILQR(problem, u_min=lo, u_max=hi)
-    slow = ILQR(problem, u_min=lo, u_max=hi, native=False)
-    general = ILQR(problem, u_min=lo, u_max=hi, native=False)
+    slow = ILQR(problem, u_min=lo, u_max=hi, backend="python")
+    general = ILQR(problem, u_min=lo, u_max=hi, backend="python")
     general.fast_single_input = False
     assert fast.uses_native and not slow.uses_native
     J, X, Fx, Fu, lx, lxx = fast.linearize(x0, U)
@@ -256,7 +256,7 @@ def test_native_box_qp_multi_input_matches_python(ilqr_native):
     rng = np.random.default_rng(11)
     problem, x0, U, lo, hi = _random_ilqr_problem("ur5", 4, N=1)
     fast = ILQR(problem, u_min=lo, u_max=hi)
-    slow = ILQR(problem, u_min=lo, u_max=hi, native=False)
+    slow = ILQR(problem, u_min=lo, u_max=hi, backend="python")
     assert fast.uses_native and not slow.uses_native
     n, nu = problem.robot.ndx, problem.robot.nu
     clamped_seen = free_seen = 0
@@ -282,7 +282,7 @@ def test_native_box_qp_multi_input_matches_python(ilqr_native):
 def test_native_ilqr_forward_pass_equals_python(ilqr_native, name):
     problem, x0, U, lo, hi = _random_ilqr_problem(name, 5)
     fast = ILQR(problem, u_min=lo, u_max=hi)
-    slow = ILQR(problem, u_min=lo, u_max=hi, native=False)
+    slow = ILQR(problem, u_min=lo, u_max=hi, backend="python")
     assert fast._native_forward and not slow._native_forward
     J, X, Fx, Fu, lx, lxx = fast.linearize(x0, U)
     bp = slow.backward_pass(U, Fx, Fu, lx, lxx, 1e-2)
@@ -308,7 +308,7 @@ def test_native_ilqr_forward_pass_equals_python(ilqr_native, name):
 def test_native_ilqr_closed_loop_follows_python(ilqr_native, problem, x0):
     """Ten receding-horizon steps (N = 60): both paths take the same decisions and plans to rounding."""
     fast = ILQR(problem, mode="unlimited", max_iterations=4, u_min=-U_MAX, u_max=U_MAX)
-    slow = ILQR(problem, mode="unlimited", max_iterations=4, u_min=-U_MAX, u_max=U_MAX, native=False)
+    slow = ILQR(problem, mode="unlimited", max_iterations=4, u_min=-U_MAX, u_max=U_MAX, backend="python")
     assert fast.uses_native and fast._native_forward and not slow.uses_native
     xa = x0.copy()
     for _ in range(10):
@@ -342,20 +342,20 @@ def test_native_ilqr_passes_reject_bad_shapes(ilqr_native, problem, x0, V):
 
 
 def test_ilqr_falls_back_to_python_without_native(problem, x0, V):
-    slow = ILQR(problem, u_min=-U_MAX, u_max=U_MAX, native=False)
+    slow = ILQR(problem, u_min=-U_MAX, u_max=U_MAX, backend="python")
     assert not slow.uses_native and not slow._native_forward
     U, info = slow.improve(x0, V.copy())
     assert info.accepted and info.J == pytest.approx(problem.cost(x0, U), rel=1e-12)
 
 
-@pytest.mark.parametrize("use_native", [True, False], ids=["compiled", "python"])
-def test_ilqr_backward_pass_rejects_bad_shapes(problem, x0, V, use_native):
+@pytest.mark.parametrize("backend", ["compiled", "python"])
+def test_ilqr_backward_pass_rejects_bad_shapes(problem, x0, V, backend):
     from nvc_pin.exceptions import ShapeError
 
-    if use_native:
+    if backend == "compiled":
         require_native("ilqr_passes")
-    ilqr = ILQR(problem, u_min=-U_MAX, u_max=U_MAX, native=use_native)
-    assert ilqr.uses_native is use_native
+    ilqr = ILQR(problem, u_min=-U_MAX, u_max=U_MAX, backend=backend)
+    assert ilqr.uses_native is (backend == "compiled")
     J, X, Fx, Fu, lx, lxx = ilqr.linearize(x0, V)
     with pytest.raises(ShapeError, match="Fx has shape"):
         ilqr.backward_pass(V, Fx[:-1], Fu, lx, lxx, 1e-3)

@@ -115,14 +115,14 @@ def test_compiled_closed_loop_equals_the_python_path(monkeypatch):
     three iterations, measured: 2e-14 after 10 steps, 1e-7 after 15, 1e-2 after 30)."""
     require_native("hybrid_sweeps")
     made = _spy_discretizations(monkeypatch)
-    fast, sf = run_biped(0.3, params=BipedParams(native=True, nvc=NVCSettings.biped(iterations=1)), progress=False)
+    fast, sf = run_biped(0.3, params=BipedParams(backend="compiled", nvc=NVCSettings.biped(iterations=1)), progress=False)
     assert [d.uses_native for d in made] == [True, True]  # the model and the plant ran compiled
-    slow, ss = run_biped(0.3, params=BipedParams(native=False, nvc=NVCSettings.biped(iterations=1)), progress=False)
+    slow, ss = run_biped(0.3, params=BipedParams(backend="python", nvc=NVCSettings.biped(iterations=1)), progress=False)
     assert [d.uses_native for d in made[2:]] == [False, False]
     assert np.abs(fast.states - slow.states).max() <= CLOSED_LOOP_STATE_TOL
     assert np.abs(fast.controls - slow.controls).max() <= CLOSED_LOOP_CONTROL_TOL
-    fast3, _ = run_biped(0.1, params=BipedParams(native=True), progress=False)
-    slow3, _ = run_biped(0.1, params=BipedParams(native=False), progress=False)
+    fast3, _ = run_biped(0.1, params=BipedParams(backend="compiled"), progress=False)
+    slow3, _ = run_biped(0.1, params=BipedParams(backend="python"), progress=False)
     assert fast3.controls.shape[0] == 10
     assert np.abs(fast3.states - slow3.states).max() <= CLOSED_LOOP_STATE_TOL
     assert np.abs(fast3.controls - slow3.controls).max() <= CLOSED_LOOP_CONTROL_TOL
@@ -130,7 +130,7 @@ def test_compiled_closed_loop_equals_the_python_path(monkeypatch):
         assert s["loop_ms_per_step"]["median"] >= s["compute_ms_per_step"]["median"]
         assert s["plant_ms_per_step"]["median"] > 0
         assert s["realtime_factor_cpu_with_plant"] > 0
-    assert sf["params"]["native"] and not ss["params"]["native"]
+    assert (sf["params"]["backend"], ss["params"]["backend"]) == ("compiled", "python")
 
 
 def test_warm_start_lowers_the_cost_of_the_first_plan():
@@ -195,7 +195,7 @@ def test_cli_run_biped_reports_the_whole_loop_realtime_factors(tmp_path, monkeyp
     assert main(["run", "biped", "--duration", "0.05", "--quiet", "--json", str(out)]) == 0
     s = json.loads(out.read_text())
     compiled = native.load("hybrid_sweeps") is not None
-    assert not s["fell"] and s["params"]["native"] is True
+    assert not s["fell"] and s["params"]["backend"] == "auto"
     assert [d.uses_native for d in made] == [compiled, compiled]  # the controller's model and the plant
     assert s["realtime_factor_with_plant"] > 0 and s["realtime_factor_cpu_with_plant"] > 0
     assert s["loop_ms_per_step"]["median"] >= s["plant_ms_per_step"]["median"] > 0

@@ -47,17 +47,17 @@ def _first_event(disc, x, u, steps=60):
     return None, x
 
 
-@pytest.mark.parametrize("native", [False, True])
-def test_a_backward_step_is_a_touchdown_with_backward_steps(robot, native):
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_a_backward_step_is_a_touchdown_with_backward_steps(robot, backend):
     """Falling backward (stance rate -1 rad/s, no torque), the swing foot comes down behind: a
     touchdown (legs relabelled, the new stance toe behind the hip) with ``backward=True``, none
     without (the foot passes through the ground)."""
-    if native:
+    if backend == "compiled":
         require_native("hybrid_sweeps")
     u = np.zeros(2)
-    on = biped.make_hybrid_discretization(robot, 0.01, native=native, backward=True)
-    off = biped.make_hybrid_discretization(robot, 0.01, native=native)
-    assert on.uses_native == off.uses_native == native
+    on = biped.make_hybrid_discretization(robot, 0.01, backend=backend, backward=True)
+    off = biped.make_hybrid_discretization(robot, 0.01, backend=backend)
+    assert on.uses_native == off.uses_native == (backend == "compiled")
     i, x = _first_event(on, _behind(0.0, -1.0), u)
     assert i is not None
     stance, swing = biped.feet(robot, x)
@@ -69,8 +69,8 @@ def test_a_backward_step_is_a_touchdown_with_backward_steps(robot, native):
 def test_compiled_backward_step_equals_the_python_path(robot):
     require_native("hybrid_sweeps")
     u = np.zeros(2)
-    fast = biped.make_hybrid_discretization(robot, 0.01, native=True, backward=True)
-    slow = biped.make_hybrid_discretization(robot, 0.01, native=False, backward=True)
+    fast = biped.make_hybrid_discretization(robot, 0.01, backend="compiled", backward=True)
+    slow = biped.make_hybrid_discretization(robot, 0.01, backend="python", backward=True)
     (i, xf), (j, xs) = _first_event(fast, _behind(0.0, -1.0), u), _first_event(slow, _behind(0.0, -1.0), u)
     assert i == j is not None and np.abs(xf - xs).max() < 1e-9
 
@@ -130,8 +130,8 @@ def test_forward_only_prediction_counts_as_before(robot):
     assert p["walked"] and p["touchdowns"] == p["all_touchdowns"] == 2
 
 
-@pytest.mark.parametrize("native", [False, True], ids=["python", "compiled"])
-def test_derivatives_through_a_backward_step_match_finite_differences(robot, native):
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_derivatives_through_a_backward_step_match_finite_differences(robot, backend):
     """Through a backward-step touchdown (``backward=True``, the event inside its step): the step's
     ``F_x``, ``F_u`` (the Python reference, or one step of the compiled sweep) and ``dJ/dU`` of a
     problem whose horizon crosses it, each entry within the checker's floor-based tolerance."""
@@ -143,15 +143,16 @@ def test_derivatives_through_a_backward_step_match_finite_differences(robot, nat
     from nvc_pin.checks.steps import StepCheck, sweep_jacobians
     from nvc_pin.ocp.problem import ControlProblem
 
-    if native:
+    compiled = backend == "compiled"
+    if compiled:
         require_native("hybrid_sweeps")
-    disc = biped.make_hybrid_discretization(robot, 0.01, native=native, backward=True)
-    assert disc.uses_native == native
+    disc = biped.make_hybrid_discretization(robot, 0.01, backend=backend, backward=True)
+    assert disc.uses_native == compiled
     draws = [touchdown_point(disc, True, generator(7, "backward", s)) for s in range(2)]
     for X, _, k in draws:  # the touchdown is a backward step: the new stance toe behind the hip
         stance, _ = biped.feet(robot, X[k + 1])
         assert stance[0] < X[k + 1][0]
-    jac = sweep_jacobians(disc) if native else disc.step_jacobians
+    jac = sweep_jacobians(disc) if compiled else disc.step_jacobians
     for row in StepCheck(robot, disc, [(X[k], U[k]) for X, U, k in draws], SAFETY).rows("backward", "", jac):
         assert row.passed and row.ratio < 0.5, row
     row = RowBuilder("dJ/dU", "dJ/dU")

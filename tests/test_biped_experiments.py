@@ -164,7 +164,7 @@ def _walking_snapshot(settle: float = 1.7, iterations: int = NVCSettings.biped()
 def test_held_push_runs_compiled_and_equals_the_python_path(robot):
     require_native("hybrid_sweeps")
     fast = biped.make_hybrid_discretization(robot, 0.01, scheme="rk4", substeps=2)
-    slow = biped.make_hybrid_discretization(robot, 0.01, scheme="rk4", substeps=2, native=False)
+    slow = biped.make_hybrid_discretization(robot, 0.01, scheme="rk4", substeps=2, backend="python")
     assert fast.uses_native and not slow.uses_native
     x = biped.from_paper([0.2, 0.1, 0.1, 0.0, 0.0, 0.8, -0.5, 0.2, 0.0, 0.0])
     x[1] = np.cos(x[2])

@@ -18,9 +18,9 @@ from nvc_pin.systems.cartpole import CartPoleParams, cartpole_problem, initial_s
 U_REF = np.array([3.0])
 
 
-def _with_reference(problem: ControlProblem, u_ref, native: bool = True) -> ControlProblem:
+def _with_reference(problem: ControlProblem, u_ref, backend: str = "auto") -> ControlProblem:
     c = problem.cost_model
-    cost = QuadraticCost(problem.robot, c.Q, c.x_goal, P=c.P, R_u=c.R_u, u_ref=u_ref, native=native)
+    cost = QuadraticCost(problem.robot, c.Q, c.x_goal, P=c.P, R_u=c.R_u, u_ref=u_ref, backend=backend)
     return ControlProblem(problem.robot, cost, problem.horizon, problem.dt, discretization=problem.discretization)
 
 
@@ -29,11 +29,11 @@ def cartpole():
     return cartpole_problem(CartPoleParams(generated=False))
 
 
-@pytest.mark.parametrize("native", [False, True])
-def test_the_control_term_is_measured_from_the_reference(cartpole, native):
-    if native:
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_the_control_term_is_measured_from_the_reference(cartpole, backend):
+    if backend == "compiled":
         require_native("euler_sweeps")
-    problem = _with_reference(cartpole, U_REF, native)
+    problem = _with_reference(cartpole, U_REF, backend)
     cost, plain = problem.cost_model, cartpole.cost_model
     rng = np.random.default_rng(0)
     U = rng.uniform(-5, 5, (problem.N, 1))

@@ -38,20 +38,21 @@ def _primed(generated, native_paths: bool, rng, u_max: float = 20.0) -> tuple[Fe
     return fb, x1
 
 
-def _feedback_problem(robot, cost, dt: float, steps: int, native: bool) -> ControlProblem:
-    """A problem of ``steps`` steps with ``cost``: on the pure-Python Euler step (``native=False``),
-    or on the compiled one with the model's generated step."""
-    disc = SemiImplicitEuler(robot, dt, native=native, generated="auto" if native else False)
+def _feedback_problem(robot, cost, dt: float, steps: int, backend: str) -> ControlProblem:
+    """A problem of ``steps`` steps with ``cost``: on the pure-Python Euler step (``backend="python"``),
+    or on the compiled one with the model's generated step (``"compiled"``)."""
+    compiled = backend == "compiled"
+    disc = SemiImplicitEuler(robot, dt, backend=backend, generated="auto" if compiled else False)
     return ControlProblem(robot, cost, steps * dt, dt, discretization=disc)
 
 
-def _check_feedback_gradient(problem, u_max, native: bool, label: str, weight=None, states: int = 3):
+def _check_feedback_gradient(problem, u_max, backend: str, label: str, weight=None, states: int = 3):
     """The checker's row of ``dJ/dV`` (:func:`nvc_pin.checks.feedback.feedback_gradient_row`), and the
     check that its random points had the feedback active and some inputs clipped and some free."""
-    row = feedback_gradient_row(problem, -u_max, u_max, native=native, label=label, states=states, weight=weight)
+    row = feedback_gradient_row(problem, -u_max, u_max, backend=backend, label=label, states=states, weight=weight)
     assert row.passed and row.ratio < 0.5 and row.states == states, row
     w = 1.0 / input_inertia(problem.robot) ** 2 if weight is None else weight
-    fb = FeedbackRollout(problem, -u_max, u_max, weight=w, backend="auto" if native else "python")
+    fb = FeedbackRollout(problem, -u_max, u_max, weight=w, backend=backend)
     for s in range(states):  # the same points, drawn again
         x1, V = primed_point(fb, generator(0, "feedback", s))
         _, _, S = fb.rollout(x1, V)
@@ -60,23 +61,24 @@ def _check_feedback_gradient(problem, u_max, native: bool, label: str, weight=No
     return row
 
 
-@pytest.mark.parametrize("native", [False, True], ids=["python", "compiled"])
-def test_closed_loop_gradient_matches_central_differences(native):
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_closed_loop_gradient_matches_central_differences(backend):
     """dJ/dV through the feedback, the clipping and the control cost equals the central difference of
     the very cost the line search compares (the cart-pole, one input; three random plans)."""
-    if native:
+    compiled = backend == "compiled"
+    if compiled:
         require_native("euler_sweeps", "ilqr_passes")
-    p = CartPoleParams(generated="auto" if native else False)
+    p = CartPoleParams(generated="auto" if compiled else False)
     base = cartpole_problem(p)
-    problem = _feedback_problem(base.robot, base.cost_model, base.dt, 40, native)
-    if native:
+    problem = _feedback_problem(base.robot, base.cost_model, base.dt, 40, backend)
+    if compiled:
         assert problem.discretization.uses_generated  # the costates come by the generated VJP
-    _check_feedback_gradient(problem, np.full(1, p.u_max), native, "cartpole")
+    _check_feedback_gradient(problem, np.full(1, p.u_max), backend, "cartpole")
 
 
-@pytest.mark.parametrize("native", [False, True], ids=["python", "compiled"])
+@pytest.mark.parametrize("backend", ["python", "compiled"])
 @pytest.mark.parametrize("name", ["ur5", "finger_edu"])
-def test_closed_loop_gradient_with_several_inputs(name, native):
+def test_closed_loop_gradient_with_several_inputs(name, backend):
     """The same on a reach's problem (nvc_pin.systems.reach: its cost with the gravity-torque
     reference and the limit wall, its gains' weight) of the UR5 (6 inputs) and the finger (3), on
     the Python and the compiled path. The limits are the goal's gravity torque plus three times the
@@ -84,14 +86,14 @@ def test_closed_loop_gradient_with_several_inputs(name, native):
     finger's 10 g links about), so that some inputs clip."""
     from nvc_pin.systems.reach import offset_goal, reach_problem, start_posture
 
-    if native:
+    if backend == "compiled":
         require_native("euler_sweeps", "ilqr_passes")
     robot = load_robot(name)
     reach = reach_problem(robot, offset_goal(robot, start_posture(robot)), generated=False)
-    problem = _feedback_problem(robot, reach.problem.cost_model, reach.problem.dt, 12, native)
+    problem = _feedback_problem(robot, reach.problem.cost_model, reach.problem.dt, 12, backend)
     weight = reach.settings.nvc.feedback_weight  # the reach's own gains
     u_max = np.abs(reach.controller_kwargs["u_goal"]) + FEEDBACK_LIMIT * input_inertia(robot)
-    _check_feedback_gradient(problem, u_max, native, name, weight)
+    _check_feedback_gradient(problem, u_max, backend, name, weight)
 
 
 def test_feedback_clips_and_saturated_inputs_get_no_gain(rng):

@@ -196,7 +196,7 @@ def test_environment_switch_and_explicit_off(monkeypatch):
     robot = flat_robot("cartpole")
     assert not SemiImplicitEuler(robot, 0.01).uses_generated  # opt-in: a model's first use compiles C
     assert SemiImplicitEuler(robot, 0.01, generated="auto").uses_generated
-    assert not SemiImplicitEuler(robot, 0.01, native=False, generated="auto").uses_generated
+    assert not SemiImplicitEuler(robot, 0.01, backend="python", generated="auto").uses_generated
     monkeypatch.setenv("NVC_PIN_GENERATED", "0")
     assert not SemiImplicitEuler(robot, 0.01, generated="auto").uses_generated
     assert SemiImplicitEuler(robot, 0.01, generated=True).uses_generated  # explicit beats the switch

@@ -247,13 +247,13 @@ def test_guard_ignores_scuffing_at_mid_stance(robot):
     assert len(disc.events) == 1
 
 
-def _discretization(robot, native, **kw):
-    """The biped's discretization on the compiled path (``native=True``, skipped when it does not
-    load) or on the pure-Python path; asserts that the path asked for is the one in use."""
-    if native:
+def _discretization(robot, backend, **kw):
+    """The biped's discretization on the compiled path (``backend="compiled"``, skipped when it does
+    not load) or on the pure-Python path; asserts that the path asked for is the one in use."""
+    if backend == "compiled":
         require_native("hybrid_sweeps")
-    disc = biped.make_hybrid_discretization(robot, **kw, native=native)
-    assert disc.uses_native is native
+    disc = biped.make_hybrid_discretization(robot, **kw, backend=backend)
+    assert disc.uses_native is (backend == "compiled")
     return disc
 
 
@@ -277,11 +277,11 @@ def test_step_jacobian_through_impact_matches_finite_differences(robot):
         _passes(row)
 
 
-@pytest.mark.parametrize("native", [True, False], ids=["compiled", "python"])
-def test_fast_sweeps_equal_the_step_by_step_reference(robot, native):
+@pytest.mark.parametrize("backend", ["compiled", "python"])
+def test_fast_sweeps_equal_the_step_by_step_reference(robot, backend):
     """The whole-horizon sweeps (compiled, or Python) against the Python step-by-step
     ``step_jacobians``: the states bit for bit, the Jacobians to rounding."""
-    disc = _discretization(robot, native, dt=0.01)
+    disc = _discretization(robot, backend, dt=0.01)
     rng = np.random.default_rng(7)
     U = rng.normal(size=(30, 2)) * 3
     x0 = _touchdown_state()
@@ -296,10 +296,10 @@ def test_fast_sweeps_equal_the_step_by_step_reference(robot, native):
         assert _relative_error(fu, Fu[k]) <= JAC_RTOL
 
 
-@pytest.mark.parametrize("native", [True, False], ids=["compiled", "python"])
+@pytest.mark.parametrize("backend", ["compiled", "python"])
 @pytest.mark.parametrize("seed", [0, 1])
-def test_gradient_over_a_horizon_with_an_impact_matches_finite_differences(robot, seed, native):
-    prob = biped.make_problem(robot, horizon=0.3, discretization=_discretization(robot, native))
+def test_gradient_over_a_horizon_with_an_impact_matches_finite_differences(robot, seed, backend):
+    prob = biped.make_problem(robot, horizon=0.3, discretization=_discretization(robot, backend))
     rng = np.random.default_rng(seed)
     U = rng.normal(size=(30, 2)) * 3
     x0 = _touchdown_state()
@@ -389,7 +389,7 @@ def test_continuous_joints_take_the_manifold_path():
 # ------------------------------------------------------------------ compiled path (nvc_pin/backends/native)
 def _native_pair(robot, **kw):
     """The same hybrid map with the compiled loops and with the pure-Python path."""
-    return _discretization(robot, True, dt=0.01, **kw), _discretization(robot, False, dt=0.01, **kw)
+    return _discretization(robot, "compiled", dt=0.01, **kw), _discretization(robot, "python", dt=0.01, **kw)
 
 
 def test_compiled_sweeps_equal_the_python_path_through_an_impact(robot):

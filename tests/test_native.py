@@ -23,7 +23,8 @@ def test_native_equals_python_bitwise(native_module, name):
     robot = load_robot(name)
     rng = np.random.default_rng(7)
     S = StateManifold(robot)
-    fast, slow = SemiImplicitEuler(robot, 0.005, native=True), SemiImplicitEuler(robot, 0.005, native=False)
+    fast = SemiImplicitEuler(robot, 0.005, backend="compiled")
+    slow = SemiImplicitEuler(robot, 0.005, backend="python")
     assert fast.uses_native and not slow.uses_native
     x0 = S.random_state(rng, 0.3)
     U = 0.1 * rng.normal(size=(25, robot.nu))

@@ -107,7 +107,7 @@ def test_the_cost_twins_agree(case):
     traj = py.cost(case.x0, _plan(case))
     cost = p.cost_model
     ref = QuadraticCost(p.robot, cost.Q, cost.x_goal, P=cost.P, R_u=cost.R_u, u_ref=cost.u_ref, wall=cost.wall,
-                        native=False)
+                        backend="python")
     J, Gx, Gu = ref.total_and_gradients(traj.X, traj.U, p.dt)
     if cost.wall is not None:
         assert cost.wall.crossed(traj.X)  # the wall's terms are part of the comparison

@@ -22,6 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..backends.choice import check_backend
 from ..dynamics.discretization_base import Discretization
 from ..dynamics.euler import SemiImplicitEuler
 from ..dynamics.rk4 import RK4
@@ -56,7 +57,7 @@ def check_derivatives(
     horizon: int = 4,
     dt: float = 0.01,
     generated: bool = True,
-    native: bool = True,
+    backend: str = "auto",
     hybrid: bool | None = None,
     only: Iterable[str] | None = None,
     safety: float = SAFETY,
@@ -76,7 +77,8 @@ def check_derivatives(
             ``notes`` say so, :func:`~.samples.check_step`).
         generated: also check the generated step (flat models with ``nv <= 12``; its first use per
             model compiles it, seconds, cached).
-        native: check the compiled paths where they build (``False``: the pure-Python paths only).
+        backend: ``"auto"``: the compiled paths too where they built (else ``skipped`` says why);
+            ``"python"``: the pure-Python paths only; ``"compiled"``: the compiled paths too, or raise.
         hybrid: the biped's hybrid rows: ``None`` for the biped only, ``False`` never.
         only: the groups of rows to check, of :data:`GROUPS` (``aba``; ``steps``: ``F_x``, ``F_u``;
             ``gradients``: ``dJ/dU``, costates; ``feedback``; ``hybrid``); default all.
@@ -89,10 +91,11 @@ def check_derivatives(
     Raises:
         RobotNotFound: an unknown name (the message lists the valid ones).
         InvalidParameter: a bad seed, count, step or option (the message says what is valid).
+        NativeUnavailable: ``backend="compiled"`` without a compiled module that a path needs.
         URDFError: a URDF that cannot be loaded.
     """
     t0 = time.perf_counter()
-    seed, states, horizon, dt, safety = _settings(seed, states, horizon, dt, safety)
+    seed, states, horizon, dt, safety = _settings(seed, states, horizon, dt, safety, backend)
     groups = _groups(only)
     target = load_target(robot, floating_base)
     bot = target.robot
@@ -100,10 +103,8 @@ def check_derivatives(
         raise InvalidParameter("hybrid", hybrid, f"None or False for robot {bot.name!r} (the hybrid rows are the "
                                "biped's: check_derivatives('biped'))")  # fmt: skip
     dt, note = check_step(bot, dt, _points(bot, seed, states, horizon))
-    run = _Run(bot, seed, states, horizon, dt, safety)
-    rows, skipped = run.rows(
-        groups if target.hybrid and hybrid is not False else groups - {"hybrid"}, native, generated
-    )
+    groups = groups if target.hybrid and hybrid is not False else groups - {"hybrid"}
+    rows, skipped = _Run(bot, seed, states, horizon, dt, safety).rows(groups, backend, generated)
     return DerivativeReport(bot.name, bot.nv, bot.nu, _has_free_flyer(bot), seed, states, horizon, dt, tuple(rows),
                             tuple(skipped), time.perf_counter() - t0, (note,) if note else ())  # fmt: skip
 
@@ -118,10 +119,10 @@ class _Run(NamedTuple):
     dt: float
     safety: float
 
-    def rows(self, groups: set[str], native: bool, generated: bool) -> tuple[list[DerivativeRow], list[str]]:
+    def rows(self, groups: set[str], backend: str, generated: bool) -> tuple[list[DerivativeRow], list[str]]:
         """The rows of ``groups`` and the paths not checked, with why."""
         bot, seed, states, horizon, dt, safety = self
-        discs, skipped = _euler_paths(bot, dt, native, generated) if groups & {"steps", "gradients", "feedback"} \
+        discs, skipped = _euler_paths(bot, dt, backend, generated) if groups & {"steps", "gradients", "feedback"} \
             else ({}, [])  # fmt: skip
         rows = aba_rows(bot, seed, states, safety) if "aba" in groups else []
         if "steps" in groups:
@@ -129,11 +130,11 @@ class _Run(NamedTuple):
         if "gradients" in groups:
             rows += _gradient_rows(bot, discs, dt, seed, states, horizon, safety)
         if "feedback" in groups:
-            rows += _feedback_rows(bot, discs, seed, states, horizon, safety, skipped)
+            rows += _feedback_rows(bot, discs, seed, states, horizon, safety, skipped, backend)
         if "hybrid" in groups:
             from .hybrid import hybrid_rows
 
-            more, why = hybrid_rows(bot, seed, states, horizon, dt, safety, native)
+            more, why = hybrid_rows(bot, seed, states, horizon, dt, safety, backend)
             rows, skipped = rows + more, skipped + why
         return rows, skipped
 
@@ -169,8 +170,9 @@ def _gradient_rows(
     return rows + problem_rows(robot, {"": RK4(robot, dt)}, "rk4", seed, states, horizon, safety, costates=False)
 
 
-def _settings(seed, states, horizon, dt, safety) -> tuple[int, int, int, float, float]:
+def _settings(seed, states, horizon, dt, safety, backend) -> tuple[int, int, int, float, float]:
     """The validated settings (typed errors with what was given and what is valid)."""
+    check_backend(backend, "check_derivatives")
     for name, value, least in (("seed", seed, 0), ("states", states, 1), ("horizon", horizon, 1)):
         if isinstance(value, bool):  # check_count would take True for 1
             raise InvalidParameter(name, value, f"an integer >= {least}")
@@ -188,14 +190,14 @@ def _has_free_flyer(robot: Robot) -> bool:
     return any(j.shortname() == "JointModelFreeFlyer" for j in list(robot.model.joints)[1:])
 
 
-def _euler_paths(robot: Robot, dt: float, native: bool, generated: bool) -> tuple[dict[str, Discretization], list[str]]:
+def _euler_paths(robot: Robot, dt: float, backend: str, generated: bool) -> tuple[dict[str, Discretization], list[str]]:
     """The semi-implicit Euler discretization of each path that applies (``python``, ``compiled``,
     ``generated``) and the paths not checked, with why."""
-    discs: dict[str, Discretization] = {"python": SemiImplicitEuler(robot, dt, native=False)}
+    discs: dict[str, Discretization] = {"python": SemiImplicitEuler(robot, dt, backend="python")}
     skipped = []
-    if not native:
-        return discs, ["the compiled and generated paths: not asked (native=False)"]
-    compiled = SemiImplicitEuler(robot, dt, native=True)
+    if backend == "python":
+        return discs, ["the compiled and generated paths: not asked (backend='python')"]
+    compiled = SemiImplicitEuler(robot, dt, backend=backend)
     if compiled.uses_native:
         discs["compiled"] = compiled
     else:
@@ -206,7 +208,7 @@ def _euler_paths(robot: Robot, dt: float, native: bool, generated: bool) -> tupl
         skipped.append("the generated step: not asked (generated=False)")
     elif compiled.uses_native:
         try:
-            discs["generated"] = SemiImplicitEuler(robot, dt, native=True, generated=True)
+            discs["generated"] = SemiImplicitEuler(robot, dt, backend=backend, generated=True)
         except NativeUnavailable as exc:
             skipped.append(f"the generated step: {exc}")
     return discs, skipped
@@ -236,15 +238,17 @@ def _feedback_rows(
     horizon: int,
     safety: float,
     skipped: list[str],
+    backend: str = "auto",
 ) -> list[DerivativeRow]:
-    """``dJ/dV`` of the pre-stabilised rollout, Python and compiled (flat robots)."""
+    """``dJ/dV`` of the pre-stabilised rollout, Python and compiled (flat robots; the compiled row's
+    rollout takes ``backend``)."""
     if not robot.is_flat:
         skipped.append("the pre-stabilised rollout's gradient: it needs a flat robot (no free flyer)")
         return []
     limit = FEEDBACK_LIMIT * input_inertia(robot)
     rows = []
-    for path, native in (("python", False), ("compiled", True)):
-        disc = discs["python"] if not native else discs.get("generated", discs.get("compiled"))
+    for path, rollout_backend in (("python", "python"), ("compiled", backend)):
+        disc = discs["python"] if path == "python" else discs.get("generated", discs.get("compiled"))
         if disc is None:
             continue
         label = "(compiled, generated step)" if disc is discs.get("generated") else f"({path})"
@@ -252,7 +256,7 @@ def _feedback_rows(
         problem = ControlProblem(robot, cost, horizon * disc.dt, disc.dt, discretization=disc)
         rows.append(
             feedback_gradient_row(
-                problem, -limit, limit, native=native, label=label, seed=seed, states=states, safety=safety
+                problem, -limit, limit, backend=rollout_backend, label=label, seed=seed, states=states, safety=safety
             )
         )
     return rows

@@ -104,7 +104,7 @@ def feedback_gradient_row(
     u_min: np.ndarray,
     u_max: np.ndarray,
     *,
-    native: bool,
+    backend: str,
     label: str,
     seed: int = 0,
     states: int = 3,
@@ -117,15 +117,17 @@ def feedback_gradient_row(
         problem: a problem of a flat robot with a quadratic cost model (``Q``, ``P``); its
             discretization is the step under test.
         u_min, u_max: the limits of ``sat`` (nu,); finite limits make some inputs clip.
-        native: the compiled rollout, Riccati pass and costates (``FeedbackRollout(backend="auto")``),
-            or the Python reference.
+        backend: the rollout's (:class:`~nvc_pin.control.feedback_rollout.FeedbackRollout`):
+            ``"auto"`` the compiled rollout, Riccati pass and costates where they built, ``"python"``
+            the Python reference, ``"compiled"`` the compiled ones or
+            :class:`~nvc_pin.exceptions.NativeUnavailable`.
         label: the path's name in the row; seed, states: the random points.
         weight: the gains' control weight (default ``1 / diag(B^T M B)^2``: a unit acceleration costs 1).
     """
     robot = problem.robot
     w = 1.0 / input_inertia(robot) ** 2 if weight is None else weight
     fb = FeedbackRollout(
-        problem, np.asarray(u_min, dtype=float), np.asarray(u_max, dtype=float), weight=w, backend="auto" if native else "python"
+        problem, np.asarray(u_min, dtype=float), np.asarray(u_max, dtype=float), weight=w, backend=backend
     )
     row = RowBuilder(f"feedback dJ/dV {label}", "dJ/dV")
     for s in range(states):

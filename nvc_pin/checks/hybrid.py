@@ -114,19 +114,21 @@ def _gradient_row(
 
 
 def hybrid_rows(
-    robot: Robot, seed: int, states: int, N: int, dt: float, safety: float, native: bool = True
+    robot: Robot, seed: int, states: int, N: int, dt: float, safety: float, backend: str = "auto"
 ) -> tuple[list[DerivativeRow], list[str]]:
-    """Every hybrid row of the biped ``robot`` (see the module) and the paths not checked, with why."""
+    """Every hybrid row of the biped ``robot`` (see the module) and the paths not checked, with why;
+    ``backend`` as :func:`~nvc_pin.checks.check.check_derivatives`' (``"compiled"`` raises
+    :class:`~nvc_pin.exceptions.NativeUnavailable` without the compiled hybrid sweeps)."""
     from ..systems.biped import model as biped
 
     rows, skipped = [], []
     for backward in (False, True):
-        discs = {"python": biped.make_hybrid_discretization(robot, dt, native=False, backward=backward)}
-        compiled = biped.make_hybrid_discretization(robot, dt, native=native, backward=backward)
+        discs = {"python": biped.make_hybrid_discretization(robot, dt, backend="python", backward=backward)}
+        compiled = biped.make_hybrid_discretization(robot, dt, backend=backend, backward=backward)
         if compiled.uses_native:
             discs["compiled"] = compiled
         elif not backward:
-            skipped.append("the compiled hybrid sweeps (hybrid_sweeps): " + _native_reason(native))
+            skipped.append("the compiled hybrid sweeps (hybrid_sweeps): " + _native_reason(backend))
         rng = generator(seed, f"hybrid {backward}", 0)
         draws = [touchdown_point(discs["python"], backward, rng) for _ in range(states)]
         kind = "backward " if backward else ""
@@ -138,9 +140,9 @@ def hybrid_rows(
     return rows, skipped
 
 
-def _native_reason(native: bool) -> str:
-    if not native:
-        return "not asked (native=False)"
+def _native_reason(backend: str) -> str:
+    if backend == "python":
+        return "not asked (backend='python')"
     from ..backends import native as native_module
 
     return str(native_module.status("hybrid_sweeps").get("reason", "not built"))

@@ -43,8 +43,8 @@ def _sweeps_unavailable(problem: ControlProblem) -> str | None:
     """Why the problem's discretization has no compiled sweeps, or ``None``."""
     disc = problem.discretization
     if disc.native is None:
-        return (f"the {disc.name} discretization has no compiled sweeps (NVC_PIN_NATIVE=0, native=False, RK4, "
-                "or no build)")
+        return (f"the {disc.name} discretization has no compiled sweeps (NVC_PIN_NATIVE=0, backend='python', "
+                "RK4, or no build)")
     return None
 
 

@@ -34,15 +34,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..exceptions import InvalidParameter, NativeUnavailable
+from ..backends.choice import compiled_modules
+from ..exceptions import InvalidParameter
 from ..ocp.problem import AdjointSolution, ControlProblem, CostateRecursion
 from ..validation import check_count, positive_float
 from .loop_state import LoopState, copied, take
 from .rollouts import Sensitivity
 from .terminal_policy import TerminalPolicy
-
-#: the implementations of the rollout's pieces (see :class:`FeedbackRollout`'s ``backend``)
-BACKENDS = ("auto", "python", "compiled")
 
 
 class ClosedLoopTrajectory(NamedTuple):
@@ -91,8 +89,9 @@ class FeedbackRollout:
         backend: ``"python"``: the Python twin (the rollout stepped in Python, the costates from the step
             Jacobians, the gains by numpy's Riccati recursion), the reference; ``"auto"`` (default):
             the compiled rollout, costates and Riccati pass where they exist (the discretization's
-            compiled loops, ``ilqr_passes``); ``"compiled"``: those, or
-            :class:`~nvc_pin.exceptions.NativeUnavailable` when the compiled modules did not build.
+            compiled loops, ``euler_sweeps``, ``ilqr_passes``); ``"compiled"``: those, or
+            :class:`~nvc_pin.exceptions.NativeUnavailable` naming the module that did not load
+            (:mod:`nvc_pin.backends.choice`).
         terminal_policy: a :class:`~nvc_pin.control.terminal_policy.TerminalPolicy` whose step may
             replace the shift's appended one (:meth:`shift`); ``None``: the copy of the last step.
 
@@ -123,20 +122,11 @@ class FeedbackRollout:
         self._lxx = np.broadcast_to(dt * cost.Q, (N + 1, n, n)).copy()
         self._lxx[-1] = cost.P
         self._zero_lx, self._zero_lu = np.zeros((N + 1, n)), np.zeros((N, nu))
-        if backend not in BACKENDS:
-            raise InvalidParameter("backend", backend, " or ".join(repr(b) for b in BACKENDS))
-        native = backend != "python"
-        from ..backends import native as _native
-
-        #: the compiled costate recursion (euler_sweeps), else numpy's
-        self._sweeps = _native.load() if native else None
+        #: the compiled costate recursion (euler_sweeps), else numpy's; the compiled Riccati pass
+        self._sweeps, self._passes = compiled_modules(backend, "FeedbackRollout", ["euler_sweeps", "ilqr_passes"])
         self._costates = CostateRecursion(N, n, None)
-        self._passes = _native.load("ilqr_passes") if native else None
-        if backend == "compiled" and (self._sweeps is None or self._passes is None):
-            raise NativeUnavailable("FeedbackRollout backend='compiled': the compiled modules euler_sweeps and "
-                                    "ilqr_passes did not build (python -m nvc_pin.backends.native says why)")
         #: the rollout in the discretization's compiled loop when it has one
-        self.compiled = bool(native)
+        self.compiled = backend != "python"
         self.K = np.zeros((N, nu, n))
         self.reset()
         positive_float(dt, "dt")

@@ -15,6 +15,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from ..backends.choice import check_backend
 from ..exceptions import InvalidParameter
 from ..validation import check_count, positive_float
 from .base import check_unit_interval
@@ -23,8 +24,6 @@ from .saturation import SATURATIONS
 
 #: the rollouts eq. (8) acts on
 ROLLOUTS = ("open", "feedback")
-#: the implementations of the rollout and update a controller may run
-BACKENDS = ("auto", "python", "compiled")
 #: how ``v + w`` meets the limits: Proposition 2's saturations and the box-constrained update
 SATURATION_CHOICES = (*SATURATIONS, "qp")
 
@@ -42,7 +41,7 @@ class NVCSettings:
     Attributes:
         backend: which implementation of the rollout and update runs: chosen once per controller;
             ``"compiled"`` raises when it cannot run compiled. One of ``"auto"``, ``"python"``,
-            ``"compiled"``.
+            ``"compiled"`` (:data:`~nvc_pin.backends.choice.BACKENDS`).
 
     Raises:
         InvalidParameter: a value out of range, an unknown option string (the message lists the
@@ -71,8 +70,7 @@ class NVCSettings:
     backend: Literal["auto", "python", "compiled"] = "auto"
 
     def __post_init__(self) -> None:
-        if self.backend not in BACKENDS:
-            raise InvalidParameter("backend", self.backend, f"one of {list(BACKENDS)}")
+        check_backend(self.backend, "NVCSettings")
         if self.rollout not in ROLLOUTS:
             raise InvalidParameter("rollout", self.rollout, f"one of {list(ROLLOUTS)}")
         if self.saturation not in SATURATION_CHOICES:

@@ -20,7 +20,8 @@ from __future__ import annotations
 
 from typing import Literal
 
-from ..exceptions import InvalidParameter
+from ..backends.choice import check_backend
+from ..exceptions import InvalidParameter, NativeUnavailable
 from ..model.robot import Robot
 from .buffers import SweepBuffers
 from .discretization_base import Discretization
@@ -36,7 +37,7 @@ __all__ = [
 SCHEMES = {"euler": SemiImplicitEuler, "rk4": RK4}
 
 
-def make_discretization(robot: Robot, dt: float, scheme: Literal["euler", "rk4"] = "euler", *, native: bool = True,
+def make_discretization(robot: Robot, dt: float, scheme: Literal["euler", "rk4"] = "euler", *, backend: str = "auto",
                         generated: bool | Literal["auto"] = False) -> Discretization:
     """A discretization by name.
 
@@ -44,17 +45,24 @@ def make_discretization(robot: Robot, dt: float, scheme: Literal["euler", "rk4"]
         robot: the robot; dt: step [s].
         scheme: ``"euler"`` (semi-implicit, :class:`~nvc_pin.dynamics.euler.SemiImplicitEuler`) or
             ``"rk4"`` (:class:`~nvc_pin.dynamics.rk4.RK4`).
-        native: ``"euler"``: use the compiled sweeps when they build.
+        backend: ``"euler"``: its compiled sweeps (``"auto"``, ``"python"`` or ``"compiled"``, see
+            :class:`~nvc_pin.dynamics.euler.SemiImplicitEuler`); RK4 runs in Python: ``"auto"`` or
+            ``"python"``.
         generated: ``"euler"``: the model's generated step (``False``, ``"auto"`` or ``True``, see
             :class:`~nvc_pin.dynamics.euler.SemiImplicitEuler`); another scheme takes ``False`` or ``"auto"``.
 
     Raises:
-        InvalidParameter: an unknown scheme, or ``generated=True`` with a scheme other than ``"euler"``.
+        InvalidParameter: an unknown scheme or backend, or ``generated=True`` with a scheme other than
+            ``"euler"``.
+        NativeUnavailable: ``backend="compiled"`` without the compiled sweeps, or with ``"rk4"``.
     """
     if scheme not in SCHEMES:
         raise InvalidParameter("scheme", scheme, f"one of {sorted(SCHEMES)}")
     if scheme == "euler":
-        return SemiImplicitEuler(robot, dt, native=native, generated=generated)
+        return SemiImplicitEuler(robot, dt, backend=backend, generated=generated)
+    if check_backend(backend, "make_discretization") == "compiled":
+        raise NativeUnavailable(f"make_discretization(scheme={scheme!r}) backend='compiled': {scheme} has no "
+                                "compiled sweeps (backend 'auto' or 'python', or scheme 'euler')")
     if generated is True:
         raise InvalidParameter("generated", generated, f'False or "auto" with scheme {scheme!r} (the generated step '
                                'is semi-implicit Euler\'s)')

@@ -18,6 +18,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from ..backends.choice import check_backend, compiled_module
 from ..exceptions import InvalidParameter, NativeUnavailable
 from ..model.manifold import StateManifold
 from ..model.robot import Robot
@@ -51,7 +52,12 @@ class SemiImplicitEuler(Discretization):
 
     Args:
         robot: the robot; dt: step [s].
-        native: use the compiled loops (:mod:`nvc_pin.backends.native`) when they build.
+        backend: ``"auto"`` (default): the rollouts, derivative sweeps and costate passes in the
+            compiled Euler sweeps (:mod:`nvc_pin.backends.native`, module ``euler_sweeps``) when they
+            built, else in Python (the same states bit for bit, Jacobians to rounding);
+            ``"python"``: the Python loops, the reference (and no generated step);
+            ``"compiled"``: the compiled sweeps, or :class:`~nvc_pin.exceptions.NativeUnavailable`
+            (:mod:`nvc_pin.backends.choice`).
         generated: use the model's generated step (:mod:`nvc_pin.backends.generated`) for every
             step, rollout and sweep, and (in :class:`~nvc_pin.ocp.problem.ControlProblem`) NVC's
             costates by its vector-Jacobian products. ``False`` (default): Pinocchio's compiled
@@ -69,22 +75,20 @@ class SemiImplicitEuler(Discretization):
     #: the derivative sweep reuses a shifted previous sweep (see the class docstring)
     shift_memo = True
 
-    def __init__(self, robot: Robot, dt: float, *, native: bool = True, generated: bool | Literal["auto"] = False):
+    def __init__(self, robot: Robot, dt: float, *, backend: str = "auto", generated: bool | Literal["auto"] = False):
         super().__init__(robot, dt)
+        check_backend(backend, "SemiImplicitEuler")
         if generated not in ("auto", True, False):
             raise InvalidParameter("generated", generated, '"auto", True or False')
         if generated == "auto" and os.environ.get("NVC_PIN_GENERATED", "1") == "0":
             generated = False
         self.memo_hits = 0
         self._slots: dict[int, list[SweepBuffers]] = {}
-        if native:
+        if generated and backend != "python":
             from ..backends import native as _native
 
-            if generated:
-                _native.load_together(["euler_sweeps", "codegen"])  # a first use builds both at once
-            self._native = _native.load()
-        else:
-            self._native = None
+            _native.load_together(["euler_sweeps", "codegen"])  # a first use builds both at once
+        self._native = compiled_module(backend, f"SemiImplicitEuler of robot {robot.name!r}")
         self._generated = None
         self._jacobian_failed = False
         if generated and self._native is not None:
@@ -94,7 +98,8 @@ class SemiImplicitEuler(Discretization):
         if generated is True and self._generated is None:
             from ..backends.generated import status
 
-            reason = status() if native and self._native is not None else "the compiled sweeps are off or did not build"
+            reason = (status() if self._native is not None else "backend='python'" if backend == "python"
+                      else "the compiled sweeps are off or did not build")
             raise NativeUnavailable(f"the generated step of robot {robot.name!r} is not available: {reason}")
         self._empty = np.zeros((0, robot.nv))
         self._tangents: tuple | None = None

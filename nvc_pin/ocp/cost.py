@@ -14,8 +14,8 @@ every state).
 
 When the compiled loops are available (:mod:`nvc_pin.backends.native`), the state terms of ``J``
 and their gradient are computed in one compiled pass over the trajectory (the same formulas, equal
-to rounding); ``NVC_PIN_NATIVE=0`` keeps the numpy path. The compiled NVC update computes every term
-itself (:meth:`QuadraticCost.native_cost_args`).
+to rounding); ``backend="python"`` or ``NVC_PIN_NATIVE=0`` keeps the numpy path. The compiled NVC
+update computes every term itself (:meth:`QuadraticCost.native_cost_args`).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..backends.choice import compiled_module
 from ..exceptions import InvalidParameter
 from ..model.manifold import StateManifold
 from ..model.robot import Robot
@@ -43,11 +44,17 @@ class QuadraticCost(Cost):
         u_ref: the control that costs nothing (nu,) [N m or N]; default zero. Needs ``R_u``.
         wall: a :class:`~nvc_pin.ocp.limit_wall.LimitWall` charged ``dt W(x_k)`` on every state
             (``k = 0..N``); default none.
-        native: use the compiled cost when it builds; ``False``: always the numpy path.
+        backend: ``"auto"`` (default): the state terms of ``J`` and their gradient in one compiled
+            pass (module ``euler_sweeps``) when it built, else numpy's (equal to rounding);
+            ``"python"``: always numpy's (and no compiled form for NVC's compiled update:
+            :meth:`native_cost_args` is ``None``); ``"compiled"``: the compiled pass, or
+            :class:`~nvc_pin.exceptions.NativeUnavailable` (:mod:`nvc_pin.backends.choice`).
 
     Raises:
-        InvalidParameter: ``u_ref`` without ``R_u``; ShapeError, NonFiniteError: a ``u_ref`` of the
-            wrong size or not finite (and the checks of the weights and the goal).
+        InvalidParameter: ``u_ref`` without ``R_u``, or a ``backend`` that is not one of the three;
+            ShapeError, NonFiniteError: a ``u_ref`` of the wrong size or not finite (and the checks of
+            the weights and the goal).
+        NativeUnavailable: ``backend="compiled"`` without the compiled module.
     """
 
     def __init__(
@@ -60,7 +67,7 @@ class QuadraticCost(Cost):
         R_u: npt.ArrayLike | None = None,
         u_ref: npt.ArrayLike | None = None,
         wall: LimitWall | None = None,
-        native: bool = True,
+        backend: str = "auto",
     ):
         self.robot = robot
         self.manifold = StateManifold(robot)
@@ -83,9 +90,7 @@ class QuadraticCost(Cost):
         self.x_goal = robot.neutral_state() if x_goal is None else robot.validate_state(x_goal, "x_goal")
         self._Q_diag = np.diag(self.Q).copy() if np.count_nonzero(self.Q - np.diag(np.diag(self.Q))) == 0 else None
         self._diag = bool(self._Q_diag is not None and np.count_nonzero(self.P - np.diag(np.diag(self.P))) == 0)
-        from ..backends import native as native_module
-
-        self._native = native_module.load() if native else None
+        self._native = compiled_module(backend, "QuadraticCost")
         m = self.manifold
         self._idx = tuple(np.ascontiguousarray(a, dtype=np.int32) for a in m.index_lists)
         self._no_grad = np.zeros((0, ndx))

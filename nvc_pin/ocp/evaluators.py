@@ -6,7 +6,7 @@ same numbers to rounding; they differ in where the loops run:
 
 * :class:`PythonEvaluator` (``"python"``): the costates by LAPACK's banded solve or a Python
   loop (:class:`~nvc_pin.ocp.adjoint.CostateRecursion`), ``F_u^T rho`` by numpy. No compiled
-  NVC update. Chosen when the discretization has no compiled sweeps (``native=False``,
+  NVC update. Chosen when the discretization has no compiled sweeps (``backend="python"``,
   ``NVC_PIN_NATIVE=0``, no compiler, RK4).
 * :class:`CompiledEvaluator` (``"compiled"``): the costates and ``F_u^T rho`` in one compiled
   pass over the derivative sweep's Jacobians (:mod:`nvc_pin.backends.native`), and NVC's update

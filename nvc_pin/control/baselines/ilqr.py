@@ -29,7 +29,7 @@ compiled in ``nvc_pin/backends/native/euler_sweeps.cpp``). The backward pass and
 Euler, the forward pass run in ``nvc_pin/backends/native/ilqr_passes.cpp`` when it builds (the same
 formulas in the same order: the backward pass agrees with the Python one to rounding, the
 forward pass's states equal :meth:`SemiImplicitEuler.step` bit for bit under equal controls);
-``native=False`` or ``NVC_PIN_NATIVE=0`` selects the pure-Python path.
+``backend="python"`` or ``NVC_PIN_NATIVE=0`` selects the pure-Python path.
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from ...backends.choice import check_backend, compiled_module
 from ...dynamics.discretization import SemiImplicitEuler
 from ...exceptions import InvalidParameter, ShapeError
 from ...ocp.cost import QuadraticCost
@@ -73,8 +74,10 @@ class ILQR(RecedingHorizonController):
         max_backtracks: halvings of the feedforward in the forward pass.
         u_min, u_max: limits (default the robot's).
         U_init: initial plan (N, nu).
-        native: use the compiled passes (:mod:`nvc_pin.backends.native`, module ``ilqr_passes``) when
-            they build; ``False`` forces the pure-Python reference.
+        backend: ``"auto"`` (default): the compiled passes (:mod:`nvc_pin.backends.native`, module
+            ``ilqr_passes``) when they built, else Python's; ``"python"``: the pure-Python reference;
+            ``"compiled"``: the compiled passes, or :class:`~nvc_pin.exceptions.NativeUnavailable`.
+            The linearization is the discretization's own (its ``backend``).
     """
 
     name = "ilqr"
@@ -96,8 +99,9 @@ class ILQR(RecedingHorizonController):
         u_min: npt.ArrayLike | None = None,
         u_max: npt.ArrayLike | None = None,
         U_init: npt.ArrayLike | None = None,
-        native: bool = True,
+        backend: str = "auto",
     ):
+        check_backend(backend, "ILQR")
         if mode not in ("limited", "unlimited"):
             raise InvalidParameter("mode", mode, "'limited' (one pass per step) or 'unlimited' (iterate)")
         self.mode = mode
@@ -122,12 +126,7 @@ class ILQR(RecedingHorizonController):
         nu = problem.robot.nu
         self._luu = np.zeros((nu, nu)) if cost.R_u is None else problem.dt * cost.R_u
         self._weights: dict[int, np.ndarray] = {}  # _cost_weights per horizon
-        if native:
-            from ...backends import native as _native
-
-            self._passes = _native.load("ilqr_passes")
-        else:
-            self._passes = None
+        self._passes = compiled_module(backend, "ILQR", "ilqr_passes")
         # the compiled forward pass integrates semi-implicit Euler itself (exactly that class's step)
         self._native_forward = self._passes is not None and type(problem.discretization) is SemiImplicitEuler
         # it may stop a candidate once its partial running cost exceeds the cost to beat: valid when

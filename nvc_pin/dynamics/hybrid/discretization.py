@@ -36,7 +36,7 @@ it builds, the model is flat and no state-dependent external force (``stance.tau
 set, and it agrees with the Python path to rounding (tests). A constant generalized force
 held over the step (``stance.tau_hold``, a push in zero-order hold) enters the compiled
 plant step as part of ``tau``; rollouts with one take the step-by-step path. It copies the system's contact models, settings, guard height and
-lead at construction: make a new discretization after changing them. ``native=False`` or
+lead at construction: make a new discretization after changing them. ``backend="python"`` or
 ``NVC_PIN_NATIVE=0`` keep the Python path.
 """
 
@@ -47,7 +47,8 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-from ...exceptions import InvalidParameter
+from ...backends.choice import check_backend, compiled_module
+from ...exceptions import InvalidParameter, NativeUnavailable
 from ...model.robot import Robot
 from ..discretization_base import Discretization
 from ..euler import assemble_euler_jacobians
@@ -66,8 +67,12 @@ class HybridDiscretization(Discretization):
         scheme: ``"euler"`` (semi-implicit, with exact Jacobians) or ``"rk4"`` (values only:
             a plant).
         substeps: integration steps per control step (each may hold an impact).
-        native: use the compiled loops (:mod:`nvc_pin.backends.native`, module ``hybrid_sweeps``)
-            when they build; ``False`` keeps the pure-Python path.
+        backend: ``"auto"`` (default): the compiled loops (:mod:`nvc_pin.backends.native`, module
+            ``hybrid_sweeps``, with the costate passes of ``euler_sweeps``) when they built and the
+            model is flat, else the Python path (the same numbers to rounding); ``"python"``: the
+            Python path, the reference; ``"compiled"``: the compiled loops, or
+            :class:`~nvc_pin.exceptions.NativeUnavailable` (a module did not load, or a model that
+            is not flat).
     """
 
     def __init__(
@@ -78,9 +83,10 @@ class HybridDiscretization(Discretization):
         *,
         scheme: Literal["euler", "rk4"] = "euler",
         substeps: int = 1,
-        native: bool = True,
+        backend: str = "auto",
     ):
         super().__init__(robot, dt)
+        check_backend(backend, "HybridDiscretization")
         if scheme not in FLOWS:
             raise InvalidParameter("scheme", scheme, f"one of {sorted(FLOWS)}")
         if int(substeps) != substeps or substeps < 1:
@@ -99,22 +105,22 @@ class HybridDiscretization(Discretization):
         self.contact_force = np.zeros(3)
         self.last_impact: tuple[np.ndarray, np.ndarray] | None = None
         self._X_jac: dict[int, np.ndarray] = {}  # states of the derivative sweep (own buffer)
-        self._hybrid = self._make_native() if native else None
+        self._hybrid = self._make_native(backend) if backend != "python" else None
         # :attr:`native`: the Euler sweeps' module (its costate passes go with these Jacobians), when
         # the hybrid sweeps build
         if self._hybrid is not None:
-            from ...backends import native as _native
+            self._native = compiled_module(backend, f"HybridDiscretization ({self.name})", "euler_sweeps")
 
-            self._native = _native.load("euler_sweeps")
-
-    def _make_native(self):
+    def _make_native(self, backend: str):
         """The compiled :class:`HybridSweeps` for this system, or ``None`` (not built, or a
         model that is not flat: the compiled path assumes ``q (+) dq = q + dq``)."""
+        owner = f"HybridDiscretization ({self.name})"
         if not (self.robot.is_flat and self.model.nq == self.model.nv):
+            if backend == "compiled":
+                raise NativeUnavailable(f"{owner} backend='compiled': the compiled hybrid sweeps need a flat model "
+                                        f"(robot {self.robot.name!r} is not)")
             return None
-        from ...backends import native as _native
-
-        mod = _native.load("hybrid_sweeps")
+        mod = compiled_module(backend, owner, "hybrid_sweeps")
         if mod is None:
             return None
         sys_ = self.system

@@ -18,12 +18,13 @@ from .timing import median_ms, python_floor_ms
 ITERATIONS = 5
 
 
-def scaling_problem(robot, N: int, dt: float, *, native: bool = True,
+def scaling_problem(robot, N: int, dt: float, *, backend: str = "auto",
                     generated: bool | Literal["auto"] = "auto"):
     """``(problem, x0, V)``: the random goal-reaching problem of ``N`` steps of ``dt`` [s] that
     both :func:`nvc_iteration_ms` and :func:`ilqr_iteration_ms` time (fixed seed: the same
     goal, ``Q = P = 1``, initial state and default control ``V = 0`` for every call), on the
-    model's generated step where it can be made (``generated``, see :class:`SemiImplicitEuler`)."""
+    model's generated step where it can be made (``generated``, see :class:`SemiImplicitEuler`);
+    ``backend`` of its cost and discretization (``"python"``: the Python path, timed as such)."""
     from ...dynamics.discretization import SemiImplicitEuler
     from ...model.manifold import StateManifold
     from ...ocp.cost import QuadraticCost
@@ -31,15 +32,15 @@ def scaling_problem(robot, N: int, dt: float, *, native: bool = True,
 
     rng = np.random.default_rng(0)
     S = StateManifold(robot)
-    cost = QuadraticCost(robot, Q=1.0, x_goal=S.random_state(rng, 0.0), P=1.0, native=native)
-    disc = SemiImplicitEuler(robot, dt, native=native, generated=generated)
+    cost = QuadraticCost(robot, Q=1.0, x_goal=S.random_state(rng, 0.0), P=1.0, backend=backend)
+    disc = SemiImplicitEuler(robot, dt, backend=backend, generated=generated)
     problem = ControlProblem(robot, cost, N * dt, dt, discretization=disc)
     x0 = S.random_state(rng, 0.1)
     V = np.zeros((N, robot.nu))
     return problem, x0, V
 
 
-def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, *, native: bool = True,
+def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, *, backend: str = "auto",
                      setup=None) -> tuple[float, float]:
     """``(NVC iteration, Python floor)`` [ms] on a random goal-reaching problem of ``N`` steps.
 
@@ -51,12 +52,13 @@ def nvc_iteration_ms(robot, N: int, dt: float, repeats: int, *, native: bool = T
     ``ITERATIONS`` iterations of one update, the first of which also pays a full adjoint.
 
     Args:
+        backend: of the problem built here (:func:`scaling_problem`); ``"python"`` times the Python path.
         setup: ``(problem, x0, V)`` of :func:`scaling_problem` to time on (built here when ``None``).
 
     Raises:
         SolverError: the update does not run ``ITERATIONS`` accepted iterations.
     """
-    problem, x0, V = scaling_problem(robot, N, dt, native=native) if setup is None else setup
+    problem, x0, V = scaling_problem(robot, N, dt, backend=backend) if setup is None else setup
     update = nvc_update(robot, N, dt, (problem, x0, V))
     t_it = median_ms(update, repeats) / ITERATIONS
     return t_it, python_floor_ms(robot, x0, V, dt, max(3, repeats // 2))

@@ -81,7 +81,7 @@ def bench_scaling(repeats: int = 20, *, horizons=(100, 200, 440, 1000, 2000), ro
                "generated_step": setup[0].discretization.uses_generated}
         row["us_per_step"] = 1e3 * row["nvc_ms"] / N
         if python_path:
-            row["nvc_python_ms"] = nvc_iteration_ms(cart, N, 0.005, max(3, repeats // 4), native=False)[0]
+            row["nvc_python_ms"] = nvc_iteration_ms(cart, N, 0.005, max(3, repeats // 4), backend="python")[0]
         by_n.append(row)
     by_model = []
     for name in robots:

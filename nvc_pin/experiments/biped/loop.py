@@ -51,7 +51,7 @@ class BipedLoop:
     def __init__(self, params: BipedParams | None = None):
         self.params = p = params or BipedParams()
         self.robot = biped.make_robot(u_max=p.u_max)
-        model = biped.make_hybrid_discretization(self.robot, p.ts, native=p.native, backward=p.backward_steps)
+        model = biped.make_hybrid_discretization(self.robot, p.ts, backend=p.backend, backward=p.backward_steps)
         self.problem = biped.make_problem(self.robot, horizon=p.horizon, dt=p.ts, discretization=model)
         self.controller = self.make_controller()
         self.plant = self._make_plant()
@@ -77,7 +77,7 @@ class BipedLoop:
 
             robot = dataclasses.replace(robot, model=scaled_model(robot.model, scale))
         disc = biped.make_hybrid_discretization(robot, p.ts, scheme=p.plant_scheme, substeps=p.plant_substeps,
-                                         native=p.native, backward=p.backward_steps)
+                                         backend=p.backend, backward=p.backward_steps)
         return HybridPlant(disc, record={"torso_mass_scale": p.torso_mass_scale})
 
     def plant_record(self) -> dict:
@@ -140,7 +140,7 @@ class BipedLoop:
         p = self.params
         kicks = DEFAULT_KICKS + BACKWARD_KICKS if p.backward_steps else DEFAULT_KICKS
         choice = choose_kick(self.make_controller, self.robot, x, p.ts, p.u_max, kicks,
-                             seconds=p.startup_predict, touchdowns=p.startup_touchdowns, native=p.native,
+                             seconds=p.startup_predict, touchdowns=p.startup_touchdowns, backend=p.backend,
                              scheme=p.startup_scheme, substeps=p.startup_substeps,
                              backward=p.backward_steps)
         c = self.controller

@@ -8,6 +8,7 @@ from typing import Literal
 
 import numpy as np
 
+from ...backends.choice import check_backend
 from ...control.nvc_settings import NVCSettings
 from ...exceptions import InvalidParameter
 from ...sim.plants.mujoco_biped import FootContact
@@ -40,8 +41,12 @@ class BipedParams:
             controller's model keeps Table II's robot).
         mujoco_timestep: MuJoCo's step [s]; contact: MuJoCo's feet and ground.
         u_max: motor limit [N m].
-        native: the compiled hybrid loops (controller's model and plant) when they build;
-            ``False`` is the pure-Python path (same numbers to rounding, slower).
+        backend: the hybrid loops of the controller's model, the hybrid plant and the start-up
+            predictions: ``"auto"`` the compiled ones where they built, ``"python"`` the Python path
+            (same numbers to rounding, slower), ``"compiled"`` the compiled ones or
+            :class:`~nvc_pin.exceptions.NativeUnavailable` when the loop is made. NVC's own update
+            has ``nvc.backend``. (Older result files record ``"native": true`` for ``"auto"``,
+            ``false`` for ``"python"``.)
         start_iterations: extra Algorithm I iterations on the plan at the initial state,
             before the first control step (0 = none, the paper's loop).
         startup: ``"none"`` (the paper's loop) or ``"predict"``: the first plan gets the kick
@@ -70,7 +75,7 @@ class BipedParams:
     mujoco_timestep: float = 0.0005
     contact: FootContact = field(default_factory=FootContact)
     u_max: float = 30.0
-    native: bool = True
+    backend: Literal["auto", "python", "compiled"] = "auto"
     start_iterations: int = 0
     startup: Literal["none", "predict"] = "none"
     startup_predict: float = 5.0
@@ -80,6 +85,7 @@ class BipedParams:
     backward_steps: bool = False
 
     def __post_init__(self) -> None:
+        check_backend(self.backend, "BipedParams")
         if self.plant not in PLANTS:
             raise InvalidParameter("plant", self.plant, f"one of {', '.join(PLANTS)}")
         if self.startup not in STARTUPS:

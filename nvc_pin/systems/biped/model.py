@@ -89,14 +89,17 @@ def make_hybrid_discretization(
     scheme: str = "euler",
     substeps: int = 1,
     min_lead: float = 0.05,
-    native: bool = True,
+    backend: str = "auto",
     backward: bool = False,
 ) -> HybridDiscretization:
     """The hybrid step map: ``"euler"`` for the controller's model, ``"rk4"`` for a plant;
-    ``native`` uses the compiled loops when they build (same numbers to rounding);
+    ``backend``: ``"auto"`` the compiled loops when they built (same numbers to rounding), ``"python"``
+    the Python path, ``"compiled"`` the compiled loops or
+    :class:`~nvc_pin.exceptions.NativeUnavailable` (see
+    :class:`~nvc_pin.dynamics.hybrid.discretization.HybridDiscretization`);
     ``backward``: backward steps count as touchdowns (:func:`make_system`)."""
     return HybridDiscretization(
-        robot, dt, make_system(robot, min_lead, backward), scheme=scheme, substeps=substeps, native=native
+        robot, dt, make_system(robot, min_lead, backward), scheme=scheme, substeps=substeps, backend=backend
     )
 
 

@@ -186,7 +186,7 @@ def with_stance_rate(x: np.ndarray, delta: float) -> np.ndarray:
 
 def choose_kick(make_controller: Callable, robot, x0: np.ndarray, ts: float, u_max: float,
                 kicks: Sequence[StartupKick] = DEFAULT_KICKS, seconds: float = 4.0, touchdowns: int = 3,
-                margin: float = 0.03, native: bool = True, scheme: str = "euler", substeps: int = 1,
+                margin: float = 0.03, backend: str = "auto", scheme: str = "euler", substeps: int = 1,
                 backward: bool = False) -> StartupChoice:
     """The first kick of ``kicks`` whose :func:`predict` walks, else the one that stayed up longest.
 
@@ -203,7 +203,10 @@ def choose_kick(make_controller: Callable, robot, x0: np.ndarray, ts: float, u_m
         kicks: candidates, tried in order.
         seconds: prediction length [s]; touchdowns: steps that count as walking.
         margin: the stance-rate offsets of the robustness check [rad/s]; ``0`` checks ``x0`` only.
-        native: compiled hybrid loops for the prediction's plant.
+        backend: the prediction's plant on the compiled hybrid loops (``"auto"``: where they built;
+            ``"python"``: the Python path; ``"compiled"``: they, or
+            :class:`~nvc_pin.exceptions.NativeUnavailable`; see
+            :class:`~nvc_pin.dynamics.hybrid.discretization.HybridDiscretization`).
         scheme, substeps: how the prediction integrates the hybrid model (``"euler"``, 1: the
             controller's own step; ``"rk4"``, 2: the model integrated as the hybrid plant is).
         backward: the prediction's guard counts backward steps (as the controller's model does).
@@ -211,7 +214,8 @@ def choose_kick(make_controller: Callable, robot, x0: np.ndarray, ts: float, u_m
     if not kicks:
         raise InvalidParameter("kicks", kicks, "at least one StartupKick")
     t0 = time.perf_counter()
-    model = biped.make_hybrid_discretization(robot, ts, scheme=scheme, substeps=substeps, native=native, backward=backward)
+    model = biped.make_hybrid_discretization(robot, ts, scheme=scheme, substeps=substeps, backend=backend,
+                                             backward=backward)
     out = StartupChoice(kick=kicks[0])
     best = None
     for kick in kicks:
