@@ -126,11 +126,12 @@ NOISE = [0.001, 0.002, 0.01, 0.02]
 
 #: name -> case, with the range measured as the module's notes say
 CASES: dict[str, Case] = {
-    # the robust NVC (CartPoleParams()) from hanging at rest, on plants that are not its model
-    "cartpole_nvc_rk4": Case(_cartpole("nvc", 8.0), True, (1.16, 2.01)),
-    "cartpole_nvc_mujoco": Case(_cartpole("nvc", 8.0, plant="mujoco"), True, (1.135, 2.005)),
-    "cartpole_nvc_from_2.6": Case(_cartpole("nvc", 8.0, theta0=2.6), True, (1.25, 1.43)),
-    "cartpole_nvc_noise_delay": Case(_cartpole("nvc", 12.0, noise=NOISE, delay=1), True, (1.925, 5.95)),
+    # the robust NVC (CartPoleParams()) from hanging at rest, on plants that are not its model; its
+    # ranges also hold 32 runs of the compiled first step (16 starts x Prescott, Haswell; no AVX-512)
+    "cartpole_nvc_rk4": Case(_cartpole("nvc", 8.0), True, (1.135, 2.02)),
+    "cartpole_nvc_mujoco": Case(_cartpole("nvc", 8.0, plant="mujoco"), True, (1.135, 2.025)),
+    "cartpole_nvc_from_2.6": Case(_cartpole("nvc", 8.0, theta0=2.6), True, (1.235, 1.43)),
+    "cartpole_nvc_noise_delay": Case(_cartpole("nvc", 12.0, noise=NOISE, delay=1), True, (1.87, 5.95)),
     # iLQR, the same problem
     "cartpole_ilqr_rk4": Case(_cartpole("ilqr", 8.0), True, (1.14, 1.82)),
     "cartpole_ilqr_from_2.6": Case(_cartpole("ilqr", 8.0, theta0=2.6), True, (1.6, 1.6)),
@@ -147,9 +148,9 @@ CASES: dict[str, Case] = {
 
 #: measured, and left out because the outcome itself depends on rounding (the notes' 48 runs):
 #: the robust NVC under a 5 N limit inverted in 2.4-9.5 s in 47 runs and not within 15 s in one
-#: (Prescott); the biped on MuJoCo (6 s from standing at rest) fell in 3 of 48 runs, one under each kernel
+#: (Prescott), and in 2.4-8.0 s in all 32 runs of the compiled first step; the biped on MuJoCo (6 s from standing at rest) fell in 3 of 48 runs, one under each kernel
 LEFT_OUT = {
-    "cartpole_nvc_5N": Case(_cartpole("nvc", 15.0, u_max=5.0), True, (2.375, 9.475)),
+    "cartpole_nvc_5N": Case(_cartpole("nvc", 15.0, u_max=5.0), True, (2.365, 9.475)),
     "biped_mujoco": Case(_biped(6.0, plant="mujoco"), True, (6, 7), "steps"),
 }
 
