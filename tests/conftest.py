@@ -209,3 +209,18 @@ def twin_plan_tolerance(controller, x: np.ndarray) -> float:
     sens = controller.feedback.sensitivity(x, controller.plan)
     scale = controller.settings.gamma * J * np.abs(controller.R_inv).max() * np.abs(sens.p).max()
     return 1e-8 * (1.0 + np.abs(controller.plan).max()) + 1e-13 * scale
+
+
+def spy_discretizations(monkeypatch) -> list:
+    """Every hybrid discretization that ``biped.make_hybrid_discretization`` builds from now on."""
+    from nvc_pin.systems.biped import model as biped
+
+    made = []
+    original = biped.make_hybrid_discretization
+
+    def spy(*args, **kwargs):
+        made.append(original(*args, **kwargs))
+        return made[-1]
+
+    monkeypatch.setattr(biped, "make_hybrid_discretization", spy)
+    return made

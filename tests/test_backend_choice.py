@@ -24,7 +24,7 @@ import pytest
 from nvc_pin.backends import native
 from nvc_pin.backends.choice import BACKENDS, check_backend, compiled_module, compiled_modules
 from nvc_pin.exceptions import InvalidParameter, NativeUnavailable
-from tests.conftest import load_robot, require_native
+from tests.conftest import load_robot, require_native, spy_discretizations
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: values that are not a backend (the old flag's ``True``, its name, a case slip, nothing)
@@ -214,14 +214,7 @@ def test_the_settings_and_the_startup_take_the_three_values_and_refuse_others(mo
             with pytest.raises(InvalidParameter, match="backend") as info:
                 settings(backend=bad)
             assert info.value.value is bad
-    made = []
-    original = biped.make_hybrid_discretization
-
-    def spy(*args, **kwargs):
-        made.append(original(*args, **kwargs))
-        return made[-1]
-
-    monkeypatch.setattr(biped, "make_hybrid_discretization", spy)
+    made = spy_discretizations(monkeypatch)
 
     class Stop(Exception):
         pass

@@ -13,7 +13,7 @@ from nvc_pin.backends import native
 from nvc_pin.control import NVCSettings
 from nvc_pin.experiments.biped.walk import BipedLoop, BipedParams, run_biped
 from nvc_pin.systems.biped import model as biped
-from tests.conftest import require_native
+from tests.conftest import require_native, spy_discretizations
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: the closed loop with and without the compiled hybrid loops at Table II's T = 1.0 s: the
@@ -94,19 +94,6 @@ def test_short_closed_loop_starts_a_gait():
     json.dumps(s)
 
 
-def _spy_discretizations(monkeypatch) -> list:
-    """Every hybrid discretization that ``biped.make_hybrid_discretization`` builds from now on."""
-    made = []
-    original = biped.make_hybrid_discretization
-
-    def spy(*args, **kwargs):
-        made.append(original(*args, **kwargs))
-        return made[-1]
-
-    monkeypatch.setattr(biped, "make_hybrid_discretization", spy)
-    return made
-
-
 def test_compiled_closed_loop_equals_the_python_path(monkeypatch):
     """The closed loop (controller's model and plant) with the compiled hybrid loops and with
     the pure-Python path: the same walk to rounding, and both timings are recorded. With the
@@ -114,7 +101,7 @@ def test_compiled_closed_loop_equals_the_python_path(monkeypatch):
     each iteration's accept / reject decision amplifies the paths' last-digit differences (with
     three iterations, measured: 2e-14 after 10 steps, 1e-7 after 15, 1e-2 after 30)."""
     require_native("hybrid_sweeps")
-    made = _spy_discretizations(monkeypatch)
+    made = spy_discretizations(monkeypatch)
     fast, sf = run_biped(0.3, params=BipedParams(backend="compiled", nvc=NVCSettings.biped(iterations=1)), progress=False)
     assert [d.uses_native for d in made] == [True, True]  # the model and the plant ran compiled
     slow, ss = run_biped(0.3, params=BipedParams(backend="python", nvc=NVCSettings.biped(iterations=1)), progress=False)
@@ -190,7 +177,7 @@ def test_cli_run_biped_reports_the_whole_loop_realtime_factors(tmp_path, monkeyp
     """``nvc-pin run biped`` asks for the compiled loops and runs them whenever they load."""
     from nvc_pin.cli.main import main
 
-    made = _spy_discretizations(monkeypatch)
+    made = spy_discretizations(monkeypatch)
     out = tmp_path / "walk.json"
     assert main(["run", "biped", "--duration", "0.05", "--quiet", "--json", str(out)]) == 0
     s = json.loads(out.read_text())
