@@ -49,6 +49,7 @@ def test_montecarlo_writes_json_and_png(mc_serial):
     assert all(0 <= th < 6.2832 for th in thetas) and len(set(thetas)) == 3
     assert all(t["duration"] == 1.5 and t["status"] == "completed" for t in data["trials"])  # whole trials
     assert (d / "a.png").stat().st_size > 5000
+    assert not (d / "a.json.partial.jsonl").exists()  # the progress log goes once the whole file is written
 
 
 def _rerun(mc_serial, tmp_path, *extra) -> list[dict]:

@@ -310,3 +310,12 @@ def test_the_limit_wall_checks_its_arguments(ur5):
     np.testing.assert_allclose(g[:, 0], [0.0, 4.0 * 0.25, -4.0 * 0.5])
     cost = QuadraticCost(ur5, 0.0, wall=wall)
     assert cost.total(X, np.zeros((2, ur5.nu)), 0.1) == pytest.approx(0.1 * c.sum(), rel=1e-14)
+
+
+def test_the_cli_default_goal_is_the_offset_goal(tmp_path):
+    """``nvc-pin urdf ur5`` without ``--goal-q`` moves every joint 0.4 rad and reaches it (not a goal
+    equal to the start, which is reached at 0 s)."""
+    out = tmp_path / "ur5.json"
+    assert main(["urdf", "ur5", "--duration", "3", "--json", str(out), "--quiet"]) == 0
+    r = json.loads(out.read_text())
+    assert r["reached"] and 0.5 < r["time_to_goal"] < 3.0

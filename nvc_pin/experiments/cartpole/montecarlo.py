@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from functools import partial
 
 import numpy as np
@@ -32,7 +33,9 @@ def _trial(item, params: CartPoleParams, duration: float, overrides: dict | None
 
 
 def partial_log(json_path: str | None):
-    """``on_result`` that appends each finished trial to ``<json_path>.partial.jsonl`` (none without a path)."""
+    """``on_result`` that appends each finished trial to ``<json_path>.partial.jsonl`` (none without a
+    path): what a long run has finished if it stops; :func:`drop_partial_log` removes it once the whole
+    JSON is written."""
     if not json_path:
         return None
     path = json_path + ".partial.jsonl"
@@ -43,6 +46,12 @@ def partial_log(json_path: str | None):
             fh.write(json.dumps(r, default=float) + "\n")
 
     return log
+
+
+def drop_partial_log(json_path: str | None) -> None:
+    """Remove the :func:`partial_log` of ``json_path`` (the whole JSON is written)."""
+    if json_path and os.path.exists(json_path + ".partial.jsonl"):
+        os.remove(json_path + ".partial.jsonl")
 
 
 def summarize(results: list[dict]) -> dict:
@@ -88,6 +97,7 @@ def montecarlo(controllers=("nvc",), trials: int = 50, seed: int = 0, duration: 
         "paper": {"nvc": {"successes": "50/50", "converged": [4.7, 10.1]}, "sac": {"successes": "0/50"}},
     }
     write_json(json_path, data)
+    drop_partial_log(json_path)
     if plot_path:
         plot_montecarlo(data, plot_path)
     return data

@@ -15,7 +15,7 @@ from ...sim.plants import PlantSpec
 from ...systems.cartpole import CartPoleParams
 from ..common import new_figure, plant_record, run_cartpole, save_figure, write_json
 from ..parallel import parallel_map
-from .montecarlo import partial_log
+from .montecarlo import drop_partial_log, partial_log
 
 
 def weight_grid(nominal: float, grid: int, decades: float) -> np.ndarray:
@@ -55,6 +55,7 @@ def sweep_q(controllers=("nvc", "ilqr"), grid: int = 7, decades: float = 2.0, du
             "decades": float(decades), "q_theta": th_w.tolist(), "q_x": x_w.tolist(), "params": p.as_dict(),
             "plant": record, "summary": summary, "cells": res}
     write_json(json_path, data)
+    drop_partial_log(json_path)
     if plot_path:
         plot_sweep(data, plot_path)
     return data
