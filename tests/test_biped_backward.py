@@ -98,10 +98,9 @@ def test_a_backward_fall_walks_in_the_prediction_only_by_a_backward_step(robot):
 
 def test_backward_steps_default_on_for_standing_starts_off_for_the_walk():
     """``run biped`` keeps the forward-only guard (the figures of the walk); ``biped-starts``
-    counts backward steps and tries the backward kicks; MuJoCo refuses backward steps."""
+    counts backward steps and tries the backward kicks, on either plant."""
     from nvc_pin.cli.biped import _params
     from nvc_pin.cli.main import build_parser
-    from nvc_pin.exceptions import InvalidParameter
     from nvc_pin.experiments.biped.walk import BipedParams
 
     parser = build_parser()
@@ -111,8 +110,7 @@ def test_backward_steps_default_on_for_standing_starts_off_for_the_walk():
     assert (starts.startup_scheme, starts.startup_substeps) == ("rk4", 2)  # as the hybrid plant integrates
     assert not _params(parser.parse_args(["biped-starts", "--backward-steps", "off"])).backward_steps
     assert BipedParams().backward_steps is False
-    with pytest.raises(InvalidParameter, match="backward_steps"):
-        BipedParams(plant="mujoco", backward_steps=True)
+    assert BipedParams(plant="mujoco", backward_steps=True).backward_steps
 
 
 def test_forward_only_prediction_counts_as_before(robot):

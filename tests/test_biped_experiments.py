@@ -291,6 +291,33 @@ def test_mujoco_touchdown_relabels_like_the_hybrid_model(robot):
     assert np.abs(xm[5:] - xh[5:]).max() < 0.05
 
 
+def _backward_touchdown(steps: int, plant) -> float | None:
+    """From a backward step 8 mm above the ground (stance toe ahead, swing toe behind, the hip moving
+    back and down), the time of the first touchdown event of ``plant`` within ``steps`` periods."""
+    q1, q2, v1 = -np.pi / 8, np.pi / 8 + 0.02, -0.8
+    x = np.array([np.sin(q1), np.cos(q1), q1, q2, 0.0, np.cos(q1) * v1, -np.sin(q1) * v1, v1, 0.0, 0.0])
+    if hasattr(plant, "reset"):
+        plant.reset(x)
+    for k in range(steps):
+        plant.events = []
+        x = plant.step(x, np.zeros(2))
+        if plant.events:
+            return k * 0.01 + plant.events[0][1]
+    return None
+
+
+def test_mujoco_plant_takes_backward_steps_when_asked(robot):
+    """A backward step touches down on MuJoCo with backward steps on, near the hybrid model's event
+    time (guard with ``backward``), and passes through the ground without them (forward-only guard)."""
+    t_hybrid = _backward_touchdown(30, biped.make_hybrid_discretization(robot, 0.01, scheme="rk4", substeps=2,
+                                                                        backward=True))
+    assert t_hybrid is not None
+    t_mujoco = _backward_touchdown(30, _mujoco_loop(backward_steps=True).plant)
+    assert t_mujoco is not None and abs(t_mujoco - t_hybrid) < 0.004
+    forward_only = _backward_touchdown(int(t_hybrid / 0.01) + 3, _mujoco_loop().plant)
+    assert forward_only is None
+
+
 def test_mujoco_closed_loop_walks_a_few_steps():
     run, s = run_biped(2.5, params=BipedParams(plant="mujoco"), progress=False)
     assert not s["fell"] and s["steps"] >= 1 and s["distance"] > 0.2

@@ -145,7 +145,7 @@ def register(sub, run_sub) -> None:
     b.add_argument("--startup", choices=STARTUPS, default="none",
                    help="none: the paper's loop; predict: a start-up kick chosen by prediction (default none)")
     b.add_argument("--backward-steps", choices=("on", "off"), default="off",
-                   help="on: the touchdown guard counts a backward step too (hybrid plant only; default off)")
+                   help="on: the touchdown guard counts a backward step too (model and plant; default off)")
     b.add_argument("--torso-kick", type=finite_float, default=None, help="torso rate jump [rad/s], e.g. -0.15")
     b.add_argument("--every", type=positive_float, default=None, help="kick period [s], e.g. 8")
     add_output_options(b)

@@ -70,7 +70,7 @@ class BipedLoop:
             from ...sim.plants.mujoco_biped import MujocoBipedPlant
 
             return MujocoBipedPlant(biped.URDF_PATH, self.robot, p.ts, timestep=p.mujoco_timestep,
-                                    contact=p.contact, scale_mass=scale)
+                                    contact=p.contact, scale_mass=scale, backward=p.backward_steps)
         robot = self.robot
         if scale:
             from ...sim.plants.model import scaled_model

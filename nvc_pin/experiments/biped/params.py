@@ -55,7 +55,8 @@ class BipedParams:
         backward_steps: the touchdown guard (controller's model, hybrid plant and start-up
             predictions) also counts a backward step, the swing foot landing behind the stance
             foot while moving backward (:class:`~nvc_pin.dynamics.hybrid.guard.FootGuard`): a start that
-            falls backward can catch itself. Hybrid plant only.
+            falls backward can catch itself; on the MuJoCo plant the swing foot then also collides
+            once behind the stance foot and moving backward.
         startup_predict: longest start-up prediction [s]; startup_touchdowns: the steps a
             prediction must make to count as walking; startup_scheme, startup_substeps: how the
             prediction integrates the controller's hybrid model (default RK4 on 2 substeps, as the
@@ -94,8 +95,6 @@ class BipedParams:
             raise InvalidParameter("nvc", self.nvc, "an NVCSettings (e.g. NVCSettings.biped(iterations=1))")
         if not (np.isfinite(self.torso_mass_scale) and self.torso_mass_scale > 0):
             raise InvalidParameter("torso_mass_scale", self.torso_mass_scale, "a finite factor > 0")
-        if self.backward_steps and self.plant != "hybrid":
-            raise InvalidParameter("backward_steps", self.backward_steps, "False on the MuJoCo plant (hybrid only)")
 
     def record(self) -> dict:
         """JSON-ready copy of the settings, NVC's under ``"nvc"`` (:meth:`NVCSettings.as_dict`)."""

@@ -26,7 +26,8 @@ What the plant adds to MuJoCo, and why:
   through ``z = 0`` while ahead of the stance foot by ``min_lead``). The plant does the same
   with MuJoCo's collision filter: the swing foot collides only once it is ahead by
   ``min_lead`` *and* above the ground (then until touchdown or until it falls behind
-  again); the new swing foot stops colliding at touchdown (no double support, as in the
+  again; with ``backward``, also once behind by ``min_lead`` while moving backward, the model's
+  backward step); the new swing foot stops colliding at touchdown (no double support, as in the
   model). Without this the swing foot would strike the ground at every mid-stance.
 * **Stance velocity projected** (``project_stance_velocity``, default on). MuJoCo's toe is
   never exactly still (soft contact, slip, an impact spread over a few milliseconds); the
@@ -132,7 +133,8 @@ class MujocoBipedPlant:
     def __init__(self, urdf_path: str | os.PathLike, robot: Robot, ts: float, timestep: float = 0.0005,
                  integrator: str = "implicitfast", contact: FootContact | None = None,
                  scale_mass: Mapping[str, float] | None = None, project_stance_velocity: bool = True,
-                 stance_frames: tuple[str, str] = ("toe1", "toe2"), legs: tuple[str, str] = ("leg1", "leg2")):
+                 stance_frames: tuple[str, str] = ("toe1", "toe2"), legs: tuple[str, str] = ("leg1", "leg2"),
+                 backward: bool = False):
         mujoco = import_mujoco()
         self._mj = mujoco
         self.robot = robot
@@ -143,6 +145,9 @@ class MujocoBipedPlant:
             raise InvalidParameter("contact.solref", self.contact.solref,
                                    f"a time constant >= 2 timestep = {2 * self.timestep:g} s")
         self.project_stance_velocity = bool(project_stance_velocity)
+        #: backward steps: the swing foot also collides once behind the stance foot by ``min_lead``
+        #: and moving backward (the hybrid guard's ``backward``)
+        self.backward = bool(backward)
         if not os.path.isfile(self.urdf_path):
             raise URDFError(self.urdf_path, "no such file")
         try:
@@ -230,8 +235,15 @@ class MujocoBipedPlant:
         self._collide(st, True)
         xpos = self.data.xpos
         lead = xpos[self._toes[sw], 0] - xpos[self._toes[st], 0]
-        armed = lead > self.contact.min_lead
+        armed = lead > self.contact.min_lead or (self.backward and lead < -self.contact.min_lead
+                                                 and self._toe_velocity(sw)[0] < 0.0)
         self._collide(sw, armed and (self._colliding(sw) or xpos[self._toes[sw], 2] > 0.0))
+
+    def _toe_velocity(self, leg: int) -> np.ndarray:
+        """World linear velocity (3,) [m/s] of the toe of physical leg ``leg``."""
+        out = np.zeros(6)
+        self._mj.mj_objectVelocity(self.model, self.data, self._mj.mjtObj.mjOBJ_BODY, self._toes[leg], out, 0)
+        return out[3:]
 
     def _foot_force(self, leg: int) -> tuple[int, np.ndarray]:
         """``(contacts, world force (3,) [N] of the ground on the foot)`` in the current ``data``."""
