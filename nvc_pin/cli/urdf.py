@@ -5,8 +5,8 @@ The settings come from the model (:func:`nvc_pin.systems.reach.reach_problem`: w
 units, the bandwidth from the effort limits, the step from the fastest mode, the robust NVC on the
 pre-stabilised rollout with an LQR terminal value) and are printed with the reason for each;
 ``--dt``, ``--horizon``, ``--bandwidth`` and ``--u-max`` override them. The goal is ``--goal-q``,
-by default every joint 0.4 rad (prismatic 0.04 m) from the start inside the limits
-(:func:`nvc_pin.systems.reach.offset_goal`); one outside the joint limits is an error naming the joint. ``--sweep-goals K --seed S`` reaches K random goals instead
+by default every actuated joint 0.4 rad (prismatic 0.04 m) from the start inside the limits
+(:func:`nvc_pin.systems.reach.offset_goal`), the unactuated ones where they start; one outside the joint limits is an error naming the joint. ``--sweep-goals K --seed S`` reaches K random goals instead
 (every joint ``U(0.4, 0.8)`` rad from the start with a random sign, clipped a margin inside the
 limits; ``--sweep-low``, ``--sweep-high``) and reports the fraction reached, the times to reach,
 the largest final error and the compute per step. Exit status 0 when every goal is reached.
@@ -101,9 +101,23 @@ def _sweep(args, robot, spec) -> int:
     return 0 if s["reached"] == s["count"] else 1
 
 
+def _default_goal(robot, q0):
+    """The goal without ``--goal-q``: every actuated joint 0.4 rad (prismatic 0.04 m) from ``q0``
+    inside the limits (:func:`~nvc_pin.systems.reach.offset_goal`); the unactuated ones stay at ``q0``
+    (an offset there is not a posture the motors can hold)."""
+    from ..systems.reach import offset_goal
+
+    goal = offset_goal(robot, q0)
+    actuated = np.abs(robot.actuation).sum(axis=1) > 0
+    for j in list(robot.model.joints)[1:]:
+        if not actuated[j.idx_v: j.idx_v + j.nv].any():
+            goal[j.idx_q: j.idx_q + j.nq] = q0[j.idx_q: j.idx_q + j.nq]
+    return goal
+
+
 def _run(args) -> int:
     from ..sim.plants.record import format_plant
-    from ..systems.reach import check_within_limits, configuration, offset_goal, reach_problem, run_reach, start_posture
+    from ..systems.reach import check_within_limits, configuration, reach_problem, run_reach, start_posture
     from .plant import plant_spec
 
     actuated = [s for s in args.actuated.split(",") if s] if args.actuated else None
@@ -116,8 +130,7 @@ def _run(args) -> int:
     q0 = None if start is None else configuration(robot, start, "--start-q")
     if q0 is not None:
         check_within_limits(robot, q0, "--start-q")
-    # default: every joint 0.4 rad (prismatic 0.04 m) from the start, inside the limits
-    qg = offset_goal(robot, start_posture(robot) if q0 is None else q0) if goal is None else \
+    qg = _default_goal(robot, start_posture(robot) if q0 is None else q0) if goal is None else \
         configuration(robot, goal, "--goal-q")
     check_within_limits(robot, qg, "--goal-q")
     reach = reach_problem(robot, qg, q0, **_settings(args))
@@ -165,8 +178,8 @@ def register(sub, run_sub) -> None:
     p.add_argument("--floating-base", action="store_true", help="add a free-flyer base (URDF files; the reach then "
                                                                 "reports that it needs a fixed base)")
     p.add_argument("--goal-q", default=None, help="goal: one position per joint [rad or m] (or nq entries); "
-                                                  "default: every joint 0.4 rad (prismatic 0.04 m) from the start, "
-                                                  "inside the limits")
+                                                  "default: every actuated joint 0.4 rad (prismatic 0.04 m) from "
+                                                  "the start, inside the limits")
     p.add_argument("--start-q", default=None, help="start, same form; default neutral, moved inside the limits")
     p.add_argument("--duration", type=positive_float, default=DURATION,
                    help=f"simulated time [s] (default {DURATION:g})")

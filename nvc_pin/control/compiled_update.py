@@ -5,7 +5,8 @@ Eq. (8) in Sherman-Morrison form with ``alpha_d = -gamma J`` and clipping, and A
 search (with the options ``iterations``, ``iterate="until_fit"``, ``first_step="interpolate"`` and
 the step memory), every cost that of the closed-loop rollout
 (:mod:`nvc_pin.control.feedback_rollout`), run by ``feedback_nvc_update`` of the compiled Euler
-sweeps (``nvc_pin/backends/native/euler_sweeps.cpp``) on the model's generated step and its
+sweeps (``nvc_pin/backends/native/euler_sweeps.cpp``, its pieces in ``closed_loop.hpp`` and
+``trajectory_cost.hpp``) on the model's generated step and its
 vector-Jacobian product. The settings are bound to the kernel once, when the controller is made
 (:class:`CompiledFeedbackUpdate`); :func:`compiled_feedback_unavailable` says why a controller
 cannot have it.
