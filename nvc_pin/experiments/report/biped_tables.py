@@ -88,7 +88,9 @@ def _biped_run_row(d: dict) -> str:
 
 def _biped_starts_row(d: dict) -> str:
     p = params_of(d)
-    return (f"T = {p.get('horizon')} s{iterations_note(d)}, seed {d.get('seed')}: {d.get('walked')} of "
+    plant = ", MuJoCo" if p.get("plant") == "mujoco" else ""
+    torso = f", torso mass x{p['torso_mass_scale']:g}" if p.get("torso_mass_scale", 1.0) != 1.0 else ""
+    return (f"T = {p.get('horizon')} s{iterations_note(d)}{plant}{torso}, seed {d.get('seed')}: {d.get('walked')} of "
             f"{d.get('trials')} walk "
             f"{num(d.get('duration_s'), 'g')} s (backward steps {'on' if p.get('backward_steps') else 'off'})")
 

@@ -42,8 +42,9 @@ def _group(r: Result) -> tuple:
     iterations = params_of(r.data).get("iterations", 1)
     if r.kind == "biped-run":  # Table II's T = 1.0 s, another horizon, more iterations: different stories
         return (plant_kind(r.data), params_of(r.data).get("horizon"), iterations)
-    if r.kind == "biped-starts":
-        return (r.data.get("seed"), iterations)
+    if r.kind == "biped-starts":  # off the mirror (MuJoCo, another torso mass): a story of its own
+        p = params_of(r.data)
+        return (r.data.get("seed"), iterations, p.get("plant", "hybrid"), p.get("torso_mass_scale", 1.0))
     if r.kind == "biped-pushes":
         return (iterations,)
     return ()
