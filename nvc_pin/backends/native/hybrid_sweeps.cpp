@@ -13,9 +13,14 @@
 //   * reset: plastic impulseDynamics at the swing toe, then the leg relabelling permutation;
 //   * the Jacobian of a step holding an impact includes how the event time moves with the state.
 // The flat fast path only (nq == nv, q (+) dq = q + dq), as discretization.py's _fast().
+// After set_pinned(chain, leg), the stance acceleration and its derivatives come from the biped's chain
+// pinned at the stance toe instead (PinnedStance of nvc_pin/systems/biped/pinned.py, the same map
+// operation for operation); the guard, the impact and the plant's contact force stay on the floating model.
 // Arrays are C-contiguous numpy arrays: X (N+1, nq+nv), tau (N, nv), Fx (N*2nv, 2nv), Fu (N*2nv, nu).
 #include "common.hpp"
 #include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/aba-derivatives.hpp>
+#include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/constrained-dynamics.hpp>
 #include <pinocchio/algorithm/constrained-dynamics-derivatives.hpp>
 #include <pinocchio/algorithm/frames.hpp>
@@ -23,13 +28,122 @@
 #include <pinocchio/algorithm/impulse-dynamics-derivatives.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
 
 #include <cmath>
+#include <memory>
 #include <vector>
 
 using CModel = pinocchio::RigidConstraintModel;
 using CData = pinocchio::RigidConstraintData;
 using Settings = pinocchio::ProximalSettings;
+
+// The biped's stance on its chain pinned at the stance toe (PinnedStance in nvc_pin/systems/biped/pinned.py):
+// floating q = (x_hip, z_hip, q1, q2, q3), chain q_p = (q1, q2 - q1, q3 - q1), tau_p = S(q1)^T tau,
+// a = E(q1) a_p + (the hip's centripetal term), with the hip `leg` [m] up the stance leg from the toe.
+class PinnedStance {
+ public:
+  // step_fn, jac_fn: the chain's generated Euler step and its Jacobian (nvc_pin/backends/generated.py),
+  // by address, or 0 for Pinocchio's aba and computeABADerivatives. Called with dt = 1, the step's
+  // v' - v is the chain's acceleration and the v' rows of its Jacobian are [da/dq, I + da/dv], da/dtau.
+  PinnedStance(const Model& chain, double leg, std::size_t step_fn, std::size_t jac_fn)
+      : m_(chain), d_(chain), L_(leg), step_(reinterpret_cast<Fn>(step_fn)), jac_(reinterpret_cast<Fn>(jac_fn)) {
+    check(m_.nq == 3 && m_.nv == 3, "set_pinned: the pinned chain must have 3 coordinates");
+    check(leg > 0.0, "set_pinned: leg must be positive");
+    check(step_ || !jac_, "set_pinned: a generated Jacobian needs the generated step");
+  }
+  // the floating acceleration a (5) at x (10) under tau (5)
+  void accel(const Vec& x, const Vec& tau, Vec& a) {
+    args(x, tau);
+    if (step_) {
+      step_(in_.data(), y_.data());
+      ap_ = y_.tail<3>() - vp_;
+    } else {
+      pinocchio::aba(m_, d_, qp_, vp_, tp_);
+      ap_ = d_.ddq;
+    }
+    floating(x, ap_, a);
+  }
+  // a and its derivatives (5 x 5) with respect to q, v and tau
+  void derivs(const Vec& x, const Vec& tau, Vec& a, Mat& dq, Mat& dv, Mat& dt) {
+    args(x, tau);
+    if (jac_) {
+      step_(in_.data(), y_.data());
+      ap_ = y_.tail<3>() - vp_;
+      in_.tail<3>() = y_.head<3>();
+      jac_(in_.data(), yj_.data());
+      Eigen::Map<const Eigen::Matrix<double, 6, 6, Eigen::RowMajor>> Fx(yj_.data());
+      Eigen::Map<const Eigen::Matrix<double, 6, 3, Eigen::RowMajor>> Ft(yj_.data() + 36);
+      Aq_ = Fx.block<3, 3>(3, 0);
+      Av_ = Fx.block<3, 3>(3, 3) - Eigen::Matrix3d::Identity();
+      Mi_ = Ft.block<3, 3>(3, 0);
+    } else {
+      pinocchio::computeABADerivatives(m_, d_, qp_, vp_, tp_);
+      ap_ = d_.ddq;
+      Aq_ = d_.ddq_dq;
+      Av_ = d_.ddq_dv;
+      Mi_ = d_.Minv;
+    }
+    const Eigen::Vector3d ap = ap_;
+    const Eigen::Matrix3d &Aq = Aq_, &Av = Av_, &Mi = Mi_;
+    const double phi = x[2], w = x[7], c = std::cos(phi), s = std::sin(phi);
+    Eigen::Matrix<double, 3, 5> Dq = Eigen::Matrix<double, 3, 5>::Zero(), Dv = Dq, Dt = Dq;
+    Dq.col(2) = Aq.col(0) - Aq.col(1) - Aq.col(2) + Mi.col(0) * (-L_ * s * tau[0] - L_ * c * tau[1]);
+    Dq.col(3) = Aq.col(1);
+    Dq.col(4) = Aq.col(2);
+    Dv.col(2) = Av.col(0) - Av.col(1) - Av.col(2);
+    Dv.col(3) = Av.col(1);
+    Dv.col(4) = Av.col(2);
+    Dt.col(0) = L_ * c * Mi.col(0);
+    Dt.col(1) = -L_ * s * Mi.col(0);
+    Dt.col(2) = Mi.col(0);
+    Dt.col(3) = Mi.col(0) + Mi.col(1);
+    Dt.col(4) = Mi.col(0) + Mi.col(2);
+    lift(c, s, Dq, dq);
+    lift(c, s, Dv, dv);
+    lift(c, s, Dt, dt);
+    const double al = ap[0];
+    dq(0, 2) += L_ * (-s * al - c * w * w);
+    dq(1, 2) += L_ * (-c * al + s * w * w);
+    dv(0, 2) += -2.0 * L_ * s * w;
+    dv(1, 2) += -2.0 * L_ * c * w;
+    floating(x, ap, a);
+  }
+
+ private:
+  void args(const Vec& x, const Vec& tau) {
+    const double phi = x[2], c = std::cos(phi), s = std::sin(phi);
+    qp_ << phi, x[3] - phi, x[4] - phi;
+    vp_ << x[7], x[8] - x[7], x[9] - x[7];
+    tp_ << L_ * c * tau[0] - L_ * s * tau[1] + tau[2] + tau[3] + tau[4], tau[3], tau[4];
+    in_ << qp_, vp_, tp_, 1.0, qp_;  // the generated functions' input [q, v, tau, dt (, q')]
+  }
+  // rows of E D for a 3 x 5 D: the hip (L cos, -L sin) times row 0; the angles (r0, r0 + r1, r0 + r2)
+  void lift(double c, double s, const Eigen::Matrix<double, 3, 5>& D, Mat& out) {
+    out.resize(5, 5);
+    out.row(0) = L_ * c * D.row(0);
+    out.row(1) = -L_ * s * D.row(0);
+    out.row(2) = D.row(0);
+    out.row(3) = D.row(0) + D.row(1);
+    out.row(4) = D.row(0) + D.row(2);
+  }
+  template <class A>
+  void floating(const Vec& x, const A& ap, Vec& a) {
+    const double phi = x[2], w = x[7], c = std::cos(phi), s = std::sin(phi), al = ap[0];
+    a.resize(5);
+    a << L_ * (c * al - s * w * w), L_ * (-s * al - c * w * w), al, al + ap[1], al + ap[2];
+  }
+  using Fn = void (*)(const double*, double*);
+  Model m_;
+  Data d_;
+  double L_;
+  Fn step_, jac_;
+  Eigen::Vector3d qp_, vp_, tp_, ap_;
+  Eigen::Matrix3d Aq_, Av_, Mi_;
+  Eigen::Matrix<double, 13, 1> in_;
+  Eigen::Matrix<double, 6, 1> y_;
+  Eigen::Matrix<double, 54, 1> yj_;
+};
 
 class HybridSweeps {
  public:
@@ -62,12 +176,31 @@ class HybridSweeps {
   // --------------------------------------------------------- pieces (as in nvc_pin/dynamics/hybrid/*.py)
   // constrained acceleration at x (in d_.ddq); the stance kinematics of x stay in d_
   const Vec& accel(const Vec& x, const Vec& tau) {
+    if (pin_) {
+      px_last_ = x;
+      pt_last_ = tau;
+      pin_->accel(x, tau, pa_);
+      return pa_;
+    }
     pinocchio::constraintDynamics(m_, d_, x.head(nq_), x.tail(nv_), tau, cms_, cds_, st_);
     return d_.ddq;
   }
-  double stance_guard() {  // phi at the state of the last accel() call
+  // the stance contact force (3,) [N, world-aligned] of the last accel() call
+  Eigen::Vector3d contact_force() {
+    if (!pin_) return cds_[0].contact_force.linear();
+    // the slides' row of rnea(q, v, a) - tau (PinnedStance.contact_force)
+    pinocchio::rnea(m_, d_, px_last_.head(nq_), px_last_.tail(nv_), pa_);
+    return Eigen::Vector3d(d_.tau[0] - pt_last_[0], 0.0, d_.tau[1] - pt_last_[1]);
+  }
+  double stance_guard(const Vec& x) {  // phi at x, the state of the last accel() call
+    if (pin_) return guard(x);
     pinocchio::updateFramePlacement(m_, d_, sw_);
     return d_.oMf[sw_].translation()[2] - z0_;
+  }
+  // PinnedStance: the stance from the chain pinned at the stance toe (discretization.py passes it)
+  void set_pinned(const Model& chain, double leg, std::size_t step_fn, std::size_t jac_fn) {
+    check(nq_ == 5 && nv_ == 5, "set_pinned: the biped's floating model has 5 coordinates");
+    pin_.reset(new PinnedStance(chain, leg, step_fn, jac_fn));
   }
   double guard(const Vec& x) {  // FootGuard.value
     pinocchio::forwardKinematics(m_, dg_, x.head(nq_));
@@ -186,8 +319,15 @@ class HybridSweeps {
   }
   // stance derivatives after an accel() at the same state: Fv = [h da/dq, I + h da/dv], Fuv = h (da/dtau B)
   void derivs(double h, Mat& Fv, Mat& Fuv) {
-    pinocchio::computeConstraintDynamicsDerivatives(m_, d_, cms_, cds_, st_);
     Fv.resize(nv_, n_);
+    if (pin_) {
+      pin_->derivs(px_last_, pt_last_, pa_, pdq_, pdv_, pdt_);
+      Fv.leftCols(nv_) = h * pdq_;
+      Fv.rightCols(nv_) = I_ + h * pdv_;
+      Fuv = h * (pdt_ * B_);
+      return;
+    }
+    pinocchio::computeConstraintDynamicsDerivatives(m_, d_, cms_, cds_, st_);
     Fv.leftCols(nv_) = h * d_.ddq_dq;
     Fv.rightCols(nv_) = I_ + h * d_.ddq_dv;
     Fuv = h * (d_.ddq_dtau * B_);
@@ -234,12 +374,12 @@ class HybridSweeps {
     if (!rk) {
       a = accel(x, tau);
       pa = &a;
-      if (record) force_ = cds_[0].contact_force.linear();
+      if (record) force_ = contact_force();
       from_acc(x, a, h, x1);
     } else {
       if (record) {
         accel(x, tau);
-        force_ = cds_[0].contact_force.linear();
+        force_ = contact_force();
       }
       rk4(x, tau, h, x1);
     }
@@ -262,7 +402,7 @@ class HybridSweeps {
   double guard_at(Eigen::Index k, Eigen::Index N, const Vec& x, const Vec& t, Vec& a) {
     if (k < N) {
       a = accel(x, t);
-      return stance_guard();
+      return stance_guard(x);
     }
     return guard(x);
   }
@@ -390,6 +530,9 @@ class HybridSweeps {
   Eigen::Vector3d force_ = Eigen::Vector3d::Zero();
   Vec last_xm_, last_xp_;
   bp::list events_;
+  std::unique_ptr<PinnedStance> pin_;  // set_pinned: the stance on the pinned chain
+  Vec px_last_, pt_last_, pa_;         // the state, tau and acceleration of its last accel()
+  Mat pdq_, pdv_, pdt_;
 };
 
 BOOST_PYTHON_MODULE(_nvc_hybrid_sweeps) {
@@ -407,5 +550,6 @@ BOOST_PYTHON_MODULE(_nvc_hybrid_sweeps) {
       .def("sweep", &HybridSweeps::sweep, (bp::arg("self"), bp::arg("tau"), bp::arg("X"), bp::arg("Fx"), bp::arg("Fu")))
       .def("step", &HybridSweeps::step, (bp::arg("self"), bp::arg("x"), bp::arg("tau"), bp::arg("substeps"), bp::arg("rk4")))
       .def("last_impact", &HybridSweeps::last_impact, bp::arg("self"))
-      .def("set_backward", &HybridSweeps::set_backward, (bp::arg("self"), bp::arg("on")));
+      .def("set_backward", &HybridSweeps::set_backward, (bp::arg("self"), bp::arg("on")))
+      .def("set_pinned", &HybridSweeps::set_pinned, (bp::arg("self"), bp::arg("chain"), bp::arg("leg"), bp::arg("step") = 0, bp::arg("jac") = 0));
 }

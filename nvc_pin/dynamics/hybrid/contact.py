@@ -74,6 +74,14 @@ class StanceDynamics:
     The methods reuse one ``pin.Data``; returned arrays are fresh copies.
     """
 
+    #: the hybrid discretization's fast loops may inline ``pin.constraintDynamics`` on this workspace
+    #: (a subclass that computes the stance otherwise sets it ``False``)
+    solves_contact = True
+    #: the chain pinned at the stance foot that computes the stance instead (the compiled loops run
+    #: the same map on it), with the hip-to-foot length ``leg`` [m]; ``None``: the contact solve
+    chain: pin.Model | None = None
+    leg: float = 0.0
+
     def __init__(self, model: pin.Model, B: np.ndarray, frame: str, mu: float = STANCE_MU, max_iter: int = 10):
         if not mu > 0:
             raise InvalidParameter("mu", mu, "a positive proximal regularisation (1e-9 .. 1e-8)")

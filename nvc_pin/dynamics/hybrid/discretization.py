@@ -48,6 +48,7 @@ import numpy as np
 import pinocchio as pin
 
 from ...backends.choice import check_backend, compiled_module
+from ...backends.generated import generated_step
 from ...exceptions import InvalidParameter, NativeUnavailable
 from ...model.robot import Robot
 from ..discretization_base import Discretization
@@ -132,6 +133,12 @@ class HybridDiscretization(Discretization):
         )  # fmt: skip
         if guard.backward:
             hs.set_backward(True)
+        if sd.chain is not None:  # the biped's pinned stance (nvc_pin.systems.biped.pinned.PinnedStance)
+            # its generated step and Jacobian when they compile (kept alive with the discretization),
+            # else Pinocchio's ABA and its derivatives on the chain, from C++ too
+            self._chain_step = generated_step(sd.chain, True)
+            gen = self._chain_step
+            hs.set_pinned(sd.chain, sd.leg, gen.step if gen else 0, (gen.jac or 0) if gen else 0)
         return hs
 
     @property
@@ -276,7 +283,7 @@ class HybridDiscretization(Discretization):
             tau = np.dot(U, self.B.T, out=self.buffers(N).tau)
             self._native_events(self._hybrid.rollout(tau, X))
             return X
-        if not self._fast():
+        if not (self._fast() and self.system.stance.solves_contact):
             for k in range(N):
                 self._k = k
                 X[k + 1] = self.step(X[k], U[k])
@@ -333,7 +340,7 @@ class HybridDiscretization(Discretization):
             tau = np.dot(U, self.B.T, out=buf.tau)
             self._native_events(self._hybrid.sweep(tau, X, buf.Fx.reshape(N * n, n), buf.Fu.reshape(N * n, nu)))
             return X, buf.Fx, buf.Fu
-        if not self._fast():
+        if not (self._fast() and self.system.stance.solves_contact):
             for k in range(N):
                 self._k = k
                 X[k + 1], buf.Fx[k], buf.Fu[k] = self.step_jacobians(X[k], U[k])

@@ -32,6 +32,8 @@ class LeggedHybridSystem:
         swap_joints: joint pairs swapped at touchdown, e.g. ``[("leg1", "leg2")]``.
         ground_height: ground level [m]; min_lead: see :class:`FootGuard` [m].
         backward: count backward steps too (:class:`FootGuard`).
+        stance: the stance dynamics, if not the contact solve ``StanceDynamics(model, B,
+            stance_frame)`` (e.g. the biped's :class:`~nvc_pin.systems.biped.pinned.PinnedStance`).
     """
 
     def __init__(
@@ -44,9 +46,10 @@ class LeggedHybridSystem:
         ground_height: float = 0.0,
         min_lead: float = 0.05,
         backward: bool = False,
+        stance: StanceDynamics | None = None,
     ):
         self.model = model
-        self.stance = StanceDynamics(model, B, stance_frame)
+        self.stance = StanceDynamics(model, B, stance_frame) if stance is None else stance
         self.guard = FootGuard(model, swing_frame, stance_frame, ground_height, min_lead, backward)
         self.impact = PlasticImpact(model, swing_frame)
         self.relabel = Relabelling(model, swap_joints)

@@ -12,6 +12,7 @@ from ...backends.choice import check_backend
 from ...control.nvc_settings import NVCSettings
 from ...exceptions import InvalidParameter
 from ...sim.plants.mujoco_biped import FootContact
+from ...systems.biped.model import STANCES
 
 __all__ = ["PLANTS", "STARTUPS", "BipedParams"]
 
@@ -57,6 +58,11 @@ class BipedParams:
             foot while moving backward (:class:`~nvc_pin.dynamics.hybrid.guard.FootGuard`): a start that
             falls backward can catch itself; on the MuJoCo plant the swing foot then also collides
             once behind the stance foot and moving backward.
+        stance: how the controller's model (and its start-up predictions) computes the stance:
+            ``"pinned"`` on the chain pinned at the stance toe
+            (:class:`~nvc_pin.systems.biped.pinned.PinnedStance`, generated code in the compiled loops),
+            or ``"contact"``, the contact solve ``pin.constraintDynamics`` (the same acceleration
+            wherever the contact holds; slower). The hybrid plant always solves the contact.
         startup_predict: longest start-up prediction [s]; startup_touchdowns: the steps a
             prediction must make to count as walking; startup_scheme, startup_substeps: how the
             prediction integrates the controller's hybrid model (default RK4 on 2 substeps, as the
@@ -84,11 +90,14 @@ class BipedParams:
     startup_scheme: Literal["rk4", "euler"] = "rk4"
     startup_substeps: int = 2
     backward_steps: bool = False
+    stance: Literal["contact", "pinned"] = "pinned"
 
     def __post_init__(self) -> None:
         check_backend(self.backend, "BipedParams")
         if self.plant not in PLANTS:
             raise InvalidParameter("plant", self.plant, f"one of {', '.join(PLANTS)}")
+        if self.stance not in STANCES:
+            raise InvalidParameter("stance", self.stance, f"one of {', '.join(STANCES)}")
         if self.startup not in STARTUPS:
             raise InvalidParameter("startup", self.startup, f"one of {', '.join(STARTUPS)}")
         if not isinstance(self.nvc, NVCSettings):

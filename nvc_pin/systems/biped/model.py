@@ -35,6 +35,7 @@ import os
 import numpy as np
 
 from ...dynamics.hybrid import HybridDiscretization, LeggedHybridSystem
+from ...exceptions import InvalidParameter
 from ...model.catalogue import project_urdf
 from ...model.robot import Robot
 from ...ocp.cost import QuadraticCost
@@ -74,12 +75,26 @@ def make_robot(urdf: str | os.PathLike | None = None, u_max: float = 30.0) -> Ro
     return robot
 
 
-def make_system(robot: Robot, min_lead: float = 0.05, backward: bool = False) -> LeggedHybridSystem:
+#: how the stance is computed: the contact solve of the floating model, or the chain pinned at the toe
+STANCES = ("contact", "pinned")
+
+
+def make_system(robot: Robot, min_lead: float = 0.05, backward: bool = False,
+                stance: str = "contact") -> LeggedHybridSystem:
     """Stance contact at ``toe1``, touchdown of ``toe2`` on ``z = 0``, legs swapped at impact;
-    ``backward``: a backward step counts as a touchdown too (:class:`~nvc_pin.dynamics.hybrid.guard.FootGuard`)."""
+    ``backward``: a backward step counts as a touchdown too (:class:`~nvc_pin.dynamics.hybrid.guard.FootGuard`);
+    ``stance``: ``"contact"`` (``pin.constraintDynamics``, the reference) or ``"pinned"`` (the same
+    dynamics on the chain pinned at the toe, :class:`~nvc_pin.systems.biped.pinned.PinnedStance`)."""
+    if stance not in STANCES:
+        raise InvalidParameter("stance", stance, f"one of {STANCES}")
+    dynamics = None
+    if stance == "pinned":
+        from .pinned import PinnedStance
+
+        dynamics = PinnedStance(robot)
     return LeggedHybridSystem(
         robot.model, robot.actuation, STANCE_FRAME, SWING_FRAME, [LEG_JOINTS], ground_height=0.0, min_lead=min_lead,
-        backward=backward,
+        backward=backward, stance=dynamics,
     )
 
 
@@ -91,15 +106,17 @@ def make_hybrid_discretization(
     min_lead: float = 0.05,
     backend: str = "auto",
     backward: bool = False,
+    stance: str = "contact",
 ) -> HybridDiscretization:
     """The hybrid step map: ``"euler"`` for the controller's model, ``"rk4"`` for a plant;
     ``backend``: ``"auto"`` the compiled loops when they built (same numbers to rounding), ``"python"``
     the Python path, ``"compiled"`` the compiled loops or
     :class:`~nvc_pin.exceptions.NativeUnavailable` (see
     :class:`~nvc_pin.dynamics.hybrid.discretization.HybridDiscretization`);
-    ``backward``: backward steps count as touchdowns (:func:`make_system`)."""
+    ``backward``: backward steps count as touchdowns, ``stance``: how the stance is computed
+    (:func:`make_system`)."""
     return HybridDiscretization(
-        robot, dt, make_system(robot, min_lead, backward), scheme=scheme, substeps=substeps, backend=backend
+        robot, dt, make_system(robot, min_lead, backward, stance), scheme=scheme, substeps=substeps, backend=backend
     )
 
 

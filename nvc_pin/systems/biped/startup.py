@@ -187,7 +187,7 @@ def with_stance_rate(x: np.ndarray, delta: float) -> np.ndarray:
 def choose_kick(make_controller: Callable, robot, x0: np.ndarray, ts: float, u_max: float,
                 kicks: Sequence[StartupKick] = DEFAULT_KICKS, seconds: float = 4.0, touchdowns: int = 3,
                 margin: float = 0.03, backend: str = "auto", scheme: str = "euler", substeps: int = 1,
-                backward: bool = False) -> StartupChoice:
+                backward: bool = False, stance: str = "contact") -> StartupChoice:
     """The first kick of ``kicks`` whose :func:`predict` walks, else the one that stayed up longest.
 
     A kick walks when its prediction from ``x0`` walks and so do its predictions from ``x0`` with
@@ -210,12 +210,13 @@ def choose_kick(make_controller: Callable, robot, x0: np.ndarray, ts: float, u_m
         scheme, substeps: how the prediction integrates the hybrid model (``"euler"``, 1: the
             controller's own step; ``"rk4"``, 2: the model integrated as the hybrid plant is).
         backward: the prediction's guard counts backward steps (as the controller's model does).
+        stance: how the prediction's model computes the stance (:func:`~nvc_pin.systems.biped.model.make_system`).
     """
     if not kicks:
         raise InvalidParameter("kicks", kicks, "at least one StartupKick")
     t0 = time.perf_counter()
     model = biped.make_hybrid_discretization(robot, ts, scheme=scheme, substeps=substeps, backend=backend,
-                                             backward=backward)
+                                             backward=backward, stance=stance)
     out = StartupChoice(kick=kicks[0])
     best = None
     for kick in kicks:
