@@ -122,9 +122,9 @@ def test_pinned_stance_derivatives_match_central_differences():
         q, v = x[:5], x[5:]
         a, dq, dv, du = pinned.derivatives(q, v, u)
         eps = 1e-6
-        fd_q = _central(lambda y: pinned.acceleration(y, v, u), q, eps)
-        fd_v = _central(lambda y: pinned.acceleration(q, y, u), v, eps)
-        fd_u = _central(lambda y: pinned.acceleration(q, v, y), u, eps)
+        fd_q = _central(lambda y, v=v, u=u: pinned.acceleration(y, v, u), q, eps)
+        fd_v = _central(lambda y, q=q, u=u: pinned.acceleration(q, y, u), v, eps)
+        fd_u = _central(lambda y, q=q, v=v: pinned.acceleration(q, v, y), u, eps)
         # central differences: truncation eps^2 |a'''| and rounding 1e-16 |a| / eps, both below 1e-8
         for J, fd in ((dq, fd_q), (dv, fd_v), (du, fd_u)):
             assert _relative_error(J, fd) <= 1e-8
