@@ -32,7 +32,7 @@ from ..exceptions import InvalidParameter, SolverError
 from ..ocp.problem import ControlProblem
 from ..validation import as_positive_definite
 from .base import RecedingHorizonController, UpdateInfo
-from .compiled_update import CompiledFeedbackUpdate, choose_backend
+from .compiled_update import CompiledFeedbackUpdate, CompiledOpenUpdate, choose_backend
 from .feedback_rollout import FeedbackRollout
 from .line_search import StepMemory, decrease_ratio, interpolated_beta
 from .loop_state import split_prefix, take, with_prefix
@@ -130,10 +130,14 @@ class NVC(RecedingHorizonController):
         #: the rollout Algorithm I acts on (:mod:`~nvc_pin.control.rollouts`)
         self._rollout = self._feedback if self._feedback is not None else \
             OpenRollout(problem, compiled, self.R_inv, s.gamma, self.u_min, self.u_max)
-        #: the compiled twin of the whole update on the feedback rollout (None: the Python loop)
-        self._compiled = (CompiledFeedbackUpdate(problem, s, self.R_inv, self.u_min, self.u_max, self._feedback,
-                                                 self.memory)
-                          if compiled and self._feedback is not None else None)
+        #: the compiled twin of the whole update (None: the Python loop): on the feedback rollout, and on
+        #: the open rollout of a discretization with the kernel (the hybrid model)
+        self._compiled = None
+        if compiled and self._feedback is not None:
+            self._compiled = CompiledFeedbackUpdate(problem, s, self.R_inv, self.u_min, self.u_max, self._feedback,
+                                                    self.memory)
+        elif compiled and problem.discretization.open_update is not None:
+            self._compiled = CompiledOpenUpdate(problem, s, self.R_inv, self.u_min, self.u_max, self.memory)
         self._qp = None
         if s.saturation == "qp":
             from .box_qp import BoxQP
@@ -143,10 +147,10 @@ class NVC(RecedingHorizonController):
     @property
     def backend(self) -> str:
         """Which implementation of the update runs, chosen once when the controller is made:
-        ``"compiled"`` (on the feedback rollout the whole update is one compiled call,
-        :mod:`~nvc_pin.control.compiled_update`; on the open rollout the costates and eq. (8) are
-        one compiled pass, the line search rolls out in compiled loops) or ``"python"`` (the
-        Python loop below, the reference)."""
+        ``"compiled"`` (on the feedback rollout, and on the open rollout of the hybrid model, the whole
+        update is one compiled call, :mod:`~nvc_pin.control.compiled_update`; on other open rollouts
+        the costates and eq. (8) are one compiled pass, the line search rolls out in compiled loops)
+        or ``"python"`` (the Python loop below, the reference)."""
         return self._backend
 
     # --------------------------------------------------------------- eq. (8)

@@ -84,6 +84,13 @@ class Discretization:
         steps, rollouts and sweeps call it, and NVC's adjoint uses its vector-Jacobian product."""
         return self._generated is not None
 
+    @property
+    def open_update(self):
+        """The compiled object whose ``nvc_update`` runs NVC's whole update on this discretization's
+        open rollout in one call (:class:`~nvc_pin.control.compiled_update.CompiledOpenUpdate`), or
+        ``None`` (none here)."""
+        return None
+
     def buffers(self, N: int) -> SweepBuffers:
         """The preallocated buffers of a horizon of ``N`` steps (made once)."""
         buf = self._buffers.get(N)

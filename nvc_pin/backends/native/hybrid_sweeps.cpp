@@ -18,6 +18,8 @@
 // operation for operation); the guard, the impact and the plant's contact force stay on the floating model.
 // Arrays are C-contiguous numpy arrays: X (N+1, nq+nv), tau (N, nv), Fx (N*2nv, 2nv), Fu (N*2nv, nu).
 #include "common.hpp"
+#include "algorithm_one.hpp"
+#include "trajectory_cost.hpp"
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <pinocchio/algorithm/aba.hpp>
@@ -418,11 +420,20 @@ class HybridSweeps {
   // ----------------------------------------------------------------- horizon sweeps
   // States X[1..N] from X[0] under tau (the fast rollout of discretization.py); returns the events
   bp::list rollout(Eigen::Ref<const RowMat> tau, Eigen::Ref<RowMat> X) {
+    rollout_cost(tau, X, nullptr, 0.0);
+    return events_;
+  }
+
+  // The rollout, and with a state cost its J (as StateCost's operator(), the same sums in the same
+  // order), stopped as soon as dt times the running terms so far reaches `bound`: then J >= bound
+  // whatever the rest (every term is >= 0, StateCost::nonnegative), and the return is +inf, X[k+1..N]
+  // not written. A state X[k] enters the sum once it is final (after a redo of its step).
+  double rollout_cost(const Eigen::Ref<const RowMat>& tau, Eigen::Ref<RowMat> X, StateCost* cost, double bound) {
     const Eigen::Index N = tau.rows();
     check(tau.cols() == nv_ && X.rows() == N + 1 && X.cols() == nq_ + nv_, "rollout: inconsistent shapes");
     events_ = bp::list();
     Vec x = X.row(0).transpose(), xprev, a(nv_), t(nv_), tprev(nv_);
-    double g_prev = 0.0;
+    double g_prev = 0.0, run = 0.0, J = 0.0;
     bool have_prev = false;
     for (Eigen::Index k = 0; k <= N; ++k) {
       if (k < N) t = tau.row(k).transpose();
@@ -434,13 +445,81 @@ class HybridSweeps {
       }
       g_prev = g;
       have_prev = true;
+      if (cost) {
+        const double quad = cost->term(m_, X.row(k).data(), k == N);
+        if (k < N) {
+          run += quad;
+          if (dt_ * run >= bound) return std::numeric_limits<double>::infinity();
+        } else {
+          J = dt_ * run + quad;
+        }
+      }
       if (k < N) {
         euler_advance(x, a, t, xprev, tprev);
         X.row(k + 1) = x.transpose();
       }
     }
-    return events_;
+    return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
   }
+
+  // NVC's whole update on the open rollout of this model (algorithm_one, algorithm_one.hpp): from the
+  // plan V (N, nu) and the state x0, each sensitivity a derivative sweep, its cost and gradient
+  // (StateCost of `cost`, QuadraticCost.native_state_cost_args), the costates and p =
+  // (F_u^T rho) / dt; each candidate a rollout and its cost, rejected early (exactly) when
+  // early_rejection and the cost's terms are non-negative. The settings come from the euler module's
+  // FeedbackNvcSettings (B must be this model's). Writes the kept plan into Vout (N, nu); returns a
+  // FeedbackNvcResult; the events are those of the last rollout or sweep.
+  FeedbackNvcResult nvc_update(const Eigen::Ref<const Vec>& x0, const Eigen::Ref<const RowMat>& V,
+                               const FeedbackNvcSettings& s, const bp::tuple& cost, int beta_prev, double last_ratio,
+                               bool early_rejection, Eigen::Ref<RowMat> Vout) {
+    const Eigen::Index N = V.rows(), nu = V.cols();
+    check(x0.size() == nq_ + nv_ && nu == nu_ && Vout.rows() == N && Vout.cols() == nu && N >= 1,
+          "nvc_update: x0 (nx,), V and Vout (N, nu)");
+    check(s.B.rows() == nv_ && s.B.cols() == nu_ && (s.B - B_).cwiseAbs().maxCoeff() == 0.0,
+          "nvc_update: the settings' B must be this model's");
+    check(beta_prev >= 0, "nvc_update: beta_prev >= 0");
+    StateCost sc(m_, cost);
+    OpenEvaluator ev(*this, sc, x0, N, early_rejection && sc.nonnegative());
+    RowMat plan = V;
+    const FeedbackNvcResult r = algorithm_one(ev, plan, s, beta_prev, last_ratio, ev.early);
+    Vout = (r.status == kNonfinite) ? RowMat(V) : plan;
+    return r;
+  }
+
+  // The open rollout of this model as algorithm_one's Evaluator.
+  struct OpenEvaluator {
+    OpenEvaluator(HybridSweeps& hs, StateCost& cost, const Eigen::Ref<const Vec>& x0, Eigen::Index N, bool early)
+        : hs(hs), cost(cost), early(early), X(N + 1, hs.nq_ + hs.nv_), Xc(N + 1, hs.nq_ + hs.nv_), tau(N, hs.nv_),
+          Fx(N * hs.n_, hs.n_), Fu(N * hs.n_, hs.nu_), G(N + 1, hs.n_), rho(N + 1, hs.n_), grad(N, hs.nu_) {
+      X.row(0) = x0.transpose();
+      Xc.row(0) = x0.transpose();
+    }
+    bool sensitivity(const RowMat& plan, bool first, double& J, RowMat& p) {
+      tau.noalias() = plan * hs.B_.transpose();
+      hs.sweep(tau, X, Fx, Fu);
+      J = cost(hs.m_, X, hs.dt_, true, G);
+      if (first) Jcur = J;
+      if (!std::isfinite(J)) return false;
+      costates_gradient(Fx, Fu, G, rho, p);
+      p /= hs.dt_;
+      return p.allFinite();
+    }
+    double candidate(const RowMat& trial, double bound) {
+      tau.noalias() = trial * hs.B_.transpose();
+      Jc = hs.rollout_cost(tau, Xc, &cost, early ? bound : std::numeric_limits<double>::infinity());
+      return Jc;
+    }
+    void keep() {
+      X.swap(Xc);
+      Jcur = Jc;
+    }
+    double current_J() const { return Jcur; }
+    HybridSweeps& hs;
+    StateCost& cost;
+    bool early;
+    RowMat X, Xc, tau, Fx, Fu, G, rho, grad;
+    double Jcur = 0.0, Jc = 0.0;
+  };
 
   // States and step Jacobians (the fast rollout_jacobians of discretization.py); returns the events
   bp::list sweep(Eigen::Ref<const RowMat> tau, Eigen::Ref<RowMat> X, Eigen::Ref<RowMat> Fx, Eigen::Ref<RowMat> Fu) {
@@ -551,5 +630,8 @@ BOOST_PYTHON_MODULE(_nvc_hybrid_sweeps) {
       .def("step", &HybridSweeps::step, (bp::arg("self"), bp::arg("x"), bp::arg("tau"), bp::arg("substeps"), bp::arg("rk4")))
       .def("last_impact", &HybridSweeps::last_impact, bp::arg("self"))
       .def("set_backward", &HybridSweeps::set_backward, (bp::arg("self"), bp::arg("on")))
+      .def("nvc_update", &HybridSweeps::nvc_update,
+           (bp::arg("self"), bp::arg("x0"), bp::arg("V"), bp::arg("settings"), bp::arg("cost"), bp::arg("beta_prev"),
+            bp::arg("last_ratio"), bp::arg("early_rejection"), bp::arg("Vout")))
       .def("set_pinned", &HybridSweeps::set_pinned, (bp::arg("self"), bp::arg("chain"), bp::arg("leg"), bp::arg("step") = 0, bp::arg("jac") = 0));
 }

@@ -99,6 +99,32 @@ class StateCost {
     D_.resize(m.nv, m.nv);
   }
 
+  // 1/2 e^T W e of one state x (nq+nv contiguous doubles), W = Q, or P when terminal; e_ and we_
+  // hold e and W e after it (the gradient's pieces).
+  double term(const Model& m, const double* x, bool terminal) {
+    const Eigen::Index nq = m.nq, nv = m.nv;
+    if (flat) {
+      tangent.difference(x, xg.data(), e_.data());
+    } else {
+      e_.tail(nv) = Eigen::Map<const Eigen::VectorXd>(x + nq, nv) - xg.tail(nv);
+      qk_ = Eigen::Map<const Eigen::VectorXd>(x, nq);
+      pinocchio::difference(m, qg_, qk_, dq_);
+      e_.head(nv) = dq_;
+    }
+    const auto& W = terminal ? P : Q;
+    if (diag)
+      we_ = W.diagonal().cwiseProduct(e_);
+    else
+      we_.noalias() = W * e_;
+    return 0.5 * e_.dot(we_);
+  }
+
+  // Whether every term() is >= 0 in floating point: diagonal weights, none negative (then a partial
+  // sum of the running terms bounds J from below, exactly).
+  bool nonnegative() const {
+    return diag && Q.diagonal().minCoeff() >= 0.0 && P.diagonal().minCoeff() >= 0.0;
+  }
+
   // J of the states X (N+1, nq+nv) (+inf when X or J is not finite); G (N+1, 2nv) written when grad.
   double operator()(const Model& m, const Eigen::Ref<const RowMat>& X, double dt, bool grad, Eigen::Ref<RowMat> G) {
     const Eigen::Index nq = m.nq, nv = m.nv, n = 2 * nv, N = X.rows() - 1;
@@ -107,20 +133,7 @@ class StateCost {
     check(X.innerStride() == 1, "state cost: X must be C-contiguous");
     double run = 0.0, J = 0.0;
     for (Eigen::Index k = 0; k <= N; ++k) {
-      if (flat) {
-        tangent.difference(X.row(k).data(), xg.data(), e_.data());
-      } else {
-        e_.tail(nv) = (X.row(k).segment(nq, nv) - xg.tail(nv).transpose()).transpose();
-        qk_ = X.row(k).head(nq).transpose();
-        pinocchio::difference(m, qg_, qk_, dq_);
-        e_.head(nv) = dq_;
-      }
-      const auto& W = (k < N) ? Q : P;
-      if (diag)
-        we_ = W.diagonal().cwiseProduct(e_);
-      else
-        we_.noalias() = W * e_;
-      const double quad = 0.5 * e_.dot(we_);
+      const double quad = term(m, X.row(k).data(), k == N);
       if (k < N)
         run += quad;
       else
@@ -130,7 +143,7 @@ class StateCost {
         if (flat) {
           G.row(k) = we_.transpose();
         } else {
-          D_.setZero();  // qk_ holds this state's configuration (set above)
+          D_.setZero();  // qk_ holds this state's configuration (set by term)
           pinocchio::dDifference(m, qg_, qk_, D_, pinocchio::ARG1);
           G.row(k).head(nv).noalias() = (D_.transpose() * we_.head(nv)).transpose();
           G.row(k).tail(nv) = we_.tail(nv).transpose();

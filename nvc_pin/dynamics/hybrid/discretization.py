@@ -142,6 +142,13 @@ class HybridDiscretization(Discretization):
         return hs
 
     @property
+    def open_update(self):
+        """The compiled :class:`HybridSweeps`, whose ``nvc_update`` runs NVC's whole update on the open
+        rollout (Algorithm I over its sweeps and rollouts, ``algorithm_one.hpp``), when the compiled fast
+        path applies (Euler, one substep, no external force); else ``None``."""
+        return self._hybrid if self._hybrid is not None and self._fast() else None
+
+    @property
     def uses_native(self) -> bool:
         """Whether the compiled loops (:mod:`nvc_pin.backends.native`, ``hybrid_sweeps``) are in use
         (for a plant: as long as no state-dependent external force ``stance.tau_ext`` is set)."""
