@@ -1,15 +1,24 @@
 """Three-link biped closed loop (NVC, Table II: T = 1.0 s, ts = 0.01 s, N = 100): time per control step.
 
-Walks from rest for ``--duration`` seconds with the compiled loops
-(``nvc_pin/backends/native/hybrid_sweeps.cpp`` and the other native modules), once per number of
-Algorithm I iterations per control step in ``--iterations``, and once with the pure-Python path (a
-child process under ``NVC_PIN_NATIVE=0``, the default iterations), and prints medians per 10 ms
-control step: the controller, the line search's cost evaluations (mean), the plant (RK4, 2
-substeps), the whole period (controller + plant + bookkeeping), and the real-time factors of the
-whole loop (simulated time / wall time, and / this process's CPU time). This machine is shared:
-quote ratios from one run.
+Walks from rest for ``--duration`` seconds, once per row and plant (``--plants``: the hybrid model by
+RK4 on 2 substeps, solving the contact; MuJoCo on the same URDF), and prints medians per 10 ms control
+step: the controller, the line search's cost evaluations (mean), the plant, the whole period
+(controller + plant + bookkeeping), and the real-time factors of the whole loop (simulated time /
+wall time, and / this process's CPU time). The rows:
 
-Run: ``python benchmarks/bench_biped.py [--duration 20] [--iterations 1,2,3] [--python-duration 10] [--json F]``.
+* ``default``: :class:`~nvc_pin.experiments.biped.params.BipedParams` as it is (three Algorithm I
+  iterations per step, the stance on the pinned chain's generated code, the whole update in one
+  compiled call);
+* ``paper loop``: the same with one iteration;
+* ``paper loop, earlier code``: one iteration on the code the compiled path ran before the pinned
+  stance and the compiled update: the contact solve (``stance="contact"``) and Algorithm I in Python
+  over the compiled sweeps (``nvc.backend="python"``);
+* ``default, pure Python``: a child process under ``NVC_PIN_NATIVE=0`` (hybrid plant,
+  ``--python-duration`` seconds).
+
+This machine is shared: quote ratios from one run.
+
+Run: ``python benchmarks/bench_biped.py [--duration 20] [--plants hybrid,mujoco] [--python-duration 10] [--json F]``.
 """
 
 from __future__ import annotations
@@ -30,12 +39,17 @@ from nvc_pin.control import NVCSettings
 from nvc_pin.experiments.biped.walk import BipedLoop, BipedParams, summarize
 from nvc_pin.systems.biped import model as biped
 
+#: row name -> (changes to NVCSettings.biped(), changes to BipedParams)
+ROWS = {
+    "default": ({}, {}),
+    "paper loop": ({"iterations": 1}, {}),
+    "paper loop, earlier code": ({"iterations": 1, "backend": "python"}, {"stance": "contact"}),
+}
 
-def measure(duration: float, iterations: int) -> dict:
+
+def measure(name: str, plant: str, duration: float, nvc: dict, params: dict) -> dict:
     """One walk from rest in this process; per-step medians [ms] and whole-loop real-time factors."""
-    use_native = native.load("hybrid_sweeps") is not None
-    loop = BipedLoop(BipedParams(backend="auto" if use_native else "python",
-                                 nvc=NVCSettings.biped(iterations=iterations)))
+    loop = BipedLoop(BipedParams(plant=plant, nvc=NVCSettings.biped(**nvc), **params))
     evaluations = []
 
     def count(i, t, x, u):
@@ -45,8 +59,12 @@ def measure(duration: float, iterations: int) -> dict:
     run.plant = loop.plant_record()
     s = summarize(run, loop)
     return {
-        "path": "compiled" if use_native else "python (NVC_PIN_NATIVE=0)",
-        "iterations": iterations,
+        "row": name,
+        "plant": plant,
+        "iterations": loop.params.nvc.iterations,
+        "stance": loop.params.stance,
+        "compiled_update": bool(loop.controller.last_info.compiled),
+        "native": native.load("hybrid_sweeps") is not None,
         "duration_s": s["duration"],
         "fell": s["fell"],
         "steps": s["steps"],
@@ -60,33 +78,26 @@ def measure(duration: float, iterations: int) -> dict:
     }
 
 
-def iteration_counts(text: str) -> list[int]:
-    """``"1,2,3"`` -> ``[1, 2, 3]``; each an integer >= 1."""
-    try:
-        counts = [int(t) for t in text.split(",")]
-    except ValueError:
-        raise SystemExit(f"--iterations: expected integers >= 1 separated by commas, got {text!r}") from None
-    if not counts or min(counts) < 1:
-        raise SystemExit(f"--iterations: expected integers >= 1 separated by commas, got {text!r}")
-    return counts
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--duration", type=float, default=20.0, help="simulated time of the compiled run [s]")
-    ap.add_argument("--iterations", default="1,2,3", help="iterations per control step of the compiled rows")
-    ap.add_argument("--python-duration", type=float, default=10.0, help="simulated time of the Python run [s]")
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated time per compiled row [s]")
+    ap.add_argument("--plants", default="hybrid,mujoco", help="comma-separated: hybrid, mujoco")
+    ap.add_argument("--python-duration", type=float, default=10.0, help="simulated time of the pure-Python row [s]")
     ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     ap.add_argument("--child", type=float, default=None, help=argparse.SUPPRESS)  # one measurement, JSON out
     args = ap.parse_args()
     if args.child is not None:
-        print(json.dumps(measure(args.child, BipedParams().nvc.iterations)))
-        return
+        print(json.dumps(measure("default, pure Python", "hybrid", args.child, {}, {})))
+        return 0
+    plants = [p for p in args.plants.split(",") if p]
+    if not plants or set(plants) - {"hybrid", "mujoco"}:
+        print(f"--plants {args.plants!r}: expected hybrid and/or mujoco", file=sys.stderr)
+        return 2
     rows = []
     if native.load("hybrid_sweeps") is None:
         print(f"compiled hybrid sweeps unavailable: {native.status('hybrid_sweeps')['reason']}")
     else:
-        rows += [measure(args.duration, n) for n in iteration_counts(args.iterations)]
+        rows += [measure(name, plant, args.duration, *ROWS[name]) for plant in plants for name in ROWS]
     env = dict(os.environ, NVC_PIN_NATIVE="0")
     out = subprocess.run(
         [sys.executable, os.path.abspath(__file__), "--child", str(args.python_duration)],
@@ -98,27 +109,31 @@ def main():
         f"walk from rest), {datetime.date.today()}, "
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, pin {pin.__version__}"
     )
-    head = ("path", "iterations", "sim [s]", "steps", "ctrl ms", "evals/step", "plant ms", "total ms", "total p90", "RTF wall", "RTF cpu")
+    head = ("row", "plant", "iterations", "sim [s]", "steps", "ctrl ms", "evals/step", "plant ms", "total ms",
+            "total p90", "RTF wall", "RTF cpu")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for r in rows:
         print(
-            f"| {r['path']} | {r['iterations']} | {r['duration_s']:.0f} | {r['steps']} | {r['controller_ms']:.2f} | "
-            f"{r['evaluations']:.1f} | {r['plant_ms']:.3f} | "
+            f"| {r['row']} | {r['plant']} | {r['iterations']} | {r['duration_s']:.0f} | {r['steps']} | "
+            f"{r['controller_ms']:.2f} | {r['evaluations']:.1f} | {r['plant_ms']:.3f} | "
             f"{r['total_ms']:.2f} | {r['total_p90_ms']:.2f} | {r['rtf_wall']:.2f} | {r['rtf_cpu']:.2f} |"
         )
-    python = rows[-1]
-    same = [r for r in rows[:-1] if r["iterations"] == python["iterations"]]
-    if same:
-        print(f"compiled / python speed-up of the whole period (medians, {python['iterations']} iterations): "
-              f"{python['total_ms'] / same[0]['total_ms']:.1f}x")
-    for r in rows[1:-1]:
-        print(f"{r['iterations']} / {rows[0]['iterations']} iterations, controller time (medians): "
-              f"{r['controller_ms'] / rows[0]['controller_ms']:.2f}x")
+    by = {(r["row"], r["plant"]): r for r in rows}
+    for plant in plants:
+        new, old = by.get(("paper loop", plant)), by.get(("paper loop, earlier code", plant))
+        if new and old:
+            print(f"{plant}: one iteration, earlier code / now, controller time (medians): "
+                  f"{old['controller_ms'] / new['controller_ms']:.2f}x")
+    default, python = by.get(("default", "hybrid")), by.get(("default, pure Python", "hybrid"))
+    if default and python:
+        print(f"hybrid: pure Python / compiled, whole period of the default (medians): "
+              f"{python['total_ms'] / default['total_ms']:.1f}x")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(rows, fh, indent=2)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

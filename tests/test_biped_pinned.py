@@ -165,6 +165,8 @@ def _pinned(robot, backend, **kw):
         require_native("hybrid_sweeps")
     disc = biped.make_hybrid_discretization(robot, **kw, backend=backend, stance="pinned")
     assert disc.uses_native is (backend == "compiled")
+    if backend == "compiled" and disc.open_update is not None:
+        assert disc.open_update.planar_feet()  # the compiled guard on the feet in closed form
     return disc
 
 

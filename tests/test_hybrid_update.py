@@ -32,7 +32,7 @@ def test_compiled_hybrid_update_takes_the_python_loops_decisions(changes):
     loop = _loop(**changes)
     fast = loop.make_controller()
     slow = NVC(loop.problem, loop.params.nvc.replace(backend="python"), u_min=fast.u_min, u_max=fast.u_max)
-    assert isinstance(fast._compiled, CompiledOpenUpdate) and fast.backend == "compiled"
+    assert isinstance(fast.compiled_update, CompiledOpenUpdate) and fast.backend == "compiled"
     assert slow.backend == "python"
     plant = loop.plant
     x = biped.standing_state()
@@ -57,8 +57,8 @@ def test_early_rejection_changes_only_the_work():
     """With and without the exact early rejection: bit for bit the same plans and decisions."""
     loop = _loop()
     on, off = loop.make_controller(), loop.make_controller()
-    off._compiled.early_rejection = False
-    assert on._compiled.early_rejection
+    off.compiled_update.early_rejection = False
+    assert on.compiled_update.early_rejection
     x = biped.standing_state()
     for i in range(100):
         u = on(i * on.dt, x)
@@ -69,25 +69,29 @@ def test_early_rejection_changes_only_the_work():
         x = loop.plant.step(x, u)
 
 
-def test_the_compiled_hybrid_update_is_three_python_calls_deep():
+def test_the_compiled_hybrid_update_is_three_python_calls_deep(monkeypatch):
     import sys
 
-    loop = _loop()
-    ctl = loop.make_controller()
-    kernel = ctl._compiled
+    from nvc_pin.dynamics.hybrid.discretization import HybridDiscretization
+
     chains: list[list[str]] = []
 
     class Spy:
+        def __init__(self, real):
+            self.real = real
+
         def nvc_update(self, *args):
             chain, f = [], sys._getframe(1)
             while f is not None and f.f_code.co_name != "test_the_compiled_hybrid_update_is_three_python_calls_deep":
                 chain.append(f.f_code.co_qualname)
                 f = f.f_back
             chains.append(chain[::-1])
-            return real.nvc_update(*args)
+            return self.real.nvc_update(*args)
 
-    real = kernel._kernel
-    kernel._kernel = Spy()
+    real = HybridDiscretization.open_update.fget
+    monkeypatch.setattr(HybridDiscretization, "open_update",
+                        property(lambda self: None if real(self) is None else Spy(real(self))))
+    ctl = _loop().make_controller()
     x = biped.standing_state()
     ctl(0.0, x)
     ctl(ctl.dt, x)

@@ -145,6 +145,13 @@ class NVC(RecedingHorizonController):
             self._qp = BoxQP(problem.N, nu, self.R, s.qp_solver)
 
     @property
+    def compiled_update(self):
+        """The compiled twin of the whole update that :meth:`improve` calls
+        (:class:`~nvc_pin.control.compiled_update.CompiledFeedbackUpdate` or
+        :class:`~nvc_pin.control.compiled_update.CompiledOpenUpdate`), or ``None`` (the Python loop)."""
+        return self._compiled
+
+    @property
     def backend(self) -> str:
         """Which implementation of the update runs, chosen once when the controller is made:
         ``"compiled"`` (on the feedback rollout, and on the open rollout of the hybrid model, the whole

@@ -203,22 +203,85 @@ class HybridSweeps {
   void set_pinned(const Model& chain, double leg, std::size_t step_fn, std::size_t jac_fn) {
     check(nq_ == 5 && nv_ == 5, "set_pinned: the biped's floating model has 5 coordinates");
     pin_.reset(new PinnedStance(chain, leg, step_fn, jac_fn));
+    use_planar_feet();
   }
   double guard(const Vec& x) {  // FootGuard.value
-    pinocchio::forwardKinematics(m_, dg_, x.head(nq_));
-    pinocchio::updateFramePlacement(m_, dg_, sw_);
-    pinocchio::updateFramePlacement(m_, dg_, stn_);
+    if (planar_) return toe(sw_toe_, x)[1] - z0_;
+    fk_guard(x);
     return dg_.oMf[sw_].translation()[2] - z0_;
   }
   bool armed(const Vec& x) {  // FootGuard.armed
-    guard(x);
-    const double lead = dg_.oMf[sw_].translation()[0] - dg_.oMf[stn_].translation()[0];
+    double lead;
+    if (planar_) {
+      lead = toe(sw_toe_, x)[0] - toe(st_toe_, x)[0];
+    } else {
+      fk_guard(x);
+      lead = dg_.oMf[sw_].translation()[0] - dg_.oMf[stn_].translation()[0];
+    }
     if (lead > lead_) return true;
     if (!back_ || !(lead < -lead_)) return false;
+    return swing_vx(x) < 0.0;
+  }
+  void fk_guard(const Vec& x) {  // the feet's placements by forward kinematics
+    pinocchio::forwardKinematics(m_, dg_, x.head(nq_));
+    pinocchio::updateFramePlacement(m_, dg_, sw_);
+    pinocchio::updateFramePlacement(m_, dg_, stn_);
+  }
+  double swing_vx(const Vec& x) {  // the swing foot's horizontal velocity [m/s]
+    if (planar_) {
+      const PlanarToe& t = sw_toe_;
+      const double c = std::cos(x[t.iq]), s = std::sin(x[t.iq]);
+      return x[nq_] + (-t.fx * s + t.fz * c) * x[nq_ + t.iq];
+    }
     pinocchio::forwardKinematics(m_, dg_, x.head(nq_), x.tail(nv_));
-    return pinocchio::getFrameVelocity(m_, dg_, sw_, pinocchio::LOCAL_WORLD_ALIGNED).linear()[0] < 0.0;
+    return pinocchio::getFrameVelocity(m_, dg_, sw_, pinocchio::LOCAL_WORLD_ALIGNED).linear()[0];
+  }
+  // A foot of the planar biped in closed form: (x, z) = hip + (tx, tz) + R_y(q[iq]) (fx, fz), the hip
+  // (q[0], q[1]) on the two slides (see use_planar_feet).
+  struct PlanarToe {
+    int iq = 0;
+    double tx = 0, tz = 0, fx = 0, fz = 0;
+  };
+  Eigen::Vector2d toe(const PlanarToe& t, const Vec& x) const {
+    const double c = std::cos(x[t.iq]), s = std::sin(x[t.iq]);
+    return Eigen::Vector2d(x[0] + t.tx + t.fx * c + t.fz * s, x[1] + t.tz - t.fx * s + t.fz * c);
+  }
+  PlanarToe planar_toe(pinocchio::FrameIndex f) const {
+    const auto& fr = m_.frames[f];
+    const auto& J = m_.jointPlacements[fr.parentJoint];
+    PlanarToe t;
+    t.iq = m_.joints[fr.parentJoint].idx_q();
+    t.tx = J.translation()[0];
+    t.tz = J.translation()[2];
+    t.fx = fr.placement.translation()[0];
+    t.fz = fr.placement.translation()[2];
+    return t;
+  }
+  // The feet in closed form when the model is the planar biped (each foot's joint a revolute about y
+  // on the hip's slides): checked against forward kinematics at fixed states, kept only if they agree
+  // to 1e-12 [m, m/s] (else the guard keeps forward kinematics). Returns whether it is used.
+  bool use_planar_feet() {
+    sw_toe_ = planar_toe(sw_);
+    st_toe_ = planar_toe(stn_);
+    planar_ = false;
+    Vec x(nq_ + nv_);
+    double worst = 0.0;
+    for (int i = 0; i < 8; ++i) {
+      for (int j = 0; j < nq_ + nv_; ++j) x[j] = std::sin(1.7 * i + 0.9 * j + 0.3) * (j < nq_ ? 0.8 : 2.0);
+      fk_guard(x);
+      const Eigen::Vector3d sw = dg_.oMf[sw_].translation(), st = dg_.oMf[stn_].translation();
+      const double vx = swing_vx(x);
+      planar_ = true;
+      const Eigen::Vector2d a = toe(sw_toe_, x), b = toe(st_toe_, x);
+      worst = std::max({worst, std::abs(a[0] - sw[0]), std::abs(a[1] - sw[2]), std::abs(b[0] - st[0]),
+                        std::abs(b[1] - st[2]), std::abs(swing_vx(x) - vx)});
+      planar_ = false;
+    }
+    planar_ = worst <= 1e-12;
+    return planar_;
   }
   void set_backward(bool on) { back_ = on; }  // FootGuard.backward
+  bool planar_feet() const { return planar_; }  // whether the guard runs on the closed-form feet
   void from_acc(const Vec& x, const Vec& a, double h, Vec& out) {  // EulerFlow.from_acceleration
     out.resize(nq_ + nv_);
     Vec vn = x.tail(nv_) + h * a;
@@ -610,6 +673,8 @@ class HybridSweeps {
   Vec last_xm_, last_xp_;
   bp::list events_;
   std::unique_ptr<PinnedStance> pin_;  // set_pinned: the stance on the pinned chain
+  bool planar_ = false;                // set_pinned: the feet in closed form (use_planar_feet)
+  PlanarToe sw_toe_, st_toe_;
   Vec px_last_, pt_last_, pa_;         // the state, tau and acceleration of its last accel()
   Mat pdq_, pdv_, pdt_;
 };
@@ -633,5 +698,6 @@ BOOST_PYTHON_MODULE(_nvc_hybrid_sweeps) {
       .def("nvc_update", &HybridSweeps::nvc_update,
            (bp::arg("self"), bp::arg("x0"), bp::arg("V"), bp::arg("settings"), bp::arg("cost"), bp::arg("beta_prev"),
             bp::arg("last_ratio"), bp::arg("early_rejection"), bp::arg("Vout")))
+      .def("planar_feet", &HybridSweeps::planar_feet, bp::arg("self"))
       .def("set_pinned", &HybridSweeps::set_pinned, (bp::arg("self"), bp::arg("chain"), bp::arg("leg"), bp::arg("step") = 0, bp::arg("jac") = 0));
 }
