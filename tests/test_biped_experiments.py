@@ -291,6 +291,47 @@ def test_mujoco_touchdown_relabels_like_the_hybrid_model(robot):
     assert np.abs(xm[5:] - xh[5:]).max() < 0.05
 
 
+def test_mujoco_start_with_the_swing_foot_ahead_below_ground_does_not_touch_down(robot):
+    """A standing start whose swing toe is ahead of the stance toe by more than min_lead but below the
+    ground (legs nearly together, the stance leg leaning more): the hybrid model's guard needs a
+    crossing from above, so no touchdown; MuJoCo's swing foot must not collide at once either, also
+    after a run that left it colliding."""
+    q1 = 0.09
+    x = np.array([np.sin(q1), np.cos(q1), q1, 0.035, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    stance, swing = biped.feet(robot, x)
+    assert swing[0] - stance[0] > 0.05 and swing[2] < 0  # ahead by more than min_lead, below the ground
+    hyb = biped.make_hybrid_discretization(robot, 0.01, scheme="rk4", substeps=2)
+    plant = _mujoco_loop().plant
+    plant._collide(1, True)  # as a previous run's swing foot may be left
+    plant.reset(x)
+    xm, xh = x, x
+    for _ in range(3):
+        hyb.events = []
+        xm, xh = plant.step(xm, np.zeros(2)), hyb.step(xh, np.zeros(2))
+        assert plant.events == [] and hyb.events == []
+    assert plant.stance_leg == 0
+
+
+def test_mujoco_touchdown_with_backward_steps_swaps_the_legs_once(robot):
+    """With backward steps on, the old stance foot (now behind, on the ground, its soft contact
+    letting it creep backward) must not count as a backward step at once: one touchdown, one swap."""
+    x = biped.from_paper([np.pi / 8, np.pi / 8 + 0.02, 0.1, 0, 0, 0.8, -0.3, 0.0, 0, 0])
+    x[0], x[1] = np.sin(x[2]), np.cos(x[2])
+    x[5], x[6] = np.cos(x[2]) * x[7], -np.sin(x[2]) * x[7]
+    plant = _mujoco_loop(backward_steps=True).plant
+    plant.reset(x)
+    events = []
+    for _ in range(30):
+        x = plant.step(x, np.zeros(2))
+        events += plant.events
+        if events:
+            break
+    for _ in range(5):  # the periods after the touchdown
+        x = plant.step(x, np.zeros(2))
+        events += plant.events
+    assert len(events) == 1 and plant.stance_leg == 1
+
+
 def _backward_touchdown(steps: int, plant) -> float | None:
     """From a backward step 8 mm above the ground (stance toe ahead, swing toe behind, the hip moving
     back and down), the time of the first touchdown event of ``plant`` within ``steps`` periods."""

@@ -277,6 +277,10 @@ class MujocoBipedPlant:
         self.stance_leg = 0
         self._clear_record()
         self.projection = []
+        # a fresh start has no swing history: the swing foot collides only once it is above the ground
+        # (as the model's guard, which needs a crossing from above), not because a previous run, or
+        # the spec, left it colliding
+        self._collide(1, False)
         self._write(x)
         self._stance_start = self.toe(0)
 
@@ -324,6 +328,10 @@ class MujocoBipedPlant:
                 st_toe = self.toe(self.stance_leg)
                 self._slips.append(float(np.linalg.norm(st_toe[[0, 2]] - self._stance_start[[0, 2]])))
                 self.stance_leg = sw
+                # the new swing foot leaves the ground's collision at once (no double support, as in the
+                # model); it collides again only once above the ground (_filter), so a foot still on the
+                # ground cannot count as a backward step at the next substep (the legs would chatter)
+                self._collide(1 - sw, False)
                 self._stance_start = self.toe(sw)
                 self.events.append((0, (i + 1) * h))
                 self._touchdowns.append((self._t + (i + 1) * h, sw))
