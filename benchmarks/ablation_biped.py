@@ -18,12 +18,13 @@ The rows:
   compiled loops) instead of the pinned chain's generated code (the same model to rounding);
 * ``Python loop``: Algorithm I in Python over the compiled sweeps (``nvc.backend="python"``: the
   same decisions), the pinned stance;
-* ``Python loop, contact stance``: both, the code the default ran on before the compiled update;
+* ``Python loop and contact stance``: both, the code the default ran on before the compiled update;
 * ``1 iteration``: the paper's loop;
 * ``step memory``: each search starts at the last accepted ``beta`` (one longer when that step
   achieved ``grow_ratio = 0.6`` of its first-order predicted decrease), within the control step
-  and across control steps (``step_memory=True``); ``step memory, grow 0``: always one longer first;
-* ``feedback rollout, 1 iteration``: the pre-stabilised rollout of
+  and across control steps (``step_memory=True``); ``step memory from one longer``: always one longer
+  first (``grow_ratio = 0``);
+* ``feedback rollout with 1 iteration``: the pre-stabilised rollout of
   :mod:`nvc_pin.control.feedback_rollout` on the hybrid model (its Python twin: the hybrid
   discretization has no compiled closed loop), gains from the Riccati pass along the step
   Jacobians, impacts included.
@@ -53,11 +54,11 @@ ROWS = {
     "no early rejection": ({}, {}, False),
     "contact stance": ({}, {"stance": "contact"}, True),
     "Python loop": ({"backend": "python"}, {}, True),
-    "Python loop, contact stance": ({"backend": "python"}, {"stance": "contact"}, True),
+    "Python loop and contact stance": ({"backend": "python"}, {"stance": "contact"}, True),
     "1 iteration": ({"iterations": 1}, {}, True),
     "step memory": ({"step_memory": True, "grow_ratio": 0.6}, {}, True),
-    "step memory, grow 0": ({"step_memory": True, "grow_ratio": 0.0}, {}, True),
-    "feedback rollout, 1 iteration": ({"rollout": "feedback", "iterations": 1}, {}, True),
+    "step memory from one longer": ({"step_memory": True, "grow_ratio": 0.0}, {}, True),
+    "feedback rollout with 1 iteration": ({"rollout": "feedback", "iterations": 1}, {}, True),
 }
 
 

@@ -62,7 +62,7 @@ def measure(name: str, plant: str, duration: float, nvc: dict, params: dict) -> 
         "row": name,
         "plant": plant,
         "iterations": loop.params.nvc.iterations,
-        "stance": loop.params.stance,
+        "stance": loop.stance,
         "compiled_update": bool(loop.controller.last_info.compiled),
         "native": native.load("hybrid_sweeps") is not None,
         "duration_s": s["duration"],

@@ -11,8 +11,9 @@ own Python overhead, about a microsecond, is in every row):
 * the generated semi-implicit Euler step of the pinned chain
   (:mod:`nvc_pin.backends.generated`), when the code generator is built.
 
-The ratios say what a stance step on the pinned chain saves; the compiled loops would call the
-same algorithms from C++, without the Python overhead. Run:
+The ratios say what a stance step on the pinned chain saves; the compiled loops of the biped's
+controller (:class:`~nvc_pin.systems.biped.pinned.PinnedStance` in ``hybrid_sweeps.cpp``) call the
+generated step and its Jacobian from C++, without the Python overhead. Run:
 ``python benchmarks/bench_stance.py [--calls 5000]``.
 """
 

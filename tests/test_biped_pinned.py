@@ -206,9 +206,9 @@ def test_compiled_pinned_sweeps_equal_the_python_path_through_an_impact(robot, g
     if generated:
         require_native("codegen")
     else:
-        from nvc_pin.dynamics.hybrid import discretization
+        from nvc_pin.dynamics.hybrid import compiled_sweeps
 
-        monkeypatch.setattr(discretization, "generated_step", lambda model, flat: None)
+        monkeypatch.setattr(compiled_sweeps, "generated_step", lambda model, flat: None)
     fast, slow = _pinned(robot, "compiled", dt=0.01), _pinned(robot, "python", dt=0.01)
     tol = GENERATED_RTOL if generated else JAC_RTOL
     x0 = _touchdown_state()

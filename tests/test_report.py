@@ -112,8 +112,8 @@ def test_the_readme_block_is_replaced_and_links_to_the_page(folder, tmp_path):
     assert "10 tables in all" in text
     assert "-205 N to +281 N; at every phase -100 to +50 N; per phase of the cycle [N]: 0.0: -205 to +281; " \
            "0.5: -100 to +50" in text  # the push map's row: the tolerated range per phase
-    assert "| biped perturbed standing starts | - (walks from rest only) | T = 1.0 s, seed 2: 19 of 20 walk 30 s " \
-           "(backward steps on) |" in text
+    assert "| biped perturbed standing starts | - (walks from rest only) | T = 1.0 s, 1 iteration per step (the " \
+           "paper's loop), seed 2: 19 of 20 walk 30 s (backward steps on) |" in text
     readme.write_text("no block\n")
     with pytest.raises(SystemExit):
         report.main([str(folder), "--out", str(out), "--readme", str(readme)])

@@ -166,9 +166,9 @@ class NVCSettings:
         open rollout with ``gamma = 0.1``, ``R = 0.1``, Algorithm I with ``k = 0.5`` and up to 12
         halvings from the full step, no step memory, and three iterations per control step (the
         paper's loop: 1). More iterations take the plan further at each state the plant reports:
-        with one, the walk falls within 20 minutes on the hybrid plant and within 60 s on MuJoCo
-        with the torso mass x0.9 or x1.1; with three it walks all of them (figures in
-        ``docs/results/``). Each iteration costs a derivative sweep and a line search.
+        with three, the biped walks 19 of 20 perturbed standing starts on seeds 0 and 3 and its push
+        map is wider than with one (figures in ``docs/results/``). Each iteration costs a derivative
+        sweep and a line search.
         """
         base = dict(R=0.1, gamma=0.1, k=0.5, max_backtracks=12, iterations=3, step_memory=False)
         return cls.of(None, **{**base, **changes})

@@ -15,7 +15,9 @@
 // The flat fast path only (nq == nv, q (+) dq = q + dq), as discretization.py's _fast().
 // After set_pinned(chain, leg), the stance acceleration and its derivatives come from the biped's chain
 // pinned at the stance toe instead (PinnedStance of nvc_pin/systems/biped/pinned.py, the same map
-// operation for operation); the guard, the impact and the plant's contact force stay on the floating model.
+// operation for operation), and the guard reads the feet in closed form (use_planar_feet, checked against
+// forward kinematics when it is set); the impact and the plant's contact force stay on the floating model.
+// nvc_update runs NVC's whole update (algorithm_one.hpp) on these rollouts and sweeps, in one call.
 // Arrays are C-contiguous numpy arrays: X (N+1, nq+nv), tau (N, nv), Fx (N*2nv, 2nv), Fu (N*2nv, nu).
 #include "common.hpp"
 #include "algorithm_one.hpp"

@@ -14,11 +14,12 @@ Pinocchio 4.1 facts this module relies on:
   proximal regularisation must be positive (``mu`` ~ 1e-9; ``mu = 0`` returns NaN);
 * ``initConstraintDynamics(model, data, models, datas)`` takes four arguments.
 
-Why a contact constraint and not a pinned (re-rooted) model: it works for any URDF with a
-floating or prismatic base and a contact frame given by name, and its derivatives come
-from Pinocchio. Measured on the biped (5 dof, one core of an x86 server): ``constraintDynamics``
-~12 us, its derivatives ~16 us, against ~4 us for ``aba``; a pinned model would be ~3x
-faster per call but robot specific (it needs a re-rooted tree per stance leg).
+Why a contact constraint: it works for any URDF with a floating or prismatic base and a contact
+frame given by name, and its derivatives come from Pinocchio. It is the reference; the biped's
+controller computes the same stance on its chain pinned at the stance toe
+(:class:`~nvc_pin.systems.biped.pinned.PinnedStance`, a 3-dof ABA instead of the 5-dof contact
+solve, generated code in the compiled loops; ``python benchmarks/bench_stance.py`` times both),
+which is robot specific (one re-rooted chain per stance leg).
 """
 
 from __future__ import annotations

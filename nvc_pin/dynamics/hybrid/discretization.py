@@ -48,11 +48,11 @@ import numpy as np
 import pinocchio as pin
 
 from ...backends.choice import check_backend, compiled_module
-from ...backends.generated import generated_step
-from ...exceptions import InvalidParameter, NativeUnavailable
+from ...exceptions import InvalidParameter
 from ...model.robot import Robot
 from ..discretization_base import Discretization
 from ..euler import assemble_euler_jacobians
+from .compiled_sweeps import make_hybrid_sweeps
 from .events import locate_crossing
 from .flow import FLOWS
 from .system import LeggedHybridSystem
@@ -106,40 +106,14 @@ class HybridDiscretization(Discretization):
         self.contact_force = np.zeros(3)
         self.last_impact: tuple[np.ndarray, np.ndarray] | None = None
         self._X_jac: dict[int, np.ndarray] = {}  # states of the derivative sweep (own buffer)
-        self._hybrid = self._make_native(backend) if backend != "python" else None
+        #: the compiled loops (or None) and what they call by address (kept alive with them)
+        self._hybrid, self._hybrid_kept = (make_hybrid_sweeps(robot, system, self.B, self.dt, backend,
+                                                              f"HybridDiscretization ({self.name})")
+                                           if backend != "python" else (None, None))
         # :attr:`native`: the Euler sweeps' module (its costate passes go with these Jacobians), when
         # the hybrid sweeps build
         if self._hybrid is not None:
             self._native = compiled_module(backend, f"HybridDiscretization ({self.name})", "euler_sweeps")
-
-    def _make_native(self, backend: str):
-        """The compiled :class:`HybridSweeps` for this system, or ``None`` (not built, or a
-        model that is not flat: the compiled path assumes ``q (+) dq = q + dq``)."""
-        owner = f"HybridDiscretization ({self.name})"
-        if not (self.robot.is_flat and self.model.nq == self.model.nv):
-            if backend == "compiled":
-                raise NativeUnavailable(f"{owner} backend='compiled': the compiled hybrid sweeps need a flat model "
-                                        f"(robot {self.robot.name!r} is not)")
-            return None
-        mod = compiled_module(backend, owner, "hybrid_sweeps")
-        if mod is None:
-            return None
-        sys_ = self.system
-        sd, guard, imp, rel = sys_.stance, sys_.guard, sys_.impact, sys_.relabel
-        hs = mod.HybridSweeps(
-            self.model, sd.cmodels[0], imp.cmodels[0], sd.settings, imp.settings,
-            np.ascontiguousarray(self.B, dtype=float), self.dt, guard.swing_id, guard.stance_id,
-            guard.ground_height, guard.min_lead, rel.perm_x.astype(float), rel.perm_dx.astype(float),
-        )  # fmt: skip
-        if guard.backward:
-            hs.set_backward(True)
-        if sd.chain is not None:  # the biped's pinned stance (nvc_pin.systems.biped.pinned.PinnedStance)
-            # its generated step and Jacobian when they compile (kept alive with the discretization),
-            # else Pinocchio's ABA and its derivatives on the chain, from C++ too
-            self._chain_step = generated_step(sd.chain, True)
-            gen = self._chain_step
-            hs.set_pinned(sd.chain, sd.leg, gen.step if gen else 0, (gen.jac or 0) if gen else 0)
-        return hs
 
     @property
     def open_update(self):

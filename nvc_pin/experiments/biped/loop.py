@@ -51,8 +51,10 @@ class BipedLoop:
     def __init__(self, params: BipedParams | None = None):
         self.params = p = params or BipedParams()
         self.robot = biped.make_robot(u_max=p.u_max)
+        #: the stance of the controller's model (``params.resolved_stance()``)
+        self.stance = p.resolved_stance()
         model = biped.make_hybrid_discretization(self.robot, p.ts, backend=p.backend, backward=p.backward_steps,
-                                                 stance=p.stance)
+                                                 stance=self.stance)
         self.problem = biped.make_problem(self.robot, horizon=p.horizon, dt=p.ts, discretization=model)
         self.controller = self.make_controller()
         self.plant = self._make_plant()
@@ -143,7 +145,7 @@ class BipedLoop:
         choice = choose_kick(self.make_controller, self.robot, x, p.ts, p.u_max, kicks,
                              seconds=p.startup_predict, touchdowns=p.startup_touchdowns, backend=p.backend,
                              scheme=p.startup_scheme, substeps=p.startup_substeps,
-                             backward=p.backward_steps, stance=p.stance)
+                             backward=p.backward_steps, stance=self.stance)
         c = self.controller
         c.plan = choice.kick.apply(c.plan, p.ts, p.u_max)
         self.startup = choice

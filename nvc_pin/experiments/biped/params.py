@@ -62,7 +62,9 @@ class BipedParams:
             ``"pinned"`` on the chain pinned at the stance toe
             (:class:`~nvc_pin.systems.biped.pinned.PinnedStance`, generated code in the compiled loops),
             or ``"contact"``, the contact solve ``pin.constraintDynamics`` (the same acceleration
-            wherever the contact holds; slower). The hybrid plant always solves the contact.
+            wherever the contact holds); ``"auto"`` (default): pinned where the compiled hybrid loops
+            run, else the contact solve, whose pure-Python loop is the faster one there
+            (:meth:`resolved_stance`). The hybrid plant always solves the contact.
         startup_predict: longest start-up prediction [s]; startup_touchdowns: the steps a
             prediction must make to count as walking; startup_scheme, startup_substeps: how the
             prediction integrates the controller's hybrid model (default RK4 on 2 substeps, as the
@@ -90,20 +92,29 @@ class BipedParams:
     startup_scheme: Literal["rk4", "euler"] = "rk4"
     startup_substeps: int = 2
     backward_steps: bool = False
-    stance: Literal["contact", "pinned"] = "pinned"
+    stance: Literal["auto", "contact", "pinned"] = "auto"
 
     def __post_init__(self) -> None:
         check_backend(self.backend, "BipedParams")
         if self.plant not in PLANTS:
             raise InvalidParameter("plant", self.plant, f"one of {', '.join(PLANTS)}")
-        if self.stance not in STANCES:
-            raise InvalidParameter("stance", self.stance, f"one of {', '.join(STANCES)}")
+        if self.stance not in ("auto", *STANCES):
+            raise InvalidParameter("stance", self.stance, f"one of auto, {', '.join(STANCES)}")
         if self.startup not in STARTUPS:
             raise InvalidParameter("startup", self.startup, f"one of {', '.join(STARTUPS)}")
         if not isinstance(self.nvc, NVCSettings):
             raise InvalidParameter("nvc", self.nvc, "an NVCSettings (e.g. NVCSettings.biped(iterations=1))")
         if not (np.isfinite(self.torso_mass_scale) and self.torso_mass_scale > 0):
             raise InvalidParameter("torso_mass_scale", self.torso_mass_scale, "a finite factor > 0")
+
+    def resolved_stance(self) -> str:
+        """The stance the controller's model uses: :attr:`stance`, with ``"auto"`` resolved to
+        ``"pinned"`` when the compiled hybrid loops load for :attr:`backend`, else ``"contact"``."""
+        if self.stance != "auto":
+            return self.stance
+        from ...backends.choice import compiled_module
+
+        return "pinned" if compiled_module(self.backend, "BipedParams", "hybrid_sweeps") is not None else "contact"
 
     def record(self) -> dict:
         """JSON-ready copy of the settings, NVC's under ``"nvc"`` (:meth:`NVCSettings.as_dict`)."""

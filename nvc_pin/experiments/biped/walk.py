@@ -137,7 +137,7 @@ def summarize(run: SimulationResult, loop: BipedLoop) -> dict:
         "status": run.status_text,
         "fell": run.diverged,
         "duration": duration,
-        "params": p.record(),
+        "params": {**p.record(), "stance": loop.stance},
         "plant": run.plant,
         "startup": loop.startup.record() if loop.startup is not None else None,
         "steps": len(imps),

@@ -28,9 +28,10 @@ def remeasure_note(d: dict, command: str) -> str:
 
 
 def iterations_note(d: dict) -> str:
-    """``", 2 iterations per step"`` when a walk ran more than Algorithm I's one iteration per control step."""
+    """``", 3 iterations per step"``, or ``", 1 iteration per step (the paper's loop)"``: Algorithm I's
+    iterations per control step of a walk."""
     n = params_of(d).get("iterations", 1)
-    return f", {n} iterations per step" if n != 1 else ""
+    return f", {n} iterations per step" if n != 1 else ", 1 iteration per step (the paper's loop)"
 
 
 def _biped_run(d: dict) -> str:
