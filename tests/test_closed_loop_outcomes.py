@@ -148,10 +148,11 @@ CASES: dict[str, Case] = {
 
 #: measured, and left out because the outcome itself depends on rounding (the notes' 48 runs):
 #: the robust NVC under a 5 N limit inverted in 2.4-9.5 s in 47 runs and not within 15 s in one
-#: (Prescott), and in 2.4-8.0 s in all 32 runs of the compiled first step; the biped on MuJoCo (6 s from standing at rest) fell in 3 of 48 runs, one under each kernel
+#: (Prescott), and in 2.4-8.0 s in all 32 runs of the compiled first step; the biped on MuJoCo (6 s from standing at rest) fell in 2 of 32 runs, one under each of Prescott
+#: and Haswell (AMD EPYC without AVX-512)
 LEFT_OUT = {
     "cartpole_nvc_5N": Case(_cartpole("nvc", 15.0, u_max=5.0), True, (2.365, 9.475)),
-    "biped_mujoco": Case(_biped(6.0, plant="mujoco"), True, (6, 7), "steps"),
+    "biped_mujoco": Case(_biped(6.0, plant="mujoco"), True, (5, 8), "steps"),
 }
 
 
