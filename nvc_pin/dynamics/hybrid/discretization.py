@@ -35,9 +35,13 @@ Pinocchio algorithms with the same contact models and proximal settings; it is u
 it builds, the model is flat and no state-dependent external force (``stance.tau_ext``) is
 set, and it agrees with the Python path to rounding (tests). A constant generalized force
 held over the step (``stance.tau_hold``, a push in zero-order hold) enters the compiled
-plant step as part of ``tau``; rollouts with one take the step-by-step path. It copies the system's contact models, settings, guard height and
-lead at construction: make a new discretization after changing them. ``backend="python"`` or
-``NVC_PIN_NATIVE=0`` keep the Python path.
+plant step as part of ``tau``; rollouts with one take the step-by-step path. It copies the
+system's contact models, settings, guard height and lead at construction
+(:mod:`.compiled_sweeps`): make a new discretization after changing them. A stance computed on a
+pinned chain (the biped's :class:`~nvc_pin.systems.biped.pinned.PinnedStance`) runs there on the
+chain's generated code; its Python twin takes the step-by-step path. :attr:`open_update` runs NVC's
+whole update on these loops in one call. ``backend="python"`` or ``NVC_PIN_NATIVE=0`` keep the
+Python path.
 """
 
 from __future__ import annotations

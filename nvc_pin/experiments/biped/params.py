@@ -112,9 +112,12 @@ class BipedParams:
         ``"pinned"`` when the compiled hybrid loops load for :attr:`backend`, else ``"contact"``."""
         if self.stance != "auto":
             return self.stance
-        from ...backends.choice import compiled_module
+        if self.backend == "python":
+            return "contact"
+        from ...backends import native
 
-        return "pinned" if compiled_module(self.backend, "BipedParams", "hybrid_sweeps") is not None else "contact"
+        # no error here: with backend="compiled" the discretization says what did not load
+        return "pinned" if native.load("hybrid_sweeps") is not None else "contact"
 
     def record(self) -> dict:
         """JSON-ready copy of the settings, NVC's under ``"nvc"`` (:meth:`NVCSettings.as_dict`)."""
