@@ -22,7 +22,7 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 from . import FAILED, OK, PROGRESS_EVERY, background_build, load, module_names, status
-from .progress import Progress
+from .progress import BUILD_SECONDS, Progress, minutes
 
 
 def _quiet_worker() -> None:
@@ -52,6 +52,11 @@ def exit_status(statuses: dict[str, dict], require: bool) -> int:
     return 0
 
 
+def _estimate(names) -> str:
+    """The longest of the modules' build estimates (:data:`BUILD_SECONDS`), as text."""
+    return minutes(max(BUILD_SECONDS.get(n, 90) for n in names))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m nvc_pin.backends.native", description=__doc__.split("\n")[0])
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel compilers (default: cores)")
@@ -76,7 +81,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(_line(name, st), flush=True)
             if pending and not done:
                 print(f"nvc_pin.backends.native: building {', '.join(sorted(pending.values()))} ({time.monotonic() - start:.0f} s; "
-                      f"{workers} at a time, about 1-2 min each on an idle core)", file=sys.stderr, flush=True)
+                      f"{workers} at a time, about {_estimate(pending.values())} on an idle core)", file=sys.stderr,
+                      flush=True)
     code = exit_status(statuses, args.require)
     if code:
         print("nvc_pin.backends.native: not every module was built (see above)", file=sys.stderr)
