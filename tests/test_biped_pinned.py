@@ -7,7 +7,7 @@ scaled too; and the state maps are each other's inverse.
 the contact solve's; its derivatives equal central differences of its own map anywhere and the contact
 solve's derivatives along the contact manifold; and the hybrid discretization on it (Python, and
 compiled with the chain's generated code or with Pinocchio's ABA) has exact gradients through a
-touchdown and agrees with the contact-solve discretization."""
+touchdown (its step Jacobian through one: tests/test_hybrid.py, both stances) and agrees with the contact-solve discretization."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ from nvc_pin.systems.biped.pinned import (
     to_pinned,
 )
 from tests.conftest import require_native
-from tests.test_hybrid import JAC_RTOL, _gradient_row, _passes, _relative_error, _step_rows, _touchdown_state
+from tests.test_hybrid import JAC_RTOL, _gradient_row, _passes, _relative_error, _touchdown_state
 
 
 def _stance_states(rng, count: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -168,20 +168,6 @@ def _pinned(robot, backend, **kw):
     if backend == "compiled" and disc.open_update is not None:
         assert disc.open_update.planar_feet()  # the compiled guard on the feet in closed form
     return disc
-
-
-def test_pinned_step_jacobian_through_impact_matches_finite_differences(robot):
-    disc = _pinned(robot, "python", dt=0.01)
-    X = disc.rollout(_touchdown_state(), np.zeros((40, 2))).copy()
-    k, _ = disc.events[0]
-    rng = np.random.default_rng(6)
-    points = [(X[k], rng.normal(size=2)) for _ in range(2)]
-    for xk, u in points:
-        disc.events = []
-        disc.step_jacobians(xk, u)
-        assert len(disc.events) == 1
-    for row in _step_rows(robot, disc, points):
-        _passes(row)
 
 
 @pytest.mark.parametrize("backend", ["compiled", "python"])

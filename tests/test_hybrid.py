@@ -263,8 +263,10 @@ def _relative_error(a, b):
 
 
 # ------------------------------------------------------------------ step Jacobians and gradient
-def test_step_jacobian_through_impact_matches_finite_differences(robot):
-    disc = biped.make_hybrid_discretization(robot, 0.01)
+@pytest.mark.parametrize("stance", ["contact", "pinned"])
+def test_step_jacobian_through_impact_matches_finite_differences(robot, stance):
+    backend = "python" if stance == "pinned" else "auto"  # the pinned stance's Python twin
+    disc = biped.make_hybrid_discretization(robot, 0.01, backend=backend, stance=stance)
     X = disc.rollout(_touchdown_state(), np.zeros((40, 2))).copy()
     k, _ = disc.events[0]
     rng = np.random.default_rng(6)

@@ -75,11 +75,9 @@ class StanceDynamics:
     The methods reuse one ``pin.Data``; returned arrays are fresh copies.
     """
 
-    #: the hybrid discretization's fast loops may inline ``pin.constraintDynamics`` on this workspace
-    #: (a subclass that computes the stance otherwise sets it ``False``)
-    solves_contact = True
     #: the chain pinned at the stance foot that computes the stance instead (the compiled loops run
-    #: the same map on it), with the hip-to-foot length ``leg`` [m]; ``None``: the contact solve
+    #: the same map on it), with the hip-to-foot length ``leg`` [m]; ``None``: the contact solve, which
+    #: the hybrid discretization's fast Python loops inline on this workspace
     chain: pin.Model | None = None
     leg: float = 0.0
 

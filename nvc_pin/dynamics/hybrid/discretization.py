@@ -268,7 +268,7 @@ class HybridDiscretization(Discretization):
             tau = np.dot(U, self.B.T, out=self.buffers(N).tau)
             self._native_events(self._hybrid.rollout(tau, X))
             return X
-        if not (self._fast() and self.system.stance.solves_contact):
+        if not (self._fast() and self.system.stance.chain is None):
             for k in range(N):
                 self._k = k
                 X[k + 1] = self.step(X[k], U[k])
@@ -325,7 +325,7 @@ class HybridDiscretization(Discretization):
             tau = np.dot(U, self.B.T, out=buf.tau)
             self._native_events(self._hybrid.sweep(tau, X, buf.Fx.reshape(N * n, n), buf.Fu.reshape(N * n, nu)))
             return X, buf.Fx, buf.Fu
-        if not (self._fast() and self.system.stance.solves_contact):
+        if not (self._fast() and self.system.stance.chain is None):
             for k in range(N):
                 self._k = k
                 X[k + 1], buf.Fx[k], buf.Fu[k] = self.step_jacobians(X[k], U[k])

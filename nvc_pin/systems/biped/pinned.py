@@ -137,9 +137,6 @@ class PinnedStance(StanceDynamics):
     reference twin and the compiled loops' constructor use it.
     """
 
-    #: the fast loops of the hybrid discretization may not inline ``pin.constraintDynamics`` for it
-    solves_contact = False
-
     def __init__(self, robot: Robot):
         chain = pinned_stance_model(robot)  # refuses a robot that is not the biped
         super().__init__(robot.model, robot.actuation, STANCE_FRAME)
@@ -151,6 +148,8 @@ class PinnedStance(StanceDynamics):
             raise InvalidParameter("robot", robot.model.name, f"the biped's model with the joints {FLOATING_JOINTS} "
                                    "in that order")
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        #: the angle map ``q_p = P q`` (3, 5)
+        self._P = np.array([[0, 0, 1, 0, 0], [0, 0, -1, 1, 0], [0, 0, -1, 0, 1]], dtype=float)
 
     def _chain_args(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray):
         phi, L = q[2], self.leg
@@ -190,7 +189,7 @@ class PinnedStance(StanceDynamics):
         a_p, Aq, Av, Mi = cd.ddq.copy(), cd.ddq_dq, cd.ddq_dv, cd.Minv
         phi, w, L = q[2], v[2], self.leg
         c, s = np.cos(phi), np.sin(phi)
-        P = np.array([[0, 0, 1, 0, 0], [0, 0, -1, 1, 0], [0, 0, -1, 0, 1]], dtype=float)
+        P = self._P
         St = np.array([[L * c, -L * s, 1, 1, 1], [0, 0, 0, 1, 0], [0, 0, 0, 0, 1]])
         dq_p = Aq @ P
         dq_p[:, 2] += Mi[:, 0] * (-L * s * tau[0] - L * c * tau[1])
