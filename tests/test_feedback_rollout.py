@@ -160,14 +160,7 @@ def test_gains_stabilise_the_upright_linearisation():
     assert np.abs(np.linalg.eigvals(A + B @ fb.K[0])).max() < 1.0
 
 
-def test_feedback_rollout_needs_a_flat_robot_and_valid_options():
-    from nvc_pin.ocp.cost import QuadraticCost
-    from nvc_pin.ocp.problem import ControlProblem
-
-    solo = load_robot("solo12")
-    problem = ControlProblem(solo, QuadraticCost(solo, Q=1.0), 0.02, 0.01)
-    with pytest.raises(InvalidParameter, match="free-flyer"):
-        NVC(problem, rollout="feedback")
+def test_feedback_rollout_needs_valid_options():
     cp = cartpole_problem(CartPoleParams(generated=False))
     with pytest.raises(InvalidParameter, match="rollout"):
         NVC(cp, rollout="closed")

@@ -20,12 +20,12 @@ rollout: ``J(v)``, the costates of the closed-loop step and ``p_k = (dJ/dv_k) / 
 Algorithm I compares ``J`` of the same closed-loop rollout. After each update the nominal becomes the
 accepted closed-loop trajectory and the plan its controls, so ``v`` and ``xbar`` stay consistent.
 
-Closed-loop costates (``S_k`` = 1 where ``sat`` does not clip, else 0; flat manifolds, where the
-Jacobian of ``x (-) xbar`` is the identity):
+Closed-loop costates (``S_k`` = 1 where ``sat`` does not clip, else 0; ``D_k`` the Jacobian of
+``x (-) xbar_k`` at ``x_k``, the identity on flat manifolds, ``pin.dDifference`` on a free-flyer):
 
 .. math::
-    \\rho_N = \\nabla m,\\quad \\rho_k = (F_x + F_u S_k K_k)^T \\rho_{k+1} + dt\\nabla l_x
-    + K_k^T S_k\\, dt R_u u_k,\\quad \\frac{\\partial J}{\\partial v_k} = S_k (F_u^T \\rho_{k+1} + dt R_u u_k).
+    \\rho_N = \\nabla m,\\quad \\rho_k = (F_x + F_u S_k K_k D_k)^T \\rho_{k+1} + dt\\nabla l_x
+    + D_k^T K_k^T S_k\\, dt R_u u_k,\\quad \\frac{\\partial J}{\\partial v_k} = S_k (F_u^T \\rho_{k+1} + dt R_u u_k).
 """
 
 from __future__ import annotations
@@ -95,18 +95,17 @@ class FeedbackRollout:
         terminal_policy: a :class:`~nvc_pin.control.terminal_policy.TerminalPolicy` whose step may
             replace the shift's appended one (:meth:`shift`); ``None``: the copy of the last step.
 
+    On a configuration space that is not flat (a free-flyer base) the rollout and its costates run
+    in Python (the compiled loops take flat tangents only), with the Jacobian of ``x (-) xbar``.
+
     Raises:
-        InvalidParameter: the robot's configuration space is not flat (free-flyer or spherical
-            joints: the Jacobian of ``x (-) xbar`` is then not the identity), a bad weight or backend.
+        InvalidParameter: a bad weight or backend.
         NativeUnavailable: ``backend="compiled"`` without the compiled modules.
     """
 
     def __init__(self, problem: ControlProblem, u_min: np.ndarray, u_max: np.ndarray, weight=20.0,
                  gain_every: int = 1, backend: str = "auto", terminal_policy: TerminalPolicy | None = None):
         robot = problem.robot
-        if not robot.is_flat:
-            raise InvalidParameter("rollout", "feedback", "a robot with only revolute, prismatic and continuous "
-                                   f"joints (robot {robot.name!r} has a free-flyer or spherical joint)")
         self.problem = problem
         self.u_min, self.u_max = u_min, u_max
         self.terminal_policy = terminal_policy
@@ -125,8 +124,8 @@ class FeedbackRollout:
         #: the compiled costate recursion (euler_sweeps), else numpy's; the compiled Riccati pass
         self._sweeps, self._passes = compiled_modules(backend, "FeedbackRollout", ["euler_sweeps", "ilqr_passes"])
         self._costates = CostateRecursion(N, n, None)
-        #: the rollout in the discretization's compiled loop when it has one
-        self.compiled = backend != "python"
+        #: the rollout in the discretization's compiled loop when it has one (flat tangents only)
+        self.compiled = backend != "python" and robot.is_flat
         self.K = np.zeros((N, nu, n))
         self.reset()
         positive_float(dt, "dt")
@@ -139,6 +138,8 @@ class FeedbackRollout:
     def reset(self) -> None:
         """Forget the nominal and the gains (the next rollout is open loop)."""
         self.Xbar: np.ndarray | None = None
+        #: whether the nominal is held by :meth:`track` (not replaced on :meth:`accept`)
+        self.fixed_nominal = False
         self.K[:] = 0.0
         self._updates = 0
 
@@ -179,7 +180,7 @@ class FeedbackRollout:
     def rollout(self, x0: np.ndarray, V: np.ndarray):
         """``(X, U, S)``: states (N+1, nx), applied controls (N, nu) and the unclipped mask (N, nu)."""
         p = self.problem
-        step, man = p.discretization.step, p.cost_model.manifold
+        step, man = p.discretization.step_at, p.cost_model.manifold
         N = p.N
         X = np.empty((N + 1, p.robot.nx))
         X[0] = x0
@@ -188,7 +189,7 @@ class FeedbackRollout:
             U = np.minimum(np.maximum(V, lo), hi)
             S = (U == V).astype(float)
             for k in range(N):
-                X[k + 1] = step(X[k], U[k])
+                X[k + 1] = step(k, X[k], U[k])
             return X, U, S
         out = p.discretization.feedback_rollout(x0, V, self.K, self.Xbar, lo, hi) if self.compiled else None
         if out is not None:
@@ -199,7 +200,7 @@ class FeedbackRollout:
         for k in range(N):
             raw[k] = V[k] + K[k] @ man.difference(Xbar[k], X[k])
             U[k] = np.minimum(np.maximum(raw[k], lo), hi)
-            X[k + 1] = step(X[k], U[k])
+            X[k + 1] = step(k, X[k], U[k])
         return X, U, (U == raw).astype(float)
 
     def cost(self, x0: np.ndarray, V: np.ndarray, first: bool = False) -> ClosedLoopTrajectory:
@@ -237,14 +238,40 @@ class FeedbackRollout:
 
     def accept(self, V: np.ndarray, trajectory: ClosedLoopTrajectory) -> np.ndarray:
         """Make the kept closed-loop ``trajectory`` (of the plan ``V``) the nominal (:meth:`update`);
-        the plan to keep is its applied controls."""
+        the plan to keep is its applied controls. With a :attr:`fixed_nominal` (set by
+        :meth:`track`) the nominal stays and the plan kept is the feedforward ``V``."""
+        if self.fixed_nominal:
+            return V
         self.update(trajectory.X, trajectory.U)
         return trajectory.U
 
+    def first_control(self, x0: np.ndarray, v0: np.ndarray) -> np.ndarray:
+        """The rollout's first applied control ``sat(v0 + K_0 (x0 (-) Xbar_0))`` (nu,): what the plant gets
+        when the plan kept is the feedforward (:attr:`fixed_nominal`)."""
+        if self.Xbar is None:
+            return np.clip(v0, self.u_min, self.u_max)
+        dx = self.problem.cost_model.manifold.difference(self.Xbar[0], x0)
+        return np.clip(v0 + self.K[0] @ dx, self.u_min, self.u_max)
+
+    def track(self, X: np.ndarray, U: np.ndarray, Fx: np.ndarray, Fu: np.ndarray) -> None:
+        """Hold the feedback around a given nominal from now on: ``Xbar = X`` (N+1, nx) with the
+        Riccati gains along the given step Jacobians ``Fx`` (N, 2nv, 2nv), ``Fu`` (N, 2nv, nu) at
+        ``(X_k, U_k)``; :meth:`accept` then keeps the feedforward and leaves the nominal. A caller
+        with a reference trajectory (a legged robot's stance) calls it before each update, so the
+        rollout is stabilised around the reference rather than around the last plan."""
+        self.fixed_nominal = True
+        self.Xbar = np.array(X, dtype=float)
+        self._riccati(np.ascontiguousarray(Fx), np.ascontiguousarray(Fu), U)
+        self._updates += 1
+
     def _costates_by_jacobians(self, x0, U, S, G, Gu):
         """``(rho, dJ/dV)`` from the step Jacobians (the reference; any discretization)."""
-        _, Fx, Fu = self.problem.discretization.rollout_jacobians(x0, U)
+        X, Fx, Fu = self.problem.discretization.rollout_jacobians(x0, U)
         SK = S[:, :, None] * self.K  # (N, nu, n)
+        D = None if self.Xbar is None else self.problem.cost_model.manifold.difference_jacobians(self.Xbar[:-1],
+                                                                                               X[:-1])
+        if D is not None:
+            SK = np.matmul(SK, D)
         Fx = Fx + np.matmul(Fu, SK)
         if Gu is not None:
             G[:-1] += np.einsum("kij,ki->kj", SK, Gu)
@@ -269,8 +296,10 @@ class FeedbackRollout:
         self._updates += 1
 
     def _gains(self, U: np.ndarray) -> None:
-        p = self.problem
-        _, Fx, Fu = p.discretization.rollout_jacobians(self.Xbar[0], U)
+        _, Fx, Fu = self.problem.discretization.rollout_jacobians(self.Xbar[0], U)
+        self._riccati(Fx, Fu, U)
+
+    def _riccati(self, Fx: np.ndarray, Fu: np.ndarray, U: np.ndarray) -> None:
         if not (np.isfinite(Fx).all() and np.isfinite(Fu).all()):
             self.K[:] = 0.0
             return

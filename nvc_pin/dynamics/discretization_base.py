@@ -103,6 +103,11 @@ class Discretization:
         """One step from ``x`` (nq+nv,) under ``u`` (nu,): ``x'`` (nq+nv,)."""
         raise NotImplementedError
 
+    def step_at(self, k: int, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Step ``k`` of a horizon (a time-varying scheme, e.g. a contact schedule, overrides it);
+        here every step is :meth:`step`."""
+        return self.step(x, u)
+
     def step_jacobians(self, x: np.ndarray, u: np.ndarray):  # pragma: no cover - interface
         """``(x', F_x, F_u)`` of one step: (nq+nv,), (2nv, 2nv), (2nv, nu)."""
         raise NotImplementedError

@@ -82,6 +82,19 @@ class StateManifold:
             Jac[k, :nv, :nv] = pin.dDifference(self.model, qg, X[k, :nq], pin.ARG1)
         return Jac
 
+    def difference_jacobians(self, Xbar: np.ndarray, X: np.ndarray) -> np.ndarray | None:
+        """``d(X[k] (-) Xbar[k]) / dX[k]`` on the tangent space, one goal per row, (K, 2nv, 2nv);
+        ``None`` = identity (flat models)."""
+        if self.is_flat:
+            return None
+        nq, nv = self.nq, self.nv
+        K = X.shape[0]
+        Jac = np.zeros((K, 2 * nv, 2 * nv))
+        Jac[:, nv:, nv:] = np.eye(nv)
+        for k in range(K):
+            Jac[k, :nv, :nv] = pin.dDifference(self.model, Xbar[k, :nq], X[k, :nq], pin.ARG1)
+        return Jac
+
     def random_state(self, rng: np.random.Generator, velocity_scale: float = 1.0) -> np.ndarray:
         """A random state: a random configuration within the joint limits (bounded to +-pi
         where a limit is absent or huge) and normal velocities."""

@@ -92,6 +92,13 @@ def scale_spec_masses(spec, scale_mass: Mapping[str, float]) -> None:
         body.fullinertia = np.asarray(body.fullinertia) * factor
 
 
+def moved_link(model: pin.Model, jid: int) -> str | None:
+    """The URDF link (Pinocchio body frame, MuJoCo body) whose frame is joint ``jid``'s frame, or ``None``."""
+    return next((f.name for f in model.frames
+                 if f.type == pin.FrameType.BODY and f.parentJoint == jid
+                 and model.frames[f.parentFrame].type == pin.FrameType.JOINT), None)
+
+
 def import_mujoco():
     """The ``mujoco`` module, or :class:`~nvc_pin.exceptions.MissingDependency` with the pip extra
     when it is missing or older than 3.3.4."""
@@ -189,14 +196,17 @@ class MujocoPlant:
         for jid, joint in enumerate(list(model.joints)[1:], start=1):
             if joint.shortname() != FREE_FLYER:
                 continue
-            child = next((f.name for f in model.frames
-                          if f.type == pin.FrameType.BODY and f.parentJoint == jid
-                          and model.frames[f.parentFrame].type == pin.FrameType.JOINT), None)
+            child = moved_link(model, jid)
             body = spec.body(child) if child else None
             if body is None or body.parent.name != spec.worldbody.name:
                 raise URDFError(self.urdf_path, f"the free-flyer {model.names[jid]!r} moves link {child!r}, "
                                                 "which is not a root body in MuJoCo's model")
             body.add_freejoint().name = model.names[jid]
+        self.edit_spec(spec)
+
+    def edit_spec(self, spec) -> None:
+        """A subclass's own changes to ``spec`` before ``compile()``, made after the rigid-body edit
+        above (no geoms, constraints off, masses scaled, free joints added); none here."""
 
     # -------------------------------------------------------------- mapping
     def to_mujoco(self, x: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,131 @@
+"""NVC on a legged robot: the contact-scheduled problem, the pre-stabilised rollout, and the clock.
+
+:func:`make_legged_controller` builds, from a :class:`~nvc_pin.systems.legged.robots.LeggedRobot`
+and a task, the whole controller on the library's own machinery: a
+:class:`~nvc_pin.ocp.problem.ControlProblem` on the contact schedule
+(:class:`~nvc_pin.systems.legged.discretization.ScheduledContactEuler`) with the legged cost, and
+:class:`~nvc_pin.control.nvc.NVC` (eq. (8), Algorithm I) on the feedback rollout. The only legged
+part of the loop is :class:`LeggedNVC`: before each update it samples the gait from the control
+step's time, anchors the feet on the ground where they are, moves the cost's references, and holds
+the rollout's feedback around the reference (gains along it,
+:meth:`FeedbackRollout.track <nvc_pin.control.feedback_rollout.FeedbackRollout.track>`): the plan
+``v`` is then a feedforward on top of a stabilising stance controller, which eq. (8) improves.
+Around the last plan instead (the cart-pole's rule), the horizon's tail drifts and ``J`` grows
+without bound even on the model itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from ...control.nvc import NVC
+from ...exceptions import InvalidParameter
+from ...ocp.problem import ControlProblem
+from .contact import ContactModes
+from .cost import LeggedCost, LeggedWeights
+from .discretization import ScheduledContactEuler
+from .gait import GAITS, HorizonSchedule, make_gait
+from .robots import LeggedRobot
+
+TASKS = GAITS
+
+
+@dataclass(frozen=True)
+class LeggedSettings:
+    """The legged controller's settings (defaults chosen for a 50 Hz loop).
+
+    Attributes:
+        horizon: ``T`` [s]; dt: step of the controller's model and the control period [s].
+        gamma, iterations, R: NVC's eq. (8) and Algorithm I (``alpha_d = -gamma J``, iterations per
+            update, update metric).
+        feedback_weight: the gains' control weight, as a multiple of the cost's ``R_u``.
+        kp, kd: Baumgarte gains of the model's contacts [1/s^2], [1/s].
+        period, double, height: the trot's period [s], all-feet fraction and swing apex [m].
+        speed: commanded forward speed [m/s] (trot).
+    """
+
+    horizon: float = 0.5
+    dt: float = 0.02
+    gamma: float = 1.0
+    iterations: int = 1
+    R: float = 1.0
+    feedback_weight: float = 1.0
+    kp: float = 100.0
+    kd: float = 20.0
+    period: float = 0.5
+    double: float = 0.1
+    height: float = 0.05
+    speed: float = 0.0
+
+    def with_(self, **kw) -> LeggedSettings:
+        return replace(self, **kw)
+
+    def describe(self) -> dict:
+        return asdict(self)
+
+
+class LeggedNVC(NVC):
+    """:class:`~nvc_pin.control.nvc.NVC` whose problem is on a gait's clock (see the module).
+
+    The reference's step Jacobians are computed once per contact mode (with or without a touchdown):
+    the reference is the standing posture carried along the ground, and the dynamics in the base's
+    tangent space do not change with the base's horizontal position or heading, so every step of one
+    mode has the same linearisation (up to the Baumgarte anchors' offsets). The gains are a choice
+    of the rollout; the gradient of ``J`` uses the rollout's own exact Jacobians whatever they are.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._reference_memo: dict = {}
+
+    def __call__(self, t: float, x):
+        x = np.asarray(x, dtype=float)
+        disc = self.problem.discretization
+        disc.start(t, x)
+        cost = self.problem.cost_model
+        cost.start(x)
+        if self.feedback is not None:
+            self.feedback.track(cost.X_ref, cost.U_ref, *self.reference_jacobians())
+            return self.feedback.first_control(x, super().__call__(t, x))
+        return super().__call__(t, x)
+
+    def reference_jacobians(self) -> tuple[np.ndarray, np.ndarray]:
+        """The step Jacobians ``(Fx, Fu)`` (N, 2nv, 2nv), (N, 2nv, nu) at the cost's reference
+        ``(X_ref[k], U_ref[k])``, each in its step's contact mode: the linearisation the feedback
+        gains stabilise."""
+        disc, cost = self.problem.discretization, self.problem.cost_model
+        N, n, nu = self.problem.N, self.problem.robot.ndx, self.problem.robot.nu
+        Fx, Fu = np.empty((N, n, n)), np.empty((N, n, nu))
+        sched = disc.schedule
+        for k in range(N):
+            key = (tuple(sched.down[k]), bool(sched.touchdown[k]))
+            jac = self._reference_memo.get(key)
+            if jac is None:
+                jac = self._reference_memo[key] = disc.step_jacobians_at(k, cost.X_ref[k], cost.U_ref[k])[1:]
+            Fx[k], Fu[k] = jac
+        return Fx, Fu
+
+
+def make_legged_controller(legged: LeggedRobot, task: str = "stand", settings: LeggedSettings | None = None,
+                           weights: LeggedWeights | None = None, backend: str = "auto") -> LeggedNVC:
+    """NVC for ``task`` (``"stand"`` or ``"trot"``) on ``legged``.
+
+    Raises:
+        InvalidParameter: an unknown task, or settings out of range.
+    """
+    if task not in TASKS:
+        raise InvalidParameter("task", task, f"one of {list(TASKS)}")
+    s = settings or LeggedSettings()
+    robot = legged.robot
+    gait = make_gait(task, len(legged.feet), period=s.period, double=s.double, height=s.height)
+    N = int(round(s.horizon / s.dt))
+    schedule = HorizonSchedule(gait, N, s.dt)
+    modes = ContactModes(robot.model, robot.actuation, legged.foot_ids, s.kp, s.kd)
+    disc = ScheduledContactEuler(robot, s.dt, modes, schedule)
+    cost = LeggedCost(legged, disc, weights, speed=s.speed if task == "trot" else 0.0)
+    problem = ControlProblem(robot, cost, s.horizon, s.dt, discretization=disc)
+    W = s.feedback_weight * np.diag(cost.R_u)
+    return LeggedNVC(problem, gamma=s.gamma, R=s.R, iterations=s.iterations, rollout="feedback",
+                     feedback_weight=W, U_init=cost.U_ref, backend=backend)

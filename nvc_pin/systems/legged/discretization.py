@@ -1,0 +1,156 @@
+"""Semi-implicit Euler through a contact schedule: :class:`ScheduledContactEuler`.
+
+Step ``k`` of a horizon that starts at ``t0`` runs in the mode ``C_k`` of the gait at
+``t0 + k dt`` (:class:`~nvc_pin.systems.legged.gait.HorizonSchedule`):
+
+.. math::
+    v^+ = \\begin{cases} \\mathrm{impulse}_{C_k}(q, v) & \\text{a foot touches down at } k\\\\ v\\end{cases},\\qquad
+    v' = v^+ + dt\\, a_{C_k}(q, v^+, B u),\\qquad q' = q \\oplus dt\\, v'
+
+with ``a`` from the constrained dynamics (:class:`~nvc_pin.systems.legged.contact.ContactModes`).
+The Jacobians are exact on the free-flyer's tangent space: the Euler step's (``pin.dIntegrate``)
+times the impulse's, ``[[I, 0], [dv+/dq, dv+/dv]]``. Since the schedule is a function of time, not
+of the state, there is no event-time (saltation) term: the touchdown Jacobian is the impulse's.
+
+:meth:`ScheduledContactEuler.step_at` takes the knot ``k``; :meth:`~ScheduledContactEuler.step`
+is step 0, the one a plant-side model applies from the measured state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ...dynamics.discretization_base import Discretization
+from ...model.robot import Robot
+from .contact import ContactModes
+from .gait import HorizonSchedule
+
+
+class ScheduledContactEuler(Discretization):
+    """Semi-implicit Euler on the contact schedule ``schedule`` (see the module).
+
+    Args:
+        robot: the robot (free-flyer base); dt: step [s].
+        modes: the contact dynamics (:class:`ContactModes`).
+        schedule: the horizon's contact schedule (shared with the cost; the controller calls its
+            ``start(t)`` before each update).
+    """
+
+    name = "legged-euler"
+
+    def __init__(self, robot: Robot, dt: float, modes: ContactModes, schedule: HorizonSchedule):
+        super().__init__(robot, dt)
+        self.modes, self.schedule = modes, schedule
+        self.data = None  # every mode has its own pin.Data (ContactModes)
+        #: the forces of the last step at each knot, with its (x, u): reused by :meth:`forces_at`
+        self._forces: dict[int, tuple] = {}
+
+    def start(self, t0: float, x0: np.ndarray) -> None:
+        """The horizon that starts at ``t0`` [s] from ``x0``: the gait sampled from ``t0``, the feet on
+        the ground anchored where they are at ``x0``."""
+        self.schedule.start(t0)
+        self.modes.anchor(x0[: self.model.nq], self.schedule.down[0])
+        self._forces.clear()
+
+    def _knot(self, k: int) -> int:
+        return min(int(k), self.schedule.N)
+
+    def step_at(self, k: int, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Step ``k`` of the horizon from ``x`` (nq+nv,) under ``u`` (nu,)."""
+        nq, dt, model = self.model.nq, self.dt, self.model
+        k = self._knot(k)
+        down = self.schedule.keys[k]
+        q, v = x[:nq], x[nq:]
+        if self.schedule.touchdown[k]:
+            v = self.modes.impulse(q, v, down)
+        vn = v + dt * self.modes.acceleration(q, v, self.B @ u, down)
+        self._forces[k] = (x.copy(), u.copy(), self.modes.forces(down))
+        return np.concatenate([pin.integrate(model, q, dt * vn), vn])
+
+    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Step 0 of the horizon (:meth:`step_at`)."""
+        return self.step_at(0, x, u)
+
+    def step_jacobians_at(self, k: int, x: np.ndarray, u: np.ndarray):
+        """``(x', F_x, F_u)`` of step ``k``; also leaves the step's :class:`StanceDerivatives` and the
+        impulse Jacobian ``[[I, 0], [dv+/dq, dv+/dv]]`` (or ``None``) in :attr:`last`."""
+        model, dt = self.model, self.dt
+        nq, nv = model.nq, model.nv
+        k = self._knot(k)
+        down = self.schedule.keys[k]
+        q, v = x[:nq], x[nq:]
+        D = None
+        if self.schedule.touchdown[k]:
+            v, dvq, dvv = self.modes.impulse_derivatives(q, v, down)
+            D = np.eye(2 * nv)
+            D[nv:, :nv], D[nv:, nv:] = dvq, dvv
+        sd = self.modes.derivatives(q, v, self.B @ u, down)
+        vn = v + dt * sd.a
+        Jq = pin.dIntegrate(model, q, dt * vn, pin.ARG0)
+        Jv = pin.dIntegrate(model, q, dt * vn, pin.ARG1)
+        dvn_dx = np.hstack([dt * sd.da_dq, np.eye(nv) + dt * sd.da_dv])
+        dvn_du = dt * sd.da_dtau @ self.B
+        Fx = np.empty((2 * nv, 2 * nv))
+        Fx[nv:] = dvn_dx
+        Fx[:nv] = dt * Jv @ dvn_dx
+        Fx[:nv, :nv] += Jq
+        Fu = np.vstack([dt * Jv @ dvn_du, dvn_du])
+        if D is not None:
+            Fx = Fx @ D
+        self.last = (sd, D)
+        return np.concatenate([pin.integrate(model, q, dt * vn), vn]), Fx, Fu
+
+    def step_jacobians(self, x: np.ndarray, u: np.ndarray):
+        """``(x', F_x, F_u)`` of step 0."""
+        return self.step_jacobians_at(0, x, u)
+
+    def rollout(self, x0: np.ndarray, U: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        N = U.shape[0]
+        X = self.buffers(N).X if out is None else out
+        X[0] = x0
+        for k in range(N):
+            X[k + 1] = self.step_at(k, X[k], U[k])
+        return X
+
+    def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
+        N = U.shape[0]
+        buf = self.buffers(N)
+        buf.X_jac[0] = x0
+        for k in range(N):
+            buf.X_jac[k + 1], buf.Fx[k], buf.Fu[k] = self.step_jacobians_at(k, buf.X_jac[k], U[k])
+        return buf.X_jac, buf.Fx, buf.Fu
+
+    # ------------------------------------------------- contact forces (for the cost)
+    def forces_at(self, k: int, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The contact forces (nfeet, 3) [N] of step ``k`` from ``x`` under ``u`` (zero in the air):
+        the stance solve's ``lambda`` after the touchdown impulse, if any."""
+        nq = self.model.nq
+        k = self._knot(k)
+        last = self._forces.get(k)
+        if last is not None and np.array_equal(last[0], x) and np.array_equal(last[1], u):
+            return last[2]
+        down = self.schedule.keys[k]
+        q, v = x[:nq], x[nq:]
+        if self.schedule.touchdown[k]:
+            v = self.modes.impulse(q, v, down)
+        self.modes.acceleration(q, v, self.B @ u, down)
+        return self.modes.forces(down)
+
+    def force_jacobians_at(self, k: int, x: np.ndarray, u: np.ndarray):
+        """``(lambda, dlambda/dx, dlambda/du, feet)`` of step ``k``: the stacked forces (3 nC,) of the
+        feet ``feet`` on the ground, and their Jacobians (3 nC, 2nv), (3 nC, nu) on the tangent space."""
+        nq, nv = self.model.nq, self.model.nv
+        k = self._knot(k)
+        down = self.schedule.keys[k]
+        q, v = x[:nq], x[nq:]
+        D = None
+        if self.schedule.touchdown[k]:
+            v, dvq, dvv = self.modes.impulse_derivatives(q, v, down)
+        sd = self.modes.derivatives(q, v, self.B @ u, down)
+        dx = np.hstack([sd.dlam_dq, sd.dlam_dv])
+        if self.schedule.touchdown[k]:
+            D = np.eye(2 * nv)
+            D[nv:, :nv], D[nv:, nv:] = dvq, dvv
+            dx = dx @ D
+        return sd.lam, dx, sd.dlam_dtau @ self.B, [i for i in range(self.modes.nfeet) if down[i]]

@@ -1,0 +1,55 @@
+"""Leg inverse kinematics: the joint angles that put a foot at a point, the rest of the robot held.
+
+A quadruped's leg is the chain of joints between the base and a foot frame (three revolute joints
+on every robot of :data:`~nvc_pin.systems.legged.robots.QUADRUPED_FEET`). :class:`LegIK` solves
+``p_foot(q) = p*`` for that leg's joints by damped Gauss-Newton on the frame's world-aligned
+Jacobian, starting from the standing angles; it gives the swing legs' joint reference of a gait.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+#: Gauss-Newton iterations and damping [m^2] of the leg IK
+IK_ITERATIONS = 8
+IK_DAMPING = 1e-6
+
+
+class LegIK:
+    """Per-foot leg IK on ``model`` (see the module).
+
+    Args:
+        model: the Pinocchio model (free-flyer base); foot_ids: the feet's frame indices.
+
+    Attributes:
+        legs: per foot, the tangent indices (into ``v``) of its leg's joints, and the ``q`` indices.
+    """
+
+    def __init__(self, model: pin.Model, foot_ids):
+        self.model, self.data = model, model.createData()
+        self.foot_ids = tuple(foot_ids)
+        self.legs: list[tuple[np.ndarray, np.ndarray]] = []
+        for fid in self.foot_ids:
+            joint = model.frames[fid].parentJoint
+            chain = [j for j in model.supports[joint] if j > 0 and model.joints[j].nv == 1]
+            self.legs.append((np.array([model.joints[j].idx_v for j in chain]),
+                              np.array([model.joints[j].idx_q for j in chain])))
+
+    def solve(self, q: np.ndarray, foot: int, target: np.ndarray) -> np.ndarray:
+        """``q`` with foot ``foot``'s leg moved so that the foot is at ``target`` (3,) [m, world]
+        (as close as the leg reaches); the other coordinates unchanged."""
+        model, data = self.model, self.data
+        iv, iq = self.legs[foot]
+        q = q.copy()
+        fid = self.foot_ids[foot]
+        for _ in range(IK_ITERATIONS):
+            pin.framesForwardKinematics(model, data, q)
+            r = target - data.oMf[fid].translation
+            if r @ r < 1e-14:
+                break
+            pin.computeJointJacobians(model, data, q)
+            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, iv]
+            dq = J.T @ np.linalg.solve(J @ J.T + IK_DAMPING * np.eye(3), r)
+            q[iq] += dq
+        return q

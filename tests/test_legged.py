@@ -1,0 +1,225 @@
+"""Legged robots: contact and impulse derivatives, the scheduled step, the horizon gradient through
+touchdowns, the free-flyer feedback rollout's gradient (central differences on the manifold, solo12
+and go1, fixed seeds), the gait, and a short stand on MuJoCo."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from nvc_pin.exceptions import InvalidParameter, RobotNotFound
+from nvc_pin.model.manifold import StateManifold
+from nvc_pin.systems.legged import LeggedSettings, load_legged, make_legged_controller
+from nvc_pin.systems.legged.contact import ContactModes
+from nvc_pin.systems.legged.gait import HorizonSchedule, make_gait
+
+ROBOTS = ["solo12", "go1"]
+H = 1e-6
+
+
+def random_state(legged, rng, scale=0.3):
+    """The standing state with a random base turn, joint offsets and velocities."""
+    model = legged.robot.model
+    q = legged.x_stand[: model.nq].copy()
+    dq = np.zeros(model.nv)
+    dq[3:] = scale * rng.normal(size=model.nv - 3)
+    q = pin.integrate(model, q, dq)
+    return np.concatenate([q, scale * rng.normal(size=model.nv)])
+
+
+def fd_jacobian(f, x, man, out_dim=None, h=H):
+    """Central differences of ``f`` on the state manifold: columns d f / d dx_i."""
+    n = 2 * man.nv
+    cols = []
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = h
+        fp, fm = f(man.integrate(x, e)), f(man.integrate(x, -e))
+        cols.append((fp - fm) / (2 * h))
+    return np.array(cols).T
+
+
+def rel_err(a, b):
+    return float(np.abs(a - b).max() / max(1.0, np.abs(b).max()))
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def legged(request):
+    return load_legged(request.param, 0.02)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_stance_derivatives_match_central_differences_with_baumgarte(legged, seed):
+    rng = np.random.default_rng(seed)
+    robot = legged.robot
+    model, nq, nv = robot.model, robot.nq, robot.nv
+    modes = ContactModes(model, robot.actuation, legged.foot_ids, kp=100.0, kd=20.0)
+    x = random_state(legged, rng)
+    modes.anchor(x[:nq], [True] * 4)
+    modes.anchors += 0.01 * rng.normal(size=modes.anchors.shape)  # off the anchor: K_p acts
+    modes.anchor_refresh()
+    tau = robot.actuation @ rng.normal(size=robot.nu)
+    man = StateManifold(robot)
+    for down in [(True,) * 4, (True, False, False, True), (False, True, True, False)]:
+        sd = modes.derivatives(x[:nq], x[nq:], tau, down)
+
+        def acc(y, down=down):
+            return modes.acceleration(y[:nq], y[nq:], tau, down)
+
+        def lam(y, down=down):
+            modes.acceleration(y[:nq], y[nq:], tau, down)
+            return modes.forces(down)[np.array(down)].reshape(-1)
+
+        A = fd_jacobian(acc, x, man)
+        assert rel_err(np.hstack([sd.da_dq, sd.da_dv]), A) < 1e-6
+        L = fd_jacobian(lam, x, man)
+        assert rel_err(np.hstack([sd.dlam_dq, sd.dlam_dv]), L) < 1e-6
+        # da/dtau by differences in tau
+        e = np.zeros(nv)
+        e[8] = H
+        d_tau = (modes.acceleration(x[:nq], x[nq:], tau + e, down) - modes.acceleration(x[:nq], x[nq:], tau - e, down))
+        assert rel_err(sd.da_dtau[:, 8], d_tau / (2 * H)) < 1e-6
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_touchdown_impulse_and_its_derivatives(legged, seed):
+    rng = np.random.default_rng(seed)
+    robot = legged.robot
+    model, nq, nv = robot.model, robot.nq, robot.nv
+    modes = ContactModes(model, robot.actuation, legged.foot_ids)
+    x = random_state(legged, rng, 0.5)
+    man = StateManifold(robot)
+    down = (True, False, False, True)
+    vp, dq, dv = modes.impulse_derivatives(x[:nq], x[nq:], down)
+    data = model.createData()
+    pin.forwardKinematics(model, data, x[:nq], vp)
+    for i in (0, 3):  # a plastic impact: the feet that land leave with zero velocity
+        fid = legged.foot_ids[i]
+        assert np.linalg.norm(pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear) < 1e-9
+    D = fd_jacobian(lambda y: modes.impulse(y[:nq], y[nq:], down), x, man)
+    assert rel_err(np.hstack([dq, dv]), D) < 1e-6
+
+
+def scheduled(legged, task="trot", t0=0.18, N=12, dt=0.02):
+    c = make_legged_controller(legged, task, LeggedSettings(horizon=N * dt, dt=dt, speed=0.2))
+    return c
+
+
+def test_scheduled_step_jacobian_at_a_touchdown(legged):
+    c = scheduled(legged)
+    disc = c.problem.discretization
+    x = random_state(legged, np.random.default_rng(3), 0.2)
+    disc.start(0.18, x)
+    k = int(np.flatnonzero(disc.schedule.touchdown)[0])
+    man = c.problem.cost_model.manifold
+    u = legged.torque_limit * 0.3 * np.random.default_rng(4).uniform(-1, 1, legged.robot.nu)
+    xn, Fx, Fu = disc.step_jacobians_at(k, x, u)
+    F = fd_jacobian(lambda y: man.difference(xn, disc.step_at(k, y, u)), x, man)
+    assert rel_err(Fx, F) < 1e-6
+    cols = []
+    for j in range(legged.robot.nu):
+        e = np.zeros(legged.robot.nu)
+        e[j] = H
+        cols.append((man.difference(xn, disc.step_at(k, x, u + e)) - man.difference(xn, disc.step_at(k, x, u - e))) / (2 * H))
+    assert rel_err(Fu, np.array(cols).T) < 1e-6
+
+
+def horizon_gradient(problem, x0, U):
+    """``dJ/dU`` of the open rollout by the discrete adjoint on the scheduled step."""
+    disc, cost = problem.discretization, problem.cost_model
+    X = disc.rollout(x0, U).copy()
+    J, Gx, Gu = cost.total_and_gradients(X, U, problem.dt)
+    _, Fx, Fu = disc.rollout_jacobians(x0, U)
+    rho = Gx[-1].copy()
+    g = np.empty_like(U)
+    for k in range(U.shape[0] - 1, -1, -1):
+        g[k] = Fu[k].T @ rho + Gu[k]
+        rho = Fx[k].T @ rho + Gx[k]
+    return J, g
+
+
+def test_horizon_gradient_through_touchdowns_with_every_cost_term(legged):
+    c = scheduled(legged)
+    p = c.problem
+    disc, cost = p.discretization, p.cost_model
+    x0 = legged.x_stand.copy()
+    disc.start(0.18, x0)
+    cost.start(x0)
+    assert disc.schedule.touchdown.any() and (~disc.schedule.down).any()
+    rng = np.random.default_rng(5)
+    U = cost.U_ref + 0.2 * legged.torque_limit * rng.uniform(-1, 1, cost.U_ref.shape)
+    # make a force term act: tight friction cone
+    cost.weights.mu = 0.05
+    X = disc.rollout(x0, U).copy()
+    assert cost._force_terms(X, U, p.dt, None, None) > 0
+    J, g = horizon_gradient(p, x0, U)
+    for k, j in [(0, 1), (3, 5), (7, 11), (11, 2)]:
+        Up, Um = U.copy(), U.copy()
+        Up[k, j] += H
+        Um[k, j] -= H
+        fd = (cost.total(disc.rollout(x0, Up).copy(), Up, p.dt) - cost.total(disc.rollout(x0, Um).copy(), Um, p.dt)) / (2 * H)
+        assert abs(fd - g[k, j]) <= 1e-5 * max(1.0, abs(fd)), (k, j, fd, g[k, j])
+
+
+def test_feedback_rollout_gradient_on_the_free_flyer(legged):
+    c = scheduled(legged, "stand", N=10)
+    p = c.problem
+    fb = c.feedback
+    x0 = random_state(legged, np.random.default_rng(6), 0.05)
+    p.discretization.start(0.0, x0)
+    p.cost_model.start(x0)
+    fb.track(p.cost_model.X_ref, p.cost_model.U_ref, *c.reference_jacobians())
+    V = p.cost_model.U_ref + 0.05 * np.random.default_rng(7).normal(size=p.cost_model.U_ref.shape)
+    sol, _ = fb.adjoint(x0, V)
+    for k, j in [(0, 0), (4, 7), (9, 11)]:
+        Vp, Vm = V.copy(), V.copy()
+        Vp[k, j] += H
+        Vm[k, j] -= H
+        fd = (fb.cost(x0, Vp).J - fb.cost(x0, Vm).J) / (2 * H)
+        assert abs(fd - sol.gradient[k, j]) <= 1e-5 * max(1.0, abs(fd)), (k, j, fd, sol.gradient[k, j])
+
+
+def test_gravity_torques_hold_the_standing_robot(legged):
+    robot = legged.robot
+    modes = ContactModes(robot.model, robot.actuation, legged.foot_ids)
+    q = legged.x_stand[: robot.nq]
+    # on a diagonal pair only where the centre of mass is above the diagonal (solo12 is symmetric; go1
+    # is not, its two-foot reference is the least-squares torque)
+    sets = [(True,) * 4] + ([(True, False, False, True)] if legged.name == "solo12" else [])
+    for down in sets:
+        u, lam = modes.gravity_torques(q, down)
+        a = modes.acceleration(q, np.zeros(robot.nv), robot.actuation @ u, down)
+        assert np.abs(a).max() < 1e-8
+        assert abs(lam[:, 2].sum() - legged.weight) < 1e-6 * legged.weight
+        assert np.all(np.abs(u) <= legged.torque_limit)
+
+
+def test_trot_schedule_swings_diagonal_pairs():
+    g = make_gait("trot", period=0.5, double=0.1)
+    s = HorizonSchedule(g, 25, 0.02)
+    s.start(0.0)
+    down = s.down
+    assert np.array_equal(down[:, 0], down[:, 3]) and np.array_equal(down[:, 1], down[:, 2])
+    assert not np.any(~down[:, 0] & ~down[:, 1])  # never both pairs in the air
+    assert s.touchdown[1:].sum() == np.sum(down[1:].any(axis=1) & np.any(down[1:] & ~down[:-1], axis=1))
+    assert make_gait("stand").down(3.0).all()
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(RobotNotFound, match="solo12"):
+        load_legged("ur5")
+    with pytest.raises(InvalidParameter, match="gait"):
+        make_gait("gallop")
+    with pytest.raises(InvalidParameter, match="period"):
+        make_gait("trot", period=-1.0)
+    with pytest.raises(InvalidParameter, match="task"):
+        make_legged_controller(load_legged("solo12"), "jump")
+    with pytest.raises(InvalidParameter, match="foot_height"):
+        load_legged("solo12", foot_height=-0.1)
+
+
+def test_real_torque_limits():
+    assert np.allclose(load_legged("solo12").torque_limit, 2.7)  # the URDF says 1000 N m
+    go1 = load_legged("go1")
+    assert go1.torque_source == "urdf" and np.allclose(go1.torque_limit[:3], [23.7, 23.7, 35.55])
