@@ -25,7 +25,7 @@ from .arguments import OUTPUT_OPTIONS, finite_float, output_file, positive_float
 
 #: modules that add subcommands through ``register(subparsers)``; absent ones are skipped
 SUBCOMMAND_MODULES = ("nvc_pin.cli.biped", "nvc_pin.cli.experiments", "nvc_pin.cli.urdf", "nvc_pin.cli.bench",
-                      "nvc_pin.cli.check")
+                      "nvc_pin.cli.check", "nvc_pin.cli.legged")
 
 
 #: kept for the modules that import them from here (:mod:`nvc_pin.cli.arguments` defines them)

@@ -6,7 +6,8 @@ that stands and walks needs, and MuJoCo cannot take from the URDF (its meshes do
 
 * **foot spheres**: one sphere per foot frame, centred on the frame, in the MuJoCo body of the
   frame's parent joint (the URDF's sphere radius of the foot link, else :data:`DEFAULT_FOOT_RADIUS`);
-  sliding friction ``friction``, ``condim = 3`` (pyramidal cone), MuJoCo's default softness;
+  sliding friction ``friction``, ``condim = 3``, an elliptic friction cone with ``impratio``
+  :data:`IMPRATIO` (a standing foot does not creep), MuJoCo's default softness;
 * **a floor**, the plane ``z = 0``, and **a base box** on the root link (the URDF's largest collision
   box of a link welded to it, else the box through the hip joints), so that a fall shows as a contact
   of the base (:meth:`MujocoLeggedPlant.base_on_ground`); only feet and base touch the floor,
@@ -51,6 +52,8 @@ from .mujoco_state import FREE_FLYER
 
 #: foot sphere radius [m] when the URDF has no sphere on the foot link
 DEFAULT_FOOT_RADIUS = 0.02
+#: MuJoCo's frictional-to-normal impedance ratio of the contacts (``opt.impratio``)
+IMPRATIO = 100.0
 #: collision bits: feet and base collide with the floor only
 _FLOOR_BIT, _FOOT_BIT, _BASE_BIT = 1, 2, 4
 
@@ -241,6 +244,12 @@ class MujocoLeggedPlant(MujocoPlant):
         opt = spec.option
         opt.disableflags &= ~int(mj.mjtDisableBit.mjDSBL_CONSTRAINT)
         opt.disableflags |= int(mj.mjtDisableBit.mjDSBL_LIMIT) | int(mj.mjtDisableBit.mjDSBL_FRICTIONLOSS)
+        # an elliptic cone with a high impedance ratio: with the default pyramidal cone and ratio 1 a
+        # standing foot creeps under a steady tangential force far inside the cone (solo12 standing:
+        # 3.5 mm in 3 s at a ratio |f_t| / f_n of 0.05; 0.1 mm with these), as published quadruped
+        # MJCFs do (MuJoCo Menagerie's go1 raises impratio "to reduce slippage")
+        opt.cone = mj.mjtCone.mjCONE_ELLIPTIC
+        opt.impratio = IMPRATIO
         spec.compiler.fusestatic = True
         self.balanced_inertia = balance_welded_inertias(spec, self.urdf_path)
         shapes = urdf_collisions(self.urdf_path)

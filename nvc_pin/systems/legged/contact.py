@@ -107,14 +107,17 @@ class ContactModes:
             self._set_gains(ws)
         return ws
 
-    def anchor(self, q: np.ndarray, down) -> None:
-        """Anchor the feet ``down`` (nfeet,) where they are at ``q`` (the horizon's first state);
-        the others lose their anchor (``K_p`` off)."""
+    def anchor(self, q: np.ndarray, down, ground: float | None = None) -> None:
+        """Anchor the feet ``down`` (nfeet,) bool where they are at ``q`` (the horizon's first state),
+        at height ``ground`` [m] when given (then ``K_p`` pulls a foot that is still above the ground,
+        a late touchdown, down onto it); the others lose their anchor (``K_p`` off)."""
         data = self._free
         pin.framesForwardKinematics(self.model, data, q)
         self.anchored = np.array([bool(d) for d in down])
         for i, fid in enumerate(self.foot_ids):
             self.anchors[i] = data.oMf[fid].translation
+        if ground is not None:
+            self.anchors[:, 2] = ground
         self.anchor_refresh()
 
     def add_anchors(self, q: np.ndarray, new) -> None:
@@ -185,14 +188,22 @@ class ContactModes:
         return vp, ws.data.ddq_dq.copy(), np.eye(model.nv) + ws.data.ddq_dv
 
     # ----------------------------------------------------------- statics
+    def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, down) -> tuple[np.ndarray, np.ndarray]:
+        """``(u, lambda)``: the smallest joint torques (nu,) [N m] and the contact forces (nfeet, 3) [N]
+        that give the acceleration ``a`` at ``(q, v)`` on the feet ``down``, in the least-squares sense
+        of ``B u + J_C^T lambda = rnea(q, v, a)`` (metric of :meth:`gravity_torques`)."""
+        return self._least_squares(q, pin.rnea(self.model, self._free, q, v, a).copy(), down)
+
     def gravity_torques(self, q: np.ndarray, down) -> tuple[np.ndarray, np.ndarray]:
         """``(u, lambda)``: the smallest joint torques (nu,) [N m] that hold ``q`` at rest on the feet
         ``down``, and the contact forces (nfeet, 3) [N] with them: the least-norm solution of
         ``B u + J_C^T lambda = g(q)`` in the metric that charges torques and tangential forces alike
         and normal forces a hundredth (equal loads when the feet are symmetric)."""
+        return self._least_squares(q, pin.computeGeneralizedGravity(self.model, self._free, q).copy(), down)
+
+    def _least_squares(self, q: np.ndarray, g: np.ndarray, down) -> tuple[np.ndarray, np.ndarray]:
         model = self.model
         data = self._free
-        g = pin.computeGeneralizedGravity(model, data, q)
         pin.computeJointJacobians(model, data, q)
         pin.framesForwardKinematics(model, data, q)
         cols = [self.B]

@@ -37,9 +37,12 @@ class LeggedSettings:
     """The legged controller's settings (defaults chosen for a 50 Hz loop).
 
     Attributes:
-        horizon: ``T`` [s]; dt: step of the controller's model and the control period [s].
+        horizon: ``T`` [s]; dt: step of the controller's model [s].
+        update_every: model steps per control update: the update period is ``update_every * dt``
+            (between updates the plant follows the plan's steps with their gains).
         gamma, iterations, R: NVC's eq. (8) and Algorithm I (``alpha_d = -gamma J``, iterations per
-            update, update metric).
+            update, update metric); step_memory, first_step: the line search's start
+            (:class:`~nvc_pin.control.nvc.NVC`).
         feedback_weight: the gains' control weight, as a multiple of the cost's ``R_u``.
         kp, kd: Baumgarte gains of the model's contacts [1/s^2], [1/s].
         period, double, height: the trot's period [s], all-feet fraction and swing apex [m].
@@ -48,9 +51,12 @@ class LeggedSettings:
 
     horizon: float = 0.5
     dt: float = 0.02
+    update_every: int = 1
     gamma: float = 1.0
     iterations: int = 1
     R: float = 1.0
+    step_memory: bool = False
+    first_step: str = "interpolate"
     feedback_weight: float = 1.0
     kp: float = 100.0
     kd: float = 20.0
@@ -79,9 +85,21 @@ class LeggedNVC(NVC):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self._reference_memo: dict = {}
+        #: the :class:`LeggedSettings` it was made with (set by :func:`make_legged_controller`)
+        self.legged_settings: LeggedSettings | None = None
+        #: model steps per update (:attr:`period`)
+        self.update_every = 1
+
+    @property
+    def period(self) -> float:
+        """Time between two updates [s]: ``update_every`` model steps."""
+        return self.update_every * self.problem.dt
 
     def __call__(self, t: float, x):
         x = np.asarray(x, dtype=float)
+        if self.started:  # the base class shifts once; an update every m steps shifts m times
+            for _ in range(self.update_every - 1):
+                self.shift()
         disc = self.problem.discretization
         disc.start(t, x)
         cost = self.problem.cost_model
@@ -118,14 +136,21 @@ def make_legged_controller(legged: LeggedRobot, task: str = "stand", settings: L
     if task not in TASKS:
         raise InvalidParameter("task", task, f"one of {list(TASKS)}")
     s = settings or LeggedSettings()
+    if not (isinstance(s.update_every, int) and 1 <= s.update_every < round(s.horizon / s.dt)):
+        raise InvalidParameter("update_every", s.update_every, "a whole number of steps >= 1, shorter than the horizon")
     robot = legged.robot
     gait = make_gait(task, len(legged.feet), period=s.period, double=s.double, height=s.height)
     N = int(round(s.horizon / s.dt))
     schedule = HorizonSchedule(gait, N, s.dt)
     modes = ContactModes(robot.model, robot.actuation, legged.foot_ids, s.kp, s.kd)
     disc = ScheduledContactEuler(robot, s.dt, modes, schedule)
+    disc.ground = legged.foot_height
     cost = LeggedCost(legged, disc, weights, speed=s.speed if task == "trot" else 0.0)
     problem = ControlProblem(robot, cost, s.horizon, s.dt, discretization=disc)
     W = s.feedback_weight * np.diag(cost.R_u)
-    return LeggedNVC(problem, gamma=s.gamma, R=s.R, iterations=s.iterations, rollout="feedback",
-                     feedback_weight=W, U_init=cost.U_ref, backend=backend)
+    controller = LeggedNVC(problem, gamma=s.gamma, R=s.R, iterations=s.iterations, rollout="feedback",
+                           step_memory=s.step_memory, first_step=s.first_step,
+                           feedback_weight=W, U_init=cost.U_ref, backend=backend)
+    controller.legged_settings = s
+    controller.update_every = s.update_every
+    return controller

@@ -107,9 +107,10 @@ class LeggedCost(Cost):
         self.speed, self.ramp = float(speed), float(ramp)
         model = self.robot.model
         self.ik = LegIK(model, legged.foot_ids)
+        self.consistent = False
+        self._ik_start: np.ndarray | None = None
         #: Raibert's foot-placement gain [s]: sqrt(standing height / g)
         self.raibert = float(np.sqrt(legged.x_stand[2] / np.linalg.norm(model.gravity.linear)))
-        self._ik_memo: dict = {}
         nv = model.nv
         tol = np.concatenate([[w.base_position] * 3, [w.base_orientation] * 3, [w.joints] * (nv - 6),
                               [w.base_velocity] * 3, [w.base_rate] * 3, [w.joint_rate] * (nv - 6)])
@@ -183,6 +184,11 @@ class LeggedCost(Cost):
         R0 = pin.Quaternion(x0[3:7]).toRotationMatrix()
         v_err = (R0 @ x0[nq : nq + 3])[:2] - heading[:2] * float(self.commanded_speed(s.t0))
         correction = self.raibert * v_err
+        Rw = Rz.T
+        qk = self.legged.x_stand[:nq].copy()
+        qk[:3], qk[3:7] = 0.0, (0.0, 0.0, 0.0, 1.0)
+        if self._ik_start is not None:  # warm start: the last reference's joints at this time
+            qk[7:] = self._ik_start
         for k in range(N + 1):
             for i, ph in enumerate(s.phase[k]):
                 if ph < 0:
@@ -193,32 +199,35 @@ class LeggedCost(Cost):
                 T[k, i, :2] = base + (Rz @ self._stand_feet[i])[:2] + correction
                 T[k, i, 2] = self.legged.foot_height + swing_height(ph, self.schedule.gait.height)
                 feet[i, :2] = T[k, i, :2]
-            if swinging:  # a gait: every leg on its foot's point (stance) or target (swing)
-                for i in range(len(self.legged.feet)):
-                    X[k, :nq] = self._leg_on(X[k, :nq], i, T[k, i] if s.phase[k, i] >= 0 else feet[i])
-        if swinging:  # the joints' rates along the reference
+            if swinging:  # a gait: every leg on its foot's point (stance) or target (swing), in the base's frame
+                goal = np.where(s.phase[k][:, None] >= 0, T[k], feet)
+                rel = (goal - np.array([X[k, 0], X[k, 1], xs[2]])) @ Rw.T
+                qk = self.ik.solve_all(qk, rel)
+                X[k, 7:nq] = qk[7:nq]
+                if k == 1:
+                    self._ik_start = qk[7:nq].copy()
+        if swinging and self.consistent:  # velocities and torques consistent with the reference
+            self._consistent(X)
+        elif swinging:  # the joints' rates along the reference
             X[:-1, nq + 6 :] = np.diff(X[:, 7:nq], axis=0) / dt
             X[-1, nq + 6 :] = X[-2, nq + 6 :]
-            X[:, nq + 6 :] = np.where(np.isfinite(X[:, nq + 6 :]), X[:, nq + 6 :], 0.0)
         self.X_ref = X
         self.targets = T
 
-    def _leg_on(self, q: np.ndarray, foot: int, target: np.ndarray) -> np.ndarray:
-        """``q`` with the leg of ``foot`` on ``target`` (3,) [m], by IK in the base's frame (memoised on
-        the target relative to the base, to 0.1 mm)."""
-        R = pin.Quaternion(q[3:7]).toRotationMatrix()
-        rel = R.T @ (target - q[:3])
-        key = (foot, *np.round(rel, 4))
-        joints = self._ik_memo.get(key)
-        if joints is None:
-            q0 = self.legged.x_stand[: self.robot.nq].copy()
-            q0[:3] = 0.0
-            q0[3:7] = (0.0, 0.0, 0.0, 1.0)
-            sol = self.ik.solve(q0, foot, rel)
-            joints = self._ik_memo[key] = sol[self.ik.legs[foot][1]]
-        out = q.copy()
-        out[self.ik.legs[foot][1]] = joints
-        return out
+    def _consistent(self, X: np.ndarray) -> None:
+        """Set the reference's velocities to the Euler step's (``v_{k+1} = (q_k (-) q_{k+1}) / dt``) and
+        ``U_ref`` to the inverse dynamics of its accelerations in each step's contact set (least-squares
+        torques and forces, :meth:`ContactModes.inverse_dynamics
+        <nvc_pin.systems.legged.contact.ContactModes.inverse_dynamics>`)."""
+        s, model = self.schedule, self.robot.model
+        nq, dt, N = model.nq, s.dt, s.N
+        for k in range(N):
+            X[k + 1, nq:] = pin.difference(model, X[k, :nq], X[k + 1, :nq]) / dt
+        X[0, nq:] = X[1, nq:]
+        for k in range(N):
+            a = (X[k + 1, nq:] - X[k, nq:]) / dt
+            u = self.disc.modes.inverse_dynamics(X[k, :nq], X[k, nq:], a, s.keys[k])[0]
+            self.U_ref[k] = np.clip(u, -self.legged.torque_limit, self.legged.torque_limit)
 
     # ------------------------------------------------------------ terms
     def _state_terms(self, X, dt, grad: bool):

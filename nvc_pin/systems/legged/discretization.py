@@ -43,14 +43,16 @@ class ScheduledContactEuler(Discretization):
         super().__init__(robot, dt)
         self.modes, self.schedule = modes, schedule
         self.data = None  # every mode has its own pin.Data (ContactModes)
+        #: height of a foot frame on the ground [m] (the feet's anchors), ``None``: where it is
+        self.ground: float | None = None
         #: the forces of the last step at each knot, with its (x, u): reused by :meth:`forces_at`
         self._forces: dict[int, tuple] = {}
 
     def start(self, t0: float, x0: np.ndarray) -> None:
         """The horizon that starts at ``t0`` [s] from ``x0``: the gait sampled from ``t0``, the feet on
-        the ground anchored where they are at ``x0``."""
+        the ground anchored where they are at ``x0`` in the plane, at :attr:`ground` in height."""
         self.schedule.start(t0)
-        self.modes.anchor(x0[: self.model.nq], self.schedule.down[0])
+        self.modes.anchor(x0[: self.model.nq], self.schedule.down[0], self.ground)
         self._forces.clear()
 
     def _knot(self, k: int) -> int:

@@ -53,3 +53,25 @@ class LegIK:
             dq = J.T @ np.linalg.solve(J @ J.T + IK_DAMPING * np.eye(3), r)
             q[iq] += dq
         return q
+
+    def solve_all(self, q: np.ndarray, targets: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+        """``q`` with every leg moved so that foot ``i`` is at ``targets[i]`` (nfeet, 3) [m, world],
+        all legs at once (one kinematics pass and one batched 3x3 solve per iteration), from ``q``'s
+        angles (a warm start)."""
+        model, data = self.model, self.data
+        q = q.copy()
+        nf = len(self.foot_ids)
+        J = np.empty((nf, 3, 3))
+        for _ in range(IK_ITERATIONS):
+            pin.framesForwardKinematics(model, data, q)
+            res = targets - np.array([data.oMf[fid].translation for fid in self.foot_ids])
+            if float(np.max(np.einsum("ij,ij->i", res, res))) < tol * tol:
+                break
+            pin.computeJointJacobians(model, data, q)
+            for i, fid in enumerate(self.foot_ids):
+                J[i] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, self.legs[i][0]]
+            JJ = np.matmul(J, J.transpose(0, 2, 1)) + IK_DAMPING * np.eye(3)
+            step = np.matmul(J.transpose(0, 2, 1), np.linalg.solve(JJ, res[:, :, None]))[:, :, 0]
+            for i in range(nf):
+                q[self.legs[i][1]] += step[i]
+        return q

@@ -115,13 +115,14 @@ def quadrupeds() -> list[str]:
     return [n for n in QUADRUPED_FEET if n in EXAMPLE_ROBOTS]
 
 
-def load_legged(name: str, foot_height: float = 0.0) -> LeggedRobot:
+def load_legged(name: str, foot_height: float = 0.0, visuals: bool = False) -> LeggedRobot:
     """The quadruped ``name`` of example-robot-data as a :class:`LeggedRobot`.
 
     Args:
         name: one of :func:`quadrupeds`.
         foot_height: the foot frames' height above the ground when standing [m] (the radius of
             the plant's foot spheres), >= 0.
+        visuals: load the meshes (for a viewer; seconds for the larger robots).
 
     Raises:
         RobotNotFound: an unknown name (the message lists the quadrupeds).
@@ -131,7 +132,7 @@ def load_legged(name: str, foot_height: float = 0.0) -> LeggedRobot:
         raise RobotNotFound(name, quadrupeds())
     if not (np.isfinite(foot_height) and foot_height >= 0):
         raise InvalidParameter("foot_height", foot_height, "a height >= 0 [m]")
-    base = Robot.from_example_robot_data(name, floating_base=True)
+    base = Robot.from_example_robot_data(name, floating_base=True, load_visuals=visuals)
     model = base.model
     feet = QUADRUPED_FEET[name]
     for f in feet:

@@ -1,11 +1,13 @@
 """The closed loop of a legged robot: NVC every control period, its feedback law between updates.
 
-Every control period ``ts`` (the controller's ``dt``) the controller updates its plan from the
-plant's state; in between, at the plant's step (1 kHz), the torques follow the rollout's own law
+Every control period ``ts`` (the controller's :attr:`~nvc_pin.systems.legged.controller.LeggedNVC.period`,
+``m`` model steps of ``dt``) the controller updates its plan from the plant's state; in between, at the
+plant's step (1 kHz), the torques follow the rollout's own law
 
-.. math::  u(t) = \\mathrm{sat}(v_0 + K_0 (x(t) \\ominus \\bar x(t))),
+.. math::  u(t) = \\mathrm{sat}(v_j + K_j (x(t) \\ominus \\bar x(t))),\\qquad j = \\lfloor (t - t_0) / dt \\rfloor < m,
 
-with ``xbar(t)`` interpolated on the manifold between the nominal's first two states (``pin.interpolate``).
+with ``xbar(t)`` interpolated on the manifold between the nominal's states ``j`` and ``j + 1``
+(``pin.interpolate``).
 ``torque_rate=False`` holds the period's first control instead (zero-order hold). Pushes are
 horizontal forces on the base over a time window. A run stops when the robot falls: the base
 touches the ground, drops below half its standing height, or tilts beyond 60 degrees.
@@ -46,7 +48,8 @@ class LeggedRun:
     Attributes:
         t: control times (K+1,) [s]; X: plant states (K+1, nx); U: first control of each period (K, nu);
         feet: foot positions (K+1, nfeet, 3) [m]; forces: foot contact forces at the end of each period
-        (K, nfeet, 3) [N]; compute: controller time per update (K,) [s];
+        (K, nfeet, 3) [N]; targets: each update's foot targets (K, nfeet, 3) [m] (a swing foot's
+        next target, a stance foot's anchor); compute: controller time per update (K,) [s];
         status: ``"ok"`` or ``"fell"``; fell_at: time of the fall [s] or ``None``.
     """
 
@@ -55,6 +58,7 @@ class LeggedRun:
     U: np.ndarray
     feet: np.ndarray
     forces: np.ndarray
+    targets: np.ndarray
     compute: np.ndarray
     status: str
     fell_at: float | None
@@ -103,9 +107,11 @@ def run_legged(legged: LeggedRobot, controller: LeggedNVC, plant, duration: floa
         torque_rate: the feedback law between updates at the plant's step (default), else zero-order hold.
         callback: ``callback(i, t, x)`` after each period (a live view).
     """
-    ts = controller.problem.dt
+    ts, m = controller.period, controller.update_every
     if abs(plant.ts - ts) > 1e-12:
         raise InvalidParameter("plant.ts", plant.ts, f"the controller's period {ts} s")
+    if plant.nstep % m:
+        raise InvalidParameter("plant.nstep", plant.nstep, f"a multiple of the {m} model steps per update")
     if not (np.isfinite(duration) and duration > 0):
         raise InvalidParameter("duration", duration, "a positive duration [s]")
     K = int(round(duration / ts))
@@ -117,7 +123,9 @@ def run_legged(legged: LeggedRobot, controller: LeggedNVC, plant, duration: floa
     U = np.full((K, robot.nu), np.nan)
     feet = np.full((K + 1, nf, 3), np.nan)
     forces = np.full((K, nf, 3), np.nan)
+    targets = np.full((K, nf, 3), np.nan)
     compute = np.full(K, np.nan)
+    cost, modes = controller.problem.cost_model, controller.problem.discretization.modes
     X[0], feet[0] = x, plant.foot_positions()
     pushes = list(pushes)
     fb, man = controller.feedback, controller.problem.cost_model.manifold
@@ -130,14 +138,16 @@ def run_legged(legged: LeggedRobot, controller: LeggedNVC, plant, duration: floa
         u0 = controller(t, x)
         compute[i] = time.perf_counter() - c0
         U[i] = u0
+        swing = cost.targets[1]
+        targets[i] = np.where(np.isnan(swing), modes.anchors, swing)
         f = np.zeros(3)
         for p in pushes:
             if p.active(t):
                 f += np.asarray(p.force, dtype=float)
         plant.set_base_force(f if np.any(f) else None)
         if torque_rate and fb is not None and fb.Xbar is not None:
-            law = _feedback_law(model, man, controller.plan[0].copy(), fb.K[0].copy(), fb.Xbar[0].copy(),
-                                fb.Xbar[1].copy(), plant.nstep, lo, hi)
+            law = _feedback_law(model, man, controller.plan[:m].copy(), fb.K[:m].copy(), fb.Xbar[: m + 1].copy(),
+                                plant.nstep, lo, hi)
         else:
             law = _hold(u0)
         x = plant.step_with(law)
@@ -148,24 +158,29 @@ def run_legged(legged: LeggedRobot, controller: LeggedNVC, plant, duration: floa
             status, fell_at, steps = "fell", t + ts, i + 1
             break
     s = slice(0, steps + 1)
-    return LeggedRun(ts * np.arange(steps + 1), X[s], U[:steps], feet[s], forces[:steps], compute[:steps], status,
-                     fell_at, pushes, {"plant": plant.describe(), "torque_rate": torque_rate})
+    return LeggedRun(ts * np.arange(steps + 1), X[s], U[:steps], feet[s], forces[:steps], targets[:steps],
+                     compute[:steps], status, fell_at, pushes, {"plant": plant.describe(), "torque_rate": torque_rate})
 
 
 def _hold(u):
     return lambda i, x: u
 
 
-def _feedback_law(model, manifold, v0, K0, xbar0, xbar1, nstep, lo, hi):
-    """``u(i, x) = clip(v0 + K0 (x (-) xbar(i / nstep)), lo, hi)`` with ``xbar`` interpolated."""
-    nq = model.nq
-    bars = []
+def _feedback_law(model, manifold, V, K, Xbar, nstep, lo, hi):
+    """``u(i, x) = clip(V_j + K_j (x (-) xbar(i)), lo, hi)`` over the ``m = len(V)`` model steps of a
+    period of ``nstep`` plant steps: ``j = i m // nstep``, ``xbar`` interpolated in step ``j``."""
+    nq, m = model.nq, len(V)
+    per = nstep // m
+    bars, steps = [], []
     for i in range(nstep):
-        s = i / nstep
-        bars.append(np.concatenate([pin.interpolate(model, xbar0[:nq], xbar1[:nq], s),
-                                    (1 - s) * xbar0[nq:] + s * xbar1[nq:]]))
+        j, s = divmod(i, per)
+        s /= per
+        a, b = Xbar[j], Xbar[j + 1]
+        bars.append(np.concatenate([pin.interpolate(model, a[:nq], b[:nq], s), (1 - s) * a[nq:] + s * b[nq:]]))
+        steps.append(j)
 
     def law(i, x):
-        return np.clip(v0 + K0 @ manifold.difference(bars[i], x), lo, hi)
+        j = steps[i]
+        return np.clip(V[j] + K[j] @ manifold.difference(bars[i], x), lo, hi)
 
     return law

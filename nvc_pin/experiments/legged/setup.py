@@ -1,0 +1,90 @@
+"""A legged task on a plant, made from a robot's name: :func:`legged_setup`.
+
+The plant is not the controller's model: ``"mujoco"`` (:class:`~nvc_pin.sim.plants.mujoco_legged.MujocoLeggedPlant`:
+the URDF in MuJoCo with foot spheres, friction and a floor, 1 ms steps) or ``"rk4"``
+(:class:`~nvc_pin.systems.legged.plant.ContactRK4Plant`: the scheduled contact dynamics on RK4 at 1 ms).
+``base_mass`` scales the plant's base (its mass and inertia) and leaves the controller's model alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ...exceptions import InvalidParameter
+from ...systems.legged.controller import TASKS, LeggedNVC, LeggedSettings, make_legged_controller
+from ...systems.legged.gait import make_gait
+from ...systems.legged.plant import ContactRK4Plant
+from ...systems.legged.robots import LeggedRobot, load_legged
+
+PLANTS = ("mujoco", "rk4")
+
+
+def task_settings(legged: LeggedRobot, task: str, speed: float | None = None) -> LeggedSettings:
+    """The defaults of ``task``: stand at 50 Hz on a 0.5 s horizon (25 steps of 20 ms); trot on
+    10 ms steps (a swing leg of a light robot is too fast for a 20 ms Euler step: solo12's rollouts
+    diverge at 20 ms), 0.3 s horizon, a 0.5 s period, swing apex 20 % of the standing height, at
+    ``speed`` [m/s] (default 0.2)."""
+    if task not in TASKS:
+        raise InvalidParameter("task", task, f"one of {list(TASKS)}")
+    if task == "stand":
+        return LeggedSettings()
+    return LeggedSettings(horizon=0.3, dt=0.01, height=0.2 * float(legged.x_stand[2]),
+                          speed=0.2 if speed is None else float(speed))
+
+
+@dataclass
+class LeggedSetup:
+    """A robot, its controller and a plant for one task."""
+
+    legged: LeggedRobot
+    controller: LeggedNVC
+    plant: object
+    task: str
+
+    def describe(self) -> dict:
+        return {"robot": self.legged.describe(), "task": self.task,
+                "settings": self.controller_settings.describe(), "cost": self.controller.problem.cost_model.describe(),
+                "plant": self.plant.describe()}
+
+    @property
+    def controller_settings(self) -> LeggedSettings:
+        return self.controller.legged_settings
+
+
+def legged_setup(name: str, task: str = "stand", plant: str = "mujoco", *, speed: float | None = None,
+                 base_mass: float = 1.0, settings: LeggedSettings | None = None, visuals: bool = False,
+                 weights: dict | None = None) -> LeggedSetup:
+    """The quadruped ``name`` doing ``task`` on ``plant`` (see the module); ``weights``: tolerances
+    that replace those of :meth:`LeggedWeights.from_model <nvc_pin.systems.legged.cost.LeggedWeights.from_model>`.
+
+    Raises:
+        RobotNotFound, InvalidParameter: an unknown robot, task or plant, or a bad factor.
+    """
+    if plant not in PLANTS:
+        raise InvalidParameter("plant", plant, f"one of {list(PLANTS)}")
+    if not base_mass > 0:
+        raise InvalidParameter("base_mass", base_mass, "a positive factor")
+    legged = load_legged(name, visuals=visuals)
+    s = settings or task_settings(legged, task, speed)
+    if plant == "mujoco":
+        from ...sim.plants.mujoco_legged import MujocoLeggedPlant
+
+        p = MujocoLeggedPlant(legged.robot.urdf_path, legged.robot, legged.feet, s.dt * s.update_every,
+                              base_mass=base_mass)
+        legged = legged.with_foot_height(p.foot_radius)
+    else:
+        if base_mass != 1.0:
+            raise InvalidParameter("base_mass", base_mass, "1.0 on the rk4 plant (it shares the controller's model; "
+                                   "use --plant mujoco for a heavier base)")
+        legged = legged.with_foot_height(0.02)
+        p = ContactRK4Plant(legged, make_gait(task, period=s.period, double=s.double, height=s.height),
+                            s.dt * s.update_every)
+    w = None
+    if weights:
+        from dataclasses import replace
+
+        from ...systems.legged.cost import LeggedWeights
+
+        w = replace(LeggedWeights.from_model(legged), **weights)
+    controller = make_legged_controller(legged, task, s, weights=w)
+    return LeggedSetup(legged, controller, p, task)
