@@ -86,7 +86,7 @@ def test_stance_derivatives_match_central_differences_with_baumgarte(legged, see
 def test_touchdown_impulse_and_its_derivatives(legged, seed):
     rng = np.random.default_rng(seed)
     robot = legged.robot
-    model, nq, nv = robot.model, robot.nq, robot.nv
+    model, nq = robot.model, robot.nq
     modes = ContactModes(model, robot.actuation, legged.foot_ids)
     x = random_state(legged, rng, 0.5)
     man = StateManifold(robot)
@@ -99,6 +99,11 @@ def test_touchdown_impulse_and_its_derivatives(legged, seed):
         assert np.linalg.norm(pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear) < 1e-9
     D = fd_jacobian(lambda y: modes.impulse(y[:nq], y[nq:], down), x, man)
     assert rel_err(np.hstack([dq, dv]), D) < 1e-6
+    # again at another state on the same workspace (Pinocchio 4.1 keeps part of the last call's derivative)
+    y = random_state(legged, rng, 0.5)
+    _, dq2, dv2 = modes.impulse_derivatives(y[:nq], y[nq:], down)
+    D2 = fd_jacobian(lambda z: modes.impulse(z[:nq], z[nq:], down), y, man)
+    assert rel_err(np.hstack([dq2, dv2]), D2) < 1e-6
 
 
 def scheduled(legged, task="trot", t0=0.18, N=12, dt=0.02):

@@ -11,7 +11,10 @@ The quantities (one row each, :mod:`.report`), on every path that applies:
 * on flat robots, ``dJ/dV`` of the pre-stabilised rollout with its gains active and some inputs
   clipped, Python and compiled (:mod:`.feedback`);
 * on the biped, the stance step, the step through a touchdown, a backward-step touchdown and the
-  gradient over a horizon through each (:mod:`.hybrid`).
+  gradient over a horizon through each (:mod:`.hybrid`);
+* on the quadrupeds of :data:`~nvc_pin.systems.legged.robots.QUADRUPED_FEET` (by name, floating
+  base), the contact dynamics, the touchdown impulse, the scheduled step through a touchdown, and
+  the gradients of a trot horizon through it, open loop and pre-stabilised (:mod:`.legged`).
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from .fd import SAFETY
 from .feedback import feedback_gradient_row, feedback_starts
 from .gradients import problem_draws, problem_rows
 from .report import DerivativeReport, DerivativeRow
-from .robots import load_target
+from .robots import Target, load_target
 from .samples import check_step, generator, input_inertia, random_control, random_cost
 from .steps import StepCheck, aba_rows, random_points, sweep_jacobians
 
@@ -44,8 +47,10 @@ MAX_HORIZON = 50
 #: the feedback rollout's limits: +- this many times the inertia each input drives [N or N m]
 #: (the random plans are about 2 of them: some inputs clip)
 FEEDBACK_LIMIT = 3.0
+#: the quadrupeds' groups of rows (:mod:`.legged`)
+LEGGED_GROUPS = ("contact", "impulse", "legged-step", "legged-gradient", "legged-feedback")
 #: the groups of rows ``only`` can select
-GROUPS = ("aba", "steps", "gradients", "feedback", "hybrid")
+GROUPS = ("aba", "steps", "gradients", "feedback", "hybrid", *LEGGED_GROUPS)
 
 
 def check_derivatives(
@@ -59,6 +64,7 @@ def check_derivatives(
     generated: bool = True,
     backend: str = "auto",
     hybrid: bool | None = None,
+    legged: bool | None = None,
     only: Iterable[str] | None = None,
     safety: float = SAFETY,
 ) -> DerivativeReport:
@@ -80,13 +86,13 @@ def check_derivatives(
         backend: ``"auto"``: the compiled paths too where they built (else ``skipped`` says why);
             ``"python"``: the pure-Python paths only; ``"compiled"``: the compiled paths too, or raise.
         hybrid: the biped's hybrid rows: ``None`` for the biped only, ``False`` never.
+        legged: the quadrupeds' rows (:mod:`.legged`): ``None`` for their names, ``False`` never.
         only: the groups of rows to check, of :data:`GROUPS` (``aba``; ``steps``: ``F_x``, ``F_u``;
-            ``gradients``: ``dJ/dU``, costates; ``feedback``; ``hybrid``); default all.
+            ``gradients``: ``dJ/dU``, costates; ``feedback``; ``hybrid``; :data:`LEGGED_GROUPS`); default all.
         safety: the factor on the error floor (:data:`~.fd.SAFETY`).
 
     Returns:
-        A :class:`~nvc_pin.checks.report.DerivativeReport`: ``.passed``, ``.rows``, ``.failures()``,
-        ``.format()``.
+        A :class:`~nvc_pin.checks.report.DerivativeReport`: ``.passed``, ``.rows``, ``.failures()``, ``.format()``.
 
     Raises:
         RobotNotFound: an unknown name (the message lists the valid ones).
@@ -99,14 +105,50 @@ def check_derivatives(
     groups = _groups(only)
     target = load_target(robot, floating_base)
     bot = target.robot
-    if hybrid and not target.hybrid:
-        raise InvalidParameter("hybrid", hybrid, f"None or False for robot {bot.name!r} (the hybrid rows are the "
-                               "biped's: check_derivatives('biped'))")  # fmt: skip
+    quadruped = _special_targets(target, robot, floating_base, hybrid, legged)
     dt, note = check_step(bot, dt, _points(bot, seed, states, horizon))
     groups = groups if target.hybrid and hybrid is not False else groups - {"hybrid"}
     rows, skipped = _Run(bot, seed, states, horizon, dt, safety).rows(groups, backend, generated)
-    return DerivativeReport(bot.name, bot.nv, bot.nu, _has_free_flyer(bot), seed, states, horizon, dt, tuple(rows),
-                            tuple(skipped), time.perf_counter() - t0, (note,) if note else ())  # fmt: skip
+    more, why, notes = _legged_rows(quadruped, legged, groups, only is not None, seed, states, safety)
+    return DerivativeReport(bot.name, bot.nv, bot.nu, _has_free_flyer(bot), seed, states, horizon, dt,
+                            tuple(rows + more), tuple(skipped + why), time.perf_counter() - t0,
+                            tuple(([note] if note else []) + notes))  # fmt: skip
+
+
+def _special_targets(target: Target, robot: Robot | str, floating_base: bool | None, hybrid: bool | None,
+                     legged: bool | None) -> str | None:  # fmt: skip
+    """The name of the quadruped ``robot`` names (loaded with its floating base), else ``None``.
+
+    Raises:
+        InvalidParameter: ``hybrid`` or ``legged`` asks for the rows of another robot.
+    """
+    from ..systems.legged.robots import QUADRUPED_FEET
+
+    name = target.robot.name
+    if hybrid and not target.hybrid:
+        raise InvalidParameter("hybrid", hybrid, f"None or False for robot {name!r} (the hybrid rows are the "
+                               "biped's: check_derivatives('biped'))")  # fmt: skip
+    named = isinstance(robot, str) and robot in QUADRUPED_FEET and floating_base is not False
+    if legged and not named:
+        raise InvalidParameter("legged", legged, f"None or False for robot {name!r} (the legged rows are the "
+                               f"quadrupeds', by name with their floating base: {', '.join(QUADRUPED_FEET)})")  # fmt: skip
+    return str(robot) if named else None
+
+
+def _legged_rows(
+    quadruped: str | None, legged: bool | None, groups: set[str], asked: bool, seed: int, states: int, safety: float
+) -> tuple[list[DerivativeRow], list[str], list[str]]:
+    """The legged groups' rows of ``quadruped`` (:mod:`.legged`), the rows not checked (with why,
+    when ``asked`` for by ``only``) and notes."""
+    if not groups & set(LEGGED_GROUPS):
+        return [], [], []
+    if quadruped is None or legged is False:
+        why = "not asked (legged=False)" if legged is False else "not a quadruped of QUADRUPED_FEET by name"
+        return [], [f"the legged rows: {why}"] if asked else [], []
+    from .legged import legged_rows
+
+    rows, notes = legged_rows(quadruped, groups, seed, states, safety)
+    return rows, [], notes
 
 
 class _Run(NamedTuple):
@@ -120,7 +162,7 @@ class _Run(NamedTuple):
     safety: float
 
     def rows(self, groups: set[str], backend: str, generated: bool) -> tuple[list[DerivativeRow], list[str]]:
-        """The rows of ``groups`` and the paths not checked, with why."""
+        """The rows of ``groups`` but the legged ones, and the paths not checked, with why."""
         bot, seed, states, horizon, dt, safety = self
         discs, skipped = _euler_paths(bot, dt, backend, generated) if groups & {"steps", "gradients", "feedback"} \
             else ({}, [])  # fmt: skip
@@ -243,7 +285,8 @@ def _feedback_rows(
     """``dJ/dV`` of the pre-stabilised rollout, Python and compiled (flat robots; the compiled row's
     rollout takes ``backend``)."""
     if not robot.is_flat:
-        skipped.append("the pre-stabilised rollout's gradient: it needs a flat robot (no free flyer)")
+        skipped.append("the pre-stabilised rollout's gradient on a random cost: the free flyer's is checked on "
+                       "a quadruped's legged cost (legged-feedback), not on an arbitrary one")
         return []
     limit = FEEDBACK_LIMIT * input_inertia(robot)
     rows = []

@@ -46,7 +46,7 @@ def _pre_saturation(fb: FeedbackRollout, manifold: StateManifold, X: np.ndarray,
     return V + np.einsum("kij,kj->ki", fb.K, E)
 
 
-def _away_from_kinks(
+def away_from_kinks(
     fb: FeedbackRollout, manifold: StateManifold, x0: np.ndarray, V: np.ndarray, scale: np.ndarray
 ) -> np.ndarray:
     """``V`` with entries moved until no pre-saturation input is within :data:`KINK_MARGIN` ``scale``
@@ -96,7 +96,7 @@ def _draw(fb: FeedbackRollout, rng: np.random.Generator) -> tuple[np.ndarray, np
     # the first input beyond its upper limit by half its box, whatever the feedback adds: clipped
     feedback = abs(float(fb.K[0, 0] @ manifold.difference(fb.Xbar[0], x1)))
     V[0, 0] = centre[0] + 1.5 * half[0] + feedback
-    return x1, _away_from_kinks(fb, manifold, x1, V, half)
+    return x1, away_from_kinks(fb, manifold, x1, V, half)
 
 
 def feedback_gradient_row(

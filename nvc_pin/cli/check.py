@@ -5,7 +5,9 @@ central finite differences on the manifold (:func:`nvc_pin.checks.check_derivati
 [--horizon N] [--no-generated] [--only GROUPS] [--json FILE]`` prints one row per quantity (the worst entry, its
 relative error, its tolerance and their ratio) and exits 0 when every row passes, 1 when one
 fails (the last line names the failing entries). ``biped`` adds the hybrid rows (steps and
-gradients through a touchdown, forward and backward).
+gradients through a touchdown, forward and backward); a quadruped (``solo12``, ``go1``, ``anymal``, ...)
+adds the legged rows (contact dynamics, touchdown impulse, the scheduled step and a trot's gradients
+through a touchdown).
 """
 
 from __future__ import annotations
@@ -63,7 +65,8 @@ def register(sub, run_sub) -> None:
         "--only",
         default=None,
         metavar="GROUPS",
-        help="comma-separated groups: aba, steps, gradients, feedback, hybrid (default: all)",
+        help="comma-separated groups: aba, steps, gradients, feedback, hybrid; the quadrupeds' contact, impulse, "
+        "legged-step, legged-gradient, legged-feedback (default: all)",
     )
     p.add_argument("--json", metavar="FILE", help="write the report (every row) here")
     p.set_defaults(func=_run)

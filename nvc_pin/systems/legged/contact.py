@@ -184,6 +184,9 @@ class ContactModes:
         """``(v+, dv+/dq, dv+/dv-)``."""
         ws, model = self.mode(down), self.model
         vp = pin.impulseDynamics(model, ws.data, q, v, ws.cmodels, ws.cdatas, 0.0, self.settings).copy()
+        # Pinocchio 4.1 accumulates into data.dvc_dq across calls: clear it, or dv+/dq is wrong
+        # (by 1-50 %) from the second call on one contact set (as nvc_pin.dynamics.hybrid.impact does)
+        ws.data.dvc_dq[:] = 0.0
         pin.computeImpulseDynamicsDerivatives(model, ws.data, ws.cmodels, ws.cdatas, 0.0, self.settings)
         return vp, ws.data.ddq_dq.copy(), np.eye(model.nv) + ws.data.ddq_dv
 

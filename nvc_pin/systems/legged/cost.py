@@ -124,6 +124,8 @@ class LeggedCost(Cost):
         q0 = legged.x_stand[: model.nq]
         self._data = model.createData()
         self._stand_feet = legged.foot_positions(q0, self._data) - q0[:3]  # offsets from the base [m]
+        axis = self._stand_feet[:2].mean(axis=0) - self._stand_feet[2:].mean(axis=0)
+        self._stand_yaw = float(np.arctan2(axis[1], axis[0]))  # the feet's heading when standing
         self._u_ref: dict[tuple[bool, ...], np.ndarray] = {}
         self.u_ref = self._mode_torques((True,) * len(legged.feet))
         self.start(legged.x_stand)
@@ -172,6 +174,9 @@ class LeggedCost(Cost):
         X[:, 3:7] = quat
         X[:, nq] = self.commanded_speed(s.t0 + t)  # base-frame forward velocity
         self.U_ref = np.array([self._mode_torques(s.down[k]) for k in range(N)])
+        if not np.any(s.phase >= 0):  # standing: the base above its feet, the legs reaching them
+            self._stand_on_feet(x0, X)
+            return
         # swing targets (N+1, nfeet, 3); NaN on the ground
         T = np.full((N + 1, len(self.legged.feet), 3), np.nan)
         period, swing = self.schedule.gait.period, self.schedule.gait.swing
@@ -213,6 +218,34 @@ class LeggedCost(Cost):
             X[-1, nq + 6 :] = X[-2, nq + 6 :]
         self.X_ref = X
         self.targets = T
+
+    def _stand_on_feet(self, x0: np.ndarray, X: np.ndarray) -> None:
+        """The standing reference on the feet where they are at ``x0``: the base's heading that of the
+        feet (front centre minus hind centre), its horizontal position where the standing pose puts it
+        over their centroid, its height the standing one, and each leg's joints by inverse kinematics
+        onto its foot. After a push that slid a foot, the posture the cost asks for is one the robot
+        can reach on its feet."""
+        nq = self.robot.nq
+        feet = self.legged.foot_positions(x0[:nq], self._data)
+        nf = len(feet)
+        axis = feet[: nf // 2].mean(axis=0) - feet[nf // 2 :].mean(axis=0)
+        yaw = float(np.arctan2(axis[1], axis[0])) - self._stand_yaw
+        Rz = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
+        centre = feet.mean(axis=0)
+        base = centre - Rz @ self._stand_feet.mean(axis=0)
+        q = self.legged.x_stand[:nq].copy()
+        q[:3], q[3:7] = 0.0, (0.0, 0.0, 0.0, 1.0)
+        if self._ik_start is not None:
+            q[7:] = self._ik_start
+        goal = (feet - np.array([base[0], base[1], self.legged.x_stand[2]])) @ Rz
+        goal[:, 2] = self._stand_feet[:, 2]
+        q = self.ik.solve_all(q, goal)
+        self._ik_start = q[7:].copy()
+        X[:, 0:2] = base[:2]
+        X[:, 3:7] = pin.Quaternion(Rz).coeffs()
+        X[:, 7:nq] = q[7:]
+        self.X_ref = X
+        self.targets = np.full((X.shape[0], nf, 3), np.nan)
 
     def _consistent(self, X: np.ndarray) -> None:
         """Set the reference's velocities to the Euler step's (``v_{k+1} = (q_k (-) q_{k+1}) / dt``) and
