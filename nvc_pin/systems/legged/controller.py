@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from ...control.nvc import NVC
+from ...control.status import UpdateStatus
 from ...exceptions import InvalidParameter
 from ...ocp.problem import ControlProblem
 from .contact import ContactModes
@@ -89,6 +90,8 @@ class LeggedNVC(NVC):
         self.legged_settings: LeggedSettings | None = None
         #: model steps per update (:attr:`period`)
         self.update_every = 1
+        #: updates whose rollout diverged, after which the plan fell back to the reference's torques
+        self.fallbacks = 0
 
     @property
     def period(self) -> float:
@@ -104,10 +107,18 @@ class LeggedNVC(NVC):
         disc.start(t, x)
         cost = self.problem.cost_model
         cost.start(x)
-        if self.feedback is not None:
-            self.feedback.track(cost.X_ref, cost.U_ref, *self.reference_jacobians())
-            return self.feedback.first_control(x, super().__call__(t, x))
-        return super().__call__(t, x)
+        if self.feedback is None:
+            return super().__call__(t, x)
+        self.feedback.track(cost.X_ref, cost.U_ref, *self.reference_jacobians())
+        v0 = super().__call__(t, x)
+        if self.last_info.status == UpdateStatus.NONFINITE:
+            # the model's rollout from here diverged (a foot the schedule holds has slipped or lifted in
+            # the plant): no gradient to trust, so the plan falls back to the reference's torques and
+            # the rollout's feedback around the reference acts alone (a stance LQR)
+            self.plan[:] = np.clip(cost.U_ref, self.u_min, self.u_max)
+            self.fallbacks += 1
+            v0 = self.plan[0].copy()
+        return self.feedback.first_control(x, v0)
 
     def reference_jacobians(self) -> tuple[np.ndarray, np.ndarray]:
         """The step Jacobians ``(Fx, Fu)`` (N, 2nv, 2nv), (N, 2nv, nu) at the cost's reference

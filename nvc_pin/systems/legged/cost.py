@@ -223,8 +223,8 @@ class LeggedCost(Cost):
         """The standing reference on the feet where they are at ``x0``: the base's heading that of the
         feet (front centre minus hind centre), its horizontal position where the standing pose puts it
         over their centroid, its height the standing one, and each leg's joints by inverse kinematics
-        onto its foot. After a push that slid a foot, the posture the cost asks for is one the robot
-        can reach on its feet."""
+        onto its foot; the torques those of its gravity compensation. After a push that slid a foot, the
+        posture the cost asks for is one the robot can reach on its feet."""
         nq = self.robot.nq
         feet = self.legged.foot_positions(x0[:nq], self._data)
         nf = len(feet)
@@ -244,6 +244,9 @@ class LeggedCost(Cost):
         X[:, 0:2] = base[:2]
         X[:, 3:7] = pin.Quaternion(Rz).coeffs()
         X[:, 7:nq] = q[7:]
+        # the torques that hold that posture (not the nominal stance's: feet that slid apart would
+        # otherwise be squeezed or spread by the difference)
+        self.U_ref[:] = self.disc.modes.gravity_torques(X[0, :nq], (True,) * nf)[0]
         self.X_ref = X
         self.targets = np.full((X.shape[0], nf, 3), np.nan)
 
