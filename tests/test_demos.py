@@ -22,6 +22,7 @@ CASES = {
                                               r"(\d\.\de-(0[7-9]|1\d)).*final distance"),
     "mujoco_plant.py": (["--duration", "0.6"], r"plant: \{'plant': 'mujoco'.*(INVERTED|not inverted)"),
     "biped_walk.py": (["--duration", "0.5", "--quiet"], r'"fell": false'),
+    "legged_stand.py": (["--duration", "1.2"], r"push .* N at 0\.6 s.*stood: True; at rest: height error"),
 }
 
 
@@ -36,7 +37,7 @@ def test_every_demo_has_a_case_and_says_what_you_see():
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_demo_runs_headless(name, tmp_path):
-    if name == "mujoco_plant.py":
+    if name in ("mujoco_plant.py", "legged_stand.py"):
         pytest.importorskip("mujoco")
     args, pattern = CASES[name]
     env = dict(os.environ, MPLBACKEND="Agg")

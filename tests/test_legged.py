@@ -228,3 +228,34 @@ def test_real_torque_limits():
     assert np.allclose(load_legged("solo12").torque_limit, 2.7)  # the URDF says 1000 N m
     go1 = load_legged("go1")
     assert go1.torque_source == "urdf" and np.allclose(go1.torque_limit[:3], [23.7, 23.7, 35.55])
+
+
+def test_solo12_stands_on_mujoco_through_a_push():
+    pytest.importorskip("mujoco")
+    from nvc_pin.experiments.legged.setup import legged_setup
+    from nvc_pin.systems.legged.run import Push, run_legged
+
+    s = legged_setup("solo12", "stand", "mujoco")
+    w = s.legged.weight
+    run = run_legged(s.legged, s.controller, s.plant, 2.0, pushes=[Push(0.5, (0.2 * w, 0.1 * w, 0.0))])
+    assert not run.fell
+    rest = run.rest_errors(s.legged, window=0.5)
+    assert rest["height"] < 0.01 and rest["tilt"] < 2.0
+    assert np.isfinite(run.compute).all() and run.forces[-1, :, 2].sum() == pytest.approx(w, rel=0.05)
+
+
+def test_legged_command_line(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    import json
+
+    from nvc_pin.cli.main import main
+
+    out = tmp_path / "run.json"
+    rc = main(["legged", "solo12", "--duration", "0.4", "--push", "0.1,3,0", "--json", str(out), "--quiet"])
+    summary = json.loads(out.read_text())
+    assert rc == 0 and summary["fell"] is False and summary["pushes"][0]["force"] == [3.0, 0.0, 0.0]
+    assert summary["setup"]["robot"]["torque_limit"][0] == 2.7
+    assert main(["legged", "solo12", "--push", "1,2"]) == 2  # T,FX,FY needs three numbers
+    assert "'1,2': expected T,FX,FY" in capsys.readouterr().err
+    assert main(["legged", "ur5"]) == 2  # not a quadruped
+    assert "solo12" in capsys.readouterr().err

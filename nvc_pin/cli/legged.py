@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 
 import numpy as np
@@ -20,9 +21,9 @@ def _push(text: str):
     try:
         t, fx, fy = (float(v) for v in text.split(","))
     except ValueError:
-        raise ValueError(f"--push {text!r}: expected T,FX,FY (time [s], force [N] in x and y)") from None
+        raise argparse.ArgumentTypeError(f"{text!r}: expected T,FX,FY (time [s], force [N] in x and y)") from None
     if not (np.isfinite([t, fx, fy]).all() and t >= 0):
-        raise ValueError(f"--push {text!r}: expected a time >= 0 and finite forces")
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a time >= 0 [s] and finite forces [N]")
     return Push(t, (fx, fy, 0.0))
 
 

@@ -200,7 +200,7 @@ class ContactModes:
     def gravity_torques(self, q: np.ndarray, down) -> tuple[np.ndarray, np.ndarray]:
         """``(u, lambda)``: the smallest joint torques (nu,) [N m] that hold ``q`` at rest on the feet
         ``down``, and the contact forces (nfeet, 3) [N] with them: the least-norm solution of
-        ``B u + J_C^T lambda = g(q)`` in the metric that charges torques and tangential forces alike
+        ``B u + J_C^T lambda = g(q)`` in the metric that charges tangential forces a hundred times a torque
         and normal forces a hundredth (equal loads when the feet are symmetric)."""
         return self._least_squares(q, pin.computeGeneralizedGravity(self.model, self._free, q).copy(), down)
 
@@ -215,10 +215,11 @@ class ContactModes:
             J = pin.getFrameJacobian(model, data, self.foot_ids[i], pin.LOCAL_WORLD_ALIGNED)[:3]
             cols.append(J.T)
         A = np.hstack(cols)
-        # min |u|^2 + |lambda_t|^2 + |lambda_n / 10|^2: small torques, and the load on the normals
-        # rather than on tangential (squeezing) forces
+        # min |u|^2 + |10 lambda_t|^2 + |lambda_n / 10|^2: small torques, and the load on the normals
+        # rather than on tangential (squeezing) forces, which use up the friction cone
         nu = self.B.shape[1]
         scale = np.ones(A.shape[1])
+        scale[nu:] = 0.1
         scale[nu + 2 :: 3] = 10.0
         sol = np.linalg.lstsq(A * scale, g, rcond=None)[0] * scale
         lam = np.zeros((self.nfeet, 3))

@@ -110,7 +110,8 @@ class LeggedNVC(NVC):
         if self.feedback is None:
             return super().__call__(t, x)
         self.feedback.track(cost.X_ref, cost.U_ref, *self.reference_jacobians())
-        v0 = super().__call__(t, x)
+        with np.errstate(all="ignore"):  # a rollout that diverges is J = inf (handled below), not a warning
+            v0 = super().__call__(t, x)
         if self.last_info.status == UpdateStatus.NONFINITE:
             # the model's rollout from here diverged (a foot the schedule holds has slipped or lifted in
             # the plant): no gradient to trust, so the plan falls back to the reference's torques and

@@ -108,6 +108,8 @@ class LeggedCost(Cost):
         model = self.robot.model
         self.ik = LegIK(model, legged.foot_ids)
         self.consistent = False
+        #: the commanded heading [rad] of a gait (``None``: the first horizon's yaw)
+        self.heading: float | None = None
         self._ik_start: np.ndarray | None = None
         #: Raibert's foot-placement gain [s]: sqrt(standing height / g)
         self.raibert = float(np.sqrt(legged.x_stand[2] / np.linalg.norm(model.gravity.linear)))
@@ -157,14 +159,16 @@ class LeggedCost(Cost):
 
     def start(self, x0: np.ndarray) -> None:
         """The references of the horizon that starts at ``x0`` (nq+nv,) at the schedule's ``t0``:
-        the base carried from ``x0``'s position (its height and orientation the standing ones) at
-        the commanded speed along the heading of ``x0``; the swing-foot targets, and the swing legs'
+        the base carried from ``x0``'s position (its height and roll and pitch the standing ones) at
+        the commanded speed along the commanded heading (:attr:`heading`); the swing-foot targets, and the swing legs'
         joints by inverse kinematics onto them (their rates by differences); each step's torque
         reference."""
         s, model = self.schedule, self.robot.model
         N, dt, nq = s.N, s.dt, model.nq
         xs = self.legged.x_stand
-        yaw = _yaw(x0[3:7])
+        if self.heading is None:  # the commanded heading: the first state's, held from then on
+            self.heading = _yaw(x0[3:7])
+        yaw = self.heading
         heading = np.array([np.cos(yaw), np.sin(yaw), 0.0])
         Rz = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
         quat = pin.Quaternion(Rz).coeffs()
@@ -352,6 +356,10 @@ class LeggedCost(Cost):
     def total(self, X: np.ndarray, U: np.ndarray, dt: float) -> float:
         if not np.isfinite(X).all():
             return float("inf")
+        with np.errstate(all="ignore"):  # a huge but finite state gives inf, read as such
+            return self._total(X, U, dt)
+
+    def _total(self, X: np.ndarray, U: np.ndarray, dt: float) -> float:
         J, _ = self._state_terms(X, dt, False)
         D = U - self.U_ref
         J += 0.5 * dt * float(np.einsum("ki,ki->", D, D * self._Rd))
@@ -363,6 +371,10 @@ class LeggedCost(Cost):
         return True
 
     def total_and_gradients(self, X: np.ndarray, U: np.ndarray, dt: float):
+        with np.errstate(all="ignore"):
+            return self._total_and_gradients(X, U, dt)
+
+    def _total_and_gradients(self, X: np.ndarray, U: np.ndarray, dt: float):
         J, G = self._state_terms(X, dt, True)
         D = U - self.U_ref
         RU = D * self._Rd

@@ -108,19 +108,23 @@ class ScheduledContactEuler(Discretization):
         return self.step_jacobians_at(0, x, u)
 
     def rollout(self, x0: np.ndarray, U: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """States (N+1, nx) under ``U`` (a diverging rollout ends in ``inf`` / ``nan``, which the
+        controller reads as ``J = inf``, without floating-point warnings)."""
         N = U.shape[0]
         X = self.buffers(N).X if out is None else out
         X[0] = x0
-        for k in range(N):
-            X[k + 1] = self.step_at(k, X[k], U[k])
+        with np.errstate(all="ignore"):
+            for k in range(N):
+                X[k + 1] = self.step_at(k, X[k], U[k])
         return X
 
     def rollout_jacobians(self, x0: np.ndarray, U: np.ndarray):
         N = U.shape[0]
         buf = self.buffers(N)
         buf.X_jac[0] = x0
-        for k in range(N):
-            buf.X_jac[k + 1], buf.Fx[k], buf.Fu[k] = self.step_jacobians_at(k, buf.X_jac[k], U[k])
+        with np.errstate(all="ignore"):
+            for k in range(N):
+                buf.X_jac[k + 1], buf.Fx[k], buf.Fu[k] = self.step_jacobians_at(k, buf.X_jac[k], U[k])
         return buf.X_jac, buf.Fx, buf.Fu
 
     # ------------------------------------------------- contact forces (for the cost)

@@ -180,6 +180,8 @@ def _feedback_law(model, manifold, V, K, Xbar, nstep, lo, hi):
         steps.append(j)
 
     def law(i, x):
+        if not np.isfinite(x).all():  # the plant blew up (a fall): no torque, the loop records the fall
+            return np.zeros_like(V[0])
         j = steps[i]
         return np.clip(V[j] + K[j] @ manifold.difference(bars[i], x), lo, hi)
 
