@@ -20,16 +20,22 @@ PLANTS = ("mujoco", "rk4")
 
 
 def task_settings(legged: LeggedRobot, task: str, speed: float | None = None) -> LeggedSettings:
-    """The defaults of ``task``: stand at 50 Hz on a 0.5 s horizon (25 steps of 20 ms); trot on
-    10 ms steps (a swing leg of a light robot is too fast for a 20 ms Euler step: solo12's rollouts
-    diverge at 20 ms), 0.3 s horizon, a 0.5 s period, swing apex 20 % of the standing height, at
-    ``speed`` [m/s] (default 0.2)."""
+    """The defaults of ``task``.
+
+    * stand: 50 Hz updates on a 0.5 s horizon of 25 steps of 20 ms.
+    * trot: 10 ms steps (a light robot's swing leg is too fast for a 20 ms Euler step: solo12's and
+      go1's rollouts diverge at 20 ms) on a 0.5 s horizon (0.3 s falls within a second), a 0.5 s
+      period with 30 % of it on all four feet (with 10 % the diagonal stance tips the robot onto a
+      pulled foot), a swing apex of 35 % of the standing height (at 20 % the feet scuff and touch
+      down early), gentler feedback (the gains' control weight 3 R_u: at R_u a swing leg is flung
+      to steady the base), at ``speed`` [m/s] (default 0.2).
+    """
     if task not in TASKS:
         raise InvalidParameter("task", task, f"one of {list(TASKS)}")
     if task == "stand":
         return LeggedSettings()
-    return LeggedSettings(horizon=0.3, dt=0.01, height=0.2 * float(legged.x_stand[2]),
-                          speed=0.2 if speed is None else float(speed))
+    return LeggedSettings(horizon=0.5, dt=0.01, double=0.3, height=0.35 * float(legged.x_stand[2]),
+                          feedback_weight=3.0, speed=0.2 if speed is None else float(speed))
 
 
 @dataclass

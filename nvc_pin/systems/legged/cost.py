@@ -40,6 +40,9 @@ from .gait import swing_height
 from .legs import LegIK
 from .robots import LeggedRobot
 
+#: foot-position tolerance of the reference's inverse kinematics [m]
+IK_TOL = 1e-5
+
 
 @dataclass
 class LeggedWeights:
@@ -110,7 +113,8 @@ class LeggedCost(Cost):
         self.consistent = False
         #: the commanded heading [rad] of a gait (``None``: the first horizon's yaw)
         self.heading: float | None = None
-        self._ik_start: np.ndarray | None = None
+        self._ik_start: np.ndarray | None = None  # the standing reference's last joints
+        self._ik_prev: tuple[float, np.ndarray] | None = None  # a gait reference's (t0, joints per step)
         #: Raibert's foot-placement gain [s]: sqrt(standing height / g)
         self.raibert = float(np.sqrt(legged.x_stand[2] / np.linalg.norm(model.gravity.linear)))
         nv = model.nv
@@ -196,8 +200,12 @@ class LeggedCost(Cost):
         Rw = Rz.T
         qk = self.legged.x_stand[:nq].copy()
         qk[:3], qk[3:7] = 0.0, (0.0, 0.0, 0.0, 1.0)
-        if self._ik_start is not None:  # warm start: the last reference's joints at this time
-            qk[7:] = self._ik_start
+        # warm starts: the last reference's joints at the same time (a receding horizon moves on by
+        # a step or two, so most knots start within micrometres of their solution)
+        prev, shift = self._ik_prev, 0
+        if prev is not None:
+            shift = int(round((s.t0 - prev[0]) / dt))
+        joints = np.empty((N + 1, nq - 7))
         for k in range(N + 1):
             for i, ph in enumerate(s.phase[k]):
                 if ph < 0:
@@ -211,10 +219,12 @@ class LeggedCost(Cost):
             if swinging:  # a gait: every leg on its foot's point (stance) or target (swing), in the base's frame
                 goal = np.where(s.phase[k][:, None] >= 0, T[k], feet)
                 rel = (goal - np.array([X[k, 0], X[k, 1], xs[2]])) @ Rw.T
-                qk = self.ik.solve_all(qk, rel)
-                X[k, 7:nq] = qk[7:nq]
-                if k == 1:
-                    self._ik_start = qk[7:nq].copy()
+                if prev is not None and 0 <= k + shift <= N:
+                    qk[7:] = prev[1][k + shift]
+                qk = self.ik.solve_all(qk, rel, tol=IK_TOL)
+                X[k, 7:nq] = joints[k] = qk[7:nq]
+        if swinging:
+            self._ik_prev = (s.t0, joints)
         if swinging and self.consistent:  # velocities and torques consistent with the reference
             self._consistent(X)
         elif swinging:  # the joints' rates along the reference
