@@ -5,7 +5,7 @@
 * :mod:`.contact`: ``pin.constraintDynamics`` / ``pin.impulseDynamics`` per contact set, with derivatives;
 * :mod:`.discretization`: semi-implicit Euler through the schedule, exact Jacobians;
 * :mod:`.cost`: base pose, posture, swing feet, contact forces, torques, weights from the model;
-* :mod:`.legs`: leg inverse kinematics (the gait's reference);
+* :mod:`.legs`: leg inverse kinematics; :mod:`.reference`: the task's reference states, torques and foot targets;
 * :mod:`.controller`: NVC on it (:func:`make_legged_controller`);
 * :mod:`.plant`, :mod:`.run`: a finer-integrator plant and the closed loop with pushes.
 """

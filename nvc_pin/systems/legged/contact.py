@@ -191,22 +191,14 @@ class ContactModes:
         return vp, ws.data.ddq_dq.copy(), np.eye(model.nv) + ws.data.ddq_dv
 
     # ----------------------------------------------------------- statics
-    def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, down) -> tuple[np.ndarray, np.ndarray]:
-        """``(u, lambda)``: the smallest joint torques (nu,) [N m] and the contact forces (nfeet, 3) [N]
-        that give the acceleration ``a`` at ``(q, v)`` on the feet ``down``, in the least-squares sense
-        of ``B u + J_C^T lambda = rnea(q, v, a)`` (metric of :meth:`gravity_torques`)."""
-        return self._least_squares(q, pin.rnea(self.model, self._free, q, v, a).copy(), down)
-
     def gravity_torques(self, q: np.ndarray, down) -> tuple[np.ndarray, np.ndarray]:
         """``(u, lambda)``: the smallest joint torques (nu,) [N m] that hold ``q`` at rest on the feet
         ``down``, and the contact forces (nfeet, 3) [N] with them: the least-norm solution of
         ``B u + J_C^T lambda = g(q)`` in the metric that charges tangential forces a hundred times a torque
         and normal forces a hundredth (equal loads when the feet are symmetric)."""
-        return self._least_squares(q, pin.computeGeneralizedGravity(self.model, self._free, q).copy(), down)
-
-    def _least_squares(self, q: np.ndarray, g: np.ndarray, down) -> tuple[np.ndarray, np.ndarray]:
         model = self.model
         data = self._free
+        g = pin.computeGeneralizedGravity(model, data, q).copy()
         pin.computeJointJacobians(model, data, q)
         pin.framesForwardKinematics(model, data, q)
         cols = [self.B]

@@ -36,12 +36,8 @@ import pinocchio as pin
 from ...model.manifold import StateManifold
 from ...ocp.cost_base import Cost
 from .discretization import ScheduledContactEuler
-from .gait import swing_height
-from .legs import LegIK
+from .reference import TaskReference
 from .robots import LeggedRobot
-
-#: foot-position tolerance of the reference's inverse kinematics [m]
-IK_TOL = 1e-5
 
 
 @dataclass
@@ -107,16 +103,7 @@ class LeggedCost(Cost):
         self.schedule = discretization.schedule
         self.manifold = StateManifold(self.robot)
         self.weights = w = weights or LeggedWeights.from_model(legged)
-        self.speed, self.ramp = float(speed), float(ramp)
         model = self.robot.model
-        self.ik = LegIK(model, legged.foot_ids)
-        self.consistent = False
-        #: the commanded heading [rad] of a gait (``None``: the first horizon's yaw)
-        self.heading: float | None = None
-        self._ik_start: np.ndarray | None = None  # the standing reference's last joints
-        self._ik_prev: tuple[float, np.ndarray] | None = None  # a gait reference's (t0, joints per step)
-        #: Raibert's foot-placement gain [s]: sqrt(standing height / g)
-        self.raibert = float(np.sqrt(legged.x_stand[2] / np.linalg.norm(model.gravity.linear)))
         nv = model.nv
         tol = np.concatenate([[w.base_position] * 3, [w.base_orientation] * 3, [w.joints] * (nv - 6),
                               [w.base_velocity] * 3, [w.base_rate] * 3, [w.joint_rate] * (nv - 6)])
@@ -127,157 +114,37 @@ class LeggedCost(Cost):
         self.w_swing = 1.0 / w.swing**2
         self.w_force = 1.0 / w.force**2
         self.f_min = w.f_min * legged.weight / len(legged.feet)
-        q0 = legged.x_stand[: model.nq]
         self._data = model.createData()
-        self._stand_feet = legged.foot_positions(q0, self._data) - q0[:3]  # offsets from the base [m]
-        axis = self._stand_feet[:2].mean(axis=0) - self._stand_feet[2:].mean(axis=0)
-        self._stand_yaw = float(np.arctan2(axis[1], axis[0]))  # the feet's heading when standing
-        self._u_ref: dict[tuple[bool, ...], np.ndarray] = {}
-        self.u_ref = self._mode_torques((True,) * len(legged.feet))
+        #: the references (:class:`~nvc_pin.systems.legged.reference.TaskReference`)
+        self.reference = TaskReference(legged, discretization.modes, self.schedule, speed, ramp)
+        self.u_ref = self.reference.u_stand
         self.start(legged.x_stand)
 
-    def _mode_torques(self, down) -> np.ndarray:
-        key = tuple(bool(d) for d in down)
-        if key not in self._u_ref:
-            q0 = self.legged.x_stand[: self.robot.nq]
-            self._u_ref[key] = self.disc.modes.gravity_torques(q0, key)[0] if any(key) else np.zeros(self.robot.nu)
-        return self._u_ref[key]
-
     # ------------------------------------------------------------ reference
-    def commanded_speed(self, t) -> np.ndarray:
-        """The commanded forward speed at times ``t`` [s]: ``speed`` ramped from the gait's start."""
-        t = np.asarray(t, dtype=float) - self.schedule.gait.start
-        if self.ramp <= 0:
-            return np.where(t >= 0, self.speed, 0.0)
-        return self.speed * np.clip(t / self.ramp, 0.0, 1.0)
-
-    def travelled(self, t0: float, t) -> np.ndarray:
-        """Distance [m] the commanded speed covers from ``t0`` to ``t0 + t`` (exact for the ramp)."""
-        def dist(t):
-            t = np.asarray(t, dtype=float) - self.schedule.gait.start
-            if self.ramp <= 0:
-                return self.speed * np.maximum(t, 0.0)
-            tc = np.clip(t, 0.0, self.ramp)
-            return self.speed * (0.5 * tc**2 / self.ramp + np.maximum(t - self.ramp, 0.0))
-        return dist(t0 + np.asarray(t, dtype=float)) - dist(t0)
-
     def start(self, x0: np.ndarray) -> None:
-        """The references of the horizon that starts at ``x0`` (nq+nv,) at the schedule's ``t0``:
-        the base carried from ``x0``'s position (its height and roll and pitch the standing ones) at
-        the commanded speed along the commanded heading (:attr:`heading`); the swing-foot targets, and the swing legs'
-        joints by inverse kinematics onto them (their rates by differences); each step's torque
-        reference."""
-        s, model = self.schedule, self.robot.model
-        N, dt, nq = s.N, s.dt, model.nq
-        xs = self.legged.x_stand
-        if self.heading is None:  # the commanded heading: the first state's, held from then on
-            self.heading = _yaw(x0[3:7])
-        yaw = self.heading
-        heading = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-        Rz = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
-        quat = pin.Quaternion(Rz).coeffs()
-        X = np.tile(xs, (N + 1, 1))
-        t = dt * np.arange(N + 1)
-        X[:, 0:2] = x0[0:2] + np.outer(self.travelled(s.t0, t), heading[:2])
-        X[:, 3:7] = quat
-        X[:, nq] = self.commanded_speed(s.t0 + t)  # base-frame forward velocity
-        self.U_ref = np.array([self._mode_torques(s.down[k]) for k in range(N)])
-        if not np.any(s.phase >= 0):  # standing: the base above its feet, the legs reaching them
-            self._stand_on_feet(x0, X)
-            return
-        # swing targets (N+1, nfeet, 3); NaN on the ground
-        T = np.full((N + 1, len(self.legged.feet), 3), np.nan)
-        period, swing = self.schedule.gait.period, self.schedule.gait.swing
-        stance_time = (1.0 - swing) * period if np.isfinite(period) else 0.0
-        swinging = bool(np.any(s.phase >= 0))
-        # where each foot is: on the ground where it stands at x0, then where it touches down
-        feet = self.legged.foot_positions(x0[:nq], self._data)
-        feet[:, 2] = self.legged.foot_height
-        # Raibert's correction: a base moving faster than commanded steps further, by sqrt(h / g) per m/s
-        R0 = pin.Quaternion(x0[3:7]).toRotationMatrix()
-        v_err = (R0 @ x0[nq : nq + 3])[:2] - heading[:2] * float(self.commanded_speed(s.t0))
-        correction = self.raibert * v_err
-        Rw = Rz.T
-        qk = self.legged.x_stand[:nq].copy()
-        qk[:3], qk[3:7] = 0.0, (0.0, 0.0, 0.0, 1.0)
-        # warm starts: the last reference's joints at the same time (a receding horizon moves on by
-        # a step or two, so most knots start within micrometres of their solution)
-        prev, shift = self._ik_prev, 0
-        if prev is not None:
-            shift = int(round((s.t0 - prev[0]) / dt))
-        joints = np.empty((N + 1, nq - 7))
-        for k in range(N + 1):
-            for i, ph in enumerate(s.phase[k]):
-                if ph < 0:
-                    continue
-                t_td = t[k] + (1.0 - ph) * swing * period
-                v_td = float(self.commanded_speed(s.t0 + t_td))
-                base = x0[0:2] + heading[:2] * (self.travelled(s.t0, t_td) + 0.5 * stance_time * v_td)
-                T[k, i, :2] = base + (Rz @ self._stand_feet[i])[:2] + correction
-                T[k, i, 2] = self.legged.foot_height + swing_height(ph, self.schedule.gait.height)
-                feet[i, :2] = T[k, i, :2]
-            if swinging:  # a gait: every leg on its foot's point (stance) or target (swing), in the base's frame
-                goal = np.where(s.phase[k][:, None] >= 0, T[k], feet)
-                rel = (goal - np.array([X[k, 0], X[k, 1], xs[2]])) @ Rw.T
-                if prev is not None and 0 <= k + shift <= N:
-                    qk[7:] = prev[1][k + shift]
-                qk = self.ik.solve_all(qk, rel, tol=IK_TOL)
-                X[k, 7:nq] = joints[k] = qk[7:nq]
-        if swinging:
-            self._ik_prev = (s.t0, joints)
-        if swinging and self.consistent:  # velocities and torques consistent with the reference
-            self._consistent(X)
-        elif swinging:  # the joints' rates along the reference
-            X[:-1, nq + 6 :] = np.diff(X[:, 7:nq], axis=0) / dt
-            X[-1, nq + 6 :] = X[-2, nq + 6 :]
-        self.X_ref = X
-        self.targets = T
+        """The references of the horizon that starts at ``x0`` (:meth:`TaskReference.start
+        <nvc_pin.systems.legged.reference.TaskReference.start>`)."""
+        self.reference.start(x0)
 
-    def _stand_on_feet(self, x0: np.ndarray, X: np.ndarray) -> None:
-        """The standing reference on the feet where they are at ``x0``: the base's heading that of the
-        feet (front centre minus hind centre), its horizontal position where the standing pose puts it
-        over their centroid, its height the standing one, and each leg's joints by inverse kinematics
-        onto its foot; the torques those of its gravity compensation. After a push that slid a foot, the
-        posture the cost asks for is one the robot can reach on its feet."""
-        nq = self.robot.nq
-        feet = self.legged.foot_positions(x0[:nq], self._data)
-        nf = len(feet)
-        axis = feet[: nf // 2].mean(axis=0) - feet[nf // 2 :].mean(axis=0)
-        yaw = float(np.arctan2(axis[1], axis[0])) - self._stand_yaw
-        Rz = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
-        centre = feet.mean(axis=0)
-        base = centre - Rz @ self._stand_feet.mean(axis=0)
-        q = self.legged.x_stand[:nq].copy()
-        q[:3], q[3:7] = 0.0, (0.0, 0.0, 0.0, 1.0)
-        if self._ik_start is not None:
-            q[7:] = self._ik_start
-        goal = (feet - np.array([base[0], base[1], self.legged.x_stand[2]])) @ Rz
-        goal[:, 2] = self._stand_feet[:, 2]
-        q = self.ik.solve_all(q, goal)
-        self._ik_start = q[7:].copy()
-        X[:, 0:2] = base[:2]
-        X[:, 3:7] = pin.Quaternion(Rz).coeffs()
-        X[:, 7:nq] = q[7:]
-        # the torques that hold that posture (not the nominal stance's: feet that slid apart would
-        # otherwise be squeezed or spread by the difference)
-        self.U_ref[:] = self.disc.modes.gravity_torques(X[0, :nq], (True,) * nf)[0]
-        self.X_ref = X
-        self.targets = np.full((X.shape[0], nf, 3), np.nan)
+    @property
+    def X_ref(self) -> np.ndarray:
+        """Reference states (N+1, nx)."""
+        return self.reference.X_ref
 
-    def _consistent(self, X: np.ndarray) -> None:
-        """Set the reference's velocities to the Euler step's (``v_{k+1} = (q_k (-) q_{k+1}) / dt``) and
-        ``U_ref`` to the inverse dynamics of its accelerations in each step's contact set (least-squares
-        torques and forces, :meth:`ContactModes.inverse_dynamics
-        <nvc_pin.systems.legged.contact.ContactModes.inverse_dynamics>`)."""
-        s, model = self.schedule, self.robot.model
-        nq, dt, N = model.nq, s.dt, s.N
-        for k in range(N):
-            X[k + 1, nq:] = pin.difference(model, X[k, :nq], X[k + 1, :nq]) / dt
-        X[0, nq:] = X[1, nq:]
-        for k in range(N):
-            a = (X[k + 1, nq:] - X[k, nq:]) / dt
-            u = self.disc.modes.inverse_dynamics(X[k, :nq], X[k, nq:], a, s.keys[k])[0]
-            self.U_ref[k] = np.clip(u, -self.legged.torque_limit, self.legged.torque_limit)
+    @property
+    def U_ref(self) -> np.ndarray:
+        """Reference torques (N, nu) [N m]."""
+        return self.reference.U_ref
+
+    @property
+    def targets(self) -> np.ndarray:
+        """Swing-foot targets (N+1, nfeet, 3) [m], NaN for a foot on the ground."""
+        return self.reference.targets
+
+    @property
+    def speed(self) -> float:
+        """Commanded forward speed [m/s]."""
+        return self.reference.speed
 
     # ------------------------------------------------------------ terms
     def _state_terms(self, X, dt, grad: bool):
@@ -406,8 +273,3 @@ class LeggedCost(Cost):
                        f"feet 1 cm, contact forces 5 % of the weight ({self.legged.weight:.1f} N) outside the "
                        f"friction cone (mu {self.weights.mu}) or below {self.weights.f_min:.0%} of a foot's load",
                 "terminal": self.weights.terminal}
-
-
-def _yaw(quat_xyzw: np.ndarray) -> float:
-    x, y, z, w = quat_xyzw
-    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))

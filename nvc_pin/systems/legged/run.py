@@ -140,11 +140,7 @@ def run_legged(legged: LeggedRobot, controller: LeggedNVC, plant, duration: floa
         U[i] = u0
         swing = cost.targets[1]
         targets[i] = np.where(np.isnan(swing), modes.anchors, swing)
-        f = np.zeros(3)
-        for p in pushes:
-            if p.active(t):
-                f += np.asarray(p.force, dtype=float)
-        plant.set_base_force(f if np.any(f) else None)
+        plant.set_base_force(_push_force(pushes, t))
         if torque_rate and fb is not None and fb.Xbar is not None:
             law = _feedback_law(model, man, controller.plan[:m].copy(), fb.K[:m].copy(), fb.Xbar[: m + 1].copy(),
                                 plant.nstep, lo, hi)
@@ -160,6 +156,12 @@ def run_legged(legged: LeggedRobot, controller: LeggedNVC, plant, duration: floa
     s = slice(0, steps + 1)
     return LeggedRun(ts * np.arange(steps + 1), X[s], U[:steps], feet[s], forces[:steps], targets[:steps],
                      compute[:steps], status, fell_at, pushes, {"plant": plant.describe(), "torque_rate": torque_rate})
+
+
+def _push_force(pushes: list[Push], t: float) -> np.ndarray | None:
+    """The sum of the pushes active at ``t`` (3,) [N], ``None`` when none is."""
+    active = [np.asarray(p.force, dtype=float) for p in pushes if p.active(t)]
+    return np.sum(active, axis=0) if active else None
 
 
 def _hold(u):
