@@ -84,12 +84,13 @@ def test_value_is_the_cost_the_line_search_compares(robot, rng):
 
 def test_feedback_gradient_on_flat_robots(robot):
     """The pre-stabilised rollout's ``dJ/dV`` (gains active, some inputs clipped), Python and
-    compiled; a free-flyer robot is reported as not checked, with why."""
+    compiled; on a free-flyer robot that row is reported as not checked, with where its gradient is
+    checked instead (a quadruped's legged cost, ``legged-feedback``)."""
     report = check_derivatives(robot, only=["feedback"])
     if robot.is_flat:
         _assert_passed(report, {"feedback dJ/dV (python)"})
     else:
-        assert report.rows == () and any("flat robot" in s for s in report.skipped)
+        assert report.rows == () and any("legged-feedback" in s for s in report.skipped)
 
 
 @pytest.mark.parametrize("seed", range(6))
