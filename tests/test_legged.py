@@ -259,3 +259,31 @@ def test_legged_command_line(tmp_path, capsys):
     assert "'1,2': expected T,FX,FY" in capsys.readouterr().err
     assert main(["legged", "ur5"]) == 2  # not a quadruped
     assert "solo12" in capsys.readouterr().err
+
+
+def test_a_foot_late_to_land_stays_in_the_air_until_it_can():
+    from nvc_pin.systems.legged.discretization import LANDING_SPEED
+
+    legged = load_legged("go1", 0.02)
+    c = make_legged_controller(legged, "stand", LeggedSettings(late_landing=True))
+    disc = c.problem.discretization
+    x = legged.x_stand.copy()
+    disc.start(0.0, x)
+    assert disc.schedule.down.all() and not disc.schedule.touchdown.any()
+    # lift the front-left foot 3 cm (its hip and knee), every other foot stays on the ground
+    y = x.copy()
+    iq = c.problem.cost_model.reference.ik.legs[0][1]
+    feet = legged.foot_positions(x[: legged.robot.nq])
+    target = feet[0] + np.array([0.0, 0.0, 0.03])
+    y[: legged.robot.nq] = c.problem.cost_model.reference.ik.solve(x[: legged.robot.nq], 0, target)
+    assert np.any(y[iq] != x[iq])
+    disc.start(0.0, y)
+    above = legged.foot_positions(y[: legged.robot.nq])[0, 2] - legged.foot_height
+    assert above == pytest.approx(0.03, abs=1e-6)
+    steps = int(np.ceil(above / (LANDING_SPEED * disc.dt)))
+    assert not disc.schedule.down[:steps, 0].any() and disc.schedule.down[steps:, 0].all()
+    assert disc.schedule.down[:, 1:].all()
+    assert np.flatnonzero(disc.schedule.touchdown).tolist() == [steps]
+    assert not disc.modes.anchored[0] and disc.modes.anchored[1:].all()
+    c.problem.cost_model.start(y)
+    assert np.allclose(c.problem.cost_model.targets[:steps, 0, 2], legged.foot_height, atol=1e-4)

@@ -28,7 +28,9 @@ def task_settings(legged: LeggedRobot, task: str, speed: float | None = None) ->
       period with 30 % of it on all four feet (with 10 % the diagonal stance tips the robot onto a
       pulled foot), a swing apex of 35 % of the standing height (at 20 % the feet scuff and touch
       down early), gentler feedback (the gains' control weight 3 R_u: at R_u a swing leg is flung
-      to steady the base), at ``speed`` [m/s] (default 0.2).
+      to steady the base), at ``speed`` [m/s] (default 0.2). ``late_landing`` (a foot late to land
+      kept in the air in the model until it can) is off: solo12 at 0.2 m/s lasts 1.3-2.5 s with it
+      instead of 0.7 s, but go1's 30 s trot fell at 18 s with it.
     """
     if task not in TASKS:
         raise InvalidParameter("task", task, f"one of {list(TASKS)}")

@@ -96,6 +96,11 @@ class ContactModes:
         self.anchors = np.zeros((self.nfeet, 3))
         self.anchored = np.zeros(self.nfeet, dtype=bool)
 
+    @property
+    def free_data(self) -> pin.Data:
+        """A ``pin.Data`` for kinematics (no contact solve uses it)."""
+        return self._free
+
     def mode(self, down) -> _Mode:
         """The workspace of the contact set ``down`` (nfeet,) bool (made once)."""
         ws = self._modes.get(down) if type(down) is tuple else None

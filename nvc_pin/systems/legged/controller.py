@@ -47,7 +47,10 @@ class LeggedSettings:
         feedback_weight: the gains' control weight, as a multiple of the cost's ``R_u``.
         kp, kd: Baumgarte gains of the model's contacts [1/s^2], [1/s].
         period, double, height: the trot's period [s], all-feet fraction and swing apex [m].
-        speed: commanded forward speed [m/s] (trot).
+        speed: commanded forward speed [m/s] (trot), reached linearly over ``ramp`` [s].
+        late_landing: a foot due on the ground that the measured state shows above it stays in the
+            air in the model until it can land (:meth:`ScheduledContactEuler.start
+            <nvc_pin.systems.legged.discretization.ScheduledContactEuler.start>`).
     """
 
     horizon: float = 0.5
@@ -65,6 +68,8 @@ class LeggedSettings:
     double: float = 0.1
     height: float = 0.05
     speed: float = 0.0
+    ramp: float = 1.0
+    late_landing: bool = False
 
     def with_(self, **kw) -> LeggedSettings:
         return replace(self, **kw)
@@ -157,7 +162,8 @@ def make_legged_controller(legged: LeggedRobot, task: str = "stand", settings: L
     modes = ContactModes(robot.model, robot.actuation, legged.foot_ids, s.kp, s.kd)
     disc = ScheduledContactEuler(robot, s.dt, modes, schedule)
     disc.ground = legged.foot_height
-    cost = LeggedCost(legged, disc, weights, speed=s.speed if task == "trot" else 0.0)
+    disc.late_landing = s.late_landing
+    cost = LeggedCost(legged, disc, weights, speed=s.speed if task == "trot" else 0.0, ramp=s.ramp)
     problem = ControlProblem(robot, cost, s.horizon, s.dt, discretization=disc)
     W = s.feedback_weight * np.diag(cost.R_u)
     controller = LeggedNVC(problem, gamma=s.gamma, R=s.R, iterations=s.iterations, rollout="feedback",

@@ -27,6 +27,12 @@ from .contact import ContactModes
 from .gait import HorizonSchedule
 
 
+#: a foot due on the ground but higher than this above it [m] is landing late
+LATE_HEIGHT = 0.005
+#: the speed [m/s] a late foot is taken to come down at
+LANDING_SPEED = 0.3
+
+
 class ScheduledContactEuler(Discretization):
     """Semi-implicit Euler on the contact schedule ``schedule`` (see the module).
 
@@ -45,14 +51,26 @@ class ScheduledContactEuler(Discretization):
         self.data = None  # every mode has its own pin.Data (ContactModes)
         #: height of a foot frame on the ground [m] (the feet's anchors), ``None``: where it is
         self.ground: float | None = None
+        #: hold a foot that is late to land in the air (:meth:`start`)
+        self.late_landing = False
         #: the forces of the last step at each knot, with its (x, u): reused by :meth:`forces_at`
         self._forces: dict[int, tuple] = {}
 
     def start(self, t0: float, x0: np.ndarray) -> None:
         """The horizon that starts at ``t0`` [s] from ``x0``: the gait sampled from ``t0``, the feet on
-        the ground anchored where they are at ``x0`` in the plane, at :attr:`ground` in height."""
-        self.schedule.start(t0)
-        self.modes.anchor(x0[: self.model.nq], self.schedule.down[0], self.ground)
+        the ground anchored where they are at ``x0`` in the plane, at :attr:`ground` in height. With
+        :attr:`late_landing` on, a foot the gait has on the ground but ``x0`` shows above it (a late
+        touchdown) stays in the air until it can reach the ground at :data:`LANDING_SPEED`."""
+        s = self.schedule
+        s.start(t0)
+        if self.late_landing and self.ground is not None:
+            data = self.modes.free_data
+            pin.framesForwardKinematics(self.model, data, x0[: self.model.nq])
+            for i, fid in enumerate(self.modes.foot_ids):
+                above = data.oMf[fid].translation[2] - self.ground
+                if s.down[0, i] and above > LATE_HEIGHT:
+                    s.land_late(i, int(np.ceil(above / (LANDING_SPEED * self.dt))))
+        self.modes.anchor(x0[: self.model.nq], s.down[0], self.ground)
         self._forces.clear()
 
     def _knot(self, k: int) -> int:

@@ -131,5 +131,20 @@ class HorizonSchedule:
         self.down = self.phase < 0.0
         self.touchdown = np.zeros(self.N + 1, dtype=bool)
         self.touchdown[1:] = np.any(self.down[1:] & ~self.down[:-1], axis=1)
+        self._derive()
+
+    def _derive(self) -> None:
+        self.touchdown[:] = False
+        self.touchdown[1:] = np.any(self.down[1:] & ~self.down[:-1], axis=1)
         #: each step's contact set as a tuple of bools (the contact modes' key)
         self.keys = [tuple(bool(d) for d in row) for row in self.down]
+
+    def land_late(self, foot: int, steps: int) -> None:
+        """Foot ``foot``, due on the ground, is still in the air: keep it in the air for the first
+        ``steps`` steps, at the end of its swing (phase just below 1), then land it (a touchdown)."""
+        steps = int(min(max(steps, 0), self.N))
+        down = self.down[:steps, foot]
+        late = down.copy()
+        self.down[:steps, foot] = False
+        self.phase[:steps, foot] = np.where(late, 0.999, self.phase[:steps, foot])
+        self._derive()

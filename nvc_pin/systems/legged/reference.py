@@ -102,7 +102,7 @@ class TaskReference:
         X[:, 3:7] = pin.Quaternion(Rz).coeffs()
         X[:, nq] = self.commanded_speed(s.t0 + t)  # base-frame forward velocity
         self.U_ref = np.array([self._mode_torques(s.down[k]) for k in range(N)])
-        if np.any(s.phase >= 0):
+        if np.isfinite(s.gait.period) and np.any(s.phase >= 0):
             self._gait(x0, X, t, Rz)
         else:  # standing: the base above its feet, the legs reaching them
             self._stand_on_feet(x0, X)
@@ -183,7 +183,12 @@ class TaskReference:
         # otherwise be squeezed or spread by the difference)
         self.U_ref[:] = self.modes.gravity_torques(X[0, :nq], (True,) * nf)[0]
         self.X_ref = X
-        self.targets = np.full((X.shape[0], nf, 3), np.nan)
+        # a foot late to land (ScheduledContactEuler.late_landing) aims at the ground below it
+        T = np.full((X.shape[0], nf, 3), np.nan)
+        late = self.schedule.phase >= 0
+        below = np.column_stack([feet[:, :2], np.full(nf, self.legged.foot_height)])
+        T[late] = np.broadcast_to(below, T.shape)[late]
+        self.targets = T
 
 
 def _yaw(quat_xyzw: np.ndarray) -> float:
