@@ -26,7 +26,6 @@ from ...model.robot import Robot
 from .contact import ContactModes
 from .gait import HorizonSchedule
 
-
 #: a foot due on the ground but higher than this above it [m] is landing late
 LATE_HEIGHT = 0.005
 #: the speed [m/s] a late foot is taken to come down at
