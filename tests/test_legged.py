@@ -287,3 +287,17 @@ def test_a_foot_late_to_land_stays_in_the_air_until_it_can():
     assert not disc.modes.anchored[0] and disc.modes.anchored[1:].all()
     c.problem.cost_model.start(y)
     assert np.allclose(c.problem.cost_model.targets[:steps, 0, 2], legged.foot_height, atol=1e-4)
+
+
+def test_the_recording_draws_contact_forces_and_foot_targets(tmp_path):
+    pytest.importorskip("mujoco")
+    from nvc_pin.cli.main import main
+
+    html = tmp_path / "stand.html"
+    assert main(["legged", "solo12", "--duration", "0.2", "--html", str(html), "--quiet"]) == 0
+    from test_viz import html_commands
+
+    anims = [c for c in html_commands(html.read_text()) if isinstance(c, dict) and c.get("type") == "set_animation"]
+    clips = {a["path"] for a in anims[0]["animations"]}
+    for i in range(4):  # one arrow (contact force) and one sphere (target) per foot, animated
+        assert f"/meshcat/markers/force{i}/shaft" in clips and f"/meshcat/markers/target{i}" in clips
