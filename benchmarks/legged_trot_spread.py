@@ -1,0 +1,52 @@
+"""How much one trot says: N walks of a quadruped's trot on MuJoCo from starts that differ by a tiny
+offset of the base's lateral rate (start i: +i x 1 mm/s), each up to ``--duration`` seconds.
+
+Prints, per start, how long it trotted and its mean forward speed (after the first 2 s; ``nan`` for
+a fall), then how many of the N trotted the whole run. Runs from the repository root::
+
+    python benchmarks/legged_trot_spread.py [--robot go1] [--speed 0.3] [--base-mass 1.1] [--starts 4] [--duration 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from joblib import Parallel, delayed
+
+from nvc_pin.experiments.legged.setup import legged_setup
+from nvc_pin.systems.legged.robots import quadrupeds
+from nvc_pin.systems.legged.run import run_legged
+
+
+def trial(robot: str, speed: float, base_mass: float, duration: float, i: int) -> tuple[float, float]:
+    """``(time trotted [s], mean speed [m/s] or nan)`` of start ``i``."""
+    s = legged_setup(robot, "trot", "mujoco", speed=speed, base_mass=base_mass)
+    x0 = s.legged.x_stand.copy()
+    x0[s.legged.robot.nq + 1] += 1e-3 * i
+    run = run_legged(s.legged, s.controller, s.plant, duration, x0=x0)
+    return (run.fell_at if run.fell else duration), (float("nan") if run.fell else run.mean_speed(2.0))
+
+
+def main(argv=None) -> list[tuple[float, float]]:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--robot", choices=quadrupeds(), default="go1")
+    ap.add_argument("--speed", type=float, default=0.3, help="commanded speed [m/s] (default 0.3)")
+    ap.add_argument("--base-mass", type=float, default=1.0, help="the plant's base x F (default 1)")
+    ap.add_argument("--starts", type=int, default=4, help="number of starts (default 4)")
+    ap.add_argument("--duration", type=float, default=30.0, help="each run [s] (default 30)")
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args(argv)
+    rows = Parallel(n_jobs=args.jobs)(delayed(trial)(args.robot, args.speed, args.base_mass, args.duration, i)
+                                      for i in range(args.starts))
+    print(f"{args.robot} trot at {args.speed:g} m/s, base mass x {args.base_mass:g}, {args.duration:g} s runs")
+    print("| start | trotted [s] | mean speed [m/s] |")
+    print("|---|---|---|")
+    for i, (t, v) in enumerate(rows):
+        print(f"| {i} | {t:.2f} | {v:.3f} |")
+    done = sum(t >= args.duration for t, _ in rows)
+    print(f"{done} of {args.starts} trotted {args.duration:g} s")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
