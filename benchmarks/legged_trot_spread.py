@@ -5,6 +5,11 @@ Prints, per start, how long it trotted and its mean forward speed (after the fir
 a fall), then how many of the N trotted the whole run. Runs from the repository root::
 
     python benchmarks/legged_trot_spread.py [--robot go1] [--speed 0.3] [--base-mass 1.1] [--starts 4] [--duration 30]
+        [--set double=0.1 --set feedback_weight=1 ...]
+
+``--set FIELD=VALUE`` changes one field of the trot's default settings
+(:func:`~nvc_pin.experiments.legged.setup.task_settings`, a
+:class:`~nvc_pin.systems.legged.controller.LeggedSettings`): an ablation of one choice.
 """
 
 from __future__ import annotations
@@ -13,14 +18,23 @@ import argparse
 
 from joblib import Parallel, delayed
 
-from nvc_pin.experiments.legged.setup import legged_setup
-from nvc_pin.systems.legged.robots import quadrupeds
+from nvc_pin.experiments.legged.setup import legged_setup, task_settings
+from nvc_pin.systems.legged.robots import load_legged, quadrupeds
 from nvc_pin.systems.legged.run import run_legged
 
 
-def trial(robot: str, speed: float, base_mass: float, duration: float, i: int) -> tuple[float, float]:
+def setting(text: str) -> tuple[str, object]:
+    """``FIELD=VALUE`` of ``--set``: the value as a bool, an int or a float."""
+    field, _, value = text.partition("=")
+    if value in ("true", "false"):
+        return field, value == "true"
+    return field, int(value) if value.isdigit() else float(value)
+
+
+def trial(robot: str, speed: float, base_mass: float, duration: float, i: int, changes: dict) -> tuple[float, float]:
     """``(time trotted [s], mean speed [m/s] or nan)`` of start ``i``."""
-    s = legged_setup(robot, "trot", "mujoco", speed=speed, base_mass=base_mass)
+    settings = task_settings(load_legged(robot), "trot", speed).with_(**changes)
+    s = legged_setup(robot, "trot", "mujoco", base_mass=base_mass, settings=settings)
     x0 = s.legged.x_stand.copy()
     x0[s.legged.robot.nq + 1] += 1e-3 * i
     run = run_legged(s.legged, s.controller, s.plant, duration, x0=x0)
@@ -35,10 +49,14 @@ def main(argv=None) -> list[tuple[float, float]]:
     ap.add_argument("--starts", type=int, default=4, help="number of starts (default 4)")
     ap.add_argument("--duration", type=float, default=30.0, help="each run [s] (default 30)")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--set", type=setting, action="append", default=[], metavar="FIELD=VALUE",
+                    help="change one trot setting (repeat for more)")
     args = ap.parse_args(argv)
-    rows = Parallel(n_jobs=args.jobs)(delayed(trial)(args.robot, args.speed, args.base_mass, args.duration, i)
+    changes = dict(args.set)
+    rows = Parallel(n_jobs=args.jobs)(delayed(trial)(args.robot, args.speed, args.base_mass, args.duration, i, changes)
                                       for i in range(args.starts))
-    print(f"{args.robot} trot at {args.speed:g} m/s, base mass x {args.base_mass:g}, {args.duration:g} s runs")
+    print(f"{args.robot} trot at {args.speed:g} m/s, base mass x {args.base_mass:g}, {args.duration:g} s runs, "
+          f"changes {changes or 'none'}")
     print("| start | trotted [s] | mean speed [m/s] |")
     print("|---|---|---|")
     for i, (t, v) in enumerate(rows):
