@@ -274,8 +274,9 @@ def test_a_foot_late_to_land_stays_in_the_air_until_it_can():
     y = x.copy()
     iq = c.problem.cost_model.reference.ik.legs[0][1]
     feet = legged.foot_positions(x[: legged.robot.nq])
-    target = feet[0] + np.array([0.0, 0.0, 0.03])
-    y[: legged.robot.nq] = c.problem.cost_model.reference.ik.solve(x[: legged.robot.nq], 0, target)
+    targets = feet.copy()
+    targets[0, 2] += 0.03
+    y[: legged.robot.nq] = c.problem.cost_model.reference.ik.solve_all(x[: legged.robot.nq], targets)
     assert np.any(y[iq] != x[iq])
     disc.start(0.0, y)
     above = legged.foot_positions(y[: legged.robot.nq])[0, 2] - legged.foot_height

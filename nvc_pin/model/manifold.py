@@ -71,16 +71,7 @@ class StateManifold:
 
     def difference_jacobian_batch(self, x_goal: np.ndarray, X: np.ndarray) -> np.ndarray | None:
         """``d(X[k] (-) x_goal) / dX[k]`` on the tangent space, (K, 2nv, 2nv); ``None`` = identity."""
-        if self.is_flat:
-            return None
-        nq, nv = self.nq, self.nv
-        K = X.shape[0]
-        Jac = np.zeros((K, 2 * nv, 2 * nv))
-        Jac[:, nv:, nv:] = np.eye(nv)
-        qg = x_goal[:nq]
-        for k in range(K):
-            Jac[k, :nv, :nv] = pin.dDifference(self.model, qg, X[k, :nq], pin.ARG1)
-        return Jac
+        return self.difference_jacobians(np.broadcast_to(x_goal, X.shape), X)
 
     def difference_jacobians(self, Xbar: np.ndarray, X: np.ndarray) -> np.ndarray | None:
         """``d(X[k] (-) Xbar[k]) / dX[k]`` on the tangent space, one goal per row, (K, 2nv, 2nv);

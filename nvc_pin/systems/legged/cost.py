@@ -156,9 +156,10 @@ class LeggedCost(Cost):
         G = WE.copy()
         G[:-1] *= dt
         G[-1] *= self.weights.terminal
-        nq, nv = self.robot.nq, self.robot.nv
+        nv = self.robot.nv
+        Jq = self.manifold.difference_jacobians(self.X_ref, X)[:, :nv, :nv]
         for k in range(X.shape[0]):
-            G[k, :nv] = pin.dDifference(self.robot.model, self.X_ref[k, :nq], X[k, :nq], pin.ARG1).T @ G[k, :nv]
+            G[k, :nv] = Jq[k].T @ G[k, :nv]
         return J, G
 
     def manifold_errors(self, X: np.ndarray) -> np.ndarray:

@@ -91,11 +91,11 @@ class ScheduledContactEuler(Discretization):
         """Step 0 of the horizon (:meth:`step_at`)."""
         return self.step_at(0, x, u)
 
-    def step_jacobians_at(self, k: int, x: np.ndarray, u: np.ndarray):
-        """``(x', F_x, F_u)`` of step ``k``; also leaves the step's :class:`StanceDerivatives` and the
-        impulse Jacobian ``[[I, 0], [dv+/dq, dv+/dv]]`` (or ``None``) in :attr:`last`."""
-        model, dt = self.model, self.dt
-        nq, nv = model.nq, model.nv
+    def _stance_derivatives(self, k: int, x: np.ndarray, u: np.ndarray):
+        """``(down, q, v+, D, sd)`` of step ``k``: the contact set, the configuration, the velocity after
+        the touchdown impulse if there is one, its Jacobian ``D = [[I, 0], [dv+/dq, dv+/dv]]`` (``None``
+        without a touchdown) and the stance solve's :class:`StanceDerivatives` at ``(q, v+, B u)``."""
+        nq, nv = self.model.nq, self.model.nv
         k = self._knot(k)
         down = self.schedule.keys[k]
         q, v = x[:nq], x[nq:]
@@ -104,7 +104,13 @@ class ScheduledContactEuler(Discretization):
             v, dvq, dvv = self.modes.impulse_derivatives(q, v, down)
             D = np.eye(2 * nv)
             D[nv:, :nv], D[nv:, nv:] = dvq, dvv
-        sd = self.modes.derivatives(q, v, self.B @ u, down)
+        return down, q, v, D, self.modes.derivatives(q, v, self.B @ u, down)
+
+    def step_jacobians_at(self, k: int, x: np.ndarray, u: np.ndarray):
+        """``(x', F_x, F_u)`` of step ``k``."""
+        model, dt = self.model, self.dt
+        nv = model.nv
+        _, q, v, D, sd = self._stance_derivatives(k, x, u)
         vn = v + dt * sd.a
         Jq = pin.dIntegrate(model, q, dt * vn, pin.ARG0)
         Jv = pin.dIntegrate(model, q, dt * vn, pin.ARG1)
@@ -117,7 +123,6 @@ class ScheduledContactEuler(Discretization):
         Fu = np.vstack([dt * Jv @ dvn_du, dvn_du])
         if D is not None:
             Fx = Fx @ D
-        self.last = (sd, D)
         return np.concatenate([pin.integrate(model, q, dt * vn), vn]), Fx, Fu
 
     def step_jacobians(self, x: np.ndarray, u: np.ndarray):
@@ -163,17 +168,8 @@ class ScheduledContactEuler(Discretization):
     def force_jacobians_at(self, k: int, x: np.ndarray, u: np.ndarray):
         """``(lambda, dlambda/dx, dlambda/du, feet)`` of step ``k``: the stacked forces (3 nC,) of the
         feet ``feet`` on the ground, and their Jacobians (3 nC, 2nv), (3 nC, nu) on the tangent space."""
-        nq, nv = self.model.nq, self.model.nv
-        k = self._knot(k)
-        down = self.schedule.keys[k]
-        q, v = x[:nq], x[nq:]
-        D = None
-        if self.schedule.touchdown[k]:
-            v, dvq, dvv = self.modes.impulse_derivatives(q, v, down)
-        sd = self.modes.derivatives(q, v, self.B @ u, down)
+        down, _, _, D, sd = self._stance_derivatives(k, x, u)
         dx = np.hstack([sd.dlam_dq, sd.dlam_dv])
-        if self.schedule.touchdown[k]:
-            D = np.eye(2 * nv)
-            D[nv:, :nv], D[nv:, nv:] = dvq, dvv
+        if D is not None:
             dx = dx @ D
         return sd.lam, dx, sd.dlam_dtau @ self.B, [i for i in range(self.modes.nfeet) if down[i]]

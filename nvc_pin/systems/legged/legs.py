@@ -3,7 +3,8 @@
 A quadruped's leg is the chain of joints between the base and a foot frame (three revolute joints
 on every robot of :data:`~nvc_pin.systems.legged.robots.QUADRUPED_FEET`). :class:`LegIK` solves
 ``p_foot(q) = p*`` for that leg's joints by damped Gauss-Newton on the frame's world-aligned
-Jacobian, starting from the standing angles; it gives the swing legs' joint reference of a gait.
+Jacobian (all legs at once, warm-started), the joint reference of a stance on feet that moved and of
+a gait.
 """
 
 from __future__ import annotations
@@ -35,24 +36,6 @@ class LegIK:
             chain = [j for j in model.supports[joint] if j > 0 and model.joints[j].nv == 1]
             self.legs.append((np.array([model.joints[j].idx_v for j in chain]),
                               np.array([model.joints[j].idx_q for j in chain])))
-
-    def solve(self, q: np.ndarray, foot: int, target: np.ndarray) -> np.ndarray:
-        """``q`` with foot ``foot``'s leg moved so that the foot is at ``target`` (3,) [m, world]
-        (as close as the leg reaches); the other coordinates unchanged."""
-        model, data = self.model, self.data
-        iv, iq = self.legs[foot]
-        q = q.copy()
-        fid = self.foot_ids[foot]
-        for _ in range(IK_ITERATIONS):
-            pin.framesForwardKinematics(model, data, q)
-            r = target - data.oMf[fid].translation
-            if r @ r < 1e-14:
-                break
-            pin.computeJointJacobians(model, data, q)
-            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, iv]
-            dq = J.T @ np.linalg.solve(J @ J.T + IK_DAMPING * np.eye(3), r)
-            q[iq] += dq
-        return q
 
     def solve_all(self, q: np.ndarray, targets: np.ndarray, tol: float = 1e-6) -> np.ndarray:
         """``q`` with every leg moved so that foot ``i`` is at ``targets[i]`` (nfeet, 3) [m, world],
