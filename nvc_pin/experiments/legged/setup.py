@@ -23,14 +23,12 @@ def task_settings(legged: LeggedRobot, task: str, speed: float | None = None) ->
     """The defaults of ``task``.
 
     * stand: 50 Hz updates on a 0.5 s horizon of 25 steps of 20 ms.
-    * trot: 10 ms steps (a light robot's swing leg is too fast for a 20 ms Euler step: solo12's and
-      go1's rollouts diverge at 20 ms) on a 0.5 s horizon (0.3 s falls within a second), a 0.5 s
-      period with 30 % of it on all four feet (with 10 % the diagonal stance tips the robot onto a
-      pulled foot), a swing apex of 35 % of the standing height (at 20 % the feet scuff and touch
-      down early), gentler feedback (the gains' control weight 3 R_u: at R_u a swing leg is flung
-      to steady the base), at ``speed`` [m/s] (default 0.2). ``late_landing`` (a foot late to land
-      kept in the air in the model until it can) is off: solo12 at 0.2 m/s lasts 1.3-2.5 s with it
-      instead of 0.7 s, but go1's 30 s trot fell at 18 s with it.
+    * trot: 10 ms steps on a 0.5 s horizon, a 0.5 s period with 30 % of it on all four feet, a swing
+      apex of 35 % of the standing height, the gains' control weight 3 R_u, at ``speed`` [m/s]
+      (default 0.2); ``late_landing`` off. Each choice undone in turn makes go1's trot at 0.3 m/s
+      fall within seconds (20 ms steps, a 0.3 s horizon, 10 % on four feet, a 20 % apex, R_u; the
+      README's legged section gives the times and ``benchmarks/legged_trot_spread.py --set``
+      re-measures them).
     """
     if task not in TASKS:
         raise InvalidParameter("task", task, f"one of {list(TASKS)}")
