@@ -296,23 +296,27 @@ class FeedbackRollout:
         self._updates += 1
 
     def _gains(self, U: np.ndarray) -> None:
-        _, Fx, Fu = self.problem.discretization.rollout_jacobians(self.Xbar[0], U)
-        self._riccati(Fx, Fu, U)
+        p = self.problem
+        _, Fx, Fu = p.discretization.rollout_jacobians(self.Xbar[0], U)
+        self._riccati(Fx, Fu, U, p.cost_model.gain_weights(self.Xbar, p.dt))
 
-    def _riccati(self, Fx: np.ndarray, Fu: np.ndarray, U: np.ndarray) -> None:
+    def _riccati(self, Fx: np.ndarray, Fu: np.ndarray, U: np.ndarray, lxx: np.ndarray | None = None) -> None:
+        """The gains along ``(Fx, Fu)`` with the state weights ``lxx`` (N+1, n, n), default the
+        cost's constant ``dt Q`` and ``P``."""
         if not (np.isfinite(Fx).all() and np.isfinite(Fu).all()):
             self.K[:] = 0.0
             return
+        lxx = self._lxx if lxx is None else np.ascontiguousarray(lxx)
         lo, hi = self.u_min - U, self.u_max - U
         if self._passes is not None:
             N, n, nu = Fx.shape[0], Fx.shape[1], U.shape[1]
             c = np.ascontiguousarray
             ok, _, _ = self._passes.backward(
-                c(Fx).reshape(N * n, n), c(Fu).reshape(N * n, nu), self._zero_lx, self._lxx.reshape(-1, n),
+                c(Fx).reshape(N * n, n), c(Fu).reshape(N * n, nu), self._zero_lx, lxx.reshape(-1, n),
                 self._zero_lu, self._luu, lo, hi, 0.0, True, np.empty((N, nu)), self.K.reshape(N * nu, n),
                 np.empty((N + 1, n)), np.empty((N + 1) * n * n).reshape((N + 1) * n, n), np.empty((N, nu)),
             )
             if not ok:
                 self.K[:] = 0.0
             return
-        riccati_gains(Fx, Fu, self._lxx, self._luu, (lo < 0.0) & (hi > 0.0), self.K)
+        riccati_gains(Fx, Fu, lxx, self._luu, (lo < 0.0) & (hi > 0.0), self.K)

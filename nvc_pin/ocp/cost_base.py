@@ -12,6 +12,8 @@ declare what a faster path may use, each with a default that is always correct:
   no control term it can model;
 * :meth:`Cost.checks_finite_states`: whether :meth:`Cost.total` is itself ``inf`` for a state
   that is not finite (then the caller skips its own check);
+* :meth:`Cost.gain_weights`: the cost's quadratic model along a trajectory, for gains (the
+  feedback rollout's Riccati pass, iLQR); ``None``: the constant ``dt Q`` and ``P``;
 * :meth:`Cost.native_state_cost_args`, :meth:`Cost.native_cost_args`: the arguments of the
   compiled passes (:mod:`nvc_pin.backends.native`) that compute this very cost; ``None``: the
   compiled passes do not know it, the Python path runs.
@@ -63,6 +65,12 @@ class Cost(ABC):
         """Whether :meth:`total` of ``X`` is itself ``inf`` when ``X`` is not finite, so that a
         caller need not check ``X`` first; ``False`` (default): the caller checks."""
         return False
+
+    def gain_weights(self, X: np.ndarray, dt: float) -> np.ndarray | None:
+        """The state Hessian model along ``X`` (N+1, nx) that gains are computed with, (N+1, 2nv, 2nv)
+        (``dt`` included at the running states); ``None`` (default): the cost's constant ``dt Q`` and
+        ``P`` (:class:`~nvc_pin.ocp.cost.QuadraticCost`'s)."""
+        return None
 
     def native_state_cost_args(self) -> tuple | None:
         """The arguments of the compiled state cost after ``(model, X)`` with ``dt`` set apart,

@@ -1,12 +1,17 @@
 // The costs of a trajectory that the compiled loops charge: the quadratic state cost of (2) on
 // the tangent space (StateCost), the control term measured from a reference (ControlCost), the
-// soft wall at position limits (LimitWallCost) and all three as QuadraticCost computes them
-// (TrajectoryCost), with the flat tangent difference they share (FlatTangent). The Python twins are
-// nvc_pin/ocp/cost.py and nvc_pin/ocp/limit_wall.py.
+// soft wall at position limits (LimitWallCost), a frame's pose against targets on SE(3) (FrameCost)
+// and all of them as QuadraticCost and FramePoseCost compute them (TrajectoryCost), with the flat
+// tangent difference they share (FlatTangent). The Python twins are nvc_pin/ocp/cost.py,
+// nvc_pin/ocp/limit_wall.py and nvc_pin/ocp/frame_cost.py.
 #pragma once
 
 #include "common.hpp"
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/spatial.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -227,13 +232,84 @@ struct LimitWallCost {
   }
 };
 
+// A frame's pose against a target per state, on SE(3): e_k = log6(T_k^-1 M_k) (6,), M_k the frame's
+// placement at q_k, T_k the target (linear part first, in the frame's own axes, [m, rad]);
+//   J = dt sum_{k<N} 1/2 e_k^T diag(w) e_k + 1/2 e_N^T diag(w_N) e_N,
+//   G[k, :nv] += dt J_k^T Jlog6(T_k^-1 M_k)^T diag(w) e_k  (w_N at k = N),
+// J_k the frame's LOCAL Jacobian (flat models: the tangent is the velocity space). From
+// (frame_id, targets (N+1, 12): rotation row-major then translation, w (6,), w_N (6,))
+// (FramePoseCost.native_args); an empty tuple: no frame term. It owns its Pinocchio Data.
+class FrameCost {
+ public:
+  bool active = false;
+  FrameCost(const Model& m, const bp::object& args) : data_(m), J_(6, m.nv), Jl_(6, m.nv) {
+    J_.setZero();
+    if (bp::len(args) == 0) return;
+    check(bp::len(args) == 4, "the frame term must be (frame_id, targets, w, w_N)");
+    const long f = bp::extract<long>(args[0]);
+    check(f >= 0 && f < static_cast<long>(m.nframes), "the frame term: a frame index outside the model");
+    frame_ = static_cast<pinocchio::FrameIndex>(f);
+    targets_ = bp::extract<RowMat>(args[1]);
+    w_ = bp::extract<Eigen::VectorXd>(args[2]);
+    wN_ = bp::extract<Eigen::VectorXd>(args[3]);
+    check(targets_.cols() == 12, "the frame term: targets must be (N+1, 12)");
+    check(w_.size() == 6 && wN_.size() == 6, "the frame term: w and w_N must be (6,)");
+    active = true;
+  }
+  // Adds the frame term of the states X (N+1, nq+nv) to G when grad; returns its part of J.
+  double operator()(const Model& m, const Eigen::Ref<const RowMat>& X, double dt, bool grad, Eigen::Ref<RowMat> G) {
+    if (!active) return 0.0;
+    const Eigen::Index N = X.rows() - 1;
+    check(targets_.rows() == X.rows(), "the frame term: one target per state (N+1, 12)");
+    double run = 0.0, J = 0.0;
+    for (Eigen::Index k = 0; k <= N; ++k) {
+      q_ = X.row(k).head(m.nq).transpose();
+      if (grad)
+        pinocchio::computeJointJacobians(m, data_, q_);
+      else
+        pinocchio::forwardKinematics(m, data_, q_);
+      const pinocchio::SE3& M = pinocchio::updateFramePlacement(m, data_, frame_);
+      Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> R(targets_.row(k).data());
+      Eigen::Map<const Eigen::Vector3d> p(targets_.row(k).data() + 9);
+      const pinocchio::SE3 E = pinocchio::SE3(Eigen::Matrix3d(R), Eigen::Vector3d(p)).actInv(M);
+      e_ = pinocchio::log6(E).toVector();
+      const Eigen::VectorXd& w = k < N ? w_ : wN_;
+      we_ = w.cwiseProduct(e_);
+      const double quad = 0.5 * e_.dot(we_);
+      if (k < N)
+        run += quad;
+      else
+        J = dt * run + quad;
+      if (grad) {
+        if (k < N) we_ *= dt;
+        pinocchio::getFrameJacobian(m, data_, frame_, pinocchio::LOCAL, J_);
+        pinocchio::Jlog6(E, Jlog_);
+        Jl_.noalias() = Jlog_ * J_;
+        G.row(k).head(m.nv).noalias() += (Jl_.transpose() * we_).transpose();
+      }
+    }
+    return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
+  }
+
+ private:
+  Data data_;
+  pinocchio::FrameIndex frame_ = 0;
+  RowMat targets_;
+  Eigen::VectorXd w_, wN_, q_;
+  Eigen::Matrix<double, 6, 1> e_, we_;
+  Eigen::Matrix<double, 6, 6> Jlog_;
+  Data::Matrix6x J_, Jl_;
+};
+
 // J of a trajectory with all of QuadraticCost's terms: the state cost (2), the control term and the
 // limit wall, from the cost's tuple (state_args, R_u, u_ref, wall) (QuadraticCost.native_cost_args),
-// read on every call (a moved goal or reference is seen).
+// and a frame's pose when the tuple has a fifth entry (FramePoseCost.native_cost_args), read on
+// every call (a moved goal, reference or target is seen).
 class TrajectoryCost {
  public:
   TrajectoryCost(const Model& m, const bp::tuple& cost, Eigen::Index nu)
-      : state(m, checked(cost)[0]), control(cost[1], cost[2], nu), wall(cost[3], m.nq, m.nv) {}
+      : state(m, checked(cost)[0]), control(cost[1], cost[2], nu), wall(cost[3], m.nq, m.nv),
+        frame(m, bp::len(cost) == 5 ? bp::object(cost[4]) : bp::object(bp::tuple())) {}
   // J of the states X (N+1, nx) under the applied controls U (N, nu) (+inf when not finite);
   // with grad also G (N+1, 2nv) = dJ/dx_k and Gu (N, nu) = dJ/du_k beyond the dynamics.
   double operator()(const Model& m, const Eigen::Ref<const RowMat>& X, const Eigen::Ref<const RowMat>& U, double dt,
@@ -242,15 +318,17 @@ class TrajectoryCost {
     if (!std::isfinite(J)) return J;
     J += control(U, dt, grad, Gu);
     J += wall(X, dt, grad, G);
+    J += frame(m, X, dt, grad, G);
     return std::isfinite(J) ? J : std::numeric_limits<double>::infinity();
   }
   StateCost state;
 
  private:
   static const bp::tuple& checked(const bp::tuple& cost) {
-    check(bp::len(cost) == 4, "cost must be (state_args, R_u, u_ref, wall)");
+    check(bp::len(cost) == 4 || bp::len(cost) == 5, "cost must be (state_args, R_u, u_ref, wall[, frame])");
     return cost;
   }
   ControlCost control;
   LimitWallCost wall;
+  FrameCost frame;
 };
