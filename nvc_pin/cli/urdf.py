@@ -123,6 +123,10 @@ def _run(args) -> int:
     actuated = [s for s in args.actuated.split(",") if s] if args.actuated else None
     robot = _load(args.robot, actuated, args.floating_base)
     spec = plant_spec(args)
+    from . import arm
+
+    if arm.wants_tool_task(args):
+        return arm.run(args, robot, spec)
     if args.sweep_goals:
         return _sweep(args, robot, spec)
     goal = _parse_floats(args.goal_q, "--goal-q")
@@ -200,9 +204,12 @@ def register(sub, run_sub) -> None:
                    help=f"reached: every joint speed below this [rad/s] (default {VELOCITY_TOL:g})")
     p.add_argument("--sweep-goals", type=count(1), default=None, metavar="K",
                    help="reach K random goals instead of --goal-q (only --json is written)")
-    p.add_argument("--seed", type=count(0), default=0, help="seed of --sweep-goals (default 0)")
+    p.add_argument("--seed", type=count(0), default=0, help="seed of --sweep-goals and --sweep-targets (default 0)")
     p.add_argument("--sweep-low", type=positive_float, default=0.4, help="smallest random offset [rad] (default 0.4)")
     p.add_argument("--sweep-high", type=positive_float, default=0.8, help="largest random offset [rad] (default 0.8)")
+    from .arm import add_options as add_tool_options
+
+    add_tool_options(p)
     add_plant_options(p)
     add_output_options(p)
     p.set_defaults(func=_run)

@@ -138,7 +138,7 @@ def _mass_matrix(robot: Robot, q: np.ndarray) -> np.ndarray:
     return np.triu(M) + np.triu(M, 1).T
 
 
-def _linearisation(robot: Robot, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def linearisation(robot: Robot, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Continuous ``(A, B)`` of ``d/dt (q, v) = (v, a(q, v, B u))`` on the tangent space (flat robots)."""
     m, d, nv = robot.model, robot.model.createData(), robot.nv
     pin.computeABADerivatives(m, d, q, v, robot.actuation @ u)
@@ -150,7 +150,7 @@ def _linearisation(robot: Robot, q: np.ndarray, v: np.ndarray, u: np.ndarray) ->
     return A, np.vstack([np.zeros((nv, robot.nu)), Minv @ robot.actuation])
 
 
-def _closed_loop_radius(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> float:
+def closed_loop_radius(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> float:
     """Spectral radius [rad/s] of ``A - B K`` for the continuous LQR with weights ``Q, R``."""
     try:
         S = solve_continuous_are(A, B, Q, R)
@@ -317,12 +317,12 @@ class _Weights(NamedTuple):
 def _fastest_mode(robot: Robot, w: _Weights, qg, q0, dq, omega: float, u_goal, u_start) -> tuple[float, str]:
     """``(omega_fast, where)``: the largest spectral radius [rad/s] of the linearisations the module lists."""
     zero = np.zeros(robot.nv)
-    Ag, Bg = _linearisation(robot, qg, zero, u_goal)
-    A0, B0 = _linearisation(robot, q0, zero, u_start)
-    Am, _ = _linearisation(robot, pin.integrate(robot.model, q0, 0.5 * dq), dq * omega / math.e, 0.5 * (u_goal + u_start))
-    modes = [(_closed_loop_radius(Ag, Bg, w.Q, w.R_u), "the terminal policy's loop at the goal"),
-             (_closed_loop_radius(Ag, Bg, w.Q, np.diag(w.W)), "the rollout gains' loop at the goal"),
-             (_closed_loop_radius(A0, B0, w.Q, np.diag(w.W)), "the rollout gains' loop at the start"),
+    Ag, Bg = linearisation(robot, qg, zero, u_goal)
+    A0, B0 = linearisation(robot, q0, zero, u_start)
+    Am, _ = linearisation(robot, pin.integrate(robot.model, q0, 0.5 * dq), dq * omega / math.e, 0.5 * (u_goal + u_start))
+    modes = [(closed_loop_radius(Ag, Bg, w.Q, w.R_u), "the terminal policy's loop at the goal"),
+             (closed_loop_radius(Ag, Bg, w.Q, np.diag(w.W)), "the rollout gains' loop at the goal"),
+             (closed_loop_radius(A0, B0, w.Q, np.diag(w.W)), "the rollout gains' loop at the start"),
              (float(np.abs(np.linalg.eigvals(Am)).max()), "the open loop mid-way at the peak velocity")]
     return max(modes, key=lambda m: m[0])
 
