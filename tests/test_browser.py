@@ -11,14 +11,11 @@ import os
 
 import numpy as np
 import pytest
+from browser_helpers import launched_browser
 
 from nvc_pin.model.catalogue import project_urdf
 from nvc_pin.model.robot import Robot
 from nvc_pin.viz import geometry_transforms, record_html
-from nvc_pin.viz.browser import ChromiumNotFound, find_chromium
-
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 MATRIX_OF = """(path) => {
     const o = viewer.scene_tree.find(path).object;
@@ -38,26 +35,12 @@ def _png(page) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB"), dtype=float)
 
 
-def _chromium() -> str:
-    """The Chromium executable (the test is skipped, with the reason, when there is none)."""
-    try:
-        return find_chromium()
-    except ChromiumNotFound as exc:
-        pytest.skip(str(exc))
-
-
 @pytest.fixture(scope="module")
 def browser():
-    """Headless Chromium through Playwright."""
-    sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright Python package is not installed")
+    """Headless Chromium through Playwright (``browser_helpers``)."""
     pytest.importorskip("PIL.Image", reason="Pillow is not installed (screenshots)")
-    chromium = _chromium()
-    with sync_api.sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=chromium, args=ARGS)
-        try:
-            yield b
-        finally:
-            b.close()
+    with launched_browser() as b:
+        yield b
 
 
 def _open(browser, path):
