@@ -35,7 +35,7 @@ from nvc_pin.viz.controls import (
     pose_from_sliders,
     sliders_from_pose,
 )
-from nvc_pin.viz.gui import Button, ControlPanel, DeleteControl, SetControlValue, Slider
+from nvc_pin.viz.gui import Button, ControlEvent, ControlPanel, DeleteControl, SetControlValue, Slider
 
 
 @pytest.fixture(scope="module")
@@ -293,3 +293,27 @@ def test_recording_holds_the_paths_and_animates_the_target_triad(cartpole, tmp_p
     np.testing.assert_allclose(got * np.sign(got @ quat), quat, atol=1e-9)
     with pytest.raises(ShapeError, match="target_positions"):
         arm_task_markers(tool, poses[:-1, :3, 3], poses)
+
+
+def test_a_slider_moved_in_one_tab_moves_in_the_others():
+    with MeshcatServer() as (viewer, url):
+        panel = ControlPanel(viewer)
+        panel.add(Slider("gain", 1.0, 0.0, 2.0, 0.01))
+        ws_url = url.replace("http://", "ws://").replace("/static/", "/")
+
+        async def run() -> dict:
+            a = await tornado.websocket.websocket_connect(ws_url)
+            b = await tornado.websocket.websocket_connect(ws_url)
+            for ws in (a, b):  # each gets the slider first
+                assert umsgpack.unpackb(await asyncio.wait_for(ws.read_message(), 10))["name"] == "gain"
+            await a.write_message(json.dumps({"type": "control", "name": "gain", "value": 1.5}))
+            echo = umsgpack.unpackb(await asyncio.wait_for(b.read_message(), 10))
+            a.close()
+            b.close()
+            return echo
+
+        assert asyncio.run(run()) == {"type": "set_control_value", "name": "gain", "value": 1.5,
+                                      "invoke_callback": False}
+        events = wait_until(panel.poll, timeout=10)
+        assert events == [ControlEvent("gain", 1.5)]
+        panel.close()

@@ -67,7 +67,7 @@ class TargetControls:
     """Sliders for a target pose, a pause/resume button and a push button in a live Meshcat page.
 
     Args:
-        target: a running :class:`~nvc_pin.viz.MeshcatServer`, its ``(viewer, url)`` handle, or
+        server: a running :class:`~nvc_pin.viz.MeshcatServer`, its ``(viewer, url)`` handle, or
             its visualizer.
         initial_pose: the target at the start, a ``pin.SE3`` or a (4, 4) transform [m]; the
             sliders' ranges are centred on it.
@@ -86,7 +86,7 @@ class TargetControls:
             x, y, z [m], roll, pitch, yaw [deg].
     """
 
-    def __init__(self, target: object, initial_pose: pin.SE3 | npt.ArrayLike, span: float = 0.3,
+    def __init__(self, server: object, initial_pose: pin.SE3 | npt.ArrayLike, span: float = 0.3,
                  angle_span: float = 180.0, timeout: float = 5.0) -> None:
         span, angle_span = float(span), float(angle_span)
         if not (np.isfinite(span) and span > 0):
@@ -102,7 +102,7 @@ class TargetControls:
         self._values = start.copy()
         self._paused = False
         self._pushes = 0
-        self.panel = ControlPanel(target, timeout)
+        self.panel = ControlPanel(server, timeout)
         for i, name in enumerate(POSITION_NAMES + ANGLE_NAMES):
             step = POSITION_STEP if i < 3 else ANGLE_STEP
             self.panel.add(Slider(name, start[i], self.lower[i], self.upper[i], step))

@@ -129,12 +129,12 @@ class ControlEvent(NamedTuple):
     value: float | None
 
 
-def _viewer_of(target: object) -> meshcat.Visualizer:
+def _viewer_of(server: object) -> meshcat.Visualizer:
     """The visualizer of a :class:`MeshcatServer`, its ``(viewer, url)`` handle, or a visualizer."""
-    viewer = getattr(target, "viewer", target)
+    viewer = getattr(server, "viewer", server)
     if not isinstance(viewer, meshcat.Visualizer):
         raise VisualizationError(
-            f"expected a running MeshcatServer, its (viewer, url) handle or a meshcat.Visualizer; got {target!r}")
+            f"expected a running MeshcatServer, its (viewer, url) handle or a meshcat.Visualizer; got {server!r}")
     return viewer
 
 
@@ -180,7 +180,7 @@ class ControlPanel:
     """The controls added to one viewer, and the browser's input to them.
 
     Args:
-        target: a running :class:`~nvc_pin.viz.MeshcatServer`, its ``(viewer, url)`` handle, or
+        server: a running :class:`~nvc_pin.viz.MeshcatServer`, its ``(viewer, url)`` handle, or
             the visualizer connected to one.
         timeout: how long to wait for the server to answer [s].
 
@@ -188,8 +188,8 @@ class ControlPanel:
     them from the thread that draws. :meth:`poll` may be called from any thread; it never blocks.
     """
 
-    def __init__(self, target: object, timeout: float = 5.0) -> None:
-        self.viewer = _viewer_of(target)
+    def __init__(self, server: object, timeout: float = 5.0) -> None:
+        self.viewer = _viewer_of(server)
         self.timeout = float(timeout)
         self.events_url = request_events_url(self.viewer, timeout)
         self.names: list[str] = []
