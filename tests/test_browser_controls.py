@@ -75,3 +75,55 @@ def test_pause_and_push_buttons_reach_python(live_controls):
     click_button(page, PUSH)
     assert wait_until(lambda: controls.pop_pushes() == 1, timeout=10)
     assert controls.pop_pushes() == 0
+
+
+def test_moving_the_x_slider_moves_the_running_arms_tool(browser):
+    """The tool follows the page: NVC runs the Panda on MuJoCo in a thread, the page moves the x slider
+    by 10 cm, and the tool gets there within 2 mm while the run goes on."""
+    import threading
+
+    from nvc_pin.model.robot import Robot
+    from nvc_pin.ocp.frame_cost import frame_id
+    from nvc_pin.systems.arm import tool_frame
+    from nvc_pin.systems.arm.interactive import run_interactive
+    from nvc_pin.systems.arm.kinematics import ready_posture
+
+    pytest.importorskip("mujoco")
+    robot = Robot.from_example_robot_data("panda")
+    frame = tool_frame(robot)
+    fid, data = frame_id(robot, frame), robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, ready_posture(robot, frame))
+    x0 = float(data.oMf[fid].translation[0])
+    seen: dict = {}
+
+    def on_step(t, x):
+        pin.framesForwardKinematics(robot.model, data, x[: robot.nq])
+        seen["t"], seen["tool"] = t, data.oMf[fid].translation.copy()
+
+    done = threading.Event()
+    with MeshcatServer() as server:
+        out: dict = {}
+        worker = threading.Thread(target=lambda: out.setdefault("run", run_interactive(
+            robot, server, 300.0, frame=frame, plant="mujoco", on_step=on_step, stop_event=done)), daemon=True)
+        worker.start()
+        # the page opens once the run goes (its controls all made), as a user's does
+        assert wait_until(lambda: seen.get("t", 0.0) > 0.5, timeout=60), "the run did not start"
+        page = open_live_viewer(browser, server.url, POSITION_NAMES)
+        try:
+            move_slider(page, "x [m]", round(x0 + 0.1, 3))
+            target_x = round(x0 + 0.1, 3)
+            reached = wait_until(lambda: abs(seen["tool"][0] - target_x) < 2e-3, timeout=120)
+            tool = seen["tool"].copy()
+            if reached:  # and it stays there a while
+                t_reached = seen["t"]
+                wait_until(lambda: seen["t"] > t_reached + 1.0, timeout=60)
+        finally:
+            done.set()
+            page.close()
+            worker.join(timeout=120)
+    assert reached, f"the tool is at x = {tool[0]:.4f} m, the slider at {target_x:.4f} m"
+    run = out["run"]
+    assert run.result.status.value == "stopped", run.result.reason
+    # at the end, still there: within 2 mm of the moved target, which moved by the slider's 10 cm
+    assert run.errors.position[-1] < 2e-3
+    np.testing.assert_allclose(run.errors.target[-1, 0] - x0, 0.1, atol=1e-3)
