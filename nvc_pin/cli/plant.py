@@ -3,8 +3,11 @@
 ``--plant model|rk4|mujoco`` (default ``rk4``: not the controller's own model),
 ``--plant-substeps N``, ``--plant-mass-scale LINK=F`` and ``--plant-damping JOINT=D``
 (repeatable), ``--noise SIGMAS`` (tangent-space standard deviations; the cart-pole's order is
-``x_c, theta, xdot_c, thetadot``), ``--noise-seed N``, ``--delay STEPS``; and, for the
-cart-pole, ``--paper`` (:meth:`~nvc_pin.systems.cartpole.CartPoleParams.paper`).
+``x_c, theta, xdot_c, thetadot``), ``--noise-seed N``, ``--delay STEPS``, ``--torque-rate HZ``
+(the controller's law between updates at that rate; default: zero-order hold over each period;
+without ``--plant-substeps`` the rk4 plant then takes the smallest multiple of ``ts * HZ`` steps
+that is at least 5, :class:`~nvc_pin.sim.plants.PlantSpec`); and, for the cart-pole, ``--paper``
+(:meth:`~nvc_pin.systems.cartpole.CartPoleParams.paper`).
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import argparse
 import math
 
 from ..sim.plants import PLANT_KINDS, PlantSpec, parse_damping, parse_mass_scale
-from .arguments import count
+from .arguments import count, positive_float
 
 
 def _noise(text: str) -> tuple[float, ...]:
@@ -33,8 +36,9 @@ def add_plant_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--plant", choices=PLANT_KINDS, default="rk4",
                    help="model: the controller's own discretization; rk4: RK4 on Pinocchio's model with "
                         "--plant-substeps steps per period; mujoco: MuJoCo on the robot's URDF (default rk4)")
-    g.add_argument("--plant-substeps", type=count(1), default=5, metavar="N",
-                   help="rk4: integration steps per control period (default 5)")
+    g.add_argument("--plant-substeps", type=count(1), default=None, metavar="N",
+                   help="rk4: integration steps per control period (default 5; with --torque-rate the smallest "
+                        "multiple of ts * HZ that is at least 5)")
     g.add_argument("--plant-mass-scale", action="append", metavar="LINK=F",
                    help="multiply a link's mass and rotational inertia by F > 0 (repeatable), e.g. pole=1.2")
     g.add_argument("--plant-damping", action="append", metavar="JOINT=D",
@@ -45,6 +49,10 @@ def add_plant_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--noise-seed", type=count(0), default=0, metavar="N", help="seed of the noise (default 0)")
     g.add_argument("--delay", type=count(0), default=0, metavar="STEPS",
                    help="actuation delay in control periods (default 0)")
+    g.add_argument("--torque-rate", type=positive_float, default=None, metavar="HZ",
+                   help="apply the controller's law between updates (NVC: its feedback rollout's gains around "
+                        "the nominal) HZ times per second, e.g. 1000; the plant's steps must give it (default: "
+                        "zero-order hold of each control over its period)")
 
 
 def add_paper_option(parser: argparse.ArgumentParser) -> None:
@@ -63,8 +71,10 @@ def plant_spec(args: argparse.Namespace) -> PlantSpec:
     """
     scale, damping = parse_mass_scale(args.plant_mass_scale), parse_damping(args.plant_damping)
     noise = args.noise[0] if args.noise is not None and len(args.noise) == 1 else args.noise
-    return PlantSpec(kind=args.plant, substeps=args.plant_substeps, scale_mass=scale, damping=damping,
-                     noise=noise, noise_seed=args.noise_seed, delay=args.delay)
+    rate = getattr(args, "torque_rate", None)
+    substeps = args.plant_substeps if args.plant_substeps is not None or rate is not None else 5
+    return PlantSpec(kind=args.plant, substeps=substeps, scale_mass=scale, damping=damping,
+                     noise=noise, noise_seed=args.noise_seed, delay=args.delay, torque_rate=rate)
 
 
 def plant_from_args(args: argparse.Namespace, robot, ts: float):

@@ -16,9 +16,10 @@ import numpy.typing as npt
 
 from ..exceptions import InvalidLimits, InvalidParameter, NvcError
 from ..ocp.problem import ControlProblem
-from ..validation import as_limit_vector
+from ..validation import as_limit_vector, check_count
 from .loop_state import LoopState, copied, take
 from .status import UpdateStatus
+from .torque_law import HeldTorque
 
 
 @dataclass
@@ -101,6 +102,8 @@ class RecedingHorizonController:
         self.plan = np.clip(U, self.u_min, self.u_max)
         self._started = False
         self.last_info = UpdateInfo()
+        #: the control the last call returned (nu,), ``None`` before the first
+        self.last_control: np.ndarray | None = None
 
     @property
     def started(self) -> bool:
@@ -171,7 +174,34 @@ class RecedingHorizonController:
         self.plan = np.minimum(np.maximum(U, self.u_min), self.u_max)
         info.seconds = time.perf_counter() - t0
         self.last_info = info
+        self.last_control = self.plan[0].copy()
         return self.plan[0].copy()
+
+    # ----------------------------------------------------- between updates
+    @property
+    def steps_per_update(self) -> int:
+        """Model steps of the plan per control update: 1 (the update period is the problem's ``dt``)."""
+        return 1
+
+    def between_updates(self, samples: int = 1, delay: int = 0):
+        """The torque law ``u = law(i, x)`` between the last update and the next
+        (:mod:`~nvc_pin.control.torque_law`): here a zero-order hold of the control the last call
+        returned (a controller with feedback gains overrides it).
+
+        Args:
+            samples: torque samples per update period (``i = 0 .. samples - 1``), >= 1.
+            delay: update periods between the update and the period the law acts over (an
+                actuation delay), >= 0; a hold is the same law for any delay.
+
+        Raises:
+            InvalidParameter: before the first call, or a count out of range.
+        """
+        check_count("samples", samples, 1)
+        check_count("delay", delay, 0)
+        if self.last_control is None:
+            raise InvalidParameter("controller", f"{type(self).__name__} before its first update",
+                                   "a controller called once (u = controller(t, x)) before between_updates()")
+        return HeldTorque(self.last_control)
 
     def improve(self, x0: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, UpdateInfo]:
         """Return an improved plan from the default ``V`` (subclasses)."""

@@ -41,6 +41,7 @@ from .rollouts import OpenRollout, Sensitivity
 from .saturation import SATURATIONS
 from .status import UpdateStatus
 from .terminal_policy import TerminalPolicy
+from .torque_law import FeedbackTorque
 
 
 class NVC(RecedingHorizonController):
@@ -195,6 +196,29 @@ class NVC(RecedingHorizonController):
     def feedback(self) -> FeedbackRollout | None:
         """The pre-stabilised rollout (``rollout="feedback"``), else ``None``."""
         return self._feedback
+
+    def between_updates(self, samples: int = 1, delay: int = 0):
+        """The torque law between the last update and the next (:mod:`~nvc_pin.control.torque_law`).
+
+        On the feedback rollout with a nominal: the rollout's own law
+        ``u_i(x) = clip(v_j + K_j (x (-) xbar(s_i)), u_min, u_max)`` at ``samples`` torque samples per
+        update period (:class:`~nvc_pin.control.torque_law.FeedbackTorque`); at ``s = 0`` on the
+        nominal it is the control the update returned. ``delay`` periods after the update it reads
+        the plan ``delay`` periods on. Otherwise (the open rollout, no nominal yet, or an update
+        whose rollout was not finite, which left the plan bare of its feedback) a zero-order hold of
+        the control returned (:meth:`RecedingHorizonController.between_updates`).
+
+        Raises:
+            InvalidParameter: before the first call, a count out of range, or a delay beyond the plan.
+        """
+        fb = self._feedback
+        stale = self.last_info.status == UpdateStatus.NONFINITE and fb is not None and not fb.fixed_nominal
+        if fb is None or fb.Xbar is None or stale:
+            return super().between_updates(samples, delay)
+        if self.last_control is None:
+            return super().between_updates(samples, delay)  # raises: no update yet
+        return FeedbackTorque(self.problem.robot.model, self.problem.cost_model.manifold, self.plan, fb.K, fb.Xbar,
+                              samples, self.u_min, self.u_max, self.steps_per_update, delay)
 
     def alpha_d(self, J: float, p: np.ndarray, V: np.ndarray) -> np.ndarray:
         """Desired sensitivity per step (N,): ``-gamma J`` or eq. (16)."""

@@ -8,6 +8,11 @@ One control period ``ts`` per step ``i`` (``t = i ts``)::
     a[i]   =  u[i - delay]                         (the control applied; idle before)
     x      <- plant.step(x, a[i])                  (zero-order hold over ts)
 
+    with torque_rate (:mod:`.torque_rate`):
+    law    =  controller.between_updates(M, delay)  (M = ts * torque_rate samples; the rollout's gains)
+    x      <- plant.step_with(law, x, M)           (u = law(m, x_m) at each sample m, held in between)
+    a[i]   =  law(0, y)                            (the first torque, recorded)
+
     (stop)    why = stop(t + ts, x): the run ends with that reason  (optional, e.g. a fall)
 
 An external force (``external_force(t, x)``, a push) is handed to a
@@ -32,6 +37,7 @@ from .plants.factory import own_model_record
 from .result import SimulationResult, Trace
 from .sensing import ActuationDelay, MeasurementNoise, check_delay, check_noise, check_seed
 from .status import RunStatus
+from .torque_rate import TorqueRate
 
 
 def _disturbed(disturbance: Callable, t: float, x: np.ndarray, nx: int) -> np.ndarray | None:
@@ -75,7 +81,7 @@ class _Loop:
     """One run's pieces: the controller, the plant's step, the sensor, the actuator, the trace."""
 
     def __init__(self, controller, plant, x: np.ndarray, steps: int, sigma, noise_seed, delay: int,
-                 external_force: Callable | None, start_time: float):
+                 external_force: Callable | None, start_time: float, torque_rate: float | None = None):
         problem = controller.problem
         robot = self.robot = problem.robot
         self.controller, self.plant, self.ts, self.start_time = controller, plant, controller.dt, start_time
@@ -87,8 +93,12 @@ class _Loop:
         self.contact = isinstance(plant, plants.ContactPlant)
         self.sensor = None if sigma is None else MeasurementNoise(robot, sigma, noise_seed)
         idle = np.clip(np.zeros(robot.nu), robot.u_min, robot.u_max)
-        self.actuator = ActuationDelay(delay, idle) if delay else None
-        self.trace = Trace(steps, robot, x, self.sensor is not None, self.actuator is not None, self.contact)
+        self.torque = None if torque_rate is None else TorqueRate(torque_rate, controller, plant, delay, idle,
+                                                                  self.sensor)
+        if self.torque is not None:
+            self.described = {**self.described, **self.torque.describe()}
+        self.actuator = ActuationDelay(delay, idle) if delay and self.torque is None else None
+        self.trace = Trace(steps, robot, x, self.sensor is not None, bool(delay), self.contact)
         self.trace.times[0] = start_time
 
     def period(self, i: int, t: float, x: np.ndarray) -> np.ndarray:
@@ -98,11 +108,14 @@ class _Loop:
         t0, c0 = time.perf_counter(), time.process_time()
         u = self.controller(t, y)
         tr.compute[i], tr.cpu[i] = time.perf_counter() - t0, time.process_time() - c0
-        applied = u if self.actuator is None else self.actuator.push(u)
         if self.external_force is not None:
             self.plant.set_external_force(self.external_force(t, x))
         t1 = time.perf_counter()
-        x_next = self.step(x, applied)
+        if self.torque is None:
+            applied = u if self.actuator is None else self.actuator.push(u)
+            x_next = self.step(x, applied)
+        else:
+            x_next, applied = self.torque.step(x, y)
         tr.plant[i] = time.perf_counter() - t1
         if self.contact:
             tr.contact[i] = self.plant.stance_force()
@@ -127,6 +140,7 @@ def simulate(
     stop: Callable[[float, np.ndarray], str | None] | None = None,
     external_force: Callable[[float, np.ndarray], object] | None = None,
     start_time: float = 0.0,
+    torque_rate: float | None = None,
 ) -> SimulationResult:
     """Run ``controller`` in closed loop for ``duration`` seconds from ``x0`` (see the module's notes).
 
@@ -156,17 +170,27 @@ def simulate(
         external_force: ``external_force(t, x)`` before each plant step: the force the plant
             (a :class:`~nvc_pin.sim.plants.ForcedPlant`) adds over that step, or ``None``.
         start_time: the time [s] of the first step (a replay from the middle of a run).
+        torque_rate: ``None`` (default): zero-order hold of each control over its period. A rate
+            [Hz] (e.g. ``1000.0``): between updates the plant applies the controller's law
+            (``controller.between_updates``: NVC's feedback rollout ``clip(v + K (x (-) xbar(s)))``,
+            else a hold) at ``ts * torque_rate`` samples per period (:mod:`~nvc_pin.sim.torque_rate`);
+            the plant's steps must give the rate (a :class:`~nvc_pin.sim.plants.torque.TorquePlant`;
+            ``plant=None`` has none). With a delay the law of an update reads its plan ``delay``
+            periods on; with noise every sample sees a noisy measurement. ``controls`` records the
+            first torque of each period; the plant record gains ``torque_rate`` and ``torque_samples``.
 
     Raises:
         InvalidParameter: a duration shorter than one period, a plant of another period, an
-            external force on a plant that takes none, a negative sigma, a bad seed, or a delay
-            that is not an integer ``>= 0``.
+            external force on a plant that takes none, a negative sigma, a bad seed, a delay
+            that is not an integer ``>= 0``, or a torque rate that is not a finite number > 0, that
+            the plant's steps do not give (the valid ones listed), or on ``plant=None``.
         ShapeError: ``noise`` of a size other than 1 or ``2 nv``, or a disturbance's state of the wrong size.
     """
     x, steps = _checked_start(controller, x0, duration, max_velocity)
     robot = controller.problem.robot
     sigma, noise_seed, delay = check_noise(noise, robot), check_seed(noise_seed), check_delay(delay)
-    loop = _Loop(controller, plant, x, steps, sigma, noise_seed, delay, external_force, float(start_time))
+    loop = _Loop(controller, plant, x, steps, sigma, noise_seed, delay, external_force, float(start_time),
+                 torque_rate)
     bar = _progress_bar(steps, f"{controller.name} {robot.name}") if progress else None
     done, status, reason, wall, cpu = _run_and_release(loop, x, steps, disturbance, max_velocity, stop, callback,
                                                        bar)

@@ -89,10 +89,18 @@ class MeasurementNoise:
         self.seed = seed
         self._manifold = StateManifold(robot)
         self._rng = np.random.default_rng(seed)
+        #: the stream of the measurements between updates (a child of the seed's): the updates' own
+        #: measurements stay those of a run without them
+        self._between = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
 
     def measure(self, x: np.ndarray) -> np.ndarray:
         """One measurement (nq+nv,) of the true state ``x`` (one draw of ``2 nv`` normals)."""
         return self._manifold.integrate(x, self.sigma * self._rng.standard_normal(self.sigma.size))
+
+    def measure_between(self, x: np.ndarray) -> np.ndarray:
+        """A measurement (nq+nv,) of ``x`` at a torque sample between two control updates, with the same
+        noise from a second stream (:meth:`measure`'s draws are left as they are)."""
+        return self._manifold.integrate(x, self.sigma * self._between.standard_normal(self.sigma.size))
 
 
 class ActuationDelay:

@@ -207,6 +207,24 @@ class HybridDiscretization(Discretization):
         self._offset = 0.0
         return x
 
+    def step_with(self, x: np.ndarray, law, samples: int) -> np.ndarray:
+        """One control step from ``x`` with the control ``law(i, x_i)`` held over substeps
+        ``i p .. (i + 1) p - 1`` (``p = substeps / samples``, a whole number the caller checked),
+        ``x_i`` the state at the first of them; impacts included, as in :meth:`step`.
+
+        Always the Python path (the compiled step holds one control over the whole step); a
+        ``stance.tau_hold`` or ``stance.tau_ext`` acts as in :meth:`step`.
+        """
+        per = self.substeps // samples
+        u = None
+        for j in range(self.substeps):
+            if j % per == 0:
+                u = law(j // per, x)
+            self._offset = j * self.h
+            x = self._substep(x, u, self.h)
+        self._offset = 0.0
+        return x
+
     # --------------------------------------------------------- jacobians
     def _substep_jacobians(self, x: np.ndarray, u: np.ndarray, h: float):
         flow = self.flow

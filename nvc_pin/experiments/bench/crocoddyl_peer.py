@@ -66,14 +66,14 @@ def peer_plant(spec) -> tuple[str, int]:
 
     Raises:
         InvalidParameter: a plant the peer does not have: MuJoCo, a changed mass or damping,
-            measurement noise or an actuation delay.
+            measurement noise, an actuation delay or a torque rate.
     """
-    changed = spec.scale_mass or spec.damping or spec.noise is not None or spec.delay
+    changed = spec.scale_mass or spec.damping or spec.noise is not None or spec.delay or spec.torque_rate is not None
     if spec.kind == "mujoco" or changed:
         raise InvalidParameter("plant", f"{spec.kind} (mass {dict(spec.scale_mass)}, damping {dict(spec.damping)}, "
-                               f"noise {spec.noise}, delay {spec.delay})",
-                               "rk4 or model without mass scaling, damping, noise or delay for the Crocoddyl peer "
-                               "(or --no-crocoddyl)")
+                               f"noise {spec.noise}, delay {spec.delay}, torque rate {spec.torque_rate})",
+                               "rk4 or model without mass scaling, damping, noise, delay or torque rate for the "
+                               "Crocoddyl peer (or --no-crocoddyl)")
     return ("euler", 1) if spec.kind == "model" else ("rk4", spec.substeps)
 
 

@@ -8,9 +8,15 @@ Plant kinds (:data:`PLANT_KINDS`):
   ``substeps`` steps per control period.
 * ``"mujoco"``: :class:`~nvc_pin.sim.plants.MujocoPlant` on the robot's URDF.
 
-A :class:`PlantSpec` adds the measurement noise and the actuation delay of
+A :class:`PlantSpec` adds the measurement noise, the actuation delay and the torque rate of
 :func:`~nvc_pin.sim.closed_loop.simulate`; experiments send it to their workers, which build the plant
 inside each trial (:meth:`PlantSpec.build`).
+
+With a torque rate ``r`` [Hz] the plant's steps must give ``ts r`` torque samples per period of ``ts``.
+An ``"rk4"`` spec with ``substeps=None`` picks them: the smallest multiple of ``ts r`` that is at
+least :data:`DEFAULT_SUBSTEPS` (``ts = 10 ms`` at 1 kHz: 10 substeps; ``5 ms``: 5; ``20 ms``: 20).
+Given substeps that the rate does not divide are refused. MuJoCo steps ``timestep = 1 ms``: rates
+dividing 1 kHz.
 """
 
 from __future__ import annotations
@@ -24,14 +30,17 @@ import numpy as np
 
 from ...exceptions import InvalidParameter
 from ...model.robot import Robot
-from ...validation import check_count
+from ...validation import check_count, positive_float
 from ..sensing import check_delay, check_noise, check_seed, sensing_record
 from .base import Plant
 from .model import ModelPlant
 from .mujoco import MujocoPlant
+from .torque import torque_samples
 
 #: The plant kinds :func:`make_plant` builds.
 PLANT_KINDS = ("model", "rk4", "mujoco")
+#: RK4 steps per control period of an ``"rk4"`` plant unless told (and without a torque rate).
+DEFAULT_SUBSTEPS = 5
 
 
 def _no_changes_of_the_model(scale_mass, damping) -> None:
@@ -150,32 +159,44 @@ class PlantSpec:
 
     Attributes:
         kind: one of :data:`PLANT_KINDS`.
-        substeps: ``"rk4"``: RK4 steps per control period.
+        substeps: ``"rk4"``: RK4 steps per control period; ``None``: :data:`DEFAULT_SUBSTEPS`, or with a
+            torque rate the smallest multiple of ``ts * torque_rate`` at least that (see the module).
         scale_mass: ``((link, factor), ...)`` (a mapping is accepted and stored as pairs).
         damping: ``((joint, d), ...)`` [N s/m or N m s/rad].
         noise: tangent-space standard deviations of the measurement noise (a scalar or
             ``2 nv`` numbers), or ``None``; see :func:`~nvc_pin.sim.closed_loop.simulate`.
         noise_seed: seed of the noise (an int, or a tuple of ints: see :meth:`for_trial`).
         delay: actuation delay [control periods].
+        torque_rate: ``None`` (zero-order hold over each period) or torques per second [Hz] from the
+            controller's law between updates (:func:`~nvc_pin.sim.closed_loop.simulate`); not with ``"model"``.
 
     Raises:
-        InvalidParameter: an unknown ``kind``, parameter changes of ``"model"``, or a ``substeps`` /
-            ``delay`` / ``noise_seed`` that is not an integer in range. Names, factors and sigmas are
-            checked when the plant is built (:meth:`build`, :meth:`record`).
+        InvalidParameter: an unknown ``kind``, parameter changes of ``"model"``, a ``substeps`` /
+            ``delay`` / ``noise_seed`` that is not an integer in range, or a torque rate that is not a
+            finite number > 0 or asked of ``"model"``. Names, factors, sigmas and whether the plant's
+            steps give the rate are checked when the plant is built (:meth:`build`, :meth:`record`).
     """
 
     kind: str = "rk4"
-    substeps: int = 5
+    substeps: int | None = DEFAULT_SUBSTEPS
     scale_mass: tuple[tuple[str, float], ...] = ()
     damping: tuple[tuple[str, float], ...] = ()
     noise: float | tuple[float, ...] | None = None
     noise_seed: int | tuple[int, ...] = 0
     delay: int = 0
+    torque_rate: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in PLANT_KINDS:
             raise InvalidParameter("plant", self.kind, f"one of {', '.join(PLANT_KINDS)}")
-        object.__setattr__(self, "substeps", check_count("substeps", self.substeps, 1))
+        if self.torque_rate is not None:
+            object.__setattr__(self, "torque_rate", positive_float(self.torque_rate, "torque_rate"))
+            if self.kind == "model":
+                raise InvalidParameter("torque_rate", self.torque_rate, "None with plant 'model' (the controller's "
+                                       "own model steps once per period); 'rk4' or 'mujoco' for a torque rate")
+        if self.substeps is not None or self.torque_rate is None:
+            substeps = DEFAULT_SUBSTEPS if self.substeps is None else self.substeps
+            object.__setattr__(self, "substeps", check_count("substeps", substeps, 1))
         object.__setattr__(self, "delay", check_delay(self.delay))
         object.__setattr__(self, "scale_mass", _pairs(self.scale_mass, "scale_mass"))
         object.__setattr__(self, "damping", _pairs(self.damping, "damping"))
@@ -189,14 +210,41 @@ class PlantSpec:
             object.__setattr__(self, "noise", noise)
         object.__setattr__(self, "noise_seed", check_seed(self.noise_seed))
 
+    def substeps_for(self, ts: float) -> int:
+        """The ``"rk4"`` plant's steps per control period ``ts`` [s] (see :attr:`substeps`).
+
+        Raises:
+            InvalidParameter: given substeps that the torque rate does not divide (the valid rates listed).
+        """
+        if self.torque_rate is None:
+            return self.substeps
+        samples = ts * self.torque_rate
+        if self.substeps is None:
+            per = max(1, round(samples))
+            return per * math.ceil(DEFAULT_SUBSTEPS / per)
+        torque_samples(self.torque_rate, ts, self.substeps, f"rk4 plant with {self.substeps} substeps")
+        return self.substeps
+
     def build(self, robot: Robot, ts: float, urdf_path: str | os.PathLike | None = None) -> Plant | None:
-        """The plant (:func:`make_plant`); ``None`` for ``"model"``."""
-        return make_plant(self.kind, robot, ts, urdf_path=urdf_path, substeps=self.substeps,
-                          scale_mass=dict(self.scale_mass) or None, damping=dict(self.damping) or None)
+        """The plant (:func:`make_plant`); ``None`` for ``"model"``.
+
+        Raises:
+            InvalidParameter: as :func:`make_plant`, or a torque rate the plant's steps do not give.
+        """
+        substeps = self.substeps_for(ts) if self.kind == "rk4" else DEFAULT_SUBSTEPS
+        plant = make_plant(self.kind, robot, ts, urdf_path=urdf_path, substeps=substeps,
+                           scale_mass=dict(self.scale_mass) or None, damping=dict(self.damping) or None)
+        if plant is not None and self.torque_rate is not None:
+            plant.torque_samples(self.torque_rate)  # type: ignore[attr-defined]
+        return plant
 
     def sim_options(self) -> dict:
-        """The keyword arguments ``noise``, ``noise_seed``, ``delay`` of :func:`~nvc_pin.sim.closed_loop.simulate`."""
-        return {"noise": self.noise, "noise_seed": self.noise_seed, "delay": self.delay}
+        """The keyword arguments ``noise``, ``noise_seed``, ``delay`` of :func:`~nvc_pin.sim.closed_loop.simulate`,
+        and ``torque_rate`` when one is set."""
+        options = {"noise": self.noise, "noise_seed": self.noise_seed, "delay": self.delay}
+        if self.torque_rate is not None:
+            options["torque_rate"] = self.torque_rate
+        return options
 
     def for_trial(self, index: int) -> PlantSpec:
         """This spec with the noise seed ``(noise_seed, index)``: an independent noise stream per trial."""
@@ -219,5 +267,6 @@ class PlantSpec:
             described = own_model_record(discretization, ts)
         else:
             described = {"plant": "model", "controller_model": True}
-        return {"kind": self.kind, **described, **sensing_record(check_noise(self.noise, robot), self.noise_seed,
-                                                                   self.delay)}
+        rate = {} if self.torque_rate is None else {"torque_rate": self.torque_rate}
+        return {"kind": self.kind, **described, **rate, **sensing_record(check_noise(self.noise, robot),
+                                                                         self.noise_seed, self.delay)}

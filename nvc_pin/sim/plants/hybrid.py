@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...dynamics.hybrid import HybridDiscretization
+from .torque import TorqueLaw, checked_torque, held_state, steps_per_sample, torque_samples
 
 
 class HybridPlant:
@@ -33,6 +34,7 @@ class HybridPlant:
         self.ts = float(discretization.dt)
         self.record = dict(record or {})
         discretization.record_contact_force = True
+        self._x = np.full(discretization.robot.nx, np.nan)  # the state reached last (step_with without x)
 
     @property
     def model(self):
@@ -47,10 +49,51 @@ class HybridPlant:
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The state one control period after ``x`` under the constant ``u``, impacts included."""
         self.discretization.events = []
-        return self.discretization.step(x, u)
+        self._x = self.discretization.step(x, u)
+        return self._x
+
+    @property
+    def steps_per_period(self) -> int:
+        """Integration substeps per control period (each may hold an impact)."""
+        return self.discretization.substeps
+
+    def torque_samples(self, rate: float) -> int:
+        """Torque samples per period of ``rate`` [Hz] (:func:`~nvc_pin.sim.plants.torque.torque_samples`).
+
+        Raises:
+            InvalidParameter: a rate whose period is not a whole number of substeps (the valid ones listed).
+        """
+        return torque_samples(rate, self.ts, self.steps_per_period, "hybrid plant")
+
+    def step_with(self, law: TorqueLaw, x: np.ndarray | None = None, samples: int | None = None) -> np.ndarray:
+        """The state one control period after ``x`` with the torque ``u = law(i, x_i)`` held over
+        substeps ``i p .. (i + 1) p - 1`` (``p = substeps / samples``), impacts included.
+
+        It runs the discretization's Python path (:meth:`HybridDiscretization.step_with
+        <nvc_pin.dynamics.hybrid.HybridDiscretization.step_with>`: the compiled step holds one
+        control per period), equal to :meth:`step` to rounding under a constant law. The law sees
+        the states in the model's stance labelling, which an impact inside the period swaps: a
+        feedback law around a nominal of the old labelling is only as good as the nominal.
+
+        Args:
+            law: ``law(i, x) -> u`` for ``i = 0 .. samples - 1``.
+            x: the state to start from; default the one reset to or reached last.
+            samples: torque samples per period, a divisor of the substeps; default every substep.
+
+        Raises:
+            InvalidParameter: ``samples`` not dividing the substeps, or no state to start from.
+            ShapeError, NonFiniteError: a torque of another size, or with NaN or infinity.
+        """
+        x = held_state(x, self._x, "hybrid plant")
+        samples, _ = steps_per_sample(samples, self.steps_per_period, "hybrid plant")
+        nu = self.discretization.robot.nu
+        self.discretization.events = []
+        self._x = self.discretization.step_with(x, lambda i, xi: checked_torque(law, i, xi, nu), samples)
+        return self._x
 
     def reset(self, x0: npt.ArrayLike) -> None:
-        """Nothing to reset: the plant keeps no state between steps."""
+        """Hold ``x0`` (the start of a :meth:`step_with` without a state); nothing else to reset."""
+        self._x = np.array(x0, dtype=float)
 
     def touchdowns(self) -> list[float]:
         """Times [s] into the last period of its impacts."""

@@ -25,6 +25,7 @@ from ...dynamics.discretization import RK4, Discretization, make_discretization
 from ...model.robot import Robot
 from ...validation import check_count, positive_float
 from .base import damping_per_dof, mass_scales, parameter_record
+from .torque import TorqueLaw, checked_torque, held_state, steps_per_sample, torque_samples
 
 
 def link_names(model: pin.Model) -> list[str]:
@@ -141,6 +142,7 @@ class ModelPlant:
             dataclasses.replace(robot, model=scaled_model(robot.model, self.scale_mass)) if self.scale_mass else robot
         )
         self._nq = robot.nq
+        self._x = np.full(robot.nx, np.nan)  # the state reset to or reached last (step_with without x)
         self._damped = bool(np.any(self.damping))
         self.discretization: Discretization
         if not self._damped:
@@ -162,21 +164,62 @@ class ModelPlant:
         """Integration step ``ts / substeps`` [s]."""
         return self.discretization.dt
 
-    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """The state (nq+nv,) one control period after ``x`` under the constant control ``u`` (nu,)."""
+    @property
+    def steps_per_period(self) -> int:
+        """Integration steps per control period: ``substeps``."""
+        return self.substeps
+
+    def torque_samples(self, rate: float) -> int:
+        """Torque samples per period of ``rate`` [Hz] (:func:`~nvc_pin.sim.plants.torque.torque_samples`).
+
+        Raises:
+            InvalidParameter: a rate whose period is not a whole number of substeps (the valid ones listed).
+        """
+        return torque_samples(rate, self.ts, self.substeps, f"{self.scheme} plant")
+
+    def _advance(self, x: np.ndarray, u: np.ndarray, n: int) -> np.ndarray:
+        """``n`` integration steps from ``x`` under the constant ``u``."""
         step = self.discretization.step
         if self._damped and self.scheme == "euler":
             d, nq = self.damping, self._nq
-            for _ in range(self.substeps):
+            for _ in range(n):
                 x = step(x, np.concatenate([u, -d * x[nq:]]))
             return x
-        for _ in range(self.substeps):
+        for _ in range(n):
             x = step(x, u)
         return x
 
+    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The state (nq+nv,) one control period after ``x`` under the constant control ``u`` (nu,)."""
+        self._x = self._advance(x, u, self.substeps)
+        return self._x
+
+    def step_with(self, law: TorqueLaw, x: np.ndarray | None = None, samples: int | None = None) -> np.ndarray:
+        """The state (nq+nv,) one control period after ``x`` with the torque ``u = law(i, x_i)`` (nu,)
+        held over substeps ``i p .. (i + 1) p - 1`` (``p = substeps / samples``), ``x_i`` the state
+        at the first of them: a torque law at ``samples / ts`` Hz (:mod:`~nvc_pin.sim.plants.torque`).
+
+        Args:
+            law: ``law(i, x) -> u`` for ``i = 0 .. samples - 1``.
+            x: the state (nq+nv,) to start from; default the last one reset to or reached.
+            samples: torque samples per period, a divisor of ``substeps``; default ``substeps``.
+
+        Raises:
+            InvalidParameter: ``samples`` not dividing ``substeps``, or no state to start from.
+            ShapeError, NonFiniteError: a torque of another size, or with NaN or infinity.
+        """
+        x = held_state(x, self._x, "model plant")
+        samples, per = steps_per_sample(samples, self.substeps, f"{self.scheme} plant")
+        nu = self.robot.nu
+        for i in range(samples):
+            x = self._advance(x, checked_torque(law, i, x, nu), per)
+        self._x = x
+        return x
+
     def reset(self, x0: npt.ArrayLike) -> None:
-        """Check ``x0`` (nq+nv,); the plant keeps no state between steps."""
-        self.robot.validate_state(x0, "x0")
+        """Check ``x0`` (nq+nv,) and hold it (the start of a :meth:`step_with` without a state); the
+        dynamics keep no other state between steps."""
+        self._x = np.array(self.robot.validate_state(x0, "x0"), dtype=float)
 
     def describe(self) -> dict:
         """``{"plant", "robot", "scheme", "substeps", "dt", "ts", "scale_mass", "damping"}``."""

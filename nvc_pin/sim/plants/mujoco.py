@@ -13,7 +13,9 @@ MuJoCo integrates the rigid-body model Pinocchio holds:
 * a robot with a free-flyer gets a free joint of the same name on its root body; gravity is
   the Pinocchio model's.
 
-The control enters as ``data.qfrc_applied = B u`` (in MuJoCo's dof order), held over ``ts``.
+The control enters as ``data.qfrc_applied = B u`` (in MuJoCo's dof order), held over ``ts``
+(:meth:`MujocoPlant.step`) or, from a torque law, over each of its samples
+(:meth:`MujocoPlant.step_with`).
 Joints are matched by name; :mod:`.mujoco_state` maps the states. MuJoCo's model must be the
 robot's (:mod:`.mujoco_match`: joint types, axes, anchors, and the mass, centre of mass and inertia
 each joint moves, after the plant's own ``scale_mass``): a URDF of another robot is refused.
@@ -34,6 +36,7 @@ from ...validation import positive_float
 from .base import damping_per_dof, mass_scales, parameter_record
 from .mujoco_match import check_same_robot
 from .mujoco_state import FREE_FLYER, StateMap
+from .torque import TorqueLaw, checked_torque, held_state, steps_per_sample, torque_samples
 
 #: Mass [kg] and principal inertia [kg m^2] given to bodies that have less (MuJoCo's compiler bounds).
 MIN_MASS = 1e-9
@@ -242,6 +245,50 @@ class MujocoPlant:
         self._mj.mj_step(self.model, d, self.nstep)
         self._x = self.from_mujoco(d.qpos, d.qvel)
         return self._x.copy()
+
+    @property
+    def steps_per_period(self) -> int:
+        """MuJoCo steps per control period: :attr:`nstep`."""
+        return self.nstep
+
+    def torque_samples(self, rate: float) -> int:
+        """Torque samples per period of ``rate`` [Hz] (:func:`~nvc_pin.sim.plants.torque.torque_samples`).
+
+        Raises:
+            InvalidParameter: a rate whose period is not a whole number of MuJoCo steps (the valid ones listed).
+        """
+        return torque_samples(rate, self.ts, self.nstep, f"MuJoCo plant ({self.name})")
+
+    def step_with(self, law: TorqueLaw, x: np.ndarray | None = None, samples: int | None = None) -> np.ndarray:
+        """The state (nq+nv,) one control period after ``x`` with the torque ``u = law(i, x_i)`` (nu,)
+        [N or N m] held over MuJoCo steps ``i p .. (i + 1) p - 1`` (``p = nstep / samples``), ``x_i``
+        the state at the first of them: a feedback law at ``samples / ts`` Hz between the
+        controller's updates (:mod:`~nvc_pin.sim.plants.torque`).
+
+        Args:
+            law: ``law(i, x) -> u`` for ``i = 0 .. samples - 1``.
+            x: the state to start from, as in :meth:`step` (MuJoCo continues from its own state when
+                ``x`` is the one it returned last); default: MuJoCo's current state.
+            samples: torque samples per period, a divisor of :attr:`nstep`; default :attr:`nstep`
+                (every MuJoCo step).
+
+        Raises:
+            InvalidParameter: no state yet (call :meth:`reset` first), or ``samples`` not dividing
+                :attr:`nstep`.
+            ShapeError, NonFiniteError: a torque of another size, or with NaN or infinity.
+        """
+        start = held_state(x, self._x, f"MuJoCo plant ({self.name})")
+        if x is not None and (start.shape != self._x.shape or not (start == self._x).all()):
+            self._write(start)
+        samples, per = steps_per_sample(samples, self.nstep, f"MuJoCo plant ({self.name})")
+        mj, m, d, nu = self._mj, self.model, self.data, self.robot.nu
+        x = self._x.copy()
+        for i in range(samples):
+            np.dot(self._B, checked_torque(law, i, x, nu), out=d.qfrc_applied)
+            mj.mj_step(m, d, per)
+            x = self.from_mujoco(d.qpos, d.qvel)
+        self._x = x
+        return x.copy()
 
     def describe(self) -> dict:
         """``{"plant", "robot", "urdf", "mujoco", "integrator", "timestep", "nstep", "ts", "scale_mass",

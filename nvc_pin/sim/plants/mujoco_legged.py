@@ -26,8 +26,9 @@ Two edits keep MuJoCo's model the robot's and loadable:
   :class:`MujocoPlant` cannot load these robots) gets ``delta`` times the identity, taken back
   from a link welded to it (:func:`balance_welded_inertias`): every rigid group weighs what it did.
 
-The plant also steps a feedback law at MuJoCo's rate (:meth:`~MujocoLeggedPlant.step_with`: the
-controller's gains applied at 1 kHz between its updates), pushes the base
+The plant also steps a feedback law at MuJoCo's rate (:meth:`MujocoPlant.step_with
+<nvc_pin.sim.plants.mujoco.MujocoPlant.step_with>`, from MuJoCo's own state by default: the controller's
+gains applied at 1 kHz between its updates), pushes the base
 (:meth:`~MujocoLeggedPlant.set_base_force`) and reports the feet and their contact forces.
 """
 
@@ -35,14 +36,14 @@ from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ...exceptions import FrameNotFound, InvalidParameter, NonFiniteError, ShapeError, URDFError
+from ...exceptions import FrameNotFound, InvalidParameter, URDFError
 from ...model.robot import Robot
 from ...validation import as_array, positive_float
 from .base import mass_scales
@@ -308,31 +309,6 @@ class MujocoLeggedPlant(MujocoPlant):
         """Set MuJoCo's state to ``x0`` (nq+nv,); the base force set last stays applied."""
         super().reset(x0)
         self.data.xfrc_applied[self._root, :3] = self._base_force
-
-    def step_with(self, law: Callable[[int, np.ndarray], npt.ArrayLike]) -> np.ndarray:
-        """The state (nq+nv,) one control period after the current one, with the torque
-        ``u = law(i, x_i)`` (nu,) [N m] at MuJoCo step ``i = 0 .. nstep - 1``, ``x_i`` the state
-        (nq+nv,) then (a feedback law at MuJoCo's rate between the controller's updates).
-
-        Raises:
-            InvalidParameter: no state yet (call :meth:`reset` first).
-            ShapeError, NonFiniteError: a torque of another size, or with NaN or infinity.
-        """
-        if not np.all(np.isfinite(self._x)):
-            raise InvalidParameter("state", "unset", "a state set by reset(x0) before step_with")
-        mj, m, d, nu = self._mj, self.model, self.data, self.robot.nu
-        x = self._x.copy()
-        for i in range(self.nstep):
-            u = np.asarray(law(i, x), dtype=float)
-            if u.shape != (nu,):
-                raise ShapeError(f"law({i}, x)", u.shape, f"({nu},) torques [N m]")
-            if not np.isfinite(u).all():
-                raise NonFiniteError(f"law({i}, x)")
-            np.dot(self._B, u, out=d.qfrc_applied)
-            mj.mj_step(m, d)
-            x = self.from_mujoco(d.qpos, d.qvel)
-        self._x = x
-        return x.copy()
 
     def set_base_force(self, f: npt.ArrayLike | None) -> None:
         """Apply the constant world-frame force ``f`` (3,) [N] at the root body's centre of mass

@@ -14,6 +14,9 @@ def format_plant(record: dict) -> str:
         text = (f"Pinocchio's model by {str(record.get('scheme')).upper()}, {record.get('substeps')} steps of "
                 f"{record.get('dt', 0.0) * 1e3:g} ms per period")
     extras = []
+    if record.get("torque_rate"):
+        extras.append(f"torques at {record['torque_rate']:g} Hz ({record.get('torque_samples')} per period, the "
+                      "controller's law between updates)")
     if record.get("scale_mass"):
         extras.append("mass x " + ", ".join(f"{k} {v:g}" for k, v in record["scale_mass"].items()))
     if record.get("damping"):

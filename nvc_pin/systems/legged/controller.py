@@ -103,6 +103,11 @@ class LeggedNVC(NVC):
         """Time between two updates [s]: ``update_every`` model steps."""
         return self.update_every * self.problem.dt
 
+    @property
+    def steps_per_update(self) -> int:
+        """Model steps per update: :attr:`update_every` (the torque law between updates spans them)."""
+        return self.update_every
+
     def __call__(self, t: float, x):
         x = np.asarray(x, dtype=float)
         if self.started:  # the base class shifts once; an update every m steps shifts m times
@@ -124,7 +129,8 @@ class LeggedNVC(NVC):
             self.plan[:] = np.clip(cost.U_ref, self.u_min, self.u_max)
             self.fallbacks += 1
             v0 = self.plan[0].copy()
-        return self.feedback.first_control(x, v0)
+        self.last_control = self.feedback.first_control(x, v0)
+        return self.last_control.copy()
 
     def reference_jacobians(self) -> tuple[np.ndarray, np.ndarray]:
         """The step Jacobians ``(Fx, Fu)`` (N, 2nv, 2nv), (N, 2nv, nu) at the cost's reference

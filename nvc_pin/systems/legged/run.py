@@ -7,7 +7,8 @@ plant's step (1 kHz), the torques follow the rollout's own law
 .. math::  u(t) = \\mathrm{sat}(v_j + K_j (x(t) \\ominus \\bar x(t))),\\qquad j = \\lfloor (t - t_0) / dt \\rfloor < m,
 
 with ``xbar(t)`` interpolated on the manifold between the nominal's states ``j`` and ``j + 1``
-(``pin.interpolate``).
+(``pin.interpolate``): the controller's :meth:`~nvc_pin.control.nvc.NVC.between_updates`
+(:class:`~nvc_pin.control.torque_law.FeedbackTorque`) at every plant step.
 ``torque_rate=False`` holds the period's first control instead (zero-order hold). Pushes are
 horizontal forces on the base over a time window. A run stops when the robot falls: the base
 touches the ground, drops below half its standing height, or tilts beyond 60 degrees.
@@ -21,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from ...control.torque_law import HeldTorque
 from ...exceptions import InvalidParameter
 from .controller import LeggedNVC
 from .robots import LeggedRobot
@@ -117,7 +119,7 @@ def run_legged(legged: LeggedRobot, controller: LeggedNVC, plant, duration: floa
     K = int(round(duration / ts))
     x = (legged.x_stand if x0 is None else legged.robot.validate_state(x0)).copy()
     plant.reset(x)
-    robot, model = legged.robot, legged.robot.model
+    robot = legged.robot
     nf = len(legged.feet)
     X = np.full((K + 1, robot.nx), np.nan)
     U = np.full((K, robot.nu), np.nan)
@@ -128,8 +130,6 @@ def run_legged(legged: LeggedRobot, controller: LeggedNVC, plant, duration: floa
     cost, modes = controller.problem.cost_model, controller.problem.discretization.modes
     X[0], feet[0] = x, plant.foot_positions()
     pushes = list(pushes)
-    fb, man = controller.feedback, controller.problem.cost_model.manifold
-    lo, hi = controller.u_min, controller.u_max
     status, fell_at = "ok", None
     steps = K
     for i in range(K):
@@ -141,11 +141,7 @@ def run_legged(legged: LeggedRobot, controller: LeggedNVC, plant, duration: floa
         swing = cost.targets[1]
         targets[i] = np.where(np.isnan(swing), modes.anchors, swing)
         plant.set_base_force(_push_force(pushes, t))
-        if torque_rate and fb is not None and fb.Xbar is not None:
-            law = _feedback_law(model, man, controller.plan[:m].copy(), fb.K[:m].copy(), fb.Xbar[: m + 1].copy(),
-                                plant.nstep, lo, hi)
-        else:
-            law = _hold(u0)
+        law = controller.between_updates(plant.nstep) if torque_rate else HeldTorque(u0)
         x = plant.step_with(law)
         X[i + 1], feet[i + 1], forces[i] = x, plant.foot_positions(), plant.foot_forces()
         if callback is not None:
@@ -162,29 +158,3 @@ def _push_force(pushes: list[Push], t: float) -> np.ndarray | None:
     """The sum of the pushes active at ``t`` (3,) [N], ``None`` when none is."""
     active = [np.asarray(p.force, dtype=float) for p in pushes if p.active(t)]
     return np.sum(active, axis=0) if active else None
-
-
-def _hold(u):
-    return lambda i, x: u
-
-
-def _feedback_law(model, manifold, V, K, Xbar, nstep, lo, hi):
-    """``u(i, x) = clip(V_j + K_j (x (-) xbar(i)), lo, hi)`` over the ``m = len(V)`` model steps of a
-    period of ``nstep`` plant steps: ``j = i m // nstep``, ``xbar`` interpolated in step ``j``."""
-    nq, m = model.nq, len(V)
-    per = nstep // m
-    bars, steps = [], []
-    for i in range(nstep):
-        j, s = divmod(i, per)
-        s /= per
-        a, b = Xbar[j], Xbar[j + 1]
-        bars.append(np.concatenate([pin.interpolate(model, a[:nq], b[:nq], s), (1 - s) * a[nq:] + s * b[nq:]]))
-        steps.append(j)
-
-    def law(i, x):
-        if not np.isfinite(x).all():  # the plant blew up (a fall): no torque, the loop records the fall
-            return np.zeros_like(V[0])
-        j = steps[i]
-        return np.clip(V[j] + K[j] @ manifold.difference(bars[i], x), lo, hi)
-
-    return law
