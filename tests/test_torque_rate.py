@@ -85,6 +85,10 @@ def test_several_model_steps_per_period_and_a_delay_read_the_right_steps():
     with pytest.raises(InvalidParameter, match="sample"):
         law(4, Xbar[0])
     assert np.array_equal(law(0, np.full(robot.nx, np.nan)), [0.0])  # a blown-up plant gets no torque
+    wild = FeedbackTorque(robot.model, man, V, np.tile([[[1e308, -1e308]]], (N, 1, 1)), Xbar, 1, -1.0, 1.0)
+    far = robot.state({"hinge": 3.0})
+    far[robot.nq:] = 1e300  # K (x (-) xbar) = 3e308 - 1e608: inf - inf
+    assert np.array_equal(wild(0, far), [0.0])  # nor one whose feedback overflows (inf - inf)
 
 
 def test_controllers_without_gains_hold_their_control():
@@ -274,3 +278,11 @@ def _pendulum_urdf() -> str:
             '<mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>'
             '<joint name="hinge" type="continuous"><parent link="base"/><child link="rod"/><axis xyz="0 1 0"/>'
             '<limit effort="50" velocity="10"/></joint></robot>')
+
+
+def test_a_non_finite_torque_ends_the_run_as_diverged():
+    ctl = cartpole_nvc(CartPoleParams(generated=False))
+    robot = ctl.problem.robot
+    ctl.between_updates = lambda samples, delay: HeldTorque([np.nan])  # a plan gone non-finite
+    res = simulate(ctl, initial_state(robot, 0.1), 0.05, plant=ModelPlant(robot, TS), torque_rate=1000.0)
+    assert res.status_text.startswith("diverged: non-finite state") and len(res.controls) == 1

@@ -74,8 +74,8 @@ class FeedbackTorque:
     Raises:
         InvalidParameter: a count out of range, or a period beyond the plan's horizon.
 
-    A state that is not finite (a plant that blew up) gets zero torque: the closed loop then records
-    the divergence at the period's end.
+    A state that is not finite (a plant that blew up), or so far off the nominal that the feedback
+    overflows, gets zero torque: the closed loop then records the divergence at the period's end.
     """
 
     def __init__(self, model: pin.Model, manifold, V: np.ndarray, K: np.ndarray, Xbar: np.ndarray, samples: int,
@@ -110,4 +110,6 @@ class FeedbackTorque:
             raise InvalidParameter("sample", i, f"an index 0 .. {self.samples - 1} of this law's samples")
         if not np.isfinite(x).all():
             return self._zero.copy()
-        return np.clip(self._v[i] + self._K[i] @ self._difference(self.nominal[i], x), self._lo, self._hi)
+        with np.errstate(over="ignore", invalid="ignore"):
+            u = np.clip(self._v[i] + self._K[i] @ self._difference(self.nominal[i], x), self._lo, self._hi)
+        return u if np.isfinite(u).all() else self._zero.copy()

@@ -14,6 +14,7 @@ plant applies it ``samples = ts * torque_rate`` times per period (``plant.step_w
 With an actuation delay of ``d`` periods the law of the update at period ``i`` acts over period
 ``i + d`` and reads the plan ``d`` periods on (the nominal of the time it acts at); until the first
 arrives, the idle control is held. The run's record keeps one control per period: the first torque.
+A torque that is not finite ends the run as diverged (:meth:`TorqueRate.step`), as under the hold.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from collections import deque
 import numpy as np
 
 from ..control.torque_law import HeldTorque
-from ..exceptions import InvalidParameter
+from ..exceptions import InvalidParameter, NonFiniteError
 from .plants.torque import TorquePlant
 from .sensing import MeasurementNoise
 
@@ -73,6 +74,7 @@ class TorqueRate:
         self.rate = float(rate)
         self.controller, self.plant, self.delay, self.sensor = controller, plant, int(delay), sensor
         self._line: deque = deque(HeldTorque(idle) for _ in range(self.delay))
+        self._line_idle = np.asarray(idle, dtype=float)
 
     def law(self, y: np.ndarray) -> SensedLaw:
         """The law over this period (the update's own, or the one of ``delay`` periods ago) seeing ``y``
@@ -84,10 +86,19 @@ class TorqueRate:
         return SensedLaw(law, y, self.sensor)
 
     def step(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(the state one period after x, the first torque applied)``."""
+        """``(the state one period after x, the first torque applied)``.
+
+        A law whose torque is not finite (a controller whose plan went non-finite: its hold) gives a
+        non-finite state, which the loop records as a divergence, as a plant under the zero-order hold
+        of that control does.
+        """
         law = self.law(y)
-        x_next = self.plant.step_with(law, x, self.samples)
-        return x_next, law.first
+        try:
+            x_next = self.plant.step_with(law, x, self.samples)
+        except NonFiniteError:
+            x_next = np.full(np.shape(x), np.nan)
+        first = law.first if law.first is not None else np.full(np.shape(self._line_idle), np.nan)
+        return x_next, first
 
     def describe(self) -> dict:
         """``{"torque_rate" [Hz], "torque_samples" (per period)}``."""
