@@ -12,10 +12,11 @@ medians over the starts of the time to the goal [s], the final error and the run
   with the pole's mass x1.2 (``--plant-mass-scale pole=1.2``), at control periods of 5, 10 and 20 ms;
   starts ``theta0 = pi + d``, ``d`` in :data:`CARTPOLE_STARTS`. "Reached": inverted and held
   (:func:`~nvc_pin.systems.cartpole.inversion_outcome`); the final error is ``|x_N (-) x_goal|``.
-  A pushed row: period 10 ms and a kick of the pole's rate by :data:`KICK` rad/s at 5 s.
+  A pushed row: period 10 ms and a kick of the pole's rate by :data:`KICK` rad/s at 5 s; a delayed
+  row: an actuation delay of one period (the law then reads the plan one period on).
 * ``panda``: a reach of every joint 0.4 rad (:func:`nvc_pin.systems.reach.run_reach`, the defaults chosen
   from the model, 5 ms) on MuJoCo (1 ms RK4), then with the control period forced to 10 ms, then that with
-  the hand's mass x3; goals :data:`PANDA_OFFSETS` rad from the start. "Reached": every joint within 0.02 rad
+  the hand's mass x3, and 5 ms with a delay of one period; goals :data:`PANDA_OFFSETS` rad from the start. "Reached": every joint within 0.02 rad
   and 0.1 rad/s to the end; the final error is the largest joint error [rad].
 
 Run: ``python benchmarks/torque_rate.py [--cases cartpole,panda] [--quick]`` (``--quick``: one start per
@@ -57,10 +58,11 @@ def _run_cost(ctl, res) -> float:
 
 def cartpole_rows(quick: bool) -> list[dict]:
     starts = CARTPOLE_STARTS[:1] if quick else CARTPOLE_STARTS
-    settings = [("5 ms, pole x1.2", 0.005, None), ("10 ms, pole x1.2", 0.010, None),
-                ("20 ms, pole x1.2", 0.020, None), ("10 ms, pole x1.2, kick", 0.010, KICK)]
+    settings = [("5 ms, pole x1.2", 0.005, None, 0), ("10 ms, pole x1.2", 0.010, None, 0),
+                ("20 ms, pole x1.2", 0.020, None, 0), ("10 ms, pole x1.2, kick", 0.010, KICK, 0),
+                ("10 ms, pole x1.2, delay 1", 0.010, None, 1)]
     rows = []
-    for label, ts, kick in settings:
+    for label, ts, kick, delay in settings:
         substeps = int(round(ts * RATE))
         for rate in (None, RATE):
             outs = []
@@ -68,7 +70,7 @@ def cartpole_rows(quick: bool) -> list[dict]:
                 p = CartPoleParams(ts=ts)
                 ctl = cartpole_nvc(p)
                 robot = ctl.problem.robot
-                spec = PlantSpec(substeps=substeps, scale_mass={"pole": 1.2}, torque_rate=rate)
+                spec = PlantSpec(substeps=substeps, scale_mass={"pole": 1.2}, torque_rate=rate, delay=delay)
                 nq = robot.nq
 
                 def push(t, x, kick=kick, ts=ts, nq=nq):
@@ -94,14 +96,14 @@ def panda_rows(quick: bool) -> list[dict]:
     robot = Robot.from_example_robot_data("panda", load_visuals=False)
     q0 = start_posture(robot)
     offsets = PANDA_OFFSETS[:1] if quick else PANDA_OFFSETS
-    settings = [("MuJoCo, 5 ms", None, None), ("MuJoCo, 10 ms", 0.010, None),
-                ("MuJoCo, 10 ms, hand x3", 0.010, {"panda_hand": 3.0})]
+    settings = [("MuJoCo, 5 ms", None, None, 0), ("MuJoCo, 10 ms", 0.010, None, 0),
+                ("MuJoCo, 10 ms, hand x3", 0.010, {"panda_hand": 3.0}, 0), ("MuJoCo, 5 ms, delay 1", None, None, 1)]
     rows = []
-    for label, dt, scale in settings:
+    for label, dt, scale, delay in settings:
         for rate in (None, RATE):
             outs = []
             for off in offsets:
-                spec = PlantSpec(kind="mujoco", scale_mass=scale or (), torque_rate=rate)
+                spec = PlantSpec(kind="mujoco", scale_mass=scale or (), torque_rate=rate, delay=delay)
                 kw = {} if dt is None else {"dt": dt}
                 run = run_reach(robot, offset_goal(robot, q0, off), q0, duration=4.0, plant=spec, generated=False,
                                 **kw)
@@ -128,7 +130,8 @@ def _row(case: str, label: str, rate, substeps, outs: list[dict]) -> dict:
 
 
 def _fmt(v, spec: str) -> str:
-    return "-" if v is None else ("inf" if not np.isfinite(v) else format(v, spec))
+    width = int(spec.split(".")[0])
+    return format("-" if v is None else ("inf" if not np.isfinite(v) else format(v, spec)), f">{width}s")
 
 
 def print_table(rows: list[dict]) -> None:
