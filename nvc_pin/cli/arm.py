@@ -3,7 +3,11 @@
 on the frame cost (:mod:`nvc_pin.systems.arm`) and its feedback law between updates at the torque
 rate (``--torque-rate``, default 1 kHz here).
 
-The tool is ``--target-frame`` (default: the last frame of the arm's chain, not a finger's). The path
+The tool is ``--target-frame`` (default: the last frame of the arm's chain, not a finger's).
+``--meshcat`` with ``--target-frame`` and no pose or path is interactive: the live viewer's sliders
+(x, y, z, roll, pitch, yaw), a pause button and a push button act while NVC runs for ``--duration``
+(:func:`nvc_pin.systems.arm.interactive.run_interactive`). ``--html`` records the target's frame and
+both paths. The path
 is centred at ``--track-centre`` (default: so that it starts at the tool's start), of size
 ``--track-size`` [m] (a circle's radius, a figure eight's half width), period ``--track-period`` [s],
 in the plane of ``--track-normal``; the orientation is the tool's at the start. A pose is reached
@@ -27,10 +31,11 @@ def wants_tool_task(args) -> bool:
 
 
 def _torque_rate(args) -> float | None:
+    """``--torque-rate``, else :data:`DEFAULT_TORQUE_RATE`; ``None`` (zero-order hold) with ``--hold-torques``."""
+    if args.hold_torques:
+        return None
     rate = getattr(args, "torque_rate", None)
-    if rate is None:
-        return DEFAULT_TORQUE_RATE
-    return None if rate == 0 else float(rate)
+    return DEFAULT_TORQUE_RATE if rate is None else float(rate)
 
 
 def _start(robot, frame: str, args):
@@ -118,13 +123,15 @@ def _reach_options(args) -> dict:
 
 def run(args, robot, spec) -> int:
     """The tool task of the options (see the module)."""
-    from ..systems.arm import arm_task, run_arm_task, tool_frame
     from ..sim.plants.record import format_plant
+    from ..systems.arm import arm_task, run_arm_task, tool_frame
 
     frame = tool_frame(robot) if args.target_frame is None else args.target_frame
     q0 = _start(robot, frame, args)
     if args.sweep_targets:
         return _sweep(args, robot, spec, frame, q0)
+    if args.meshcat and args.track is None and args.target_pose is None:
+        return _interactive(args, robot, spec, frame, q0)
     target = _target(robot, frame, q0, args)
     task = arm_task(robot, target, frame, q0, **_reach_options(args))
     if not args.quiet:
@@ -141,8 +148,8 @@ def run(args, robot, spec) -> int:
     ok = (s["rms_position_m"] <= args.rms_tol) if moving else \
         (s["reached"] and s["final_position_m"] <= args.pose_tol and s["final_angle_deg"] <= args.angle_tol)
     if not args.quiet:
-        rate = s["torque_rate"]
-        print(f"  plant: {format_plant(summary['plant'])}; torques {'at %g Hz' % rate if rate else 'held per period'}")
+        held = "" if s["torque_rate"] else "; torques held over each period"
+        print(f"  plant: {format_plant(summary['plant'])}{held}")
         if moving:
             print(f"  result: RMS tool error after {after:g} s {1e3 * s['rms_position_m']:.2f} mm (largest "
                   f"{1e3 * s['max_position_m']:.2f} mm) {'within' if ok else 'ABOVE'} {1e3 * args.rms_tol:g} mm "
@@ -159,12 +166,36 @@ def run(args, robot, spec) -> int:
 
 
 def _markers(run):
-    from ..viz import Markers
-    from ..viz.markers import PointMarker
+    """The target's frame (animated) and the tool's and the target's paths, for the recording."""
+    from ..viz.arm_view import arm_task_markers
 
     e = run.errors
-    return Markers(points=[PointMarker("target", e.target, color=(0.9, 0.2, 0.2), radius=0.015),
-                           PointMarker("tool", e.tool, color=(0.1, 0.5, 0.9), radius=0.01)])
+    return arm_task_markers(e.tool, e.target, e.target_poses)
+
+
+def _interactive(args, robot, spec, frame: str, q0) -> int:
+    """``--meshcat`` with a pose task: the live viewer's sliders move the target while NVC runs."""
+    from ..systems.arm.interactive import run_interactive
+    from ..viz import MeshcatServer
+
+    with MeshcatServer() as server:
+        print(f"  Meshcat viewer: {server.url} (open it; the controls' sliders move the target, "
+              f"'pause / resume' holds the run, 'push the tool' kicks it; Ctrl-C ends)", flush=True)
+        try:
+            run = run_interactive(robot, server, args.duration, frame=frame, start_q=q0, plant=spec,
+                                  torque_rate=_torque_rate(args), **_reach_options(args))
+        except KeyboardInterrupt:
+            print("  interrupted")
+            return 130
+    s = run.summary()
+    if args.html or args.json:
+        from .main import write_outputs
+
+        args.meshcat = False
+        write_outputs(args, run.result, {**run.result.summary(), **s, "frame": frame}, markers=_markers(run))
+    print(f"  final tool error {1e3 * s['final_position_m']:.3f} mm, {s['final_angle_deg']:.3f} deg "
+          f"({s['status']}); compute/update median {s['compute_ms_median']:.2f} ms")
+    return 0
 
 
 def add_options(p) -> None:
@@ -188,6 +219,9 @@ def add_options(p) -> None:
                    help="the normal of the path's plane (default 0,0,1: horizontal)")
     g.add_argument("--sweep-targets", type=count(1), default=None, metavar="N",
                    help="reach N random reachable poses (forward kinematics of random postures in the limits)")
+    g.add_argument("--hold-torques", action="store_true",
+                   help="hold each update's torque over the period instead of the feedback law at --torque-rate "
+                        f"(a tool task's default rate: {DEFAULT_TORQUE_RATE:g} Hz)")
     g.add_argument("--pose-tol", type=positive_float, default=2e-3, help="reached: within this [m] (default 0.002)")
     g.add_argument("--angle-tol", type=positive_float, default=2.0, help="reached: within this [deg] (default 2)")
     g.add_argument("--rms-tol", type=positive_float, default=5e-3,

@@ -167,8 +167,7 @@ class ILQR(RecedingHorizonController):
         J, Gx, _ = cost.total_and_gradients(X, U, p.dt)
         D = cost.manifold.difference_jacobian_batch(cost.x_goal, X)
         W = cost.gain_weights(X, p.dt)
-        if W is None:
-            W = self._cost_weights(X.shape[0])
+        W = self._cost_weights(X.shape[0]) if W is None else W
         # D^T W D per step as two batched products: O(N n^3) (the three-operand einsum is O(N n^4))
         lxx = W if D is None else np.matmul(np.matmul(D.transpose(0, 2, 1), W), D)
         if not (np.isfinite(J) and np.all(np.isfinite(Fx)) and np.all(np.isfinite(Fu))):

@@ -12,8 +12,16 @@ from .controller import ArmTaskNVC
 from .kinematics import pose_error, solve_ik, tool_frame
 from .problem import ArmTask, arm_task
 from .run import ArmRun, ToolErrors, random_poses, run_arm_task, sweep_targets
-from .targets import (CirclePath, Figure8Path, MovingTarget, PoseTarget, Target, WaypointPath, parse_pose,
-                      pose_from_xyz_rpy)
+from .targets import (
+                      CirclePath,
+                      Figure8Path,
+                      MovingTarget,
+                      PoseTarget,
+                      Target,
+                      WaypointPath,
+                      parse_pose,
+                      pose_from_xyz_rpy,
+)
 
 __all__ = ["ArmRun", "ArmTask", "ArmTaskNVC", "CirclePath", "Figure8Path", "MovingTarget", "PoseTarget", "Target",
            "ToolErrors", "WaypointPath", "arm_task", "parse_pose", "pose_error", "pose_from_xyz_rpy", "random_poses",

@@ -23,7 +23,7 @@ from ...ocp.frame_cost import frame_id
 from ...sim.closed_loop import simulate
 from ...sim.plants import PlantSpec
 from .problem import ArmTask, arm_task
-from .run import ArmRun, ToolErrors
+from .run import ArmRun, ToolErrors, with_torque_rate
 from .targets import MovingTarget
 
 #: the tool's speed a push gives it [m/s]
@@ -42,7 +42,7 @@ def tool_push(robot, frame: str, x: np.ndarray, speed: float = PUSH_SPEED) -> np
 
 
 def run_interactive(robot, server, duration: float, *, frame: str | None = None, start_q=None,
-                    plant: PlantSpec | str = "mujoco", torque_rate: float | None = None, realtime: float = 1.0,
+                    plant: PlantSpec | str = "mujoco", torque_rate: float | None = 1000.0, realtime: float = 1.0,
                     on_step: Callable[[float, np.ndarray], None] | None = None,
                     stop_event: threading.Event | None = None, **options) -> ArmRun:
     """Run a tool task for ``duration`` [s] of simulated time, its target set by the page's sliders.
@@ -70,48 +70,48 @@ def run_interactive(robot, server, duration: float, *, frame: str | None = None,
     viewer = getattr(server, "viewer", server)
     view = ArmTaskView(viewer, robot, frame)
     controls = TargetControls(server, start)
-    spec = plant if isinstance(plant, PlantSpec) else PlantSpec(kind=plant)
+    spec = with_torque_rate(plant, torque_rate)
     built = spec.build(robot, task.problem.dt)
-    wall0, pause_time = time.monotonic(), 0.0
-    kicks = {"count": 0}
-
-    def disturbance(t: float, x: np.ndarray) -> np.ndarray:
-        nonlocal pause_time
-        while controls.paused:  # the loop holds; the page stays live
-            p0 = time.monotonic()
-            time.sleep(0.05)
-            pause_time += time.monotonic() - p0
-        target.set(controls.pose())
-        pushes = controls.pop_pushes()
-        for _ in range(pushes):
-            x = tool_push(robot, frame, x)
-        kicks["count"] += pushes
-        return x
-
-    poses: list[pin.SE3] = []
-    record = MovingTargetLog(target, poses)
-
-    def callback(i: int, t: float, x: np.ndarray, u: np.ndarray) -> None:
-        record(t)
-        view.update(x[: robot.nq], target.pose_at(t))
-        if on_step is not None:
-            on_step(t + task.problem.dt, x)
-        ahead = (t + task.problem.dt) / realtime - (time.monotonic() - wall0 - pause_time)
-        if ahead > 0:
-            time.sleep(ahead)
-
-    opts = spec.sim_options()
-    if torque_rate is not None:
-        opts["torque_rate"] = torque_rate
+    hooks = _LiveHooks(robot, frame, task.problem.dt, target, controls, view, on_step, realtime)
+    stop = None if stop_event is None else (lambda t, x: "stopped by the caller" if stop_event.is_set() else None)
     try:
-        result = simulate(task.controller(), task.x_start, duration, plant=built, disturbance=disturbance,
-                          callback=callback, stop=None if stop_event is None else
-                          (lambda t, x: "stopped by the caller" if stop_event.is_set() else None), **opts)
+        result = simulate(task.controller(), task.x_start, duration, plant=built, disturbance=hooks.before_step,
+                          callback=hooks.after_step, stop=stop, **spec.sim_options())
     finally:
         view.flush()
         controls.close()
-    errors = ToolErrors.of(_Replayed(task, record.times, poses), result.times, result.states)
+    errors = ToolErrors.of(_Replayed(task, hooks.log.times, hooks.log.poses), result.times, result.states)
     return ArmRun(task, result, errors, spec.kind)
+
+
+class _LiveHooks:
+    """What the live loop does around each control step: the sliders read before it (the pause
+    held, the pushes applied), the view drawn, the target logged and the clock kept after it."""
+
+    def __init__(self, robot, frame: str, dt: float, target: MovingTarget, controls, view, on_step, realtime: float):
+        self.robot, self.frame, self.dt, self.target = robot, frame, dt, target
+        self.controls, self.view, self.on_step, self.realtime = controls, view, on_step, realtime
+        self.wall0, self.paused_for = time.monotonic(), 0.0
+        self.log = MovingTargetLog(target, [])
+
+    def before_step(self, t: float, x: np.ndarray) -> np.ndarray:
+        while self.controls.paused:  # the loop holds; the page stays live
+            p0 = time.monotonic()
+            time.sleep(0.05)
+            self.paused_for += time.monotonic() - p0
+        self.target.set(self.controls.pose())
+        for _ in range(self.controls.pop_pushes()):
+            x = tool_push(self.robot, self.frame, x)
+        return x
+
+    def after_step(self, i: int, t: float, x: np.ndarray, u: np.ndarray) -> None:
+        self.log(t)
+        self.view.update(x[: self.robot.nq], self.target.pose_at(t))
+        if self.on_step is not None:
+            self.on_step(t + self.dt, x)
+        ahead = (t + self.dt) / self.realtime - (time.monotonic() - self.wall0 - self.paused_for)
+        if ahead > 0:
+            time.sleep(ahead)
 
 
 class MovingTargetLog:

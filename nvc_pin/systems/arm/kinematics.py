@@ -80,15 +80,34 @@ def manipulability(robot: Robot, frame: str | int, q: np.ndarray, data: pin.Data
     return float(np.linalg.svd(J, compute_uv=False)[min(J.shape) - 1])
 
 
+def idle_joints(robot: Robot, frame: str | int, q: np.ndarray) -> list[tuple[int, int]]:
+    """``(idx_q, idx_v)`` of the one-dof joints that do not move ``frame`` at ``q`` (a hand's fingers):
+    their column of the frame's Jacobian is zero."""
+    J = pin.computeFrameJacobian(robot.model, robot.model.createData(), q, frame_id(robot, frame), pin.LOCAL)
+    return [(j.idx_q, j.idx_v) for j in list(robot.model.joints)[1:]
+            if j.nq == 1 and j.nv == 1 and np.linalg.norm(J[:, j.idx_v]) <= 1e-9]
+
+
+def _centre_idle(robot: Robot, frame: str | int, q: np.ndarray) -> np.ndarray:
+    """``q`` with the :func:`idle_joints` in the middle of their ranges."""
+    q = np.array(q, dtype=float)
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    for iq, _ in idle_joints(robot, frame, q):
+        if np.isfinite(lo[iq]) and np.isfinite(hi[iq]):
+            q[iq] = 0.5 * (lo[iq] + hi[iq])
+    return q
+
+
 def ready_posture(robot: Robot, frame: str | int) -> np.ndarray:
     """The start of a tool task (nq,): the SRDF's first reference posture inside the limits (the
     Panda's ``default``), else the posture of largest :func:`manipulability` among the reach's start
     (:func:`~nvc_pin.systems.reach.start_posture`) and :data:`READY_CANDIDATES` random postures in the
     middle half of every joint's range (seed 0): neutral postures are often singular (the UR5's
-    stretched arm)."""
+    stretched arm). The joints that do not move the tool (fingers) sit mid-range."""
     from ..reach.postures import clip_inside, start_posture
 
     for q in _srdf_postures(robot):
+        q = _centre_idle(robot, frame, q)
         if np.allclose(clip_inside(robot, q), q):
             return q
     model, data = robot.model, robot.model.createData()
@@ -105,7 +124,7 @@ def ready_posture(robot: Robot, frame: str | int) -> np.ndarray:
         m = manipulability(robot, frame, q, data)
         if m > score:
             best, score = q, m
-    return best
+    return _centre_idle(robot, frame, best)
 
 
 class IKSolution(NamedTuple):

@@ -17,7 +17,10 @@ horizon, the control cost in acceleration units, the rollout gains, NVC's settin
 * **The posture is a light regulariser** towards the inverse kinematics' posture of the target:
   its position weight times :data:`POSTURE_SHARE` (it picks the null space of a redundant arm and
   does not pull the tool off its target, since both agree there), its velocity weight the reach's
-  (damping).
+  (damping). The joints that do not move the tool (a hand's fingers) are held as stiffly as the
+  tool, their position weight ``FRAME_WEIGHT`` times the reach's: with the reach's own, the Panda's
+  light fingers slid 2 cm in fast moves (their force is priced as the acceleration it gives them),
+  past their limits.
 * **Terminal weight** ``P``: the discrete LQR cost-to-go at that posture with the frame term's
   Gauss-Newton block added to the running weight, in posture coordinates, so the horizon ends the
   way the terminal policy assumes. The frame term itself has no terminal weight.
@@ -46,7 +49,7 @@ from ..reach.cost import limit_wall
 from ..reach.postures import check_within_limits, configuration
 from ..reach.problem import closed_loop_radius, linearisation, reach_problem
 from ..reach.settings import STEP_CHOICES, STEP_RESOLUTION
-from .kinematics import IKSolution, ready_posture, solve_ik, tool_frame
+from .kinematics import IKSolution, idle_joints, ready_posture, solve_ik, tool_frame
 from .targets import PoseTarget, Target
 
 #: the frame term's weight, in units of the reach's position weight per joint (1 left the Panda's
@@ -111,8 +114,10 @@ def _lever(robot: Robot, fid: int, q: np.ndarray) -> float:
     return max(MIN_LEVER, float(np.linalg.norm(d.oMf[fid].translation - d.oMi[1].translation)))
 
 
-def target_posture(robot: Robot, frame: str, pose: pin.SE3, q0: np.ndarray, what: str = "target") -> IKSolution:
-    """The inverse kinematics' posture of ``pose``: from ``q0`` first, then from :data:`IK_RESTARTS`
+def target_posture(robot: Robot, frame: str, pose: pin.SE3, q0: np.ndarray, what: str = "target",
+                   hint: np.ndarray | None = None) -> IKSolution:
+    """The inverse kinematics' posture of ``pose``: from ``hint`` (a posture known to hold the tool
+    there, e.g. the one a random target was made from) or ``q0`` first, then from :data:`IK_RESTARTS`
     random postures inside the limits (seed 0), the converged one nearest ``q0``.
 
     Raises:
@@ -120,7 +125,8 @@ def target_posture(robot: Robot, frame: str, pose: pin.SE3, q0: np.ndarray, what
     """
     model = robot.model
     data = model.createData()
-    best = solve_ik(robot, frame, pose, q0, position_tol=1e-7, angle_tol=1e-7, data=data)
+    first = q0 if hint is None else np.asarray(hint, dtype=float)
+    best = solve_ik(robot, frame, pose, first, rest=q0, position_tol=1e-7, angle_tol=1e-7, data=data)
     if not _reached(best):
         rng = np.random.default_rng(0)
         lo, hi = model.lowerPositionLimit, model.upperPositionLimit
@@ -158,7 +164,9 @@ def _task_weights(robot: Robot, frame: str, target: Target, qg, q0, frame_weight
     lever = _lever(robot, frame_id(robot, frame), qg)
     w = np.array([frame_weight * s.q_weight / lever**2] * 3 + [frame_weight * s.q_weight] * 3)
     Q = base.Q.copy()
-    Q[:nv, :nv] *= posture_share
+    share = np.full(nv, posture_share)
+    share[[iv for _, iv in idle_joints(robot, frame, qg)]] = frame_weight  # a hand's joints: as stiff as the tool
+    Q[:nv, :nv] *= np.sqrt(np.outer(share, share))
     if target.moves:  # no pull towards rest: the path's own velocity is in the terminal reference
         Q[nv:, nv:] *= MOVING_VELOCITY_SHARE
     Q_model = Q.copy()
@@ -168,7 +176,8 @@ def _task_weights(robot: Robot, frame: str, target: Target, qg, q0, frame_weight
 
 
 def arm_task(robot: Robot, target: Target | pin.SE3, frame: str | None = None, start_q=None, *,
-             frame_weight: float = FRAME_WEIGHT, posture_share: float = POSTURE_SHARE, **reach_options) -> ArmTask:
+             frame_weight: float = FRAME_WEIGHT, posture_share: float = POSTURE_SHARE, target_q=None,
+             **reach_options) -> ArmTask:
     """The problem and controller that bring ``robot``'s tool ``frame`` to ``target`` (see the module).
 
     Args:
@@ -177,6 +186,8 @@ def arm_task(robot: Robot, target: Target | pin.SE3, frame: str | None = None, s
         frame: the tool frame's name; default :func:`~.kinematics.tool_frame`.
         start_q: the start posture (default :func:`~.kinematics.ready_posture`).
         frame_weight: :data:`FRAME_WEIGHT`; posture_share: :data:`POSTURE_SHARE`.
+        target_q: a posture that puts the tool on the first target, the inverse kinematics' first
+            guess (:func:`target_posture`'s ``hint``).
         **reach_options: :func:`~nvc_pin.systems.reach.reach_problem`'s (``dt``, ``horizon``,
             ``bandwidth``, ``u_max``, ``generated``).
 
@@ -197,7 +208,9 @@ def arm_task(robot: Robot, target: Target | pin.SE3, frame: str | None = None, s
         raise InvalidParameter("frame_weight", frame_weight, "a positive number")
     if not (np.isfinite(posture_share) and posture_share >= 0):
         raise InvalidParameter("posture_share", posture_share, "a number >= 0")
-    qg = target_posture(robot, frame, target.pose_at(0.0), q0).q
+    qg = target_posture(robot, frame, target.pose_at(0.0), q0, hint=target_q).q.copy()
+    for iq, _ in idle_joints(robot, frame, qg):  # the fingers stay where they start
+        qg[iq] = q0[iq]
     args = (robot, frame, target, qg, q0, frame_weight, posture_share)
     reach, w, lever, Q, Q_model, fastest = _task_weights(*args, reach_options)
     if "dt" not in reach_options:

@@ -3,17 +3,17 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
 
 from ...model.robot import Robot
+from ...ocp.frame_cost import frame_id
 from ...sim.closed_loop import SimulationResult, simulate
 from ...sim.plants import PlantSpec
 from ...validation import check_count, positive_float
 from ..reach.postures import bounded_joints, random_goals
-from ...ocp.frame_cost import frame_id
 from .kinematics import pose_error, ready_posture
 from .problem import ArmTask, arm_task
 from .targets import PoseTarget
@@ -100,12 +100,18 @@ class ArmRun:
     def summary(self, after: float = 0.0) -> dict:
         """JSON-ready: status, final errors [m, deg], RMS after ``after`` [s], limits, compute."""
         ms = self.result.compute_ms()
-        return {"status": self.result.status.value, "reason": self.result.reason, "plant": self.plant_kind,
+        return {"status": self.result.status.value, "reason": self.result.reason, "plant_kind": self.plant_kind,
                 "final_position_m": self.final_position, "final_angle_deg": float(np.degrees(self.final_angle)),
                 "rms_position_m": self.errors.rms_position(after), "max_position_m": self.errors.max_position(after),
                 "after_s": after, "limit_violation": self.limit_violation(), "torque_share": self.torque_share(),
                 "reached": self.reached(), "dt": self.task.problem.dt, "compute_ms_median": ms["median"],
                 "compute_ms_p90": ms["p90"], "torque_rate": self.result.plant.get("torque_rate")}
+
+
+def with_torque_rate(plant: PlantSpec | str, torque_rate: float | None) -> PlantSpec:
+    """The plant's spec with ``torque_rate`` [Hz] (``None``: the spec's own, else zero-order hold)."""
+    spec = plant if isinstance(plant, PlantSpec) else PlantSpec(kind=plant)
+    return spec if torque_rate is None else replace(spec, torque_rate=torque_rate)
 
 
 def run_arm_task(task: ArmTask, duration: float = DURATION, plant: PlantSpec | str = "mujoco", *,
@@ -115,15 +121,14 @@ def run_arm_task(task: ArmTask, duration: float = DURATION, plant: PlantSpec | s
     Args:
         task: an :func:`~.problem.arm_task`.
         plant: a :class:`~nvc_pin.sim.plants.PlantSpec` or a kind (``"mujoco"``, ``"rk4"``).
-        torque_rate: the feedback law between updates at this rate [Hz] (``None``: zero-order hold).
+        torque_rate: the feedback law between updates at this rate [Hz] (``None``: the plant spec's
+            own, zero-order hold without one).
         callback: ``simulate``'s ``callback(i, t, x, u)``.
     """
-    spec = plant if isinstance(plant, PlantSpec) else PlantSpec(kind=plant)
+    spec = with_torque_rate(plant, torque_rate)
     robot = task.problem.robot
     built = spec.build(robot, task.problem.dt)
     options = spec.sim_options()
-    if torque_rate is not None:
-        options["torque_rate"] = torque_rate
     result = simulate(task.controller(), task.x_start, positive_float(duration, "duration"), plant=built,
                       progress=progress, callback=callback, **options)
     return ArmRun(task, result, ToolErrors.of(task, result.times, result.states), spec.kind)
@@ -150,7 +155,8 @@ def random_poses(robot: Robot, frame: str, count: int, seed: int = 0, start_q=No
 def sweep_targets(robot: Robot, count: int, seed: int = 0, *, frame: str | None = None,
                   duration: float = DURATION, plant: PlantSpec | str = "mujoco", start_q=None,
                   torque_rate: float | None = 1000.0, progress: bool = False, **options) -> dict:
-    """Reach ``count`` random reachable poses (:func:`random_poses`), each from the start at rest.
+    """Reach ``count`` random reachable poses (:func:`random_poses`), each from the start at rest (the
+    posture each pose was made from is the inverse kinematics' first guess).
 
     Returns:
         JSON-ready ``{"robot", "frame", "count", "seed", "plant", "reached", "final_position_max_m",
@@ -163,11 +169,11 @@ def sweep_targets(robot: Robot, count: int, seed: int = 0, *, frame: str | None 
 
     frame = tool_frame(robot) if frame is None else frame
     q0 = ready_posture(robot, frame) if start_q is None else start_q
-    poses, _ = random_poses(robot, frame, count, seed, q0)
+    poses, postures = random_poses(robot, frame, count, seed, q0)
     runs, compute = [], []
-    for pose in poses:
+    for pose, q in zip(poses, postures):
         try:
-            task = arm_task(robot, PoseTarget(pose), frame, q0, **options)
+            task = arm_task(robot, PoseTarget(pose), frame, q0, target_q=q, **options)
         except InvalidParameter as exc:
             runs.append({"reached": False, "status": "not started", "reason": str(exc),
                          "target": pose.homogeneous.tolist()})
