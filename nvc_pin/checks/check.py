@@ -8,7 +8,8 @@ The quantities (one row each, :mod:`.report`), on every path that applies:
   sweep on the pure-Python, the compiled and the generated-step path; RK4's ``F_x``, ``F_u``;
 * ``dJ/dU`` and the costates ``rho`` of a :class:`~nvc_pin.ocp.problem.ControlProblem` with random
   weights, on each Euler path and on RK4 (:mod:`.gradients`);
-* on flat robots, ``dJ/dV`` of the pre-stabilised rollout with its gains active and some inputs
+* on flat robots, ``dJ/dU`` and the costates through the tool frame's pose on SE(3) against random
+  targets (:mod:`.frame`), and ``dJ/dV`` of the pre-stabilised rollout with its gains active and some inputs
   clipped, Python and compiled (:mod:`.feedback`);
 * on the biped, the stance step, the step through a touchdown, a backward-step touchdown and the
   gradient over a horizon through each (:mod:`.hybrid`);
@@ -50,7 +51,7 @@ FEEDBACK_LIMIT = 3.0
 #: the quadrupeds' groups of rows (:mod:`.legged`)
 LEGGED_GROUPS = ("contact", "impulse", "legged-step", "legged-gradient", "legged-feedback")
 #: the groups of rows ``only`` can select
-GROUPS = ("aba", "steps", "gradients", "feedback", "hybrid", *LEGGED_GROUPS)
+GROUPS = ("aba", "steps", "gradients", "frame", "feedback", "hybrid", *LEGGED_GROUPS)
 
 
 def check_derivatives(
@@ -88,7 +89,7 @@ def check_derivatives(
         hybrid: the biped's hybrid rows: ``None`` for the biped only, ``False`` never.
         legged: the quadrupeds' rows (:mod:`.legged`): ``None`` for their names, ``False`` never.
         only: the groups of rows to check, of :data:`GROUPS` (``aba``; ``steps``: ``F_x``, ``F_u``;
-            ``gradients``: ``dJ/dU``, costates; ``feedback``; ``hybrid``; :data:`LEGGED_GROUPS`); default all.
+            ``gradients``: ``dJ/dU``, costates; ``frame``: the same through a frame pose; ``feedback``; ``hybrid``; :data:`LEGGED_GROUPS`); default all.
         safety: the factor on the error floor (:data:`~.fd.SAFETY`).
 
     Returns:
@@ -164,13 +165,18 @@ class _Run(NamedTuple):
     def rows(self, groups: set[str], backend: str, generated: bool) -> tuple[list[DerivativeRow], list[str]]:
         """The rows of ``groups`` but the legged ones, and the paths not checked, with why."""
         bot, seed, states, horizon, dt, safety = self
-        discs, skipped = _euler_paths(bot, dt, backend, generated) if groups & {"steps", "gradients", "feedback"} \
+        discs, skipped = _euler_paths(bot, dt, backend, generated) if groups & {"steps", "gradients", "frame",
+                                                                                "feedback"} \
             else ({}, [])  # fmt: skip
         rows = aba_rows(bot, seed, states, safety) if "aba" in groups else []
         if "steps" in groups:
             rows += _step_rows(bot, discs, dt, seed, states, safety)
         if "gradients" in groups:
             rows += _gradient_rows(bot, discs, dt, seed, states, horizon, safety)
+        if "frame" in groups and bot.is_flat:
+            from .frame import frame_rows
+
+            rows += frame_rows(bot, discs, seed, states, horizon, safety)
         if "feedback" in groups:
             rows += _feedback_rows(bot, discs, seed, states, horizon, safety, skipped, backend)
         if "hybrid" in groups:

@@ -25,6 +25,7 @@ from ..model.manifold import StateManifold
 from ..model.robot import Robot
 from ..ocp.adjoint import AdjointSolution
 from ..ocp.cost import QuadraticCost
+from ..ocp.cost_base import Cost
 from ..ocp.problem import ControlProblem
 from .fd import CentralDifference, central_difference, jacobian_noise, tolerance
 from .names import input_names, step_names, tangent_names
@@ -151,14 +152,19 @@ def problem_rows(
     N: int,
     safety: float,
     costates: bool = True,
+    draws: list[tuple[Cost, np.ndarray, np.ndarray]] | None = None,
+    label: str = "",
 ) -> list[DerivativeRow]:
     """``dJ/dU`` (and the costates) of problems of ``N`` steps with a random
     :func:`~.samples.random_cost` on each path of ``discs`` (path -> discretization), at ``states``
-    random starts and plans. The paths step alike (the same states to the bit), so the central
-    differences are made once, on the first, and compared with each path's adjoint."""
-    grads = {p: RowBuilder(f"dJ/dU ({scheme}{', ' + p if p else ''})", "dJ/dU") for p in discs}
-    rhos = {p: RowBuilder(f"costates ({scheme}{', ' + p if p else ''})", "rho") for p in discs}
-    for s, (cost, x0, U) in enumerate(problem_draws(robot, seed, states, N)):
+    random starts and plans (or the ``(cost, x0, U)`` of ``draws``, their rows named ``label``). The
+    paths step alike (the same states to the bit), so the central differences are made once, on the
+    first, and compared with each path's adjoint."""
+    name = f"{scheme}{', ' + label if label else ''}"
+    grads = {p: RowBuilder(f"dJ/dU ({name}{', ' + p if p else ''})", "dJ/dU") for p in discs}
+    rhos = {p: RowBuilder(f"costates ({name}{', ' + p if p else ''})", "rho") for p in discs}
+    draws = problem_draws(robot, seed, states, N) if draws is None else draws
+    for s, (cost, x0, U) in enumerate(draws):
         problems = {p: ControlProblem(robot, cost, N * d.dt, d.dt, discretization=d) for p, d in discs.items()}
         first = next(iter(problems.values()))
         fd = central_difference(

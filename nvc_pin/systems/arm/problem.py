@@ -30,7 +30,8 @@ horizon, the control cost in acceleration units, the rollout gains, NVC's settin
   last target (warm started) and the joint velocity of the target's motion there, with its gravity
   torque as the control reference (:class:`~.controller.ArmTaskNVC`). The running velocity weight
   is then :data:`MOVING_VELOCITY_SHARE` of the reach's: a weight towards rest holds the tool back
-  (on a 0.5 Hz circle of 5 cm, the Panda's tool stayed where it started).
+  (on a 0.5 Hz circle of 5 cm, the Panda's tool stayed where it started). NVC then makes
+  :data:`MOVING_ITERATIONS` iteration per update (the target changes at every update anyway).
 """
 
 from __future__ import annotations
@@ -59,6 +60,9 @@ FRAME_WEIGHT = 100.0
 POSTURE_SHARE = 0.01
 #: the running velocity weight over the reach's when the target moves
 MOVING_VELOCITY_SHARE = 0.0
+#: NVC's iterations per update when the target moves (the Panda's tool on a 0.5 Hz circle of 5 cm:
+#: 2.15 mm RMS with one, 2.40 mm with the reach's three, at half the time)
+MOVING_ITERATIONS = 1
 #: shortest lever [m] of the frame weights
 MIN_LEVER = 0.1
 #: the inverse kinematics of a target must reach it within these [m, rad]
@@ -102,7 +106,10 @@ class ArmTask(NamedTuple):
             f"tool frame {self.frame!r}; target: {self.target.describe()}",
             f"frame weights {w['frame_position']:.3g} /m^2 on position, {w['frame_orientation']:.3g} /rad^2 on "
             f"orientation (lever {w['lever']:.3f} m from the first joint); posture regulariser "
-            f"{w['posture_share']:g} x the reach's position weight, towards the inverse kinematics of the target",
+            f"{w['posture_share']:g} x the reach's position weight, towards the inverse kinematics of the target "
+            f"(a hand's joints {w['frame_weight']:g} x); the task's fastest mode {w['task_mode']:.3g} rad/s",
+            f"NVC: {self.controller_kwargs['settings'].iterations} iteration(s) per update"
+            + (" (a moving target)" if self.target.moves else ""),
             self.reach.settings.describe(),
         ])
 
@@ -231,6 +238,8 @@ def arm_task(robot: Robot, target: Target | pin.SE3, frame: str | None = None, s
     _, A, B = disc.step_jacobians(x_goal, u_goal)
     K_goal = -np.linalg.solve(dt * base.R_u + B.T @ P @ B, B.T @ P @ A)
     kwargs = {**reach.controller_kwargs, "K_goal": K_goal}
+    if target.moves:
+        kwargs["settings"] = kwargs["settings"].replace(iterations=MOVING_ITERATIONS)
     weights = {"frame_position": float(w[0]), "frame_orientation": float(w[3]), "lever": lever,
-               "posture_share": float(posture_share), "task_mode": fastest}
+               "posture_share": float(posture_share), "task_mode": fastest, "frame_weight": float(frame_weight)}
     return ArmTask(problem, target, frame, kwargs, reach, reach.x_start, qg, weights)
