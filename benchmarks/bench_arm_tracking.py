@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from crocoddyl_venv import DEFAULT_CROC_PYTHON, crocoddyl_python  # benchmarks/, the script's folder
 
 from nvc_pin.model.robot import Robot
 from nvc_pin.ocp.frame_cost import FramePoseCost
@@ -58,7 +59,6 @@ from nvc_pin.systems.arm.kinematics import ready_posture
 #: the peer script, beside this one
 PEER = Path(__file__).resolve().parent / "peers" / "crocoddyl_arm.py"
 #: the Crocoddyl venv's interpreter (benchmarks/crocoddyl_env.sh makes one)
-DEFAULT_CROC_PYTHON = "/work/venvs/croc/bin/python"
 #: the two costs of the module
 COSTS = ("exact", "diagonal")
 
@@ -306,17 +306,6 @@ def report(r: dict) -> list[str]:
                    f"a first control at the torque limit in {run['updates_at_torque_limit']} of {len(run['update_ms'])} "
                    f"updates; its plans past the limit wall by at most {run['plan_wall_excess_max']:.3g}")
     return out
-
-
-def crocoddyl_python(arg: str | None) -> tuple[str | None, str]:
-    """The peer's interpreter and a note: ``--crocoddyl-python``, else the default venv if it exists."""
-    if arg and not os.access(arg, os.X_OK):
-        raise SystemExit(f"--crocoddyl-python {arg}: not an executable")
-    python = arg or (DEFAULT_CROC_PYTHON if os.access(DEFAULT_CROC_PYTHON, os.X_OK) else None)
-    if python is not None:
-        return python, f"Crocoddyl peer: {python}"
-    return None, (f"no Crocoddyl venv at {DEFAULT_CROC_PYTHON}: the Crocoddyl rows are skipped "
-                  "(make one with `bash benchmarks/crocoddyl_env.sh /work/venvs/croc`, or pass --crocoddyl-python)")
 
 
 def parse_args(argv=None) -> argparse.Namespace:

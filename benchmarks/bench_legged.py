@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from crocoddyl_venv import DEFAULT_CROC_PYTHON, crocoddyl_python  # benchmarks/, the script's folder
 
 from nvc_pin.sim.plants.mujoco_legged import MujocoLeggedPlant
 from nvc_pin.systems.legged.controller import LeggedNVC, LeggedSettings, make_legged_controller
@@ -54,7 +55,6 @@ from nvc_pin.systems.legged.run import LeggedRun, Push, fallen, run_legged
 #: the peer script, beside this one
 PEER = Path(__file__).resolve().parent / "peers" / "crocoddyl_legged.py"
 #: the Crocoddyl venv's interpreter (benchmarks/crocoddyl_env.sh makes one)
-DEFAULT_CROC_PYTHON = "/work/venvs/croc/bin/python"
 #: control period of the plant and the controller [s]: the controller's default step
 TS = LeggedSettings().dt
 
@@ -325,17 +325,6 @@ def report(r: dict) -> list[str]:
                        f"{1e3 * e['height']:.2f} mm and tilt {e['tilt']:.3f} deg off the stand, feet slid "
                        f"{1e3 * e['slide']:.2f} mm{pipe}")
     return out
-
-
-def crocoddyl_python(arg: str | None) -> tuple[str | None, str]:
-    """The peer's interpreter and a note: ``--crocoddyl-python``, else the default venv if it exists."""
-    if arg and not os.access(arg, os.X_OK):
-        raise SystemExit(f"--crocoddyl-python {arg}: not an executable")
-    python = arg or (DEFAULT_CROC_PYTHON if os.access(DEFAULT_CROC_PYTHON, os.X_OK) else None)
-    if python is not None:
-        return python, f"Crocoddyl peer: {python}"
-    return None, (f"no Crocoddyl venv at {DEFAULT_CROC_PYTHON}: the Crocoddyl rows are skipped "
-                  "(make one with `bash benchmarks/crocoddyl_env.sh /work/venvs/croc`, or pass --crocoddyl-python)")
 
 
 def parse_args(argv=None) -> argparse.Namespace:

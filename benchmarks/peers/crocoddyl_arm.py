@@ -59,15 +59,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import time
-from importlib import metadata
 from pathlib import Path
 
 import crocoddyl
 import numpy as np
 import pinocchio as pin
+from peer_files import read_problem, versions  # benchmarks/peers/, the script's folder
 
 #: keys the problem file must have
 PROBLEM_KEYS = ("name", "urdf", "frame", "N", "dt", "Q", "P", "R_u", "frame_weight", "frame_terminal_weight",
@@ -359,33 +358,6 @@ def replay(spec: dict, nthreads: int = 1, converge_every: int = 0, maxiter: int 
             "plan_wall_excess_max": float(max(excess)), "optimum": optimum}
 
 
-def versions() -> dict:
-    """Versions of Python and the binary packages this result depends on."""
-    out = {"python": platform.python_version()}
-    for pkg in ("crocoddyl", "libcrocoddyl", "pin", "libpinocchio", "eigenpy", "numpy"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = None
-    return out
-
-
-def read_problem(path: str) -> dict:
-    """The problem file, with its keys checked.
-
-    Raises:
-        SystemExit: an unreadable file or missing keys (the message names them).
-    """
-    try:
-        spec = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise SystemExit(f"{path}: {exc}") from None
-    missing = [k for k in PROBLEM_KEYS if k not in spec]
-    if missing:
-        raise SystemExit(f"{path}: missing keys {missing}; a problem file has {list(PROBLEM_KEYS)}")
-    return spec
-
-
 def run_checks(spec: dict, nthreads: int = 1) -> dict:
     """The checks of the module on a fresh :class:`ArmPeer`."""
     checks = spec.get("checks", {})
@@ -430,7 +402,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    spec = read_problem(args.problem)
+    spec = read_problem(args.problem, PROBLEM_KEYS)
     result = {"name": spec["name"], "N": int(spec["N"]), "dt": float(spec["dt"]), "versions": versions(),
               "checks": run_checks(spec, args.nthreads), "runs": []}
     bad = failed_checks(result["checks"], args.tolerance)

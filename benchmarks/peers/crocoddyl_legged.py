@@ -68,15 +68,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import time
-from importlib import metadata
 from pathlib import Path
 
 import crocoddyl
 import numpy as np
 import pinocchio as pin
+from peer_files import read_problem, versions  # benchmarks/peers/, the script's folder
 
 #: the warm starts of the module's notes
 WARM_STARTS = ("shift", "rollout")
@@ -270,33 +269,6 @@ def serve(spec: dict, warm_start: str, nthreads: int, inp=sys.stdin, out=sys.std
               file=out, flush=True)
 
 
-def versions() -> dict:
-    """Versions of Python and the binary packages this result depends on."""
-    out = {"python": platform.python_version()}
-    for pkg in ("crocoddyl", "libcrocoddyl", "pin", "libpinocchio", "eigenpy", "numpy"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = None
-    return out
-
-
-def read_problem(path: str) -> dict:
-    """The problem file, with its keys checked.
-
-    Raises:
-        SystemExit: an unreadable file or missing keys (the message names them).
-    """
-    try:
-        spec = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise SystemExit(f"{path}: {exc}") from None
-    missing = [k for k in PROBLEM_KEYS if k not in spec]
-    if missing:
-        raise SystemExit(f"{path}: missing keys {missing}; a problem file has {list(PROBLEM_KEYS)}")
-    return spec
-
-
 def parse_args(argv=None) -> argparse.Namespace:
     """The peer's command line (see the module's usage)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -318,7 +290,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    spec = read_problem(args.problem)
+    spec = read_problem(args.problem, PROBLEM_KEYS)
     if args.serve:
         serve(spec, args.warm_starts[0], args.nthreads)
         return 0

@@ -44,7 +44,7 @@ def _run_biped(args) -> int:
     params = _params(args)
     run, summary = run_biped(
         args.duration, torso_kick=args.torso_kick, every=args.every, params=params,
-        progress=not args.quiet, out_prefix=None,
+        progress=not args.quiet, out_prefix=None, torque_rate=args.torque_rate,
     )
     robot = biped.make_robot(u_max=params.u_max) if (args.html or args.meshcat) else None
     write_outputs(args, run, summary, to_display_q=_display_map(run), robot=robot, plot=plot_phases)
@@ -148,6 +148,9 @@ def register(sub, run_sub) -> None:
                    help="on: the touchdown guard counts a backward step too (model and plant; default off)")
     b.add_argument("--torso-kick", type=finite_float, default=None, help="torso rate jump [rad/s], e.g. -0.15")
     b.add_argument("--every", type=positive_float, default=None, help="kick period [s], e.g. 8")
+    b.add_argument("--torque-rate", type=positive_float, default=None, metavar="HZ",
+                   help="the controller's law between updates at HZ (e.g. 1000; the plant's steps must give it) "
+                        "instead of holding each control over the period")
     add_output_options(b)
     b.set_defaults(func=_run_biped)
 

@@ -192,6 +192,10 @@ class StartingController:
     def last_info(self):
         return self.nvc.last_info
 
+    def between_updates(self, samples: int = 1, delay: int = 0):
+        """The NVC's torque law between updates (:meth:`~nvc_pin.control.NVC.between_updates`)."""
+        return self.nvc.between_updates(samples, delay)
+
     def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
         if not self.nvc.started:
             p = self.loop.params

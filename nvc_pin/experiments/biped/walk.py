@@ -60,6 +60,7 @@ def run_biped(
     x0: np.ndarray | None = None,
     progress: bool = True,
     out_prefix: str | None = None,
+    torque_rate: float | None = None,
 ) -> tuple[SimulationResult, dict]:
     """Walk from standing at rest for ``duration`` [s]; the first fall ends the walk.
 
@@ -71,6 +72,8 @@ def run_biped(
         x0: initial state (ours); default :func:`nvc_pin.systems.biped.model.standing_state`.
         progress: a progress bar.
         out_prefix: if given, write ``<prefix>.json`` (summary) and ``<prefix>_phase.png``.
+        torque_rate: the controller's law between updates at this rate [Hz] (``simulate``'s); default
+            a zero-order hold.
 
     Returns:
         ``(run, summary)``; see :func:`summarize` for the summary's keys.
@@ -78,7 +81,8 @@ def run_biped(
     loop = BipedLoop(params)
     x = biped.standing_state() if x0 is None else np.asarray(x0, float).copy()
     kicks = torso_kicks(torso_kick, every) if (torso_kick and every) else None
-    run = loop.run(x, duration, disturbance=kicks, progress=progress)
+    rate = {} if torque_rate is None else {"torque_rate": torque_rate}
+    run = loop.run(x, duration, disturbance=kicks, progress=progress, **rate)
     run.plant = loop.plant_record()
     summary = summarize(run, loop)
     if out_prefix:

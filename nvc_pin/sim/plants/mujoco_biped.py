@@ -58,6 +58,7 @@ from .base import mass_scales
 from .mujoco import MIN_INERTIA, MIN_MASS, import_mujoco, mujoco_timing, rigid_body_spec, scale_spec_masses
 from .mujoco_match import check_same_robot
 from .mujoco_state import StateMap
+from .torque import checked_torque, held_state, steps_per_sample, torque_samples
 
 #: bit of the feet's ``contype`` and of the ground's ``conaffinity`` (feet collide with the ground only)
 _FOOT_BIT, _GROUND_BIT = 2, 1
@@ -313,15 +314,46 @@ class MujocoBipedPlant:
         When ``x`` is the state this plant returned last, MuJoCo continues from its own state;
         any other ``x`` is written in (with the current stance leg as leg 1).
         """
-        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        return self._advance(np.asarray(x, dtype=float), lambda i, x: u, 1, checked=False)
+
+    @property
+    def steps_per_period(self) -> int:
+        """MuJoCo steps per control period: :attr:`nstep`."""
+        return self.nstep
+
+    def torque_samples(self, rate: float) -> int:
+        """Torque samples per period of ``rate`` [Hz] (:func:`~nvc_pin.sim.plants.torque.torque_samples`)."""
+        return torque_samples(rate, self.ts, self.nstep, "MuJoCo biped plant")
+
+    def step_with(self, law, x: np.ndarray | None = None, samples: int | None = None) -> np.ndarray:
+        """As :meth:`step` with the torque ``u = law(i, x_i)`` held over MuJoCo steps
+        ``i p .. (i + 1) p - 1`` (``p = nstep / samples``), ``x_i`` the controller's state then (in
+        the labels of the stance leg at that instant: a touchdown inside a sample relabels the legs
+        from the next one on). ``samples`` defaults to every MuJoCo step.
+
+        Raises:
+            InvalidParameter: no state yet, or ``samples`` not dividing :attr:`nstep`.
+            ShapeError, NonFiniteError: a torque of another size, or with NaN or infinity.
+        """
+        start = held_state(x, self._x, "MuJoCo biped plant")
+        samples, _ = steps_per_sample(samples, self.nstep, "MuJoCo biped plant")
+        return self._advance(start, law, samples, checked=True)
+
+    def _advance(self, x: np.ndarray, law, samples: int, checked: bool) -> np.ndarray:
+        """One period from ``x`` with ``law`` at ``samples`` samples (see :meth:`step_with`)."""
         self.events = []
         if x.shape != self._x.shape or not (x == self._x).all():
             self._write(x)
         mj, m, d = self._mj, self.model, self.data
-        u = np.asarray(u, dtype=float)
+        nu, per = self.robot.nu, self.nstep // samples
         h = m.opt.timestep
+        u = checked_torque(law, 0, x, nu) if checked else law(0, x)
         self._apply(u)
         for i in range(self.nstep):
+            if i and i % per == 0:
+                u = checked_torque(law, i // per, self._observe(), nu)
+                self._apply(u)
             mj.mj_step(m, d)
             sw = 1 - self.stance_leg
             if self._colliding(sw) and self._foot_force(sw)[0]:  # touchdown of the swing foot

@@ -10,6 +10,9 @@ horizon, the control cost in acceleration units, the rollout gains, NVC's settin
   position weight is ``FRAME_WEIGHT / L^2`` [1/(m^2 s)] and the orientation's ``FRAME_WEIGHT``
   [1/(rad^2 s)], in units of the reach's position weight per joint: the task's bandwidth is about
   ``FRAME_WEIGHT^(1/4)`` times the reach's.
+* **The soft wall at the position limits** is the reach's times ``FRAME_WEIGHT`` too, as stiff
+  against the task as the reach's is against the posture: with the reach's own, a z1 joint whose
+  goal lay 0.05 rad inside its limit overshot it by 0.011 rad (1 of 20 random poses).
 * **Step from the task's fastest mode.** The continuous LQR at the goal with the frame term's
   Gauss-Newton block (and the reach's control cost) has a spectral radius ``omega_task``; when
   ``omega_task dt`` exceeds the reach's :data:`~nvc_pin.systems.reach.STEP_RESOLUTION`, the step
@@ -232,7 +235,8 @@ def arm_task(robot: Robot, target: Target | pin.SE3, frame: str | None = None, s
     x_goal = reach.x_goal
     P = lqr_terminal_weight(disc, x_goal, Q_model, base.R_u, u_goal=u_goal)
     cost = FramePoseCost(robot, frame, target.pose_at(0.0), Q, frame_weight=w, frame_terminal_weight=0.0,
-                         x_goal=x_goal, P=P, R_u=base.R_u, u_ref=u_goal, wall=limit_wall(robot, s.limit_weight))
+                         x_goal=x_goal, P=P, R_u=base.R_u, u_ref=u_goal,
+                         wall=limit_wall(robot, s.limit_weight * frame_weight))
     problem = ControlProblem(robot, cost, reach.problem.horizon, dt, discretization=disc)
     cost.set_targets(target.poses(0.0, dt, problem.N + 1), problem.N + 1)
     _, A, B = disc.step_jacobians(x_goal, u_goal)
