@@ -271,3 +271,14 @@ def test_cli_target_pose_and_errors(tmp_path, capsys, mujoco):
     assert "circle, figure8 or a CSV file" in capsys.readouterr().err
     assert main(["urdf", "ur5", "--target-pose", "1,2", "--quiet"]) == 2
     assert "3 or 6 finite numbers" in capsys.readouterr().err
+
+
+def test_cli_interactive_viewer_runs_and_leaves_no_server(capsys):
+    from nvc_pin.viz import server as viz_server
+
+    rc = main(["urdf", "ur5", "--target-frame", "tool0", "--meshcat", "--duration", "0.5", "--plant", "rk4",
+               "--no-generated"])
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    assert "Meshcat viewer: http://127.0.0.1:" in out and "final tool error" in out
+    assert not viz_server._LIVE
