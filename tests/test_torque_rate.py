@@ -238,12 +238,13 @@ def test_noise_and_delay_run_with_a_torque_rate():
     kw = {"plant": ModelPlant(robot, TS, substeps=5), "noise": [0.0, 1e-4, 0.0, 1e-3], "noise_seed": 3, "delay": 1}
     held = simulate(ctl, x0, 0.5, **kw)
     ctl.reset()
-    rate = simulate(ctl, x0, 0.5, torque_rate=1000.0, **kw)
+    rate = simulate(ctl, x0, 2.0, torque_rate=1000.0, **kw)
     assert rate.status_text == "completed" and np.isfinite(rate.states).all()
     np.testing.assert_array_equal(rate.measured_states[0], held.measured_states[0])  # the updates' noise stream
     np.testing.assert_array_equal(rate.controls[0], held.controls[0])  # the idle control while the delay fills
     np.testing.assert_array_equal(rate.commanded_controls[0], held.commanded_controls[0])
-    assert np.abs(rate.states[-1, 0]) < 0.5 and abs(np.arctan2(rate.states[-1, 2], rate.states[-1, 1])) < 0.2
+    # the outcome, not the path (another BLAS kernel takes another one): held up near the centre after 2 s
+    assert np.abs(rate.states[-1, 0]) < 0.2 and abs(np.arctan2(rate.states[-1, 2], rate.states[-1, 1])) < 0.1
 
 
 def test_an_arm_reaches_its_goal_with_torques_at_1khz():
