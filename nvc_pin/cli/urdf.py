@@ -10,6 +10,9 @@ by default every actuated joint 0.4 rad (prismatic 0.04 m) from the start inside
 (every joint ``U(0.4, 0.8)`` rad from the start with a random sign, clipped a margin inside the
 limits; ``--sweep-low``, ``--sweep-high``) and reports the fraction reached, the times to reach,
 the largest final error and the compute per step. Exit status 0 when every goal is reached.
+
+With ``--target-frame``, ``--target-pose``, ``--track`` or ``--sweep-targets`` the task is the tool
+frame's pose instead (:mod:`nvc_pin.cli.arm`).
 """
 
 from __future__ import annotations
