@@ -108,7 +108,7 @@ def test_moving_the_x_slider_moves_the_running_arms_tool(browser):
         worker.start()
         # the page opens once the run goes (its controls all made), as a user's does
         assert wait_until(lambda: seen.get("t", 0.0) > 0.5, timeout=60), "the run did not start"
-        page = open_live_viewer(browser, server.url, POSITION_NAMES)
+        page = open_live_viewer(browser, server.url, POSITION_NAMES, timeout_ms=120_000)  # the meshes load slowly
         try:
             move_slider(page, "x [m]", round(x0 + 0.1, 3))
             target_x = round(x0 + 0.1, 3)
