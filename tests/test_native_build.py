@@ -1,5 +1,6 @@
-"""The first-use build of the native modules: the module a caller needs compiles in the foreground,
-the others in one background process; an accelerator is left to it and its fallback runs meanwhile.
+"""The first-use build of the native modules: every module a caller needs, the code generator too,
+is compiled in the foreground when first asked for, by this process's children, and a failed build
+is reported once (not retried in the same process).
 
 The builds here fail on purpose (``NVC_PIN_NATIVE_BUILD_FAIL=1``: the compiler stops at once), so
 the mechanics run in a second without compiling anything."""
@@ -9,7 +10,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import time
 
 from nvc_pin.backends import native
 
@@ -17,62 +17,56 @@ SCRIPT = """
 from nvc_pin.backends import native
 print(native.load("codegen") is None, native.status("codegen")["kind"])
 print(native.load("euler_sweeps") is None, native.status("euler_sweeps")["kind"])
+print(native.load_together(["euler_sweeps", "codegen"]) == [None, None])
 """
 
 
 def _env(tmp_path, **changes):
-    env = dict(os.environ, NVC_PIN_CACHE=str(tmp_path), NVC_PIN_NATIVE_BUILD_FAIL="1", **changes)
-    env.pop("NVC_PIN_NATIVE", None)
+    env = dict(os.environ, NVC_PIN_CACHE=str(tmp_path), NVC_PIN_NATIVE_BUILD_FAIL="1")
+    for name in ("NVC_PIN_NATIVE", "NVC_PIN_BUILD"):
+        env.pop(name, None)
+    env.update(changes)
     return env
 
 
-def _wait_for_log(path, names, timeout=120.0) -> str:
-    deadline = time.monotonic() + timeout
-    text = ""
-    while time.monotonic() < deadline:
-        text = path.read_text() if path.exists() else ""
-        if all(f"{n}: failed" in text for n in names):
-            return text
-        time.sleep(0.2)
-    raise AssertionError(f"the background build did not report {names}:\n{text}")
+def _run(args, env):
+    return subprocess.run([sys.executable, *args], env=env, capture_output=True, text=True, timeout=300, check=False)
 
 
-def test_an_accelerator_is_left_to_the_background_build(tmp_path):
-    out = subprocess.run([sys.executable, "-c", SCRIPT], env=_env(tmp_path, NVC_PIN_BUILD="background"),
-                         capture_output=True, text=True, timeout=300, check=False)
+def test_every_module_compiles_in_the_foreground_once(tmp_path):
+    out = _run(["-c", SCRIPT], _env(tmp_path))
     assert out.returncode == 0, out.stderr
-    lines = out.stdout.split("\n")
-    assert lines[0] == f"True {native.BUILDING}"  # codegen: at once, the fallback runs
-    assert lines[1] == f"True {native.FAILED}"  # euler_sweeps: compiled (and failed) in the foreground
-    assert "compiled in the background" in out.stderr and "build.log" in out.stderr
-    others = [n for n in native.module_names() if n != "euler_sweeps"]
-    _wait_for_log(tmp_path / "build.log", others)  # the background build went through the others
-    assert not [p for p in os.listdir(tmp_path) if p.endswith(".so")]
+    assert out.stdout.split("\n")[:3] == [f"True {native.FAILED}", f"True {native.FAILED}", "True"]
+    for name in ("codegen", "euler_sweeps"):  # compiled (and failed) once each, not again by load_together
+        assert out.stderr.count(f"compiling {name}.cpp") == 1, out.stderr
+    assert "background" not in out.stderr
+    assert [p for p in os.listdir(tmp_path) if not p.endswith(".lock")] == []  # nothing half-written
 
 
-def test_wait_compiles_everything_in_the_foreground(tmp_path):
-    out = subprocess.run([sys.executable, "-c", SCRIPT], env=_env(tmp_path, NVC_PIN_BUILD="wait"),
-                         capture_output=True, text=True, timeout=300, check=False)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split("\n")[:2] == [f"True {native.FAILED}", f"True {native.FAILED}"]
-    assert not (tmp_path / "build.log").exists()  # no background build
+def test_nvc_pin_build_wait_is_accepted_other_values_are_warned_about(tmp_path):
+    quiet = _run(["-c", SCRIPT], _env(tmp_path, NVC_PIN_BUILD="wait"))
+    assert quiet.returncode == 0 and "NVC_PIN_BUILD" not in quiet.stderr, quiet.stderr
+    for value, what in (("background", "no longer exists"), ("later", "is not a valid value")):
+        out = _run(["-c", SCRIPT], _env(tmp_path, NVC_PIN_BUILD=value))
+        assert out.returncode == 0, out.stderr
+        assert f"NVC_PIN_BUILD={value!r} {what} (valid: 'wait', or unset" in out.stderr, out.stderr
+        assert out.stdout.split("\n")[0] == f"True {native.FAILED}"  # compiled in the foreground all the same
 
 
-def test_the_background_build_compiles_one_module_after_the_other(tmp_path):
+def test_the_cli_compiles_the_named_modules_and_refuses_others(tmp_path):
     env = _env(tmp_path)
-    out = subprocess.run([sys.executable, "-m", "nvc_pin.backends.native", "--background"], env=env, capture_output=True,
-                         text=True, timeout=300, check=False)
-    assert out.returncode == 1  # every build failed (on purpose)
-    order = [line.split()[2].rstrip(":") for line in out.stdout.splitlines() if ": failed: " in line]
-    expected = [n for n in native.BUILD_ORDER if n in native.module_names()]
-    assert order[: len(expected)] == expected
+    out = _run(["-m", "nvc_pin.backends.native", "--jobs", "2", "euler_sweeps", "codegen"], env)
+    assert out.returncode == 1, out.stdout + out.stderr  # both failed, on purpose
+    assert sorted(ln.split(":")[0] for ln in out.stdout.splitlines() if not ln.startswith(" ")) == [
+        "codegen", "euler_sweeps"]
+    bad = _run(["-m", "nvc_pin.backends.native", "euler", "--require"], env)
+    assert bad.returncode == 2
+    assert "no module 'euler'; valid: " + ", ".join(native.module_names()) in bad.stderr
+    assert "--jobs 0" in _run(["-m", "nvc_pin.backends.native", "--jobs", "0"], env).stderr
 
 
-def test_a_failed_background_build_is_reported_not_retried(tmp_path):
-    env = _env(tmp_path, NVC_PIN_BUILD="background")
-    subprocess.run([sys.executable, "-m", "nvc_pin.backends.native", "--background"], env=env, capture_output=True,
-                   text=True, timeout=300, check=False)
-    out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=300,
-                         check=False)
-    assert out.stdout.split("\n")[0] == f"True {native.FAILED}", out.stdout + out.stderr
-    assert "compiled in the background" not in out.stderr  # a failed background build is not started again
+def test_require_fails_on_a_failed_build(tmp_path):
+    out = _run(["-m", "nvc_pin.backends.native", "--require", "ilqr_passes"], _env(tmp_path))
+    assert out.returncode == 1
+    assert out.stdout.startswith(f"ilqr_passes: not built [{native.FAILED}]")
+    assert "NVC_PIN_NATIVE_BUILD_FAIL=1 makes this build fail on purpose" in out.stdout

@@ -31,12 +31,13 @@ import fcntl
 import hashlib
 import os
 import re
-import subprocess
 import sys
 
 import pinocchio as pin
 
 from . import native
+from .native import children
+from .native.cache_paths import cache_dir
 
 #: largest model generated: the Jacobian's code grows as nv^3 and compiles slowly beyond
 MAX_NV = 12
@@ -148,9 +149,12 @@ def _check_temporaries(text: str) -> None:
 
 def _compiled(generator, model: pin.Model, key: str, part: str, max_bytes: int | None = None) -> str | None:
     """The shared library of ``part`` (``"step"`` or ``"jac"``) of the model, generated and
-    compiled on first use; ``None`` when the source exceeds ``max_bytes`` (remembered)."""
-    cache = os.environ.get("NVC_PIN_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "nvc_pin"))
-    os.makedirs(cache, exist_ok=True)
+    compiled on first use; ``None`` when the source exceeds ``max_bytes`` (remembered).
+
+    The C compiler runs in the foreground, a child of this process (:mod:`nvc_pin.backends.native.children`:
+    the progress line while it runs; killed, and its output deleted, on Ctrl-C or SIGTERM).
+    """
+    cache = cache_dir()
     target = os.path.join(cache, f"{part}_{key}.so")
     too_large = target[:-3] + ".too-large"
     if os.path.isfile(target):
@@ -158,7 +162,7 @@ def _compiled(generator, model: pin.Model, key: str, part: str, max_bytes: int |
     if os.path.isfile(too_large):
         return None
     with open(os.path.join(cache, f"{part}_{key}.lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # one build per model across processes
+        fcntl.flock(lock, fcntl.LOCK_EX)  # one build per model across processes (an flock: none is left stale)
         if os.path.isfile(target):
             return target
         source = os.path.join(cache, f"{part}_{key}.c")
@@ -171,10 +175,10 @@ def _compiled(generator, model: pin.Model, key: str, part: str, max_bytes: int |
         with open(source, "w") as fh:
             fh.write(text)
         cmd = [os.environ.get("CC", "cc"), "-O1", "-fPIC", "-shared", source, "-lm", "-o", target + ".tmp"]
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
-        if proc.returncode != 0:
-            lines = proc.stderr.strip().splitlines()
+        label = f"the generated {part} of a model (nq={model.nq}, nv={model.nv}, {os.path.basename(source)})"
+        (done,) = children.run([children.Job(label, cmd, target)])
+        if not done.ok:
+            lines = done.log.strip().splitlines()
             raise RuntimeError(lines[-1] if lines else "the C compiler failed")
-        os.replace(target + ".tmp", target)
-        print(f"nvc_pin: compiled the generated {part} of a model (nq={model.nq}, nv={model.nv})", file=sys.stderr)
+        print(f"nvc_pin: compiled {label} in {done.seconds:.1f} s", file=sys.stderr)
     return target

@@ -10,28 +10,26 @@ Python, against the headers the ``pin`` wheel ships (plus ``cmeel-eigen``), into
 ``None`` and nvc_pin uses its pure-Python path, which computes the same numbers;
 :func:`status` says which of the two happened (its ``kind``).
 
-First use: a module that is not in the cache is compiled when a caller asks for it, with a
-progress line on stderr every few seconds (each module takes one to three minutes of one core).
-The first build also starts one background process (``python -m nvc_pin.backends.native --background``,
-its log in ``$NVC_PIN_CACHE/build.log``) that compiles the other missing modules one after the
-other in :data:`BUILD_ORDER` (the first beside the foreground build, the others at lower priority),
-so that they are ready, or nearly, when they are needed. A module
-of :data:`ACCELERATORS` (the code generator) only makes faster something that runs without it:
-while it is not built, :func:`load` returns ``None`` at once (``kind`` :data:`BUILDING`), the
-caller's fallback runs, and a later process finds it built.
+First use: a module that is not in the cache is compiled when a caller asks for it, in the
+foreground, with a progress line on stderr every few seconds (each module takes one to three
+minutes of one core; :func:`load_together` and ``python -m nvc_pin.backends.native`` compile
+several at the same time). The compilers are children of the calling process, in its process
+group: Ctrl-C stops them with it, and on KeyboardInterrupt, SIGTERM or any exception they are
+killed and reaped, and nothing half-written is left in the cache (the next use compiles anew).
+No process of nvc_pin outlives the call that started it.
 
-The pieces: :mod:`.toolchain` (compiler, headers, the compiler call), :mod:`.cache_paths` (where the
-modules are kept, their keys and locks), :mod:`.build` (one module compiled once across
-processes), :mod:`.background` (the background build), :mod:`.progress` (the progress line) and
-:mod:`.errors`; this module loads a module and says why one is not there (:func:`status`).
+The pieces: :mod:`.toolchain` (compiler, headers, the compiler's command), :mod:`.cache_paths` (where
+the modules are kept, their keys and locks), :mod:`.build` (the missing modules compiled, once
+across processes), :mod:`.children` (the compilers as child processes that are never left
+running), :mod:`.progress` (the progress line) and :mod:`.errors`; this module loads a module and
+says why one is not there (:func:`status`).
 
 Environment:
 
 * ``NVC_PIN_NATIVE=0`` disables every module (the pure-Python path, on purpose).
 * ``NVC_PIN_CACHE``: where the compiled modules are kept.
-* ``NVC_PIN_BUILD=wait``: no background build; every module, the code generator too, is compiled
-  in the foreground when first asked for (the tests set it, so that a test never runs a fallback
-  because a build was still going on). Default ``background``.
+* ``NVC_PIN_BUILD``: accepted for compatibility; ``wait`` is what always happens now (every module
+  is compiled in the foreground when first asked for), any other value is warned about.
 * ``CXX``: the C++ compiler (default ``g++``).
 * ``NVC_PIN_NATIVE_BUILD_FAIL=1`` makes every build fail in the compiler, as a broken source
   would (to check that a failed build is reported: ``python -m nvc_pin.backends.native --require``
@@ -44,16 +42,14 @@ import importlib.util
 import os
 from functools import cache
 
-from .background import ACCELERATORS, BUILD_ORDER, background_build, background_builds
-from .build import built
-from .errors import BuildingInBackground, MissingToolchain, NativeBuildError
-from .progress import BUILD_SECONDS, PROGRESS_EVERY, say
+from .build import build_missing, built
+from .errors import MissingToolchain, NativeBuildError
+from .progress import BUILD_SECONDS, PROGRESS_EVERY
 from .toolchain import DEFINES, EXTRA_ARGS, HERE, compiler, missing_toolchain, module_names
 
 __all__ = [
-    "ACCELERATORS", "BUILDING", "BUILD_ORDER", "BUILD_SECONDS", "DEFINES", "DISABLED", "EXTRA_ARGS", "FAILED", "HERE",
-    "NOT_LOADED", "NO_TOOLCHAIN", "OK", "PROGRESS_EVERY", "BuildingInBackground", "MissingToolchain",
-    "NativeBuildError", "background_build", "background_builds", "compiler", "enabled", "load", "load_together",
+    "BUILD_SECONDS", "DEFINES", "DISABLED", "EXTRA_ARGS", "FAILED", "HERE", "NOT_LOADED", "NO_TOOLCHAIN", "OK",
+    "PROGRESS_EVERY", "MissingToolchain", "NativeBuildError", "compiler", "enabled", "load", "load_together",
     "missing_toolchain", "module_names", "status",
 ]
 
@@ -62,7 +58,6 @@ OK = "ok"  # loaded: the compiled path runs
 DISABLED = "disabled"  # NVC_PIN_NATIVE=0: the pure-Python path, on purpose
 NO_TOOLCHAIN = "no toolchain"  # no compiler or headers on this machine: the pure-Python path
 FAILED = "failed"  # compiler and headers are there, yet the build or the import failed: a bug
-BUILDING = "building"  # an accelerator being compiled in the background: the fallback runs meanwhile
 NOT_LOADED = "not loaded"  # not asked for yet
 
 _status: dict[str, dict] = {}
@@ -72,7 +67,7 @@ def status(name: str = "euler_sweeps") -> dict:
     """Whether the native module ``name`` is in use, and why not.
 
     Returns:
-        ``{"available": bool, "kind": OK | DISABLED | NO_TOOLCHAIN | FAILED | BUILDING | NOT_LOADED,
+        ``{"available": bool, "kind": OK | DISABLED | NO_TOOLCHAIN | FAILED | NOT_LOADED,
         "reason": str, "path": str | None, "log": str}`` (``log``: the compiler's last lines
         after a failed build, else empty).
     """
@@ -85,20 +80,14 @@ def enabled() -> bool:
     return os.environ.get("NVC_PIN_NATIVE", "1") != "0"
 
 
-def load_together(names) -> list:
-    """:func:`load` of each name, the missing ones compiled at the same time (one compiler
-    process each: threads suffice); the first use of the generated step needs two modules.
-
-    With background builds (the default), the accelerators among ``names`` are asked for after
-    the others: a missing one is then left to the background build that the others started.
-    """
-    from concurrent.futures import ThreadPoolExecutor
-
+def load_together(names, jobs: int | None = None) -> list:
+    """:func:`load` of each name, the missing ones compiled at the same time (``jobs`` compilers,
+    default one per missing module); the first use of the generated step needs two modules.
+    Ctrl-C stops every compiler (module docstring)."""
     names = list(names)
-    now = [n for n in names if not (background_builds() and n in ACCELERATORS)]
-    with ThreadPoolExecutor(max_workers=max(1, len(now))) as pool:
-        loaded = dict(zip(now, pool.map(load, now)))
-    return [loaded[n] if n in loaded else load(n) for n in names]
+    if enabled():
+        build_missing([n for n in names if os.path.isfile(os.path.join(HERE, f"{n}.cpp"))], jobs)
+    return [load(n) for n in names]
 
 
 @cache
@@ -121,14 +110,10 @@ def load(name: str = "euler_sweeps"):
     except MissingToolchain as exc:
         st.update(kind=NO_TOOLCHAIN, reason=exc.reason)
         return None
-    except BuildingInBackground as exc:
-        st.update(kind=BUILDING, reason=str(exc))
-        say(str(exc))
-        return None
     except NativeBuildError as exc:
         st.update(kind=FAILED, reason=str(exc), log=exc.stderr)
         return None
-    except Exception as exc:  # any other failure (an import error, a timeout): keep the pure-Python path
+    except Exception as exc:  # any other failure (an import error): keep the pure-Python path
         st.update(kind=FAILED, reason=f"{type(exc).__name__}: {exc}")
         return None
     st.update(available=True, kind=OK, reason="ok", path=target)

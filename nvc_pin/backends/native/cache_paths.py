@@ -2,8 +2,8 @@
 
 A module's file is keyed by its source, the shared headers, Pinocchio's version and prefix
 and the Python build (:func:`cache_key`), so that a changed source or a new Pinocchio is
-compiled again and an unchanged one never is. Beside each target lie its lock file (one build
-at a time across processes) and, after a failed background build, a ``.failed`` note.
+compiled again and an unchanged one never is. Beside each target lies its lock file (one build
+at a time across processes, an ``flock`` that ends with the process holding it).
 """
 
 from __future__ import annotations
@@ -43,11 +43,6 @@ def paths(name: str, prefix: str) -> tuple[str, str, str]:
     key, folder = cache_key(source, prefix), cache_dir()
     target = os.path.join(folder, f"_nvc_{name}_{key}{sysconfig.get_config_var('EXT_SUFFIX') or '.so'}")
     return source, target, os.path.join(folder, f"build_{name}_{key}.lock")
-
-
-def failure_note(target: str) -> str:
-    """Where the background build leaves the compiler's output of a failed build of ``target``."""
-    return os.path.splitext(target)[0] + ".failed"
 
 
 def try_lock(fh) -> bool:

@@ -36,16 +36,3 @@ class MissingToolchain(NativeUnavailable):
         self.reason = reason
         super().__init__(reason)
 
-
-class BuildingInBackground(NativeUnavailable):
-    """An accelerator (:data:`~nvc_pin.backends.native.background.ACCELERATORS`) is not built yet;
-    the background build compiles it.
-
-    Attributes:
-        name: the module; log: the background build's log file; fallback: what runs meanwhile.
-    """
-
-    def __init__(self, name: str, log: str, fallback: str = "the slower path runs"):
-        self.name, self.log, self.fallback = name, log, fallback
-        super().__init__(f"{name}.cpp is being compiled in the background (log: {log}); "
-                         f"{fallback} until it is built")

@@ -21,52 +21,56 @@ PROGRESS_EVERY = 8.0
 class Progress:
     """The progress line on stderr: what is being compiled or waited for, and for how long.
 
-    One line for all the builds of this process; redrawn every second on a terminal, else
-    printed every :data:`PROGRESS_EVERY` seconds. ``quiet`` (the workers of ``python -m
-    nvc_pin.backends.native``, whose parent reports) prints nothing.
+    One line for all the builds of this process (several compilers run at the same time for
+    :func:`~nvc_pin.backends.native.load_together`); redrawn every second on a terminal, else
+    printed every :data:`PROGRESS_EVERY` seconds.
     """
 
-    quiet = False
-
     def __init__(self):
-        self._tasks: dict[str, tuple[float, str]] = {}
+        self._tasks: dict[str, tuple[float, str, float | None]] = {}
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._drawn = False
 
-    @contextmanager
-    def task(self, name: str, doing: str):
-        """Show ``doing`` (e.g. ``"compiling"``) for module ``name`` while the block runs."""
-        if self.quiet:
-            yield
-            return
+    def start(self, label: str, doing: str, estimate: float | None = None) -> None:
+        """Show ``doing`` (e.g. ``"compiling"``) for ``label`` (``"euler_sweeps.cpp"``) from now on,
+        with ``estimate`` [s] on an idle core when it is known."""
         with self._lock:
-            self._tasks[name] = (time.monotonic(), doing)
+            self._tasks[label] = (time.monotonic(), doing, estimate)
             if self._thread is None or not self._thread.is_alive():
                 self._thread = threading.Thread(target=self._run, name="nvc_pin-build-progress", daemon=True)
                 self._thread.start()
+
+    def stop(self, label: str) -> None:
+        """Stop showing ``label`` (the line is cleared when nothing is left)."""
+        with self._lock:
+            if self._tasks.pop(label, None) is not None:
+                self._draw(final=not self._tasks)
+
+    @contextmanager
+    def task(self, label: str, doing: str, estimate: float | None = None):
+        """:meth:`start` while the block runs, then :meth:`stop`."""
+        self.start(label, doing, estimate)
         try:
             yield
         finally:
-            with self._lock:
-                self._tasks.pop(name, None)
-                self._draw(final=not self._tasks)
+            self.stop(label)
 
     def _line(self) -> str:
         now = time.monotonic()
         parts = []
-        for name, (start, doing) in self._tasks.items():
-            estimate = BUILD_SECONDS.get(name)
-            about = f" (about {minutes(estimate)} on an idle core)" if estimate and doing == "compiling" else ""
-            parts.append(f"{doing} {name}.cpp: {now - start:.0f} s{about}")
+        for label, (start, doing, estimate) in self._tasks.items():
+            about = f" (about {minutes(estimate)} on an idle core)" if estimate else ""
+            parts.append(f"{doing} {label}: {now - start:.0f} s{about}")
         return "nvc_pin: " + "; ".join(parts)
 
-    def _draw(self, final: bool = False) -> None:
+    def _draw(self, final: bool = False, tick: bool = False) -> None:
+        """Redraw the line on a terminal (clear it when ``final``); elsewhere print it, on a ``tick`` only."""
         tty = sys.stderr.isatty()
         if tty and self._tasks:
             sys.stderr.write("\r\033[K" + self._line())
             self._drawn = True
-        elif not tty and self._tasks and not final:
+        elif not tty and self._tasks and tick:
             sys.stderr.write(self._line() + "\n")
         if final and tty and self._drawn:
             sys.stderr.write("\r\033[K")
@@ -81,7 +85,7 @@ class Progress:
                 if not self._tasks:
                     self._thread = None
                     return
-                self._draw()
+                self._draw(tick=True)
 
 
 #: the progress line of this process
@@ -94,6 +98,5 @@ def minutes(seconds: float) -> str:
 
 
 def say(message: str) -> None:
-    """One ``nvc_pin: ...`` line on stderr (nothing when :attr:`Progress.quiet`)."""
-    if not Progress.quiet:
-        print(f"nvc_pin: {message}", file=sys.stderr, flush=True)
+    """One ``nvc_pin: ...`` line on stderr."""
+    print(f"nvc_pin: {message}", file=sys.stderr, flush=True)

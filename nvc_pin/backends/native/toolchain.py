@@ -1,8 +1,9 @@
-"""The compiler and headers that build the native modules, and the one compiler call: :func:`compile_module`.
+"""The compiler and headers that build the native modules, and the compiler's command: :func:`compile_command`.
 
 A module is compiled against the headers the ``pin`` wheel ships (its ``cmeel.prefix``, plus
-``cmeel-eigen``) with ``$CXX`` (default ``g++``). ``NVC_PIN_NATIVE_BUILD_FAIL=1`` replaces the
-source by one that does not compile (to check that a failed build is reported).
+``cmeel-eigen``) with ``$CXX`` (default ``g++``); :mod:`.children` runs the command.
+``NVC_PIN_NATIVE_BUILD_FAIL=1`` replaces the source by one that does not compile (to check that a
+failed build is reported).
 """
 
 from __future__ import annotations
@@ -10,13 +11,8 @@ from __future__ import annotations
 import glob
 import os
 import shutil
-import subprocess
 import sys
 import sysconfig
-import tempfile
-
-from .errors import NativeBuildError
-from .progress import progress
 
 #: the folder of the sources (``<name>.cpp``, shared ``*.hpp``)
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -66,25 +62,23 @@ def missing_toolchain(prefix: str | None) -> str | None:
     return None
 
 
-def compile_module(name: str, source: str, target: str, prefix: str, extra: list[str] | None = None) -> None:
-    """Compile ``source`` into ``target``; :class:`NativeBuildError` when the compiler fails."""
+def compile_command(name: str, source: str, output: str, prefix: str, scratch: str) -> list[str]:
+    """The compiler's command that builds module ``name`` from ``source`` into ``output``.
+
+    ``scratch`` is a folder that outlives the compiler, for the failing source of
+    ``NVC_PIN_NATIVE_BUILD_FAIL=1``.
+    """
     import numpy
 
-    with tempfile.TemporaryDirectory(prefix="nvc_pin_build_") as tmp:
-        if os.environ.get("NVC_PIN_NATIVE_BUILD_FAIL") == "1":
-            source = os.path.join(tmp, f"{name}.cpp")
-            with open(source, "w", encoding="utf-8") as fh:
-                fh.write("#error NVC_PIN_NATIVE_BUILD_FAIL=1 makes this build fail on purpose\n")
-        inc = sysconfig.get_paths()["include"]
-        cmd = [
-            compiler(), "-O2", "-std=c++17", "-fPIC", "-shared", "-w",
-            *[f"-D{d}" for d in DEFINES], source,
-            f"-I{HERE}", f"-I{prefix}/include", f"-I{prefix}/include/eigen3", f"-I{inc}", f"-I{numpy.get_include()}",
-            f"-L{prefix}/lib", "-lpinocchio_default", f"-lboost_python{sys.version_info.major}{sys.version_info.minor}",
-            "-leigenpy", *(extra or []), f"-Wl,-rpath,{prefix}/lib", "-o", target + ".tmp",
-        ]  # fmt: skip
-        with progress.task(name, "compiling"):
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
-    if proc.returncode != 0:
-        raise NativeBuildError(name, proc.returncode, "\n".join(proc.stderr.strip().splitlines()[-30:]))
-    os.replace(target + ".tmp", target)
+    if os.environ.get("NVC_PIN_NATIVE_BUILD_FAIL") == "1":
+        source = os.path.join(scratch, f"{name}.cpp")
+        with open(source, "w", encoding="utf-8") as fh:
+            fh.write("#error NVC_PIN_NATIVE_BUILD_FAIL=1 makes this build fail on purpose\n")
+    inc = sysconfig.get_paths()["include"]
+    return [
+        compiler(), "-O2", "-std=c++17", "-fPIC", "-shared", "-w",
+        *[f"-D{d}" for d in DEFINES], source,
+        f"-I{HERE}", f"-I{prefix}/include", f"-I{prefix}/include/eigen3", f"-I{inc}", f"-I{numpy.get_include()}",
+        f"-L{prefix}/lib", "-lpinocchio_default", f"-lboost_python{sys.version_info.major}{sys.version_info.minor}",
+        "-leigenpy", *EXTRA_ARGS.get(name, []), f"-Wl,-rpath,{prefix}/lib", "-o", output,
+    ]  # fmt: skip
