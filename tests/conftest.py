@@ -26,9 +26,6 @@ from nvc_pin.model.catalogue import project_urdf
 from nvc_pin.model.robot import Robot
 from nvc_pin.sim.plants import ModelPlant
 
-#: a test waits for the compiled module it needs (never a fallback while a background build runs)
-os.environ.setdefault("NVC_PIN_BUILD", "wait")
-
 ROBOT_NAMES = ["cartpole", "double_pendulum", "ur5", "solo12"]
 
 
