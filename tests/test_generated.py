@@ -5,6 +5,8 @@ NVC's compiled update, by iLQR's forward pass and by the plant."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -247,3 +249,24 @@ def test_large_generated_jacobian_is_not_compiled():
     assert np.array_equal(X, gen.rollout(x0, U))
     Xr, Fxr, Fur = ref.rollout_jacobians(x0, U)
     assert rel(Fx, Fxr) < 1e-9 and rel(Fu, Fur) < 1e-9
+
+
+def test_a_models_step_compiles_in_the_foreground_as_a_child(monkeypatch, tmp_path):
+    """The C compiler of a model's generated step runs through ``children.run`` (a child of this
+    process, killed on interrupt), and a failed compile leaves no half-written library."""
+    import nvc_pin.backends.generated as generated
+    from nvc_pin.backends.native import children
+
+    robot = flat_robot("cartpole")
+    generator = native.load("codegen")
+    monkeypatch.setenv("NVC_PIN_CACHE", str(tmp_path))
+    jobs = []
+    run = children.run
+    monkeypatch.setattr(children, "run", lambda work, *a, **k: run(jobs.extend(work) or work, *a, **k))
+    path = generated._compiled(generator, robot.model, "testkey", "step")
+    assert path == str(tmp_path / "step_testkey.so") and len(jobs) == 1
+    assert jobs[0].cmd[0] == (os.environ.get("CC") or "cc") and jobs[0].target == path
+    monkeypatch.setenv("CC", "false")  # a compiler that fails
+    with pytest.raises(RuntimeError):
+        generated._compiled(generator, robot.model, "otherkey", "step")
+    assert not [f for f in os.listdir(tmp_path) if f.startswith("step_otherkey") and f.endswith((".so", ".tmp"))]

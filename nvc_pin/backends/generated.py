@@ -12,7 +12,10 @@ writes three straight-line C functions and compiles them with the system C compi
 * ``jac``: ``F_x`` and ``F_tau`` on the tangent spaces, what a Riccati pass (iLQR) needs.
 
 The library lands in ``$NVC_PIN_CACHE`` (as :mod:`nvc_pin.backends.native`), keyed by the model's
-serialization and the generator's build. The values equal Pinocchio's to rounding (tested:
+serialization and the generator's build. It is compiled in the foreground when first needed (about
+a second for the cart-pole), the C compiler a child of this process
+(:mod:`nvc_pin.backends.native.children`: the progress line while it runs; on Ctrl-C or SIGTERM it
+is killed and its output deleted). The values equal Pinocchio's to rounding (tested:
 the step, the Jacobians and the vector-Jacobian product against ``pin.aba``,
 ``pin.computeABADerivatives`` and central finite differences on the manifold).
 
