@@ -100,8 +100,8 @@ def run_nvc(task: ArmTask, duration: float) -> dict:
     """
     ctl = task.controller()
     if ctl.backend != "compiled":
-        raise RuntimeError(f"NVC's backend is {ctl.backend!r}, not 'compiled': build nvc_pin's compiled module "
-                           "(NVC_PIN_BUILD=wait) before timing")
+        raise RuntimeError(f"NVC's backend is {ctl.backend!r}, not 'compiled': build nvc_pin's compiled modules "
+                           "(python -m nvc_pin.backends.native) before timing")
     spec = PlantSpec(kind="mujoco")
     plant = spec.build(task.problem.robot, task.problem.dt)
     cost = task.problem.cost_model

@@ -23,7 +23,6 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-os.environ.setdefault("NVC_PIN_BUILD", "wait")
 
 from nvc_pin import check_derivatives  # noqa: E402
 from nvc_pin.exceptions import NvcError  # noqa: E402
