@@ -96,7 +96,8 @@ def cartpole_problem(params: CartPoleParams | None = None, robot: Robot | None =
     if p.generated:
         from ..backends import native
 
-        native.load_together(["euler_sweeps", "codegen"])  # a first run compiles both at the same time
+        # a first run compiles what it needs at the same time (the pre-stabilised rollout: iLQR's passes too)
+        native.load_together(["euler_sweeps", "codegen"] + ["ilqr_passes"] * (p.nvc.rollout == "feedback"))
     robot = robot or cartpole_robot(p.u_max)
     Q = np.diag(tangent_weights(p.Q_paper))
     goal = robot.state({"hinge": 0.0})

@@ -81,12 +81,13 @@ def enabled() -> bool:
 
 
 def load_together(names, jobs: int | None = None) -> list:
-    """:func:`load` of each name, the missing ones compiled at the same time (``jobs`` compilers,
-    default one per missing module); the first use of the generated step needs two modules.
-    Ctrl-C stops every compiler (module docstring)."""
+    """:func:`load` of each name, the missing ones compiled at the same time: ``jobs`` compilers
+    (default one per core; each ``g++`` takes about 3 GB), the next one started as one ends; the
+    first use of the generated step needs two modules. Ctrl-C stops every compiler (module docstring)."""
     names = list(names)
     if enabled():
-        build_missing([n for n in names if os.path.isfile(os.path.join(HERE, f"{n}.cpp"))], jobs)
+        buildable = [n for n in names if os.path.isfile(os.path.join(HERE, f"{n}.cpp"))]
+        build_missing(buildable, jobs or os.cpu_count() or 1)
     return [load(n) for n in names]
 
 
