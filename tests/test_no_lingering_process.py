@@ -6,8 +6,9 @@ seconds, its compilers with it; nothing half-written is left in the cache or in 
 folder, and the next run in the same cache compiles the module and loads it.
 
 These tests compile for real (an empty ``NVC_PIN_CACHE``): the interrupted ones for a few seconds
-each, the last one ``ilqr_passes``, the quickest module to compile (about 70 s of one core); the
-file takes about two minutes. They are skipped with the reason where nothing can be compiled.
+each, the last one ``ilqr_passes``, one of the quickest modules to compile (one to two minutes of
+one core); the file takes about two minutes. They are skipped with the reason where nothing can be
+compiled (no compiler on the PATH, no headers) or ``NVC_PIN_NATIVE=0``.
 """
 
 from __future__ import annotations
@@ -25,14 +26,17 @@ from nvc_pin.backends.native.toolchain import find_prefix
 
 psutil = pytest.importorskip("psutil", reason="psutil (the test extra) watches the compilers")
 
-#: the quickest module to compile (measured: ilqr_passes ~70 s, euler_sweeps ~80 s, codegen ~130 s
-#: of one core; the hybrid sweeps five minutes or more)
+#: one of the quickest modules to compile (BUILD_SECONDS: ilqr_passes 70 s, euler_sweeps 80 s, codegen
+#: 130 s of an idle core, the hybrid sweeps six minutes; measured here, on a 2-core AMD EPYC that other
+#: work kept busy: ilqr_passes 142 s and euler_sweeps 122 s of CPU, this file's last test 106-109 s)
 QUICKEST = "ilqr_passes"
 COMPILERS = {"g++", "c++", "cc", "gcc", "cc1plus", "cc1", "as", "ld", "collect2"}
 
 
 @pytest.fixture
 def toolchain():
+    if not native.enabled():
+        pytest.skip("NVC_PIN_NATIVE=0: nothing is compiled on purpose")
     problem = native.missing_toolchain(find_prefix())
     if problem is not None:
         pytest.skip(f"nothing can be compiled here: {problem}")
