@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import fnmatch
 import os
+import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -25,6 +27,12 @@ from nvc_pin.backends import native
 from nvc_pin.model.catalogue import project_urdf
 from nvc_pin.model.robot import Robot
 from nvc_pin.sim.plants import ModelPlant
+
+#: the repository's root: the tests of its tooling import ``tools.report`` from it (the package does not
+#: ship the tooling), also under a bare ``pytest`` that does not put the working directory on the path
+REPO_ROOT = Path(__file__).resolve().parents[1]
+if str(REPO_ROOT) not in sys.path:
+    sys.path.insert(0, str(REPO_ROOT))
 
 #: a test waits for the compiled module it needs (never a fallback while a background build runs)
 os.environ.setdefault("NVC_PIN_BUILD", "wait")

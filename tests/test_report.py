@@ -1,4 +1,4 @@
-"""The results page (nvc_pin.experiments.report) from small JSON files made here, and the provenance that the
+"""The results page (tools/report, run from the repository's root) from small JSON files made here, and the provenance that the
 experiments' JSON writers record (nvc_pin.experiments.provenance)."""
 
 from __future__ import annotations
@@ -8,7 +8,8 @@ import math
 
 import pytest
 
-from nvc_pin.experiments import provenance, report
+from nvc_pin.experiments import provenance
+from tools import report
 from nvc_pin.experiments.common import write_json
 
 PROV = {"command": "nvc-pin montecarlo cartpole --trials 2 --json mc.json", "date": "2026-12-16T19:40:12+00:00",
@@ -166,9 +167,9 @@ def test_stamp_keeps_an_existing_record():
 
 
 def test_a_walk_with_more_iterations_says_so_and_gets_its_own_row():
-    from nvc_pin.experiments.report.biped_tables import _biped_run_row
-    from nvc_pin.experiments.report.headlines import _group
-    from nvc_pin.experiments.report.results import Result
+    from tools.report.biped_tables import _biped_run_row
+    from tools.report.headlines import _group
+    from tools.report.results import Result
 
     walk = {"params": {"plant": "hybrid", "horizon": 1.0}, "duration": 60.0, "fell": False, "steps": 80,
             "mean_speed": 0.6}
@@ -181,7 +182,7 @@ def test_a_walk_with_more_iterations_says_so_and_gets_its_own_row():
 
 def test_a_biped_result_of_another_iteration_count_than_the_default_says_how_to_re_measure_it():
     from nvc_pin.experiments.biped.params import BipedParams
-    from nvc_pin.experiments.report.biped_tables import _biped_pushes_row, remeasure_note
+    from tools.report.biped_tables import _biped_pushes_row, remeasure_note
 
     n = BipedParams().nvc.iterations
     old = {"params": {"horizon": 1.0}}  # written before the JSON recorded the iterations: one, the paper's loop
@@ -200,11 +201,11 @@ def test_a_biped_result_of_another_iteration_count_than_the_default_says_how_to_
 def test_nvc_settings_nested_under_nvc_read_as_the_flat_ones_of_older_files():
     """Files record NVC's settings under ``params["nvc"]``; older ones have them flat in ``params``:
     the tables and the README's choice of rows read both the same."""
-    from nvc_pin.experiments.report.biped_tables import _biped_run, _biped_run_row, iterations_note
-    from nvc_pin.experiments.report.cartpole_tables import _cartpole_run
-    from nvc_pin.experiments.report.format import params_of
-    from nvc_pin.experiments.report.headlines import _group, changes, paper_setting
-    from nvc_pin.experiments.report.results import Result
+    from tools.report.biped_tables import _biped_run, _biped_run_row, iterations_note
+    from tools.report.cartpole_tables import _cartpole_run
+    from tools.report.format import params_of
+    from tools.report.headlines import _group, changes, paper_setting
+    from tools.report.results import Result
 
     def nested(d):
         flat = dict(d["params"])

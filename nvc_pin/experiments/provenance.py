@@ -2,7 +2,8 @@
 
 :func:`stamp` adds ``"provenance"`` to a result before it is written (the experiments'
 :func:`~nvc_pin.experiments.common.write_json` and ``nvc-pin run ... --json`` do), and
-:mod:`nvc_pin.experiments.report` prints it above each table::
+the repository's results page (``python -m tools.report``, not part of the package) prints it above
+each table::
 
     "provenance": {"command": "nvc-pin montecarlo cartpole --trials 50 --json mc.json",
                    "date": "2026-12-16T19:40:12+00:00",

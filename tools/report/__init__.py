@@ -1,4 +1,4 @@
-"""``python -m nvc_pin.experiments.report docs/results --out docs/results.md [--readme README.md]``: the results page.
+"""``python -m tools.report docs/results --out docs/results.md [--readme README.md]``: the results page.
 
 Reads every ``*.json`` of a folder, each one result that a command wrote with ``--json FILE``
 (``nvc-pin run cartpole|biped``, ``nvc-pin urdf``, ``nvc-pin montecarlo``, ``nvc-pin figure

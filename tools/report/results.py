@@ -73,7 +73,7 @@ def load_results(folder: str) -> list[Result]:
             try:
                 data = json.load(fh)
             except json.JSONDecodeError as exc:
-                print(f"nvc_pin.experiments.report: skipped {path}: {exc}", file=sys.stderr)
+                print(f"tools.report: skipped {path}: {exc}", file=sys.stderr)
                 continue
         if isinstance(data, dict):
             name = os.path.splitext(os.path.basename(path))[0]

@@ -1,8 +1,8 @@
-"""``python -m nvc_pin.experiments.report docs/results --out docs/results.md [--readme README.md]``: the results page.
+"""``python -m tools.report docs/results --out docs/results.md [--readme README.md]``: the results page.
 
-Writes the page of every result of the folder (:func:`~nvc_pin.experiments.report.page.render_page`)
+Writes the page of every result of the folder (:func:`~tools.report.page.render_page`)
 and, with ``--readme``, rewrites that file's results block
-(:func:`~nvc_pin.experiments.report.readme.readme_block`), its links relative to the README.
+(:func:`~tools.report.readme.readme_block`), its links relative to the README.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from .results import load_results
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m nvc_pin.experiments.report", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m tools.report", description=__doc__.split("\n")[0])
     ap.add_argument("folder", help="the folder of JSON files, e.g. docs/results")
     ap.add_argument("--out", default="docs/results.md", help="the page to write (default docs/results.md)")
     ap.add_argument("--readme", default=None, help="also rewrite the results block of this file (e.g. README.md)")
@@ -28,5 +28,5 @@ def main(argv: list[str] | None = None) -> int:
     if args.readme:
         page = os.path.relpath(args.out, os.path.dirname(os.path.abspath(args.readme)))
         update_readme(args.readme, readme_block(results, page))
-    print(f"nvc_pin.experiments.report: {len(results)} results -> {args.out}" + (f" and {args.readme}" if args.readme else ""))
+    print(f"tools.report: {len(results)} results -> {args.out}" + (f" and {args.readme}" if args.readme else ""))
     return 0

@@ -53,7 +53,7 @@ def plant_text(data: dict) -> str:
     if not isinstance(plant, dict):
         return "-"
     try:
-        from ...sim.plants.record import format_plant
+        from nvc_pin.sim.plants.record import format_plant
 
         return format_plant(plant)
     except Exception:  # a record of another version: its kind is enough

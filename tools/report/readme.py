@@ -98,6 +98,6 @@ def update_readme(path: str, block: str) -> None:
         text = fh.read()
     pattern = re.compile(re.escape(BEGIN) + ".*?" + re.escape(END), re.S)
     if not pattern.search(text):
-        raise SystemExit(f"nvc_pin.experiments.report: {path} has no {BEGIN} ... {END} block")
+        raise SystemExit(f"tools.report: {path} has no {BEGIN} ... {END} block")
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(pattern.sub(lambda _: block, text, count=1))

@@ -38,7 +38,7 @@ def provenance_text(r: Result) -> str:
     return "  \n".join(lines)
 
 
-#: the table of each kind (a key of :data:`~nvc_pin.experiments.report.results.SECTIONS`), from a result's data
+#: the table of each kind (a key of :data:`~tools.report.results.SECTIONS`), from a result's data
 RENDERERS = {**cartpole_tables.PAGE_TABLES, **biped_tables.PAGE_TABLES, **other_tables.PAGE_TABLES}
 
 
@@ -47,7 +47,7 @@ def render_page(results: list[Result], source: str = "docs/results") -> str:
     out = ["# Measured results", "",
            f"Every table below is one JSON file of `{source}/`, written by the command printed above it "
            "(`--json FILE`), and this page is regenerated from them by", "",
-           "```bash", f"python -m nvc_pin.experiments.report {source} --out docs/results.md --readme README.md", "```", "",
+           "```bash", f"python -m tools.report {source} --out docs/results.md --readme README.md", "```", "",
            "Times are wall-clock on the machine named; closed-loop results follow the plant and the setting "
            "each table states."]
     for kind, title in SECTIONS.items():

@@ -16,7 +16,7 @@ def biped_plant(d: dict) -> str:
 def remeasure_note(d: dict, command: str) -> str:
     """For a biped result of another number of iterations per control step than today's default,
     without ``--iterations`` in its command: the option that re-measures it; else ``""``."""
-    from ..biped.params import BipedParams
+    from nvc_pin.experiments.biped.params import BipedParams
 
     if "params" not in d or not command.startswith("nvc-pin ") or " biped" not in command:
         return ""

@@ -8,8 +8,8 @@ from .format import code_block, num, plant_text, seconds, table
 
 def _bench(d: dict, kind: str) -> str:
     try:
-        from ..bench.cartpole import format_cartpole
-        from ..bench.scaling import format_scaling
+        from nvc_pin.experiments.bench.cartpole import format_cartpole
+        from nvc_pin.experiments.bench.scaling import format_scaling
 
         return code_block(format_cartpole(d) if kind == "bench-cartpole" else format_scaling(d))
     except Exception as exc:  # a file of another version of the benchmark
