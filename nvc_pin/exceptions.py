@@ -112,6 +112,17 @@ class PeerError(NvcError):
     """An optional peer benchmark (e.g. Crocoddyl in its own interpreter) failed."""
 
 
+class PeerNotFound(PeerError):
+    """A peer benchmark's runner is not there: it is tooling of nvc_pin's source repository
+    (``benchmarks/peers/``), which an installed wheel does not ship. ``path`` is where it was looked for."""
+
+    def __init__(self, path):
+        self.path = path
+        super().__init__(f"the Crocoddyl peer's runner {path} is not there: the peer benchmarks are part of "
+                         "nvc_pin's source repository (benchmarks/peers/), not of the installed package; "
+                         "run the bench from a clone (pip install -e .)")
+
+
 class NativeUnavailable(NvcError, RuntimeError):
     """A compiled path that was asked for explicitly (e.g. ``generated=True``) is not available;
     the message says why."""

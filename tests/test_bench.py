@@ -16,14 +16,18 @@ import sys
 import numpy as np
 import pytest
 
-from nvc_pin.exceptions import InvalidParameter, PeerError, SolverError
+from nvc_pin.exceptions import InvalidParameter, PeerError, PeerNotFound, SolverError
 from nvc_pin.experiments.bench import cartpole as bench
-from nvc_pin.experiments.bench import crocoddyl_peer as crocoddyl_runner
-from nvc_pin.experiments.bench import iterations, scaling, timing
-from nvc_pin.experiments.bench.crocoddyl_peer import CROCODDYL_CARTPOLE
-from nvc_pin.experiments.bench.peer_contract import CartPoleSpec, plant_step, reference_controls
+from nvc_pin.experiments.bench import iterations, peer, scaling, timing
 from nvc_pin.sim.plants import PlantSpec
 from nvc_pin.systems.cartpole import CartPoleParams, cartpole_problem, initial_state
+
+# the peer's runner and contract are tooling of the repository (benchmarks/peers/), imported as the bench does
+crocoddyl_runner = peer.peer_runner()
+CROCODDYL_CARTPOLE = crocoddyl_runner.CROCODDYL_CARTPOLE
+CartPoleSpec = crocoddyl_runner.CartPoleSpec
+contract = sys.modules["cartpole_contract"]
+plant_step, reference_controls = contract.plant_step, contract.reference_controls
 
 
 def test_nvc_iteration_refuses_to_time_a_failing_update():
@@ -77,6 +81,16 @@ def test_ilqr_iteration_refuses_to_time_a_failing_update():
     robot = scaling.scaling_robot("talos_arm")
     with pytest.raises(SolverError, match="talos_arm"):
         iterations.ilqr_iteration_ms(robot, 200, 0.01, 1)
+
+
+def test_an_installed_package_without_the_peer_says_so(tmp_path, monkeypatch):
+    """An installed wheel has no benchmarks/peers/: the bench with a Crocoddyl interpreter is refused
+    with a typed error before anything runs, and the error names where the runner was looked for."""
+    monkeypatch.setattr(peer, "PEERS_DIR", tmp_path / "benchmarks" / "peers")
+    with pytest.raises(PeerNotFound, match="source repository") as info:
+        bench.bench_cartpole(0.1, 1, controllers=("nvc",), croc_python=sys.executable, progress=False)
+    assert info.value.path == tmp_path / "benchmarks" / "peers" / "cartpole_runner.py"
+    assert isinstance(info.value, PeerError)
 
 
 def test_crocoddyl_python_must_be_an_interpreter(tmp_path):
@@ -230,7 +244,7 @@ stub.ActuationModelAbstract = stub.ResidualModelAbstract = object
 sys.modules["crocoddyl"] = stub
 sys.path.insert(0, os.path.dirname(sys.argv[1]))
 import crocoddyl_cartpole as peer
-import peer_contract as contract
+import cartpole_contract as contract
 
 args = peer.parse_args(sys.argv[2:])
 with open(os.path.join({log!r}, "argv.json"), "w") as fh:

@@ -110,6 +110,19 @@ def test_bench_cartpole_writes_its_table(tmp_path, capsys):
     assert res["floor_python_ms"] > 0
 
 
+def test_bench_cartpole_without_the_repository_peer_skips_crocoddyl_and_says_why(tmp_path, capsys, monkeypatch):
+    """An installed wheel has no benchmarks/peers/: the Crocoddyl row is skipped with the reason, and
+    an explicit --crocoddyl-python is a one-line error."""
+    from nvc_pin.experiments.bench import peer
+
+    monkeypatch.setattr(peer, "PEERS_DIR", tmp_path / "no-peers")
+    assert main(["bench", "cartpole", "--duration", "0.1", "--rounds", "1", "--controllers", "nvc"]) == 0
+    out = capsys.readouterr().out
+    assert "(Crocoddyl not run: the Crocoddyl peer's runner" in out and "source repository" in out
+    assert main(["bench", "cartpole", "--crocoddyl-python", sys.executable, "--quiet"]) == 2
+    assert "benchmarks/peers" in capsys.readouterr().err
+
+
 def test_bench_cartpole_rejects_an_unknown_backend(capsys):
     assert main(["bench", "cartpole", "--controllers", "nvc@cuda", "--no-crocoddyl", "--quiet"]) == 2
     err = capsys.readouterr().err

@@ -9,8 +9,8 @@ import math
 import pytest
 
 from nvc_pin.experiments import provenance
-from tools import report
 from nvc_pin.experiments.common import write_json
+from tools import report
 
 PROV = {"command": "nvc-pin montecarlo cartpole --trials 2 --json mc.json", "date": "2026-12-16T19:40:12+00:00",
         "machine": {"cpu": "Test CPU", "cores": 2, "system": "Linux", "load_average": [0.5, 0.4, 0.3]},

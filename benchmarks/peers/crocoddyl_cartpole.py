@@ -4,7 +4,7 @@
 Runs inside the separate venv made by ``benchmarks/crocoddyl_env.sh`` (``crocoddyl==3.2.1`` beside
 ``pin==4.0.0``); it must not import ``nvc_pin`` (which needs pin 4.1, binary-incompatible with this
 Crocoddyl wheel). What it shares with nvc_pin (the problem file, the plant, the reference controls)
-is in nvc_pin's ``experiments/bench/peer_contract.py``, which needs only pinocchio and numpy.
+is ``cartpole_contract.py`` beside this script, which needs only pinocchio and numpy.
 
 Problem (all units SI: m, rad, s, N), ``--problem FILE`` (``nvc-pin bench cartpole`` writes it from
 its own problem), default Table II:
@@ -24,7 +24,7 @@ its own problem), default Table II:
 
 Plant (``--plant rk4|euler``, ``--plant-substeps``, default RK4 x 5): ``substeps`` steps of the
 continuous dynamics ``pin.aba`` per control period with tau = (clip(u_0), 0), the formulas of
-nvc_pin's RK4 (``peer_contract.plant_step``); ``--plant euler --plant-substeps 1`` is the
+nvc_pin's RK4 (``cartpole_contract.plant_step``); ``--plant euler --plant-substeps 1`` is the
 controller's own model (no mismatch). ``nvc-pin bench`` checks the peer's ``J`` of a reference
 control sequence and its plant's state after it against its own (``agreement`` in the JSON).
 
@@ -101,12 +101,9 @@ import time
 from pathlib import Path
 from typing import Literal, get_args
 
-# the contract is a module of nvc_pin (nvc_pin/experiments/bench/peer_contract.py) that needs only
-# pinocchio and numpy: it is loaded from its file, without importing nvc_pin (binary-incompatible here)
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "nvc_pin" / "experiments" / "bench"))
+import cartpole_contract as contract  # benchmarks/peers/, the script's folder (pinocchio and numpy only)
 import crocoddyl
 import numpy as np
-import peer_contract as contract  # noqa: E402
 import pinocchio as pin
 
 #: the cart-pole URDF nvc_pin ships (nvc_pin/urdf/)
@@ -298,7 +295,7 @@ def check_model(model: pin.Model, n: int = 500, spec: contract.CartPoleSpec | No
 
 
 def agreement(model: pin.Model, u_max: float, spec: contract.CartPoleSpec, plant: tuple[str, int]) -> dict:
-    """What the bench compares with its own numbers (``peer_contract``): Crocoddyl's ``J`` of
+    """What the bench compares with its own numbers (``cartpole_contract``): Crocoddyl's ``J`` of
     the rollout of the reference controls from hanging, and the plant's state after them."""
     problem, _ = build_problem(model, u_max, x_start(model), spec=spec)
     us = [np.array([u, 0.0]) for u in contract.reference_controls(spec.N, u_max)]
@@ -532,7 +529,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("urdf", nargs="?", default=str(URDF), help=f"the cart-pole's URDF (default {URDF})")
     ap.add_argument("--problem", metavar="FILE",
-                    help="the problem as JSON (peer_contract.CartPoleSpec: horizon_s, dt_s, Q, R_u, P, x_goal); "
+                    help="the problem as JSON (cartpole_contract.CartPoleSpec: horizon_s, dt_s, Q, R_u, P, x_goal); "
                          "default Table II (T = 2.2 s, Q only)")
     ap.add_argument("--plant", choices=contract.PLANT_SCHEMES, default="rk4",
                     help="the plant's integrator of pin.aba: rk4 (default) or euler (semi-implicit; with "

@@ -12,15 +12,40 @@ from __future__ import annotations
 import argparse
 import json
 
-from ..exceptions import InvalidParameter
+from ..exceptions import InvalidParameter, PeerNotFound
 from .arguments import add_file_options, count, positive_float
 from .plant import add_plant_options, plant_spec
+
+
+def _crocoddyl_interpreter(args) -> tuple[str | None, str | None]:
+    """``(interpreter, None)`` of the Crocoddyl peer, or ``(None, why it does not run)``.
+
+    The peer is tooling of the source repository (:mod:`nvc_pin.experiments.bench.peer`): without it
+    (an installed wheel) the row is skipped with the reason, unless ``--crocoddyl-python`` asked for it.
+
+    Raises:
+        PeerNotFound: ``--crocoddyl-python`` was given and the peer's runner is not there.
+    """
+    from ..experiments.bench.peer import peer_runner
+
+    if args.no_crocoddyl:
+        return None, None
+    try:
+        runner = peer_runner()
+    except PeerNotFound as exc:
+        if args.crocoddyl_python:
+            raise
+        return None, str(exc)
+    croc = runner.crocoddyl_python(args.crocoddyl_python)
+    if croc is None:
+        return None, (f"pass --crocoddyl-python PATH or set ${runner.CROCODDYL_PYTHON_ENV} to an interpreter with "
+                      "crocoddyl; benchmarks/crocoddyl_env.sh makes one")
+    return croc, None
 
 
 def _run(args) -> int:
     from ..experiments.bench import cartpole as bench
     from ..experiments.bench import scaling
-    from ..experiments.bench.crocoddyl_peer import crocoddyl_python
 
     if args.what == "cartpole":
         names = [s.strip() for s in args.controllers.split(",") if s.strip()]
@@ -30,13 +55,12 @@ def _run(args) -> int:
                 raise InvalidParameter("controllers", n, "a comma-separated list of " + ", ".join(valid)
                                        + " (@pinocchio: Pinocchio's compiled algorithms, not the generated step)")
         spec = plant_spec(args)
-        croc = None if args.no_crocoddyl else crocoddyl_python(args.crocoddyl_python)
+        croc, skipped = _crocoddyl_interpreter(args)
         cases = ("crocoddyl", "crocoddyl-paper") if args.crocoddyl_paper else ("crocoddyl",)
         res = bench.bench_cartpole(args.duration, args.rounds, controllers=names, croc_python=croc,
                                    progress=not args.quiet, plant=spec, crocoddyl_cases=cases)
-        if croc is None and not args.quiet:
-            print("(Crocoddyl not run: pass --crocoddyl-python PATH or set $NVC_PIN_CROCODDYL_PYTHON to an "
-                  "interpreter with crocoddyl; benchmarks/crocoddyl_env.sh makes one)")
+        if skipped and not args.quiet:
+            print(f"(Crocoddyl not run: {skipped})")
         text = bench.format_cartpole(res)
     else:
         res = scaling.bench_scaling(args.repeats, python_path=not args.no_python_path, progress=not args.quiet)

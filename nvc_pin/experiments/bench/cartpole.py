@@ -8,8 +8,9 @@ rollout), NVC on Table II's setting (``CartPoleParams.paper()``, which does not 
 model), our box-iLQR (one backward/forward pass per step) on the robust NVC's problem, and, when an
 interpreter with Crocoddyl is given, Crocoddyl's BoxFDDP MPC (1 iteration per step, its best warm
 start, one thread) on the same problem and an RK4 plant of its own with the same formulas
-(:mod:`nvc_pin.experiments.bench.crocoddyl_peer`; the peer's ``J`` of a reference control sequence and its plant's state are
-checked against ours before its time is used). The controllers run in alternating rounds so that
+(``benchmarks/peers/cartpole_runner.py`` of the source repository, found by
+:func:`~nvc_pin.experiments.bench.peer.peer_runner`; the peer's ``J`` of a reference control sequence
+and its plant's state are checked against ours before its time is used). The controllers run in alternating rounds so that
 a change of the machine's load hits all of them alike; each round's median per control step is
 recorded, and the table gives the median over rounds, the median of the per-round ratios, and
 whether the criterion holds: the robust NVC's median update at most 1/3 of Crocoddyl's and at
@@ -30,6 +31,7 @@ import os
 import sys
 import tempfile
 from collections.abc import Sequence
+from types import ModuleType
 from typing import Literal, NamedTuple, get_args
 
 import numpy as np
@@ -105,9 +107,11 @@ def cartpole_update_ms(name: CartPoleRow, duration: float, *, u_max: float = 20.
 
 
 class _Peer(NamedTuple):
-    """The Crocoddyl rows of one bench: the interpreter, the peer's plant ``(scheme, substeps)``, and
-    per row its :class:`~nvc_pin.ControlProblem` and the problem file handed to the peer."""
+    """The Crocoddyl rows of one bench: the runner module (:func:`~nvc_pin.experiments.bench.peer.peer_runner`),
+    the interpreter, the peer's plant ``(scheme, substeps)``, and per row its :class:`~nvc_pin.ControlProblem`
+    and the problem file handed to the peer."""
 
+    runner: ModuleType
     python: str
     plant: tuple[str, int]
     problems: dict
@@ -134,12 +138,10 @@ def _row_settings(duration: float, rounds: int, controllers: Sequence[str], croc
 def _peer_round(peer: _Peer, name: str, duration: float, spec, robot, dt: float, u_max: float) -> dict:
     """One closed loop of the Crocoddyl peer on row ``name``, its agreement with our problem and
     our plant (``spec`` built for ``robot`` at ``dt`` [s]) checked."""
-    from .crocoddyl_peer import check_agreement, crocoddyl_round
-
-    res = crocoddyl_round(peer.python, duration, peer.files[name], peer.plant, u_max)
+    res = peer.runner.crocoddyl_round(peer.python, duration, peer.files[name], peer.plant, u_max)
     if duration < 2.0:  # as for ours: no verdict on less than a swing-up and a second
         res["inverted"] = res["converged_at"] = None
-    res["agreement_check"] = check_agreement(peer.problems[name], spec.build(robot, dt), res["agreement"], u_max)
+    res["agreement_check"] = peer.runner.check_agreement(peer.problems[name], spec.build(robot, dt), res["agreement"], u_max)
     return res
 
 
@@ -242,19 +244,22 @@ def bench_cartpole(duration: float = 6.0, rounds: int = 3, *,
     Raises:
         InvalidParameter: ``rounds < 1``, ``duration <= 0``, an unknown row, or a plant the peer
             does not have (checked before anything runs).
+        PeerNotFound: ``croc_python`` is set but the peer's runner is not there (an installed wheel:
+            the peer is tooling of the source repository, :mod:`nvc_pin.experiments.bench.peer`).
         PeerError: the peer failed, or does not solve the same problem on the same plant
-            (:func:`~nvc_pin.experiments.bench.crocoddyl_peer.check_agreement`).
+            (``check_agreement`` of ``benchmarks/peers/cartpole_runner.py``).
     """
     from ...sim.plants import PlantSpec
     from ...systems.cartpole import cartpole_problem
     from ..common import plant_record
-    from .crocoddyl_peer import peer_plant, peer_spec
+    from .peer import peer_runner
 
     spec = plant or PlantSpec()
     croc = list(crocoddyl_cases) if croc_python else []
     settings = _row_settings(duration, rounds, controllers, croc, u_max)
     names = list(controllers) + croc
-    croc_plant = peer_plant(spec) if croc else None
+    runner = peer_runner() if croc else None
+    croc_plant = runner.peer_plant(spec) if croc else None
     _, p = cartpole_setting("nvc", u_max=u_max)
     problem = cartpole_problem(p)
     plant_rec = plant_record(spec, p)
@@ -262,11 +267,11 @@ def bench_cartpole(duration: float = 6.0, rounds: int = 3, *,
     with tempfile.TemporaryDirectory() as tmp:
         peer = None
         if croc:
-            peer = _Peer(croc_python, croc_plant, {}, {})
+            peer = _Peer(runner, croc_python, croc_plant, {}, {})
             for n in croc:
                 peer.problems[n] = problem if n == "crocoddyl" else cartpole_problem(settings[n][1])
                 peer.files[n] = os.path.join(tmp, f"{n}.json")
-                peer_spec(peer.problems[n], n).write(peer.files[n])
+                runner.peer_spec(peer.problems[n], n).write(peer.files[n])
         per_round, floors, agreement = _run_rounds(names, peer, problem, spec, rounds=rounds, duration=duration,
                                                    u_max=u_max, repeats=repeats, progress=progress)
     rows = {}

@@ -1,7 +1,8 @@
 """What the cart-pole peer and :mod:`nvc_pin.experiments.bench.cartpole` agree on, in ``pinocchio`` and ``numpy`` only.
 
-Both interpreters import this module: nvc_pin's (``pin`` 4.1) and the peer's (``pin`` 4.0.0 beside
-Crocoddyl, :mod:`nvc_pin.experiments.bench.crocoddyl_peer`), so it imports neither ``nvc_pin`` nor ``crocoddyl``.
+Both interpreters import this module from this folder (``benchmarks/peers/``): nvc_pin's (``pin`` 4.1,
+through ``cartpole_runner.py``) and the peer's (``pin`` 4.0.0 beside Crocoddyl, ``crocoddyl_cartpole.py``),
+so it imports neither ``nvc_pin`` nor ``crocoddyl``.
 
 * The problem (:class:`CartPoleSpec`, a JSON file): horizon ``T`` [s], step ``dt`` [s] and the
   weights of

@@ -1,11 +1,15 @@
 """nvc_pin's side of the Crocoddyl peer: find its interpreter, hand it the problem, run it, check it.
 
-The peer (``crocoddyl_cartpole.py``) runs in another interpreter (Crocoddyl 3.2.1 beside ``pin``
-4.0.0); this module, in nvc_pin's, writes the problem of a :class:`~nvc_pin.ControlProblem` as a
-:class:`~nvc_pin.experiments.bench.peer_contract.CartPoleSpec` file, runs one closed loop of the peer per
+The peer (``crocoddyl_cartpole.py``, beside this file) runs in another interpreter (Crocoddyl 3.2.1
+beside ``pin`` 4.0.0); this module, in nvc_pin's, writes the problem of a :class:`~nvc_pin.ControlProblem`
+as a ``cartpole_contract.CartPoleSpec`` file, runs one closed loop of the peer per
 call, and checks what the peer reports against nvc_pin's own numbers before its time is used:
 the cost ``J`` of the reference controls on the controllers' model (same dynamics, weights, ``dt``
 and terminal ``P``) and the plant's state after them (same plant).
+
+Repository tooling, not part of the installed package: ``nvc-pin bench cartpole`` imports it from a
+checkout through :func:`nvc_pin.experiments.bench.peer.peer_runner`, which puts this folder on
+``sys.path`` (so ``cartpole_contract`` is one module, the one the peer's script imports as well).
 """
 
 from __future__ import annotations
@@ -17,14 +21,12 @@ import sys
 import tempfile
 
 import numpy as np
+from cartpole_contract import CartPoleSpec, reference_controls  # benchmarks/peers/, this file's folder
 
-from ...exceptions import InvalidParameter, PeerError
-from .peer_contract import CartPoleSpec, reference_controls
+from nvc_pin.exceptions import InvalidParameter, PeerError
 
-#: the peer script, in the source repository beside the package (``benchmarks/peers/``): it runs in
-#: another interpreter, so the installed package does not ship it
-CROCODDYL_CARTPOLE = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__))))), "benchmarks", "peers", "crocoddyl_cartpole.py")
+#: the peer script, beside this file: it runs in another interpreter
+CROCODDYL_CARTPOLE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "crocoddyl_cartpole.py")
 #: environment variable naming a Python interpreter that has Crocoddyl (optional peer)
 CROCODDYL_PYTHON_ENV = "NVC_PIN_CROCODDYL_PYTHON"
 #: the peer's warm start of ``nvc-pin bench``: the best off the model's plant (see the peer's notes)
@@ -81,15 +83,7 @@ def peer_command(python: str, urdf: str, problem_file: str, plant: tuple[str, in
                  u_max: float, out: str, warm_start: str = WARM_START) -> list[str]:
     """The peer's command line: one closed loop of BoxFDDP with 1 iteration per control step,
     the warm start ``warm_start``, one thread, the problem of ``problem_file``, the plant
-    ``(scheme, substeps)``, ``duration`` [s], ``|u| <= u_max`` [N], its JSON written to ``out``.
-
-    Raises:
-        PeerError: the peer script is not there (an installed package without its source repository).
-    """
-    if not os.path.isfile(CROCODDYL_CARTPOLE):
-        raise PeerError(f"the Crocoddyl peer script {CROCODDYL_CARTPOLE} is not there: it is part of nvc_pin's "
-                        "source repository (benchmarks/peers/), not of the installed package; run the bench "
-                        "from a clone")
+    ``(scheme, substeps)``, ``duration`` [s], ``|u| <= u_max`` [N], its JSON written to ``out``."""
     return [python, CROCODDYL_CARTPOLE, urdf, "--problem", problem_file, "--plant", plant[0],
             "--plant-substeps", str(plant[1]), "--nthreads", "1", "--umax", repr(float(u_max)),
             "--warm-starts", warm_start, "--repeats", "1", "--no-unlimited", "--duration", repr(float(duration)),
@@ -105,7 +99,7 @@ def crocoddyl_round(python: str, duration: float, problem_file: str, plant: tupl
         PeerError: the peer exited non-zero (its last line of stderr is in the message) or wrote
             no result.
     """
-    from ...model.catalogue import project_urdf
+    from nvc_pin.model.catalogue import project_urdf
 
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "croc.json")
@@ -151,7 +145,7 @@ def check_agreement(problem, plant, peer: dict, u_max: float) -> dict:
         PeerError: ``J`` differs by more than :data:`J_RTOL` (relative) or the plant's state by
             more than :data:`PLANT_ATOL`: the peer does not solve the same problem.
     """
-    from ...systems.cartpole import initial_state
+    from nvc_pin.systems.cartpole import initial_state
 
     x0 = initial_state(problem.robot, np.pi)
     U = reference_controls(problem.N, u_max)[:, None]
