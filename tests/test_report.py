@@ -26,12 +26,15 @@ SAMPLES = {
            "paper": {"nvc": {"successes": "50/50", "converged": [4.7, 10.1]}}, "provenance": PROV},
     "run": {"robot": "cartpole", "status": "completed", "duration": 15.0, "success": True, "converged_at": 1.52,
             "compute_ms_per_step": {"median": 0.63, "p90": 2.75}, "realtime_factor": 4.7, "plant": PLANT,
-            "params": {"horizon": 1.0, "gamma": 0.1, "rollout": "feedback", "u_max": 20.0, "theta0": math.pi},
+            "params": {"horizon": 1.0, "u_max": 20.0, "theta0": math.pi,
+                       "nvc": {"gamma": 0.1, "rollout": "feedback", "iterations": 3, "iterate": "until_fit",
+                               "first_step": "interpolate"}},
             "paper_setting": False, "generated_step": True, "provenance": {**PROV, "command": "nvc-pin run cartpole"}},
     "fig3": {"experiment": "fig3", "plant": PLANT,
              "summary": {"u_max": 5.0, "nvc": {"success": True, "converged_at": 6.3},
                          "sac": {"success": False, "converged_at": None},
-                         "limit_search": [{"u_max": 2.0, "success": True, "converged_at": 5.8}], "smallest_limit": 2.0,
+                         "limit_search": [{"u_max": 2.0, "success": True, "converged_at": 5.8}],
+                         "smallest_limit": {"u_max": 2.0, "converged_at": 5.8},
                          "limit_duration": 25.0, "paper": {"nvc_5N": "inverts"}}},
     "fig4a": {"experiment": "fig4a", "plant": PLANT,
               "summary": {"nvc": {"success": True, "converged_at": 3.4, "final_cost": 12.0, "compute_ms_median": 0.5}}},
@@ -41,9 +44,9 @@ SAMPLES = {
               "cells": [{"controller": "nvc", "i": 0, "j": 0, "success": True, "converged_at": 2.25},
                         {"controller": "nvc", "i": 0, "j": 1, "success": False, "converged_at": None}]},
     "biped": {"status": "completed", "fell": False, "duration": 30.0, "steps": 36, "distance": 16.8,
-              "mean_speed": 0.56, "steady_speed": 0.58, "params": {"horizon": 0.7, "gamma": 0.1, "R": 0.1,
-                                                                   "u_max": 30.0, "plant_scheme": "rk4",
-                                                                   "plant_substeps": 2},
+              "mean_speed": 0.56, "steady_speed": 0.58,
+              "params": {"horizon": 0.7, "u_max": 30.0, "plant": "hybrid", "plant_scheme": "rk4", "plant_substeps": 2,
+                         "nvc": {"gamma": 0.1, "R": 0.1, "iterations": 1}},
               "step_length": {"mean": 0.45, "std": 0.02, "n": 36}, "step_time": {"mean": float("nan"), "n": 0},
               "compute_ms_per_step": {"median": 0.9, "p90": 4.6}, "realtime_factor": 5.1,
               "realtime_factor_with_plant": 2.4, "contact": {"normal_force_N": {"min": 259.0, "max": 368.0}}},
@@ -52,9 +55,10 @@ SAMPLES = {
                           {"phase": 0.5, "positive": {"force_N": 50.0}, "negative": {"force_N": -100.0},
                            "contiguous_range_N": [-100.0, 50.0]}],
                "range_N": [-205.0, 281.0], "tolerated_everywhere_N": [-100.0, 50.0], "pulse_s": 0.02,
-               "settle_s": 20.0, "df_N": 50.0},
+               "settle_s": 20.0, "df_N": 50.0, "params": {"horizon": 1.0, "nvc": {"iterations": 3}}},
     "starts": {"walked": 19, "trials": 20, "seed": 2, "duration_s": 30.0, "failed_xi_rad": [-0.2],
-               "params": {"horizon": 1.0, "startup": "predict", "backward_steps": True},
+               "params": {"horizon": 1.0, "startup": "predict", "backward_steps": True, "plant": "hybrid",
+                          "nvc": {"iterations": 1}},
                "runs": [{"index": 0, "xi_rad": -0.2, "walked": False, "steps": 0, "status": "fell",
                          "startup": {"kick": {"u_stance": 0.0, "u_swing": 5.0, "duration": 0.1}}}]},
     "ur5": {"robot": "ur5", "reached": True, "duration": 2.0, "final_position_error": 1e-3, "plant": PLANT,
@@ -167,60 +171,35 @@ def test_stamp_keeps_an_existing_record():
 
 
 def test_a_walk_with_more_iterations_says_so_and_gets_its_own_row():
-    from tools.report.biped_tables import _biped_run_row
+    from tools.report.biped_tables import _biped_pushes_row, _biped_run_row
     from tools.report.headlines import _group
     from tools.report.results import Result
 
-    walk = {"params": {"plant": "hybrid", "horizon": 1.0}, "duration": 60.0, "fell": False, "steps": 80,
-            "mean_speed": 0.6}
-    more = {**walk, "params": {**walk["params"], "iterations": 2}}
-    assert "iterations" not in _biped_run_row(walk)
+    walk = {"params": {"plant": "hybrid", "plant_scheme": "rk4", "horizon": 1.0, "nvc": {"iterations": 1}},
+            "duration": 60.0, "fell": False, "steps": 80, "mean_speed": 0.6}
+    more = {**walk, "params": {**walk["params"], "nvc": {"iterations": 2}}}
+    assert ", 1 iteration per step (the paper's loop)," in _biped_run_row(walk)
     assert ", 2 iterations per step," in _biped_run_row(more)
     a, b = (Result(name=n, kind="biped-run", data=d, path="") for n, d in (("a", walk), ("b", more)))
     assert _group(a) != _group(b)
-
-
-def test_a_biped_result_of_another_iteration_count_than_the_default_says_how_to_re_measure_it():
-    from nvc_pin.experiments.biped.params import BipedParams
-    from tools.report.biped_tables import _biped_pushes_row, remeasure_note
-
-    n = BipedParams().nvc.iterations
-    old = {"params": {"horizon": 1.0}}  # written before the JSON recorded the iterations: one, the paper's loop
-    today = {"params": {"horizon": 1.0, "nvc": BipedParams().nvc.as_dict()}}
-    assert remeasure_note({"params": {"horizon": 1.0, "iterations": n}}, "nvc-pin run biped") == ""  # flat, older
-    note = remeasure_note(old, "nvc-pin run biped --duration 300")
-    assert note.endswith(f"before the default became {n}: re-measure with `--iterations 1` added.")
-    assert remeasure_note(today, "nvc-pin run biped --duration 300") == ""
-    assert remeasure_note(old, "nvc-pin run biped --iterations 1") == ""
-    assert remeasure_note(old, "nvc-pin run cartpole") == ""
-    pushes = {"params": {"horizon": 1.0, "iterations": 3}, "range_N": [-100, 50], "tolerated_everywhere_N": [-50, 0],
-              "phases": []}
+    pushes = {"params": {"horizon": 1.0, "nvc": {"iterations": 3}}, "range_N": [-100, 50],
+              "tolerated_everywhere_N": [-50, 0], "phases": []}
     assert _biped_pushes_row(pushes).startswith("T = 1.0 s, 3 iterations per step: -100 N to +50 N")
 
 
-def test_nvc_settings_nested_under_nvc_read_as_the_flat_ones_of_older_files():
-    """Files record NVC's settings under ``params["nvc"]``; older ones have them flat in ``params``:
-    the tables and the README's choice of rows read both the same."""
-    from tools.report.biped_tables import _biped_run, _biped_run_row, iterations_note
+def test_nvc_settings_are_read_from_under_nvc():
+    """Results record NVC's settings under ``params["nvc"]`` (NVCSettings.as_dict); the tables and the
+    README's choice of rows read them there, beside the problem's own parameters."""
     from tools.report.cartpole_tables import _cartpole_run
     from tools.report.format import params_of
-    from tools.report.headlines import _group, changes, paper_setting
-    from tools.report.results import Result
+    from tools.report.headlines import paper_setting
 
-    def nested(d):
-        flat = dict(d["params"])
-        nvc = {k: flat.pop(k) for k in ("gamma", "R", "rollout", "iterations", "iterate", "first_step") if k in flat}
-        return {**d, "params": {**flat, "nvc": nvc}}
-
-    run = {**SAMPLES["run"], "params": {**SAMPLES["run"]["params"], "iterate": "until_fit", "iterations": 3,
-                                        "first_step": "interpolate"}}
-    walk = {**SAMPLES["biped"], "params": {**SAMPLES["biped"]["params"], "iterations": 2, "plant": "hybrid"}}
-    for flat in (run, walk, {**run, "params": {**run["params"], "rollout": "open"}}):
-        assert params_of(nested(flat)) == params_of(flat) == flat["params"]
-        assert paper_setting(nested(flat)) == paper_setting(flat) and changes(nested(flat)) == changes(flat)
-    assert _cartpole_run(nested(run)) == _cartpole_run(run)
-    assert "gamma = 0.1, rollout feedback, 3 iterations (until the first-order model fits)" in _cartpole_run(run)
-    assert _biped_run(nested(walk)) == _biped_run(walk) and _biped_run_row(nested(walk)) == _biped_run_row(walk)
-    assert iterations_note(nested(walk)) == iterations_note(walk) == ", 2 iterations per step"
-    a, b = (Result(name=n, kind="biped-run", data=d, path="") for n, d in (("a", walk), ("b", nested(walk))))
-    assert _group(a) == _group(b)
+    run = SAMPLES["run"]
+    assert params_of(run) == {"horizon": 1.0, "u_max": 20.0, "theta0": math.pi, **run["params"]["nvc"]}
+    assert "gamma = 0.1, rollout feedback, 3 iterations (until the first-order model fits), interpolated second " \
+           "candidate" in _cartpole_run(run)
+    one = {**run, "params": {**run["params"], "nvc": {**run["params"]["nvc"], "iterations": 1, "iterate": "always",
+                                                      "first_step": "full", "rollout": "open"}}}
+    assert "rollout open, 1 iteration (always) |" in _cartpole_run(one)
+    assert paper_setting(one) and not paper_setting(run)
+    assert params_of({"robot": "ur5"}) == {}

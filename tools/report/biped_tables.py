@@ -9,28 +9,14 @@ from .format import num, params_of, stat, table
 def biped_plant(d: dict) -> str:
     """The biped's plant in words: ``"Pinocchio by RK4"`` (the hybrid plant and its scheme) or ``"MuJoCo"``."""
     p = params_of(d)
-    kind = p.get("plant", "hybrid")
-    return {"hybrid": f"Pinocchio by {p.get('plant_scheme', 'rk4').upper()}", "mujoco": "MuJoCo"}.get(kind, str(kind))
-
-
-def remeasure_note(d: dict, command: str) -> str:
-    """For a biped result of another number of iterations per control step than today's default,
-    without ``--iterations`` in its command: the option that re-measures it; else ``""``."""
-    from nvc_pin.experiments.biped.params import BipedParams
-
-    if "params" not in d or not command.startswith("nvc-pin ") or " biped" not in command:
-        return ""
-    n, today = params_of(d).get("iterations", 1), BipedParams().nvc.iterations
-    if n == today or "--iterations" in command:
-        return ""
-    return (f"Measured with {n} iteration{'s' if n != 1 else ''} per control step, before the default "
-            f"became {today}: re-measure with `--iterations {n}` added.")
+    kind = p["plant"]
+    return {"hybrid": f"Pinocchio by {p['plant_scheme'].upper()}", "mujoco": "MuJoCo"}.get(kind, str(kind))
 
 
 def iterations_note(d: dict) -> str:
     """``", 3 iterations per step"``, or ``", 1 iteration per step (the paper's loop)"``: Algorithm I's
     iterations per control step of a walk."""
-    n = params_of(d).get("iterations", 1)
+    n = params_of(d)["iterations"]
     return f", {n} iterations per step" if n != 1 else ", 1 iteration per step (the paper's loop)"
 
 

@@ -6,19 +6,18 @@ from __future__ import annotations
 from .format import num, params_of, plant_text, seconds, table
 
 
-def limit_value(smallest) -> float | None:
-    """Fig. 3's smallest inverting limit [N]: a number (older files) or ``{"u_max": ..., ...}``."""
-    return smallest.get("u_max") if isinstance(smallest, dict) else smallest
+def limit_value(smallest: dict | None) -> float | None:
+    """Fig. 3's smallest inverting limit [N] from its record ``{"u_max": ..., ...}`` (``None``: none inverted)."""
+    return None if smallest is None else smallest["u_max"]
 
 
 def _iteration_setting(p: dict) -> str:
-    """``", up to N iterations until the model fits, interpolated first step"``-like text for the
-    NVC iteration options a cart-pole JSON records ('' for files from before they existed)."""
-    if "iterate" not in p:
-        return ""
+    """``", 3 iterations (until the first-order model fits), interpolated second candidate"``-like
+    text of the NVC iteration options of a cart-pole result's parameters (:func:`params_of`)."""
+    n = p["iterations"]
     how = "until the first-order model fits" if p["iterate"] == "until_fit" else "always"
-    step = ", interpolated second candidate" if p.get("first_step") == "interpolate" else ""
-    return f", {p.get('iterations')} iterations ({how}){step}"
+    step = ", interpolated second candidate" if p["first_step"] == "interpolate" else ""
+    return f", {n} iteration{'s' if n != 1 else ''} ({how}){step}"
 
 
 def _cartpole_run(d: dict) -> str:
@@ -64,10 +63,8 @@ def _fig3(d: dict) -> str:
             rows.append([f"{name} at {s.get('u_max')} N", "inverted" if s[name].get("success") else "not inverted",
                          seconds(s[name].get("converged_at"))])
     for r in s.get("limit_search", []):
-        if isinstance(r, dict):
-            limit = r.get("u_max", r.get("limit"))
-            rows.append([f"nvc at {limit} N ({num(s.get('limit_duration'), 'g')} s)",
-                         "inverted" if r.get("success") else "not inverted", seconds(r.get("converged_at"))])
+        rows.append([f"nvc at {r['u_max']} N ({num(s.get('limit_duration'), 'g')} s)",
+                     "inverted" if r.get("success") else "not inverted", seconds(r.get("converged_at"))])
     smallest = limit_value(s.get("smallest_limit"))
     rows.append(["smallest limit that inverts", "none of those tried" if smallest is None else f"{smallest:g} N", ""])
     paper = s.get("paper", {})

@@ -13,12 +13,11 @@ def num(x, fmt: str = ".2f", none: str = "-") -> str:
 
 
 def params_of(d: dict) -> dict:
-    """A result's ``"params"`` with NVC's settings at the top level: they are nested under ``"nvc"``
-    (:meth:`~nvc_pin.control.nvc_settings.NVCSettings.as_dict`), flat in older files."""
+    """A result's ``"params"`` with NVC's settings, nested under ``"nvc"``
+    (:meth:`~nvc_pin.control.nvc_settings.NVCSettings.as_dict`), at the top level; ``{}`` for a
+    result without parameters (a URDF run, a benchmark)."""
     p = dict(d.get("params") or {})
-    nested = p.pop("nvc", None)
-    if isinstance(nested, dict):
-        p.update(nested)
+    p.update(p.pop("nvc", {}))
     return p
 
 
@@ -48,13 +47,8 @@ def stat(s: dict | None, unit: str) -> str:
 
 def plant_text(data: dict) -> str:
     """The plant a result ran on, in words (:func:`~nvc_pin.sim.plants.record.format_plant` of its ``"plant"``
-    record; its kind alone for a record that function does not read, ``"-"`` without one)."""
-    plant = data.get("plant")
-    if not isinstance(plant, dict):
-        return "-"
-    try:
-        from nvc_pin.sim.plants.record import format_plant
+    record; ``"-"`` without one)."""
+    from nvc_pin.sim.plants.record import format_plant
 
-        return format_plant(plant)
-    except Exception:  # a record of another version: its kind is enough
-        return str(plant.get("kind", plant.get("plant", "-")))
+    plant = data.get("plant")
+    return format_plant(plant) if isinstance(plant, dict) else "-"

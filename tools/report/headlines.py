@@ -39,7 +39,7 @@ def _group(r: Result) -> tuple:
         return (paper_setting(r.data), plant_kind(r.data) == "model")
     if r.kind == "montecarlo":
         return (paper_setting(r.data), plant_kind(r.data))
-    iterations = params_of(r.data).get("iterations", 1)
+    iterations = params_of(r.data).get("iterations")  # the biped's kinds all record it
     if r.kind == "biped-run":  # Table II's T = 1.0 s, another horizon, more iterations: different stories
         return (plant_kind(r.data), params_of(r.data).get("horizon"), iterations)
     if r.kind == "biped-starts":  # off the mirror (MuJoCo, another torso mass): a story of its own

@@ -7,13 +7,11 @@ from .format import code_block, num, plant_text, seconds, table
 
 
 def _bench(d: dict, kind: str) -> str:
-    try:
-        from nvc_pin.experiments.bench.cartpole import format_cartpole
-        from nvc_pin.experiments.bench.scaling import format_scaling
+    """The benchmark's own table (``nvc-pin bench``'s text) in a code block."""
+    from nvc_pin.experiments.bench.cartpole import format_cartpole
+    from nvc_pin.experiments.bench.scaling import format_scaling
 
-        return code_block(format_cartpole(d) if kind == "bench-cartpole" else format_scaling(d))
-    except Exception as exc:  # a file of another version of the benchmark
-        return f"(not rendered: {type(exc).__name__}: {exc})\n\n" + generic_table(d)
+    return code_block(format_cartpole(d) if kind == "bench-cartpole" else format_scaling(d))
 
 
 def _urdf_run(d: dict) -> str:

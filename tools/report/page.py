@@ -32,9 +32,6 @@ def provenance_text(r: Result) -> str:
     ]
     if fallback:
         lines.append("Compiled modules not in use: " + ", ".join(fallback))
-    note = biped_tables.remeasure_note(r.data, str(prov.get("command", "")))
-    if note:
-        lines.append(note)
     return "  \n".join(lines)
 
 
