@@ -35,36 +35,15 @@ exactly (0.0 difference, checked by ``--check-actuation``) the controls of a car
 selection matrix), while the latter calls back into Python at every node (slower, see the check). With
 an infeasible warm start BoxFDDP falls back to unconstrained FDDP gains that treat the hinge torque as
 free: the cart controls then differ (by up to the whole range) from the cart-only model, i.e. the
-full-actuation trick is only correct with feasible warm starts. Hence the warm starts below are made
-feasible wherever possible.
+full-actuation trick is only correct with feasible warm starts. Hence the warm start below is feasible.
 
 Closed loop: run for ``--duration`` seconds from theta = pi at rest; each control step (ts = dt)
-re-solves from the measured state, warm-started by the previous solution shifted by one step.
-Warm-start variants:
-
-    list      Python lists: xs = [x0] + xs[2:] + [xs[-1]], us = us[1:] + [us[-1]];
-              ``solve(..., is_feasible=False)`` (the common pattern; the shift leaves a gap at the end,
-              so BoxFDDP uses unconstrained gains on the first iteration: not correct with the hinge box).
-    rollout   us shifted as lists, xs = ``problem.rollout(us)`` from the measured state; ``is_feasible=True``.
-    stdvec-rollout  ``solver.us`` shifted in place (see stdvec), xs = ``problem.rollout(us)`` from the
-              measured state; ``is_feasible=True``. The same closed loop as ``rollout`` without the
-              list conversions: the best warm start on a plant that is not the model (``nvc-pin bench``'s).
-    stdvec    ``solver.xs`` / ``solver.us`` return references to the solver's own std::vectors: shift
-              them in place (del [0], append), set xs[0] = x0, recompute only the last node with one
-              ``calc``; ``is_feasible=True``. On the model's own plant that warm start is a rollout to
-              rounding and the cheapest (~0.04 ms instead of ~1.1 ms for ``rollout`` at N = 440). On
-              another plant xs[1:] are the previous prediction, one plant step away from a rollout of
-              the measured state (the largest such gap is recorded as max_warmstart_gap), yet marked
-              feasible: the cost BoxFDDP compares its trials with is that of the old prediction, which
-              no rollout from the measured state reaches, and most line searches fail. Measured on the
-              RK4 x 5 plant, robust problem, 20 N, 6 s: ``stdvec`` accepted a step on 20 % of the
-              control steps and did not invert; ``rollout`` and ``stdvec-rollout`` accepted every step
-              (87 % full steps) and inverted at 1.21 s, with warm-start costs of ~0.47 and ~0.25 ms
-              per step (load average ~6).
-    stdvec-resetreg  as stdvec but the regularisation restarts at Crocoddyl's default each solve.
-
-All but ``stdvec-resetreg`` carry the regularisation over: ``init_reg = solver.preg`` of the previous
-solve. ``max_abs_traj_diff_vs_rollout`` compares each closed loop with the ``rollout`` one.
+re-solves from the measured state, warm-started by the previous solution shifted by one step:
+``solver.us`` (a reference to the solver's std::vector) shifted in place, ``xs = problem.rollout(us)``
+from the measured state, ``is_feasible=True``, and the regularisation carried over
+(``init_reg = solver.preg`` of the previous solve). On a plant that is not the model this is the best
+of the warm starts tried (docs/PITFALLS.md, "Crocoddyl": lists, a rollout of lists, and in-place
+shifts without the rollout, with or without the regularisation reset).
 
 Crocoddyl 3.2.1 facts found on the way (checked in this venv):
   * ``solver.xs`` / ``solver.us`` return the solver's internal std::vectors by reference: mutating them
@@ -108,8 +87,8 @@ import pinocchio as pin
 
 #: the cart-pole URDF nvc_pin ships (nvc_pin/urdf/)
 URDF = Path(__file__).resolve().parents[2] / "nvc_pin" / "urdf" / "cartpole.urdf"
-#: the warm starts of the closed loop (see the module's notes)
-WarmStart = Literal["list", "rollout", "stdvec-rollout", "stdvec", "stdvec-resetreg"]
+#: the warm start of the closed loop (see the module's notes); ``--warm-starts`` names it
+WarmStart = Literal["stdvec-rollout"]
 WARM_STARTS = get_args(WarmStart)
 
 
@@ -338,38 +317,15 @@ def check_actuation(model: pin.Model, nthreads: int | None = None, spec: contrac
 # --------------------------------------------------------------------------- closed loop
 
 
-def shift_warm_start(warm: WarmStart, solver, problem, running, last_data, x: np.ndarray):
+def shift_warm_start(solver, problem, x: np.ndarray):
     """``(xs, us, is_feasible)``: the previous solution shifted by one step for the measured state
-    ``x``, by the warm start ``warm`` (see the module's notes); sets ``problem.x0 = x``."""
-    N = problem.T
-    if warm == "list":
-        xl, ul = list(solver.xs), list(solver.us)
-        problem.x0 = x
-        return [x] + xl[2:] + [xl[-1]], ul[1:] + [ul[-1]], False
-    if warm == "rollout":
-        ul = list(solver.us)
-        problem.x0 = x
-        us = ul[1:] + [ul[-1]]
-        return problem.rollout(us), us, True
-    if warm == "stdvec-rollout":
-        us = solver.us  # a reference to the solver's std::vector, shifted in place
-        u_last = us[N - 1].copy()
-        del us[0]
-        us.append(u_last)
-        problem.x0 = x
-        return problem.rollout(us), us, True
-    # stdvec, stdvec-resetreg: shift the solver's own vectors in place
-    xs, us = solver.xs, solver.us  # references to the solver's std::vectors
-    u_last = us[N - 1].copy()
-    del xs[0]
+    ``x`` (see the module's notes); sets ``problem.x0 = x``."""
+    us = solver.us  # a reference to the solver's std::vector, shifted in place
+    u_last = us[problem.T - 1].copy()
     del us[0]
     us.append(u_last)
-    xs.append(x)  # placeholder for the new last node, overwritten below
-    xs[0] = x
-    running.calc(last_data, xs[N - 1], us[N - 1])
-    xs[N] = last_data.xnext
     problem.x0 = x
-    return xs, us, True
+    return problem.rollout(us), us, True
 
 
 def prediction_gap(model: pin.Model, x_pred: np.ndarray, x: np.ndarray) -> float:
@@ -377,7 +333,7 @@ def prediction_gap(model: pin.Model, x_pred: np.ndarray, x: np.ndarray) -> float
     return float(np.linalg.norm(pin.difference(model, x_pred[:3], x[:3])) + np.linalg.norm(x_pred[3:] - x[3:]))
 
 
-def closed_loop(model, u_max, duration, warm: WarmStart, maxiter=1, nthreads=None,
+def closed_loop(model, u_max, duration, maxiter=1, nthreads=None,
                 spec: contract.CartPoleSpec | None = None, plant: tuple[str, int] = ("rk4", 5)) -> dict:
     """Receding-horizon BoxFDDP for ``duration`` s on the plant ``(scheme, substeps)``
     (:func:`contract.plant_step`). Times [s] per control step: solve, rest (warm start); the
@@ -388,7 +344,6 @@ def closed_loop(model, u_max, duration, warm: WarmStart, maxiter=1, nthreads=Non
     x = x_start(model)
     problem, running = build_problem(model, u_max, x, nthreads=nthreads, spec=spec)
     solver = crocoddyl.SolverBoxFDDP(problem)
-    last_data = running.createData()
     steps = int(round(duration / dt))
     log = {"t_solve": np.empty(steps), "t_rest": np.empty(steps), "traj": np.empty((steps + 1, 5)),
            "iters": np.empty(steps, dtype=int), "alpha": np.empty(steps), "converged": np.zeros(steps, dtype=bool)}
@@ -402,8 +357,8 @@ def closed_loop(model, u_max, duration, warm: WarmStart, maxiter=1, nthreads=Non
         if k == 0:
             xs, us, feas = xs0, us0, True
         else:
-            xs, us, feas = shift_warm_start(warm, solver, problem, running, last_data, x)
-        init_reg = reg if (reg is not None and warm != "stdvec-resetreg") else 1e-9
+            xs, us, feas = shift_warm_start(solver, problem, x)
+        init_reg = 1e-9 if reg is None else reg
         t1 = time.perf_counter()
         ok = solver.solve(xs, us, maxiter, feas, init_reg)
         t2 = time.perf_counter()
@@ -450,7 +405,7 @@ def run_case(model, u_max, duration, warm, maxiter, repeats, nthreads, spec: con
     ref = None
     same = True
     for _ in range(repeats):
-        r = closed_loop(model, u_max, duration, warm, maxiter, nthreads, spec, plant)
+        r = closed_loop(model, u_max, duration, maxiter, nthreads, spec, plant)
         if ref is None:
             ref = r
         else:
@@ -473,7 +428,6 @@ def run_case(model, u_max, duration, warm, maxiter, repeats, nthreads, spec: con
         "frac_full_step": float(np.mean(ref["alpha"] == 1.0)),
         # BoxFDDP tries alphas 1, 1/2, ..., 1/512: trials = log2(1/alpha) + 1 (10 also when none accepted)
         "mean_line_search_trials": float(np.mean(np.log2(1.0 / ref["alpha"]) + 1.0)),
-        "_traj": ref["traj"],
         "max_warmstart_gap": ref["ws_gap"],
     }
 
@@ -541,7 +495,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--repeats", type=int, default=3, help="repeats of each 1-iteration closed loop")
     ap.add_argument("--unlimited-maxiter", type=int, default=50, help="iterations per step, reference run")
     ap.add_argument("--unlimited-repeats", type=int, default=1)
-    ap.add_argument("--unlimited-warm-start", default="stdvec", choices=WARM_STARTS)
+    ap.add_argument("--unlimited-warm-start", default=WARM_STARTS[0], choices=WARM_STARTS)
     ap.add_argument("--no-unlimited", action="store_true", help="skip the iterated-to-convergence reference run")
     ap.add_argument("--nthreads", type=int, default=None,
                     help="ShootingProblem.nthreads (default: Crocoddyl's, 2 here); 1 is the single-core "
@@ -613,14 +567,6 @@ def run_cases(args: argparse.Namespace, model: pin.Model, spec: contract.CartPol
             cases.append(run_case(model, u, args.duration, args.unlimited_warm_start, args.unlimited_maxiter,
                                   args.unlimited_repeats, args.nthreads, spec, plant))
             _print_row(cases[-1])
-    # the warm starts that should give the same closed loop: compare trajectories (max abs, state units)
-    for c in cases:
-        twins = [d for d in cases if d["u_max_N"] == c["u_max_N"] and d["warm_start"] == "rollout"
-                 and d["maxiter"] == 1]
-        if twins and c["maxiter"] == 1 and twins[0]["_traj"].shape == c["_traj"].shape:
-            c["max_abs_traj_diff_vs_rollout"] = float(np.abs(c["_traj"] - twins[0]["_traj"]).max())
-    for c in cases:
-        c.pop("_traj")
     return cases
 
 
