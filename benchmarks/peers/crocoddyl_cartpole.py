@@ -4,7 +4,7 @@
 Runs inside the separate venv made by ``benchmarks/crocoddyl_env.sh`` (``crocoddyl==3.2.1`` beside
 ``pin==4.0.0``); it must not import ``nvc_pin`` (which needs pin 4.1, binary-incompatible with this
 Crocoddyl wheel). What it shares with nvc_pin (the problem file, the plant, the reference controls)
-is in nvc_pin's ``experiments/bench/peer_contract.py``, which needs only pinocchio and numpy.
+is ``cartpole_contract.py`` beside this script, which needs only pinocchio and numpy.
 
 Problem (all units SI: m, rad, s, N), ``--problem FILE`` (``nvc-pin bench cartpole`` writes it from
 its own problem), default Table II:
@@ -24,7 +24,7 @@ its own problem), default Table II:
 
 Plant (``--plant rk4|euler``, ``--plant-substeps``, default RK4 x 5): ``substeps`` steps of the
 continuous dynamics ``pin.aba`` per control period with tau = (clip(u_0), 0), the formulas of
-nvc_pin's RK4 (``peer_contract.plant_step``); ``--plant euler --plant-substeps 1`` is the
+nvc_pin's RK4 (``cartpole_contract.plant_step``); ``--plant euler --plant-substeps 1`` is the
 controller's own model (no mismatch). ``nvc-pin bench`` checks the peer's ``J`` of a reference
 control sequence and its plant's state after it against its own (``agreement`` in the JSON).
 
@@ -35,36 +35,15 @@ exactly (0.0 difference, checked by ``--check-actuation``) the controls of a car
 selection matrix), while the latter calls back into Python at every node (slower, see the check). With
 an infeasible warm start BoxFDDP falls back to unconstrained FDDP gains that treat the hinge torque as
 free: the cart controls then differ (by up to the whole range) from the cart-only model, i.e. the
-full-actuation trick is only correct with feasible warm starts. Hence the warm starts below are made
-feasible wherever possible.
+full-actuation trick is only correct with feasible warm starts. Hence the warm start below is feasible.
 
 Closed loop: run for ``--duration`` seconds from theta = pi at rest; each control step (ts = dt)
-re-solves from the measured state, warm-started by the previous solution shifted by one step.
-Warm-start variants:
-
-    list      Python lists: xs = [x0] + xs[2:] + [xs[-1]], us = us[1:] + [us[-1]];
-              ``solve(..., is_feasible=False)`` (the common pattern; the shift leaves a gap at the end,
-              so BoxFDDP uses unconstrained gains on the first iteration: not correct with the hinge box).
-    rollout   us shifted as lists, xs = ``problem.rollout(us)`` from the measured state; ``is_feasible=True``.
-    stdvec-rollout  ``solver.us`` shifted in place (see stdvec), xs = ``problem.rollout(us)`` from the
-              measured state; ``is_feasible=True``. The same closed loop as ``rollout`` without the
-              list conversions: the best warm start on a plant that is not the model (``nvc-pin bench``'s).
-    stdvec    ``solver.xs`` / ``solver.us`` return references to the solver's own std::vectors: shift
-              them in place (del [0], append), set xs[0] = x0, recompute only the last node with one
-              ``calc``; ``is_feasible=True``. On the model's own plant that warm start is a rollout to
-              rounding and the cheapest (~0.04 ms instead of ~1.1 ms for ``rollout`` at N = 440). On
-              another plant xs[1:] are the previous prediction, one plant step away from a rollout of
-              the measured state (the largest such gap is recorded as max_warmstart_gap), yet marked
-              feasible: the cost BoxFDDP compares its trials with is that of the old prediction, which
-              no rollout from the measured state reaches, and most line searches fail. Measured on the
-              RK4 x 5 plant, robust problem, 20 N, 6 s: ``stdvec`` accepted a step on 20 % of the
-              control steps and did not invert; ``rollout`` and ``stdvec-rollout`` accepted every step
-              (87 % full steps) and inverted at 1.21 s, with warm-start costs of ~0.47 and ~0.25 ms
-              per step (load average ~6).
-    stdvec-resetreg  as stdvec but the regularisation restarts at Crocoddyl's default each solve.
-
-All but ``stdvec-resetreg`` carry the regularisation over: ``init_reg = solver.preg`` of the previous
-solve. ``max_abs_traj_diff_vs_rollout`` compares each closed loop with the ``rollout`` one.
+re-solves from the measured state, warm-started by the previous solution shifted by one step:
+``solver.us`` (a reference to the solver's std::vector) shifted in place, ``xs = problem.rollout(us)``
+from the measured state, ``is_feasible=True``, and the regularisation carried over
+(``init_reg = solver.preg`` of the previous solve). On a plant that is not the model this is the best
+of the warm starts tried (docs/PITFALLS.md, "Crocoddyl": lists, a rollout of lists, and in-place
+shifts without the rollout, with or without the regularisation reset).
 
 Crocoddyl 3.2.1 facts found on the way (checked in this venv):
   * ``solver.xs`` / ``solver.us`` return the solver's internal std::vectors by reference: mutating them
@@ -101,18 +80,15 @@ import time
 from pathlib import Path
 from typing import Literal, get_args
 
-# the contract is a module of nvc_pin (nvc_pin/experiments/bench/peer_contract.py) that needs only
-# pinocchio and numpy: it is loaded from its file, without importing nvc_pin (binary-incompatible here)
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "nvc_pin" / "experiments" / "bench"))
+import cartpole_contract as contract  # benchmarks/peers/, the script's folder (pinocchio and numpy only)
 import crocoddyl
 import numpy as np
-import peer_contract as contract  # noqa: E402
 import pinocchio as pin
 
 #: the cart-pole URDF nvc_pin ships (nvc_pin/urdf/)
 URDF = Path(__file__).resolve().parents[2] / "nvc_pin" / "urdf" / "cartpole.urdf"
-#: the warm starts of the closed loop (see the module's notes)
-WarmStart = Literal["list", "rollout", "stdvec-rollout", "stdvec", "stdvec-resetreg"]
+#: the warm start of the closed loop (see the module's notes); ``--warm-starts`` names it
+WarmStart = Literal["stdvec-rollout"]
 WARM_STARTS = get_args(WarmStart)
 
 
@@ -298,7 +274,7 @@ def check_model(model: pin.Model, n: int = 500, spec: contract.CartPoleSpec | No
 
 
 def agreement(model: pin.Model, u_max: float, spec: contract.CartPoleSpec, plant: tuple[str, int]) -> dict:
-    """What the bench compares with its own numbers (``peer_contract``): Crocoddyl's ``J`` of
+    """What the bench compares with its own numbers (``cartpole_contract``): Crocoddyl's ``J`` of
     the rollout of the reference controls from hanging, and the plant's state after them."""
     problem, _ = build_problem(model, u_max, x_start(model), spec=spec)
     us = [np.array([u, 0.0]) for u in contract.reference_controls(spec.N, u_max)]
@@ -341,38 +317,15 @@ def check_actuation(model: pin.Model, nthreads: int | None = None, spec: contrac
 # --------------------------------------------------------------------------- closed loop
 
 
-def shift_warm_start(warm: WarmStart, solver, problem, running, last_data, x: np.ndarray):
+def shift_warm_start(solver, problem, x: np.ndarray):
     """``(xs, us, is_feasible)``: the previous solution shifted by one step for the measured state
-    ``x``, by the warm start ``warm`` (see the module's notes); sets ``problem.x0 = x``."""
-    N = problem.T
-    if warm == "list":
-        xl, ul = list(solver.xs), list(solver.us)
-        problem.x0 = x
-        return [x] + xl[2:] + [xl[-1]], ul[1:] + [ul[-1]], False
-    if warm == "rollout":
-        ul = list(solver.us)
-        problem.x0 = x
-        us = ul[1:] + [ul[-1]]
-        return problem.rollout(us), us, True
-    if warm == "stdvec-rollout":
-        us = solver.us  # a reference to the solver's std::vector, shifted in place
-        u_last = us[N - 1].copy()
-        del us[0]
-        us.append(u_last)
-        problem.x0 = x
-        return problem.rollout(us), us, True
-    # stdvec, stdvec-resetreg: shift the solver's own vectors in place
-    xs, us = solver.xs, solver.us  # references to the solver's std::vectors
-    u_last = us[N - 1].copy()
-    del xs[0]
+    ``x`` (see the module's notes); sets ``problem.x0 = x``."""
+    us = solver.us  # a reference to the solver's std::vector, shifted in place
+    u_last = us[problem.T - 1].copy()
     del us[0]
     us.append(u_last)
-    xs.append(x)  # placeholder for the new last node, overwritten below
-    xs[0] = x
-    running.calc(last_data, xs[N - 1], us[N - 1])
-    xs[N] = last_data.xnext
     problem.x0 = x
-    return xs, us, True
+    return problem.rollout(us), us, True
 
 
 def prediction_gap(model: pin.Model, x_pred: np.ndarray, x: np.ndarray) -> float:
@@ -380,7 +333,7 @@ def prediction_gap(model: pin.Model, x_pred: np.ndarray, x: np.ndarray) -> float
     return float(np.linalg.norm(pin.difference(model, x_pred[:3], x[:3])) + np.linalg.norm(x_pred[3:] - x[3:]))
 
 
-def closed_loop(model, u_max, duration, warm: WarmStart, maxiter=1, nthreads=None,
+def closed_loop(model, u_max, duration, maxiter=1, nthreads=None,
                 spec: contract.CartPoleSpec | None = None, plant: tuple[str, int] = ("rk4", 5)) -> dict:
     """Receding-horizon BoxFDDP for ``duration`` s on the plant ``(scheme, substeps)``
     (:func:`contract.plant_step`). Times [s] per control step: solve, rest (warm start); the
@@ -391,7 +344,6 @@ def closed_loop(model, u_max, duration, warm: WarmStart, maxiter=1, nthreads=Non
     x = x_start(model)
     problem, running = build_problem(model, u_max, x, nthreads=nthreads, spec=spec)
     solver = crocoddyl.SolverBoxFDDP(problem)
-    last_data = running.createData()
     steps = int(round(duration / dt))
     log = {"t_solve": np.empty(steps), "t_rest": np.empty(steps), "traj": np.empty((steps + 1, 5)),
            "iters": np.empty(steps, dtype=int), "alpha": np.empty(steps), "converged": np.zeros(steps, dtype=bool)}
@@ -405,8 +357,8 @@ def closed_loop(model, u_max, duration, warm: WarmStart, maxiter=1, nthreads=Non
         if k == 0:
             xs, us, feas = xs0, us0, True
         else:
-            xs, us, feas = shift_warm_start(warm, solver, problem, running, last_data, x)
-        init_reg = reg if (reg is not None and warm != "stdvec-resetreg") else 1e-9
+            xs, us, feas = shift_warm_start(solver, problem, x)
+        init_reg = 1e-9 if reg is None else reg
         t1 = time.perf_counter()
         ok = solver.solve(xs, us, maxiter, feas, init_reg)
         t2 = time.perf_counter()
@@ -453,7 +405,7 @@ def run_case(model, u_max, duration, warm, maxiter, repeats, nthreads, spec: con
     ref = None
     same = True
     for _ in range(repeats):
-        r = closed_loop(model, u_max, duration, warm, maxiter, nthreads, spec, plant)
+        r = closed_loop(model, u_max, duration, maxiter, nthreads, spec, plant)
         if ref is None:
             ref = r
         else:
@@ -476,7 +428,6 @@ def run_case(model, u_max, duration, warm, maxiter, repeats, nthreads, spec: con
         "frac_full_step": float(np.mean(ref["alpha"] == 1.0)),
         # BoxFDDP tries alphas 1, 1/2, ..., 1/512: trials = log2(1/alpha) + 1 (10 also when none accepted)
         "mean_line_search_trials": float(np.mean(np.log2(1.0 / ref["alpha"]) + 1.0)),
-        "_traj": ref["traj"],
         "max_warmstart_gap": ref["ws_gap"],
     }
 
@@ -532,7 +483,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("urdf", nargs="?", default=str(URDF), help=f"the cart-pole's URDF (default {URDF})")
     ap.add_argument("--problem", metavar="FILE",
-                    help="the problem as JSON (peer_contract.CartPoleSpec: horizon_s, dt_s, Q, R_u, P, x_goal); "
+                    help="the problem as JSON (cartpole_contract.CartPoleSpec: horizon_s, dt_s, Q, R_u, P, x_goal); "
                          "default Table II (T = 2.2 s, Q only)")
     ap.add_argument("--plant", choices=contract.PLANT_SCHEMES, default="rk4",
                     help="the plant's integrator of pin.aba: rk4 (default) or euler (semi-implicit; with "
@@ -544,7 +495,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--repeats", type=int, default=3, help="repeats of each 1-iteration closed loop")
     ap.add_argument("--unlimited-maxiter", type=int, default=50, help="iterations per step, reference run")
     ap.add_argument("--unlimited-repeats", type=int, default=1)
-    ap.add_argument("--unlimited-warm-start", default="stdvec", choices=WARM_STARTS)
+    ap.add_argument("--unlimited-warm-start", default=WARM_STARTS[0], choices=WARM_STARTS)
     ap.add_argument("--no-unlimited", action="store_true", help="skip the iterated-to-convergence reference run")
     ap.add_argument("--nthreads", type=int, default=None,
                     help="ShootingProblem.nthreads (default: Crocoddyl's, 2 here); 1 is the single-core "
@@ -616,14 +567,6 @@ def run_cases(args: argparse.Namespace, model: pin.Model, spec: contract.CartPol
             cases.append(run_case(model, u, args.duration, args.unlimited_warm_start, args.unlimited_maxiter,
                                   args.unlimited_repeats, args.nthreads, spec, plant))
             _print_row(cases[-1])
-    # the warm starts that should give the same closed loop: compare trajectories (max abs, state units)
-    for c in cases:
-        twins = [d for d in cases if d["u_max_N"] == c["u_max_N"] and d["warm_start"] == "rollout"
-                 and d["maxiter"] == 1]
-        if twins and c["maxiter"] == 1 and twins[0]["_traj"].shape == c["_traj"].shape:
-            c["max_abs_traj_diff_vs_rollout"] = float(np.abs(c["_traj"] - twins[0]["_traj"]).max())
-    for c in cases:
-        c.pop("_traj")
     return cases
 
 
