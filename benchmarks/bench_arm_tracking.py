@@ -37,16 +37,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
-import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from crocoddyl_venv import DEFAULT_CROC_PYTHON, crocoddyl_python  # benchmarks/, the script's folder
+from crocoddyl_venv import DEFAULT_CROC_PYTHON, run_peer_script, start_bench  # benchmarks/, the script's folder
 
 from nvc_pin.model.robot import Robot
 from nvc_pin.ocp.frame_cost import FramePoseCost
@@ -228,10 +224,7 @@ def run_peer(python: str, problem_path: Path, out_path: Path, args: argparse.Nam
     """
     cmd = [python, str(PEER), str(problem_path), "--out", str(out_path), "--tolerance", repr(args.tolerance),
            "--nthreads", str(args.nthreads), "--converge-every", str(args.converge_every)]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr}")
-    return json.loads(out_path.read_text())
+    return run_peer_script(cmd, out_path)
 
 
 def bench_cost(task: ArmTask, name: str, args: argparse.Namespace, python: str | None, workdir: Path) -> dict:
@@ -337,12 +330,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    python, note = crocoddyl_python(args.crocoddyl_python)
-    workdir = Path(args.workdir or tempfile.mkdtemp(prefix="bench_arm_"))
-    workdir.mkdir(parents=True, exist_ok=True)
-    print(f"# Panda tool tracking: ms per control update ({time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores, "
-          f"load {os.getloadavg()[0]:.2f})")
-    print(f"{note}; files in {workdir}")
+    python, workdir = start_bench("Panda tool tracking: ms per control update", "bench_arm_", args.crocoddyl_python, args.workdir)
     robot = Robot.from_example_robot_data("panda")
     task = circle_task(robot, args.radius, args.period)
     print(f"circle of radius {args.radius:g} m, period {args.period:g} s; {args.duration:g} s per run on MuJoCo "

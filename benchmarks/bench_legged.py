@@ -34,17 +34,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from crocoddyl_venv import DEFAULT_CROC_PYTHON, crocoddyl_python  # benchmarks/, the script's folder
+from crocoddyl_venv import DEFAULT_CROC_PYTHON, run_peer_script, start_bench  # benchmarks/, the script's folder
 
 from nvc_pin.sim.plants.mujoco_legged import MujocoLeggedPlant
 from nvc_pin.systems.legged.controller import LeggedNVC, LeggedSettings, make_legged_controller
@@ -179,10 +177,7 @@ def run_peer(python: str, problem_path: Path, out_path: Path, warm_starts: list[
     """
     cmd = [python, str(PEER), str(problem_path), "--out", str(out_path), "--nthreads", str(nthreads),
            "--warm-starts", *warm_starts]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr}")
-    return json.loads(out_path.read_text())
+    return run_peer_script(cmd, out_path)
 
 
 def crocoddyl_closed_loop(legged: LeggedRobot, controller: LeggedNVC, plant: MujocoLeggedPlant, python: str,
@@ -357,12 +352,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    python, note = crocoddyl_python(args.crocoddyl_python)
-    workdir = Path(args.workdir or tempfile.mkdtemp(prefix="bench_legged_"))
-    workdir.mkdir(parents=True, exist_ok=True)
-    print(f"# Legged stand: ms per control update ({time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores, "
-          f"load {os.getloadavg()[0]:.2f})")
-    print(f"{note}; files in {workdir}")
+    python, workdir = start_bench("Legged stand: ms per control update", "bench_legged_", args.crocoddyl_python, args.workdir)
     print(f"push {args.push_force:g} x weight along x at {args.push_time:g} s for {args.push_duration:g} s; "
           f"{args.duration:g} s per run")
     results = []

@@ -204,15 +204,20 @@ def test_tool_frames_ready_postures_and_inverse_kinematics():
         FramePoseTerm(robot, "tool0", [1.0, 2.0], 0.0)
 
 
-def test_the_frame_model_feeds_the_rollout_gains_and_ilqr():
-    from nvc_pin.control.baselines.ilqr import ILQR
-
-    robot = Robot.from_example_robot_data("ur5")
+def _ready_tool(robot):
+    """``(frame, q0, M0)``: the tool frame, the ready posture and the tool's pose there."""
     frame = tool_frame(robot)
     q0 = ready_posture(robot, frame)
     d = robot.model.createData()
     pin.framesForwardKinematics(robot.model, d, q0)
-    start = d.oMf[frame_id(robot, frame)]
+    return frame, q0, d.oMf[frame_id(robot, frame)].copy()
+
+
+def test_the_frame_model_feeds_the_rollout_gains_and_ilqr():
+    from nvc_pin.control.baselines.ilqr import ILQR
+
+    robot = Robot.from_example_robot_data("ur5")
+    frame, q0, start = _ready_tool(robot)
     task = arm_task(robot, pin.SE3(start.rotation, start.translation + [0.05, 0.0, 0.0]), frame, q0, generated=False)
     p = task.problem
     W = p.cost_model.gain_weights(np.tile(task.x_start, (p.N + 1, 1)), p.dt)
@@ -245,16 +250,12 @@ def test_ur5_reaches_a_pose_on_mujoco_with_torques_at_1khz(mujoco):
 
 def test_panda_follows_a_circle_on_mujoco(mujoco):
     robot = Robot.from_example_robot_data("panda")
-    frame = tool_frame(robot)
-    q0 = ready_posture(robot, frame)
-    d = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, d, q0)
-    start = d.oMf[frame_id(robot, frame)]
+    frame, q0, start = _ready_tool(robot)
     circle = CirclePath(start.translation - [0.05, 0.0, 0.0], 0.05, 2.0, start.rotation)
     task = arm_task(robot, circle, frame, q0, generated=False)
     run = run_arm_task(task, 3.0, "mujoco", torque_rate=1000.0)
     assert run.result.status.value == "completed"
-    # the target went round; the tool stays on it after the first period (the figure is 2.6 mm)
+    # the target went round; the tool stays on it after the first period (about 2 mm on 6 s runs)
     assert np.ptp(run.errors.target[:, 1]) > 0.09
     assert run.errors.rms_position(after=2.0) < 5e-3, run.summary(2.0)
 

@@ -22,9 +22,9 @@ import pinocchio as pin
 from ...ocp.frame_cost import frame_id
 from ...sim.closed_loop import simulate
 from ...sim.plants import PlantSpec
-from .problem import ArmTask, arm_task
+from .problem import arm_task
 from .run import ArmRun, ToolErrors, with_torque_rate
-from .targets import MovingTarget
+from .targets import MovingTarget, Target
 
 #: the tool's speed a push gives it [m/s]
 PUSH_SPEED = 0.3
@@ -80,7 +80,7 @@ def run_interactive(robot, server, duration: float, *, frame: str | None = None,
     finally:
         view.flush()
         controls.close()
-    errors = ToolErrors.of(_Replayed(task, hooks.log.times, hooks.log.poses), result.times, result.states)
+    errors = ToolErrors.of(task, result.times, result.states, hooks.log)
     return ArmRun(task, result, errors, spec.kind)
 
 
@@ -114,8 +114,11 @@ class _LiveHooks:
             time.sleep(ahead)
 
 
-class MovingTargetLog:
-    """The moving target's pose after each control step: ``times`` [s] and the poses."""
+class MovingTargetLog(Target):
+    """The moving target's pose after each control step (``times`` [s], ``poses``), itself a target:
+    :meth:`pose_at` is the pose logged last at or before ``t``."""
+
+    kind = "logged"
 
     def __init__(self, target: MovingTarget, poses: list):
         self.target, self.poses, self.times = target, poses, [0.0]
@@ -125,19 +128,6 @@ class MovingTargetLog:
         self.times.append(t)
         self.poses.append(self.target.pose_at(t))
 
-
-class _Replayed:
-    """A task whose target is the logged one (for :class:`~.run.ToolErrors` after the run)."""
-
-    def __init__(self, task: ArmTask, times, poses):
-        from .targets import Target
-
-        self.problem, self.frame = task.problem, task.frame
-        t, p = np.asarray(times), poses
-
-        class _Log(Target):
-            def pose_at(self, when: float) -> pin.SE3:
-                i = int(np.clip(np.searchsorted(t, when, side="right") - 1, 0, len(p) - 1))
-                return p[i].copy()
-
-        self.target = _Log()
+    def pose_at(self, t: float) -> pin.SE3:
+        i = int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.poses) - 1))
+        return self.poses[i].copy()

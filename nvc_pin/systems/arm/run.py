@@ -37,7 +37,10 @@ class ToolErrors:
     target_poses: np.ndarray
 
     @classmethod
-    def of(cls, task: ArmTask, times: np.ndarray, states: np.ndarray) -> ToolErrors:
+    def of(cls, task: ArmTask, times: np.ndarray, states: np.ndarray, target=None) -> ToolErrors:
+        """The errors of ``task``'s tool along ``states`` at ``times`` [s], against ``target`` (a
+        :class:`~.targets.Target`; default the task's)."""
+        target = task.target if target is None else target
         robot = task.problem.robot
         model, data = robot.model, robot.model.createData()
         fid = frame_id(robot, task.frame)
@@ -46,7 +49,7 @@ class ToolErrors:
         tool, tgt, H = np.empty((K, 3)), np.empty((K, 3)), np.empty((K, 4, 4))
         for i, (t, x) in enumerate(zip(times, states)):
             pin.framesForwardKinematics(model, data, x[: robot.nq])
-            M, T = data.oMf[fid], task.target.pose_at(float(t))
+            M, T = data.oMf[fid], target.pose_at(float(t))
             pos[i], ang[i] = pose_error(M, T)
             tool[i], tgt[i], H[i] = M.translation, T.translation, T.homogeneous
         return cls(np.asarray(times, dtype=float), pos, ang, tool, tgt, H)
