@@ -13,6 +13,7 @@ and :mod:`~nvc_pin.cli` the viewer and the command line; :func:`check_derivative
 (:mod:`~nvc_pin.checks`) checks every derivative against finite differences on any robot.
 """
 
+from .backends import native as backends_native
 from .checks import check_derivatives
 from .control import NVC, NVCSettings, RecedingHorizonController, UpdateStatus
 from .dynamics.discretization import RK4, SemiImplicitEuler, make_discretization
@@ -27,6 +28,8 @@ from .sim.plants import ModelPlant, MujocoPlant, Plant
 from .sim.result import SimulationResult
 from .sim.status import RunStatus
 from .systems.reach import reach_problem
+
+backends_native.check_build()  # warns when pin changed since the compiled modules were built
 
 __version__ = "0.1.0"
 

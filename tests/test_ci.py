@@ -1,4 +1,4 @@
-"""What CI relies on: ``.ci/run``'s native check fails on a broken build, it runs the README's
+"""What CI relies on: ``.ci/run``'s native check fails unless every module loads, it runs the README's
 test command and the shared Chromium lookup, and the skip policy of ``tests/conftest.py``
 turns an unexpected skip into a failure."""
 
@@ -12,11 +12,11 @@ import textwrap
 
 import pytest
 
-from nvc_pin.backends.native import DISABLED, FAILED, NO_TOOLCHAIN, OK, module_names
+from nvc_pin.backends.native import BUILT_AGAINST_OTHER_PIN, DISABLED, FAILED, NO_TOOLCHAIN, NOT_BUILT, OK, module_names
 from nvc_pin.backends.native.__main__ import exit_status
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-#: the step of .ci/run that builds every compiled module and fails when one does not build
+#: the step of .ci/run that fails when a compiled module did not build at install or does not load
 NATIVE_CHECK = "python -m nvc_pin.backends.native --require"
 
 
@@ -47,31 +47,19 @@ def test_ci_runs_the_native_check_as_a_step_that_can_fail():
     assert "set -euo pipefail" in lines
 
 
-def test_a_broken_native_build_fails_the_check(tmp_path):
-    """Every module compiled from an empty cache with a source that does not compile: exit 1,
-    and each module is reported as a failed build with the compiler's error."""
-    env = _env(NVC_PIN_CACHE=str(tmp_path), NVC_PIN_NATIVE_BUILD_FAIL="1", NVC_PIN_NATIVE=None)
-    out = _run([sys.executable, *NATIVE_CHECK.split()[1:]], env)
-    assert out.returncode == 1, out.stdout + out.stderr
-    for name in module_names():
-        assert re.search(rf"^{name}: not built \[{FAILED}\]", out.stdout, re.M), out.stdout
-    assert "#error NVC_PIN_NATIVE_BUILD_FAIL=1" in out.stdout
-    assert not [p for p in os.listdir(tmp_path) if p.endswith(".so")]  # nothing half-built was kept
-
-
 def test_the_check_passes_when_every_module_loads():
-    """The machine's cache (``.ci/run`` has just built it; elsewhere this pays the first build)."""
-    out = _run([sys.executable, *NATIVE_CHECK.split()[1:]], _env(NVC_PIN_NATIVE=None), timeout=1800)
+    """The modules that the install built (``.ci/run``'s ``pip install`` has just built them)."""
+    out = _run([sys.executable, *NATIVE_CHECK.split()[1:]], _env(NVC_PIN_NATIVE=None))
     assert out.returncode == 0, out.stdout + out.stderr
     assert out.stdout.count(f"[{OK}]") == len(module_names())
 
 
-def test_a_machine_without_a_compiler_keeps_the_python_path(tmp_path):
-    """No compiler is not an error for a user (exit 0), but it is with ``--require`` (CI)."""
-    env = _env(NVC_PIN_CACHE=str(tmp_path), CXX=str(tmp_path / "no-such-compiler"), NVC_PIN_NATIVE=None)
+def test_modules_turned_off_are_not_an_error_but_are_with_require():
+    """``NVC_PIN_NATIVE=0`` is not an error for a user (exit 0), but it is with ``--require`` (CI)."""
+    env = _env(NVC_PIN_NATIVE="0")
     plain = _run([sys.executable, "-m", "nvc_pin.backends.native"], env)
     assert plain.returncode == 0, plain.stdout + plain.stderr
-    assert plain.stdout.count(f"[{NO_TOOLCHAIN}]") == len(module_names())
+    assert plain.stdout.count(f"[{DISABLED}]") == len(module_names())
     assert _run([sys.executable, "-m", "nvc_pin.backends.native", "--require"], env).returncode == 1
 
 
@@ -80,6 +68,7 @@ def test_a_machine_without_a_compiler_keeps_the_python_path(tmp_path):
     ([OK, FAILED], False, 1), ([OK, FAILED], True, 1),
     ([OK, NO_TOOLCHAIN], False, 0), ([OK, NO_TOOLCHAIN], True, 1),
     ([DISABLED, DISABLED], False, 0), ([DISABLED, DISABLED], True, 1),
+    ([OK, BUILT_AGAINST_OTHER_PIN], False, 1), ([OK, NOT_BUILT], False, 1),
 ])
 def test_exit_status(kinds, require, expected):
     statuses = {f"m{i}": {"kind": kind} for i, kind in enumerate(kinds)}

@@ -1,72 +1,102 @@
-"""The first-use build of the native modules: every module a caller needs, the code generator too,
-is compiled in the foreground when first asked for, by this process's children, and a failed build
-is reported once (not retried in the same process).
+"""The install-time build of the native modules (``setup.py``) and the check when they load.
 
-The builds here fail on purpose (``NVC_PIN_NATIVE_BUILD_FAIL=1``: the compiler stops at once), so
-the mechanics run in a second without compiling anything."""
+``pip install`` compiles every module against the ``pin`` it installs and records it in
+``_build_info.json``; a machine without a compiler, or a source that does not compile, still
+installs (the module is left out, and said so); a module built against another ``pin`` than the
+installed one is refused with how to rebuild. The builds here run ``setup.py build_ext`` with a
+compiler that fails at once or is missing, so they take seconds and compile nothing.
+"""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
+import textwrap
+
+import pinocchio
+import pytest
 
 from nvc_pin.backends import native
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _build(tmp_path, cxx: str) -> tuple[subprocess.CompletedProcess, dict]:
+    """``setup.py build_ext`` into ``tmp_path`` with the compiler ``cxx``: its run and the build's record."""
+    lib, temp = tmp_path / "lib", tmp_path / "temp"
+    env = dict(os.environ, CXX=cxx)
+    out = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--build-lib", str(lib), "--build-temp",
+                          str(temp)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300, check=False)
+    record = lib / "nvc_pin" / "backends" / "native" / "_build_info.json"
+    assert record.is_file(), out.stdout + out.stderr
+    return out, json.loads(record.read_text())
+
+
+def test_without_a_compiler_the_build_succeeds_and_says_so(tmp_path):
+    out, info = _build(tmp_path, "no-such-compiler-xyz")
+    assert out.returncode == 0, out.stderr
+    assert "no C++ compiler 'no-such-compiler-xyz'" in out.stderr and "pure-Python path" in out.stderr
+    assert info["built"] == [] and "no C++ compiler" in info["reason"] and info["pin"] == pinocchio.__version__
+    assert not list((tmp_path / "lib").rglob("*.so"))
+
+
+def test_a_source_that_does_not_compile_leaves_its_module_out(tmp_path):
+    failing = tmp_path / "failing-cxx"
+    failing.write_text("#!/bin/sh\necho 'error: this compiler fails on purpose' >&2\nexit 1\n")
+    failing.chmod(0o755)
+    out, info = _build(tmp_path, str(failing))
+    assert out.returncode == 0, out.stderr
+    assert info["built"] == [] and sorted(info["failed"]) == native.module_names()
+    assert all("did not compile: error: this compiler fails on purpose" in why for why in info["failed"].values())
+    assert "module euler_sweeps is left out" in out.stderr
+    assert not list((tmp_path / "lib").rglob("*.so")) and not list((tmp_path / "temp").rglob("*.tmp"))
+
+
+@pytest.mark.skipif(not native.enabled(), reason="NVC_PIN_NATIVE=0: the compiled modules are off on purpose")
+def test_the_installed_modules_were_built_against_the_installed_pin():
+    info = native.build_info()
+    assert info is not None, "nvc_pin's build did not run (pip install -e . builds the modules)"
+    assert info["pin"] == pinocchio.__version__ and info["python"] == sys.version
+    assert native.check_build() is None
+    if info["reason"] is None:  # a machine with a compiler: every module is there and loads
+        assert sorted(info["built"]) == native.module_names(), info
+        assert all(native.load(name) is not None for name in native.module_names())
+
 
 SCRIPT = """
+import json, sys, warnings
 from nvc_pin.backends import native
-print(native.load("codegen") is None, native.status("codegen")["kind"])
-print(native.load("euler_sweeps") is None, native.status("euler_sweeps")["kind"])
-print(native.load_together(["euler_sweeps", "codegen"]) == [None, None])
+native.BUILD_INFO = sys.argv[1]
+with open(native.BUILD_INFO, "w") as fh:
+    json.dump({"pin": "3.0.0", "python": sys.version, "built": native.module_names(), "failed": {},
+               "reason": None}, fh)
+native.check_build.cache_clear()  # `import nvc_pin` checked the real record already
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    module = native.load("euler_sweeps")
+st = native.status("euler_sweeps")
+print(json.dumps({"none": module is None, "kind": st["kind"], "reason": st["reason"],
+                  "warnings": [str(w.message) for w in caught]}))
 """
 
 
-def _env(tmp_path, **changes):
-    env = dict(os.environ, NVC_PIN_CACHE=str(tmp_path), NVC_PIN_NATIVE_BUILD_FAIL="1")
-    for name in ("NVC_PIN_NATIVE", "NVC_PIN_BUILD"):
-        env.pop(name, None)
-    env.update(changes)
-    return env
-
-
-def _run(args, env):
-    return subprocess.run([sys.executable, *args], env=env, capture_output=True, text=True, timeout=300, check=False)
-
-
-def test_every_module_compiles_in_the_foreground_once(tmp_path):
-    out = _run(["-c", SCRIPT], _env(tmp_path))
+@pytest.mark.skipif(not native.enabled(), reason="NVC_PIN_NATIVE=0: the compiled modules are off on purpose")
+def test_modules_built_against_another_pin_are_refused_with_how_to_rebuild(tmp_path):
+    record = tmp_path / "_build_info.json"
+    out = subprocess.run([sys.executable, "-c", textwrap.dedent(SCRIPT), str(record)], capture_output=True,
+                         text=True, timeout=120, check=False)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split("\n")[:3] == [f"True {native.FAILED}", f"True {native.FAILED}", "True"]
-    for name in ("codegen", "euler_sweeps"):  # compiled (and failed) once each, not again by load_together
-        assert out.stderr.count(f"compiling {name}.cpp") == 1, out.stderr
-    assert "background" not in out.stderr
-    assert [p for p in os.listdir(tmp_path) if not p.endswith(".lock")] == []  # nothing half-written
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["none"] and got["kind"] == native.BUILT_AGAINST_OTHER_PIN
+    assert f"built against pin 3.0.0 on Python {sys.version.split()[0]}, but pin {pinocchio.__version__}" in got["reason"]
+    assert "pip install --no-build-isolation" in got["reason"]
+    assert any("pip install --no-build-isolation" in w for w in got["warnings"])
 
 
-def test_nvc_pin_build_wait_is_accepted_other_values_are_warned_about(tmp_path):
-    quiet = _run(["-c", SCRIPT], _env(tmp_path, NVC_PIN_BUILD="wait"))
-    assert quiet.returncode == 0 and "NVC_PIN_BUILD" not in quiet.stderr, quiet.stderr
-    for value, what in (("background", "no longer exists"), ("later", "is not a valid value")):
-        out = _run(["-c", SCRIPT], _env(tmp_path, NVC_PIN_BUILD=value))
-        assert out.returncode == 0, out.stderr
-        assert f"NVC_PIN_BUILD={value!r} {what} (valid: 'wait', or unset" in out.stderr, out.stderr
-        assert out.stdout.split("\n")[0] == f"True {native.FAILED}"  # compiled in the foreground all the same
-
-
-def test_the_cli_compiles_the_named_modules_and_refuses_others(tmp_path):
-    env = _env(tmp_path)
-    out = _run(["-m", "nvc_pin.backends.native", "--jobs", "2", "euler_sweeps", "codegen"], env)
-    assert out.returncode == 1, out.stdout + out.stderr  # both failed, on purpose
-    assert sorted(ln.split(":")[0] for ln in out.stdout.splitlines() if not ln.startswith(" ")) == [
-        "codegen", "euler_sweeps"]
-    bad = _run(["-m", "nvc_pin.backends.native", "euler", "--require"], env)
-    assert bad.returncode == 2
-    assert "no module 'euler'; valid: " + ", ".join(native.module_names()) in bad.stderr
-    assert "--jobs 0" in _run(["-m", "nvc_pin.backends.native", "--jobs", "0"], env).stderr
-
-
-def test_require_fails_on_a_failed_build(tmp_path):
-    out = _run(["-m", "nvc_pin.backends.native", "--require", "ilqr_passes"], _env(tmp_path))
-    assert out.returncode == 1
-    assert out.stdout.startswith(f"ilqr_passes: not built [{native.FAILED}]")
-    assert "NVC_PIN_NATIVE_BUILD_FAIL=1 makes this build fail on purpose" in out.stdout
+def test_the_status_command_names_the_valid_modules():
+    out = subprocess.run([sys.executable, "-m", "nvc_pin.backends.native", "nope"], capture_output=True, text=True,
+                         timeout=120, check=False)
+    assert out.returncode == 2
+    assert "no module 'nope'; valid: " + ", ".join(native.module_names()) in out.stderr

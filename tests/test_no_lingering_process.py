@@ -1,19 +1,18 @@
 """No process of nvc_pin outlives the command that started it.
 
-A first run in an empty cache compiles its native modules in the foreground, the compilers as
-children of the run. A signal to the run (SIGINT as Ctrl-C sends it, SIGTERM) ends it within
-seconds, its compilers with it; nothing half-written is left in the cache or in the temporary
-folder, and the next run in the same cache compiles the module and loads it.
-
-These tests compile for real (an empty ``NVC_PIN_CACHE``): the interrupted ones for a few seconds
-each, the last one ``ilqr_passes``, one of the quickest modules to compile (one to two minutes of
-one core); the file takes about two minutes. They are skipped with the reason where nothing can be
-compiled (no compiler on the PATH, no headers) or ``NVC_PIN_NATIVE=0``.
+The native modules are built when nvc_pin is installed; what a first run compiles is its model's
+generated step (C, ``$CC``), in the foreground, the compiler a child of the run. A signal to the
+run (SIGINT as Ctrl-C sends it, SIGTERM) ends it within seconds, its compiler with it; nothing
+half-written is left in the cache or in the temporary folder, and the next run in the same cache
+compiles the step and uses it. The interrupted runs here use a C compiler that waits before it
+compiles (a script named ``cc`` that sleeps, then runs the real one), so that the signal surely
+arrives while it runs; the file takes about half a minute.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -22,24 +21,18 @@ import time
 import pytest
 
 from nvc_pin.backends import native
-from nvc_pin.backends.native.toolchain import find_prefix
 
 psutil = pytest.importorskip("psutil", reason="psutil (the test extra) watches the compilers")
 
-#: one of the quickest modules to compile (BUILD_SECONDS: ilqr_passes 70 s, euler_sweeps 80 s, codegen
-#: 130 s of an idle core, the hybrid sweeps six minutes; measured here, on a 2-core AMD EPYC that other
-#: work kept busy: ilqr_passes 142 s and euler_sweeps 122 s of CPU, this file's last test 106-109 s)
-QUICKEST = "ilqr_passes"
 COMPILERS = {"g++", "c++", "cc", "gcc", "cc1plus", "cc1", "as", "ld", "collect2"}
 
 
 @pytest.fixture
 def toolchain():
-    if not native.enabled():
-        pytest.skip("NVC_PIN_NATIVE=0: nothing is compiled on purpose")
-    problem = native.missing_toolchain(find_prefix())
-    if problem is not None:
-        pytest.skip(f"nothing can be compiled here: {problem}")
+    if native.load("euler_sweeps") is None or native.load("codegen") is None:
+        pytest.skip(f"the compiled modules are not loaded: {native.status('codegen')['reason']}")
+    if shutil.which("cc") is None:
+        pytest.skip("no C compiler cc on the PATH: no generated step is compiled here")
 
 
 def _env(tmp_path) -> dict:
@@ -47,7 +40,7 @@ def _env(tmp_path) -> dict:
     (tmp_path / "cache").mkdir()
     (tmp_path / "tmp").mkdir()
     env = dict(os.environ, NVC_PIN_CACHE=str(tmp_path / "cache"), TMPDIR=str(tmp_path / "tmp"))
-    for name in ("NVC_PIN_NATIVE", "NVC_PIN_BUILD", "NVC_PIN_NATIVE_BUILD_FAIL"):
+    for name in ("NVC_PIN_NATIVE", "NVC_PIN_GENERATED", "CC"):
         env.pop(name, None)
     return env
 
@@ -132,24 +125,35 @@ def test_a_signal_kills_the_compilers_and_what_they_started(tmp_path):
         assert not [f for f in os.listdir(env["NVC_PIN_CACHE"]) if f.startswith("fake")]
 
 
-def test_ctrl_c_on_a_first_run_stops_its_compilers(tmp_path, toolchain):
-    env = _env(tmp_path)
-    cmd = [sys.executable, "-m", "nvc_pin.cli.main", "run", "cartpole", "--duration", "0.5"]
-    proc, err = _interrupt(cmd, env, signal.SIGINT)
+def _slow_cc(tmp_path) -> str:
+    """A C compiler ``cc`` that sleeps 30 s before it runs the real one."""
+    folder = tmp_path / "slow"
+    folder.mkdir()
+    script = folder / "cc"
+    script.write_text(f"#!/bin/sh\nsleep 30\nexec {shutil.which('cc')} \"$@\"\n")
+    script.chmod(0o755)
+    return str(script)
+
+
+FIRST_RUN = [sys.executable, "-m", "nvc_pin.cli.main", "run", "cartpole", "--duration", "0.5"]
+
+
+def test_ctrl_c_on_a_first_run_stops_its_compiler(tmp_path, toolchain):
+    env = dict(_env(tmp_path), CC=_slow_cc(tmp_path))
+    proc, err = _interrupt(FIRST_RUN, env, signal.SIGINT)
     assert proc.returncode == 130, err
-    assert "nvc-pin: interrupted" in err and "compiling" in err
+    assert "nvc-pin: interrupted" in err
 
 
-def test_an_interrupted_build_is_compiled_by_the_next_run(tmp_path, toolchain):
+def test_an_interrupted_first_run_is_compiled_by_the_next_run(tmp_path, toolchain):
     env = _env(tmp_path)
-    cmd = [sys.executable, "-m", "nvc_pin.backends.native", "--jobs", "1", QUICKEST]
-    proc, err = _interrupt(cmd, env, signal.SIGTERM)
+    proc, err = _interrupt(FIRST_RUN, dict(env, CC=_slow_cc(tmp_path)), signal.SIGTERM)
     assert proc.returncode == 128 + signal.SIGTERM, err
-    out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600, check=False)
-    assert out.returncode == 0, out.stdout + out.stderr
-    assert out.stdout.startswith(f"{QUICKEST}: ok"), out.stdout
-    script = f"from nvc_pin.backends import native; print(native.load({QUICKEST!r}) is not None)"
-    loaded = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120)
-    assert loaded.stdout.strip() == "True", loaded.stderr
-    assert "compiling" not in loaded.stderr  # from the cache
+    out = subprocess.run(FIRST_RUN, env=env, capture_output=True, text=True, timeout=600, check=False)
+    # 1: not inverted within its 0.5 s, which is not what this test looks at
+    assert out.returncode in (0, 1) and "final state" in out.stdout, out.stdout + out.stderr
+    assert "(generated step)" in out.stdout and "nvc_pin: compiled" in out.stderr  # the step the interrupted run did not finish
+    again = subprocess.run(FIRST_RUN, env=env, capture_output=True, text=True, timeout=600, check=False)
+    assert again.returncode in (0, 1) and "(generated step)" in again.stdout
+    assert "nvc_pin: compiled" not in again.stderr  # from the cache
     assert not os.listdir(env["TMPDIR"])

@@ -67,7 +67,7 @@ def compiled_modules(backend: str, owner: str, names: Sequence[str]) -> list:
         return [None] * len(names)
     from . import native
 
-    modules = native.load_together(names)  # a first use compiles the missing ones at the same time
+    modules = native.load_together(names)
     missing = [name for name, module in zip(names, modules) if module is None]
     if backend == "compiled" and missing:
         why = "; ".join(f"{name}: {native.status(name)['reason']}" for name in missing)

@@ -84,10 +84,6 @@ class SemiImplicitEuler(Discretization):
             generated = False
         self.memo_hits = 0
         self._slots: dict[int, list[SweepBuffers]] = {}
-        if generated and backend != "python":
-            from ..backends import native as _native
-
-            _native.load_together(["euler_sweeps", "codegen"])  # a first use builds both at once
         self._native = compiled_module(backend, f"SemiImplicitEuler of robot {robot.name!r}")
         self._generated = None
         self._jacobian_failed = False

@@ -93,11 +93,6 @@ def tangent_weights(Q_paper) -> np.ndarray:
 def cartpole_problem(params: CartPoleParams | None = None, robot: Robot | None = None) -> ControlProblem:
     """The Table II problem: ``Q`` on the upright goal, horizon ``T``, ``dt = ts``."""
     p = params or CartPoleParams()
-    if p.generated:
-        from ..backends import native
-
-        # a first run compiles what it needs at the same time (the pre-stabilised rollout: iLQR's passes too)
-        native.load_together(["euler_sweeps", "codegen"] + ["ilqr_passes"] * (p.nvc.rollout == "feedback"))
     robot = robot or cartpole_robot(p.u_max)
     Q = np.diag(tangent_weights(p.Q_paper))
     goal = robot.state({"hinge": 0.0})

@@ -1,77 +1,97 @@
-"""Optional compiled hot loops, built on first use.
+"""Optional compiled hot loops, built when nvc_pin is installed.
 
-Each ``<name>.cpp`` in this folder is one Boost.Python module ``_nvc_<name>``:
-``euler_sweeps`` holds the semi-implicit Euler rollout and derivative sweep, which call
-Pinocchio's C++ algorithms directly instead of one Python call per step (~10x faster on the
-cart-pole); ``codegen`` writes C for one model's Euler step (:mod:`nvc_pin.backends.generated`, with
-CppADCodeGen from ``cmeel-cppadcodegen``). A source is compiled once per Pinocchio version and
-Python, against the headers the ``pin`` wheel ships (plus ``cmeel-eigen``), into ``$NVC_PIN_CACHE`` (default
-``~/.cache/nvc_pin``). If anything is missing or the build fails, :func:`load` returns
-``None`` and nvc_pin uses its pure-Python path, which computes the same numbers;
-:func:`status` says which of the two happened (its ``kind``).
+Each module ``_nvc_<name>`` is one Boost.Python extension: ``euler_sweeps`` holds the semi-implicit
+Euler rollout and derivative sweep, which call Pinocchio's C++ algorithms directly instead of one
+Python call per step (~10x faster on the cart-pole); ``ilqr_passes`` the iLQR baseline's passes;
+``hybrid_sweeps`` the legged (hybrid) rollouts; ``codegen`` writes C for one model's Euler step
+(:mod:`nvc_pin.backends.generated`, with CppADCodeGen). ``pip install`` compiles them (``setup.py``,
+the sources and commands in :mod:`.toolchain`) against the ``pin`` it installs, and writes which
+were built, and against which ``pin``, to ``_build_info.json`` beside them.
 
-First use: a module that is not in the cache is compiled when a caller asks for it, in the
-foreground, with a progress line on stderr every few seconds (each module takes one to three
-minutes of one core; :func:`load_together` and ``python -m nvc_pin.backends.native`` compile
-several at the same time). The compilers are children of the calling process, in its process
-group: Ctrl-C stops them with it, and on KeyboardInterrupt, SIGTERM or any exception they are
-killed and reaped, and nothing half-written is left in the cache (the next use compiles anew).
-No process of nvc_pin outlives the call that started it.
+:func:`load` returns a module, or ``None`` when it is not there, and :func:`status` says why (its
+``kind``): turned off, installed without a compiler, failed to compile at install, or built against
+another ``pin`` than the one installed now (checked when nvc_pin is imported, with a warning that
+says how to rebuild). nvc_pin then runs its pure-Python path, which computes the same numbers.
+Nothing is compiled here at run time.
 
-The pieces: :mod:`.toolchain` (compiler, headers, the compiler's command), :mod:`.cache_paths` (where
-the modules are kept, their keys and locks), :mod:`.build` (the missing modules compiled, once
-across processes), :mod:`.children` (the compilers as child processes that are never left
-running), :mod:`.progress` (the progress line) and :mod:`.errors`; this module loads a module and
-says why one is not there (:func:`status`).
-
-Environment:
-
-* ``NVC_PIN_NATIVE=0`` disables every module (the pure-Python path, on purpose).
-* ``NVC_PIN_CACHE``: where the compiled modules are kept.
-* ``NVC_PIN_BUILD``: accepted for compatibility; ``wait`` is what always happens now (every module
-  is compiled in the foreground when first asked for), any other value is warned about.
-* ``CXX``: the C++ compiler (default ``g++``).
-* ``NVC_PIN_NATIVE_BUILD_FAIL=1`` makes every build fail in the compiler, as a broken source
-  would (to check that a failed build is reported: ``python -m nvc_pin.backends.native --require``
-  then exits 1). Modules already in the cache still load.
+Environment: ``NVC_PIN_NATIVE=0`` disables every module (the pure-Python path, on purpose).
 """
 
 from __future__ import annotations
 
-import importlib.util
+import ctypes
+import importlib
+import json
 import os
+import sys
+import warnings
 from functools import cache
 
-from .build import build_missing, built
-from .errors import MissingToolchain, NativeBuildError
-from .progress import BUILD_SECONDS, PROGRESS_EVERY
-from .toolchain import DEFINES, EXTRA_ARGS, HERE, compiler, missing_toolchain, module_names
+from .toolchain import HERE, module_names
 
-__all__ = [
-    "BUILD_SECONDS", "DEFINES", "DISABLED", "EXTRA_ARGS", "FAILED", "HERE", "NOT_LOADED", "NO_TOOLCHAIN", "OK",
-    "PROGRESS_EVERY", "MissingToolchain", "NativeBuildError", "compiler", "enabled", "load", "load_together",
-    "missing_toolchain", "module_names", "status",
-]
+__all__ = ["BUILT_AGAINST_OTHER_PIN", "DISABLED", "FAILED", "NOT_BUILT", "NO_TOOLCHAIN", "NOT_LOADED", "OK",
+           "build_info", "check_build", "enabled", "load", "load_together", "module_names", "rebuild_hint", "status"]
 
 #: :func:`status` ``kind`` values
 OK = "ok"  # loaded: the compiled path runs
 DISABLED = "disabled"  # NVC_PIN_NATIVE=0: the pure-Python path, on purpose
-NO_TOOLCHAIN = "no toolchain"  # no compiler or headers on this machine: the pure-Python path
-FAILED = "failed"  # compiler and headers are there, yet the build or the import failed: a bug
+NO_TOOLCHAIN = "no toolchain"  # installed where no compiler or headers were: the pure-Python path
+NOT_BUILT = "not built"  # nvc_pin's build did not run (a source tree used without installing it)
+BUILT_AGAINST_OTHER_PIN = "built against another pin"  # pin changed since the install: rebuild
+FAILED = "failed"  # the compiler was there, yet the module did not compile or does not import: a bug
 NOT_LOADED = "not loaded"  # not asked for yet
 
+#: the file the build writes beside the modules (setup.py)
+BUILD_INFO = os.path.join(HERE, "_build_info.json")
+
 _status: dict[str, dict] = {}
+
+
+def rebuild_hint() -> str:
+    """How to rebuild the modules against the ``pin`` installed now."""
+    return ("rebuild them against it: pip install --no-build-isolation --force-reinstall --no-deps nvc_pin, or in a "
+            "clone of the repository pip install --no-build-isolation -e .")
+
+
+def build_info() -> dict | None:
+    """What the install built (``_build_info.json``: ``pin``, ``python``, ``built``, ``failed``,
+    ``reason``), or ``None`` when no build ran."""
+    try:
+        with open(BUILD_INFO, encoding="utf-8") as fh:
+            return json.load(fh)
+    except (OSError, ValueError):
+        return None
+
+
+@cache
+def check_build() -> str | None:
+    """Why the installed modules cannot be used with this ``pin`` and Python, or ``None``.
+
+    Warns once (a :class:`UserWarning` naming both versions and how to rebuild) when they were built
+    against another ``pin`` or Python than the ones running now.
+    """
+    info = build_info()
+    if info is None or not info.get("built"):
+        return None
+    import pinocchio
+
+    if info.get("pin") != pinocchio.__version__ or info.get("python") != sys.version:
+        why = (f"nvc_pin's compiled modules were built against pin {info.get('pin')} on Python "
+               f"{str(info.get('python')).split()[0]}, but pin {pinocchio.__version__} on Python "
+               f"{sys.version.split()[0]} is installed: nvc_pin runs its pure-Python path; {rebuild_hint()}")
+        warnings.warn(why, UserWarning, stacklevel=2)
+        return why
+    return None
 
 
 def status(name: str = "euler_sweeps") -> dict:
     """Whether the native module ``name`` is in use, and why not.
 
     Returns:
-        ``{"available": bool, "kind": OK | DISABLED | NO_TOOLCHAIN | FAILED | NOT_LOADED,
-        "reason": str, "path": str | None, "log": str}`` (``log``: the compiler's last lines
-        after a failed build, else empty).
+        ``{"available": bool, "kind": OK | DISABLED | NO_TOOLCHAIN | NOT_BUILT | BUILT_AGAINST_OTHER_PIN |
+        FAILED | NOT_LOADED, "reason": str, "path": str | None}``.
     """
-    default = {"available": False, "kind": NOT_LOADED, "reason": "not loaded yet", "path": None, "log": ""}
+    default = {"available": False, "kind": NOT_LOADED, "reason": "not loaded yet", "path": None}
     return dict(_status.get(name, default))
 
 
@@ -80,42 +100,64 @@ def enabled() -> bool:
     return os.environ.get("NVC_PIN_NATIVE", "1") != "0"
 
 
-def load_together(names, jobs: int | None = None) -> list:
-    """:func:`load` of each name, the missing ones compiled at the same time: ``jobs`` compilers
-    (default one per core; each ``g++`` takes about 3 GB), the next one started as one ends; the
-    first use of the generated step needs two modules. Ctrl-C stops every compiler (module docstring)."""
-    names = list(names)
-    if enabled():
-        buildable = [n for n in names if os.path.isfile(os.path.join(HERE, f"{n}.cpp"))]
-        build_missing(buildable, jobs or os.cpu_count() or 1)
+def load_together(names) -> list:
+    """:func:`load` of each of ``names``."""
     return [load(n) for n in names]
+
+
+def _why_absent(name: str) -> tuple[str, str]:
+    """``(kind, reason)`` for a module that the install did not leave."""
+    info = build_info()
+    if info is None:
+        return NOT_BUILT, ("nvc_pin's build did not run here (a source tree on the path without pip install); "
+                           "build the modules with pip install --no-build-isolation -e .")
+    if info.get("reason"):
+        return NO_TOOLCHAIN, f"installed without the compiled modules: {info['reason']}"
+    if name in info.get("failed", {}):
+        return FAILED, f"did not build at install: {info['failed'][name]}"
+    return NOT_BUILT, f"not built at install (built: {', '.join(info.get('built', [])) or 'none'})"
+
+
+@cache
+def _preload_libraries() -> None:
+    """Load pin's libraries (and CppAD's, for the code generator) before a module, so that its
+    dependencies resolve by name whatever its rpath (an editable install's modules lie in the source tree)."""
+    import pinocchio  # noqa: F401  (loads libpinocchio_default, eigenpy, boost_python)
+
+    from .toolchain import find_prefix
+
+    prefix = find_prefix()
+    path = os.path.join(prefix or "", "lib", "libcppad_lib.so")
+    if os.path.isfile(path):
+        ctypes.CDLL(path, mode=ctypes.RTLD_GLOBAL)
 
 
 @cache
 def load(name: str = "euler_sweeps"):
-    """The compiled module ``_nvc_<name>`` from ``<name>.cpp``, or ``None`` (see
-    :func:`status` for the reason)."""
+    """The compiled module ``_nvc_<name>``, or ``None`` (see :func:`status` for the reason)."""
     st = _status.setdefault(name, status(name))
     if not enabled():
         st.update(kind=DISABLED, reason="disabled by NVC_PIN_NATIVE=0")
         return None
-    source = os.path.join(HERE, f"{name}.cpp")
-    if not os.path.isfile(source):
-        st.update(kind=FAILED, reason=f"no source {name}.cpp in {HERE}")
+    if name not in module_names():
+        st.update(kind=FAILED, reason=f"no native module {name!r}; valid: {', '.join(module_names())}")
+        return None
+    mismatch = check_build()
+    if mismatch is not None:
+        st.update(kind=BUILT_AGAINST_OTHER_PIN, reason=mismatch)
         return None
     try:
-        target = built(name)
-        spec = importlib.util.spec_from_file_location(f"_nvc_{name}", target)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    except MissingToolchain as exc:
-        st.update(kind=NO_TOOLCHAIN, reason=exc.reason)
+        _preload_libraries()
+        module = importlib.import_module(f"{__name__}._nvc_{name}")
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__name__}._nvc_{name}":
+            st.update(kind=FAILED, reason=f"{type(exc).__name__}: {exc}")
+            return None
+        kind, reason = _why_absent(name)
+        st.update(kind=kind, reason=reason)
         return None
-    except NativeBuildError as exc:
-        st.update(kind=FAILED, reason=str(exc), log=exc.stderr)
+    except Exception as exc:  # an import error of a built module (a missing symbol): keep the pure-Python path
+        st.update(kind=FAILED, reason=f"{type(exc).__name__}: {exc}; {rebuild_hint()}")
         return None
-    except Exception as exc:  # any other failure (an import error): keep the pure-Python path
-        st.update(kind=FAILED, reason=f"{type(exc).__name__}: {exc}")
-        return None
-    st.update(available=True, kind=OK, reason="ok", path=target)
+    st.update(available=True, kind=OK, reason="ok", path=module.__file__)
     return module

@@ -19,21 +19,17 @@
 //                                                                      row-major
 // nvc_vjp is one reverse sweep (the costate recursion of eq. (6) needs only F_x^T lam and
 // F_u^T lam, never F_x itself); nvc_jac is the full Jacobian an iLQR's Riccati pass needs.
-#include <pinocchio/codegen/cppadcg.hpp>
-
-#include "common.hpp"
-#include <pinocchio/algorithm/aba.hpp>
-#include <pinocchio/algorithm/joint-configuration.hpp>
+#include "codegen_tapes.hpp"
 
 #include <sstream>
 #include <string>
 #include <vector>
 
-namespace {
+using nvc_codegen::CGD;
+using nvc_codegen::tape_step;
+using nvc_codegen::tape_tangent_step;
 
-using CGD = CppAD::cg::CG<double>;
-using ADCG = CppAD::AD<CGD>;
-using VecAD = Eigen::Matrix<ADCG, Eigen::Dynamic, 1>;
+namespace {
 
 // The C function `name` computing outputs `y` of the handler's variables x.
 std::string c_function(const std::string& name, CppAD::cg::CodeHandler<double>& handler, CppAD::vector<CGD>& y) {
@@ -47,83 +43,6 @@ std::string c_function(const std::string& name, CppAD::cg::CodeHandler<double>& 
   if (arrays > 0) out << "   double a[" << arrays << "];\n";
   out << body.str() << "}\n\n";
   return out.str();
-}
-
-// A chart of the configuration manifold around q_ref with the first derivative of
-// q_ref (-) q at q = q_ref, but smooth there: q - q_ref on vector-space joints (nq = nv), and
-// c_ref s - s_ref c = sin(angle - angle_ref) on SO(2) joints stored as (c, s). Pinocchio's
-// difference (an arc cosine with conditional branches for SO(2)) has an infinite derivative in
-// its branch not taken at q = q_ref, and reverse mode multiplies it by zero: NaN.
-// Only flat models (those two kinds of joints) are generated.
-void tangent_chart(const Model& model, const VecAD& q_ref, const VecAD& q, VecAD& e) {
-  for (std::size_t j = 1; j < model.joints.size(); ++j) {
-    const int iq = model.joints[j].idx_q(), iv = model.joints[j].idx_v(), nqj = model.joints[j].nq(),
-              nvj = model.joints[j].nv();
-    if (nqj == nvj) {
-      for (int i = 0; i < nvj; ++i) e[iv + i] = q[iq + i] - q_ref[iq + i];
-    } else if (nqj == 2 && nvj == 1) {
-      e[iv] = q_ref[iq] * q[iq + 1] - q_ref[iq + 1] * q[iq];
-    } else {
-      check(false, "generate: only flat models (vector-space and SO(2) joints) are generated");
-    }
-  }
-}
-
-// Tape of (d, v, tau, q, dt, q_ref) -> (chart_{q_ref}(q'), v') (see the file comment and
-// tangent_chart).
-CppAD::ADFun<CGD>* tape_tangent_step(const Model& model) {
-  const int nq = model.nq, nv = model.nv, nin = 3 * nv + 2 * nq + 1;
-  const pinocchio::ModelTpl<ADCG> m = model.cast<ADCG>();
-  pinocchio::DataTpl<ADCG> d(m);
-  const Eigen::VectorXd q0 = pinocchio::neutral(model);
-  CppAD::vector<ADCG> in(nin);
-  for (int i = 0; i < nin; ++i) in[i] = 0.0;
-  for (int i = 0; i < nq; ++i) in[3 * nv + i] = in[3 * nv + nq + 1 + i] = q0[i];
-  in[3 * nv + nq] = 0.01;
-  CppAD::Independent(in);
-  VecAD dq(nv), v(nv), tau(nv), q(nq), q_ref(nq), qt(nq), qn(nq), e(nv);
-  for (int i = 0; i < nv; ++i) dq[i] = in[i], v[i] = in[nv + i], tau[i] = in[2 * nv + i];
-  for (int i = 0; i < nq; ++i) q[i] = in[3 * nv + i], q_ref[i] = in[3 * nv + nq + 1 + i];
-  const ADCG dt = in[3 * nv + nq];
-  pinocchio::integrate(m, q, dq, qt);
-  pinocchio::aba(m, d, qt, v, tau, pinocchio::Convention::WORLD);
-  const VecAD vn = v + d.ddq * dt;
-  const VecAD step = vn * dt;
-  pinocchio::integrate(m, qt, step, qn);
-  tangent_chart(model, q_ref, qn, e);
-  CppAD::vector<ADCG> out(2 * nv);
-  for (int i = 0; i < nv; ++i) out[i] = e[i], out[nv + i] = vn[i];
-  auto* fun = new CppAD::ADFun<CGD>(in, out);
-  fun->optimize();
-  return fun;
-}
-
-// Tape of (q, v, tau, dt) -> (q', v').
-CppAD::ADFun<CGD>* tape_step(const Model& model) {
-  const int nq = model.nq, nv = model.nv, nin = nq + 2 * nv + 1;
-  const pinocchio::ModelTpl<ADCG> m = model.cast<ADCG>();
-  pinocchio::DataTpl<ADCG> d(m);
-  const Eigen::VectorXd q0 = pinocchio::neutral(model);
-  CppAD::vector<ADCG> in(nin);
-  for (int i = 0; i < nin; ++i) in[i] = 0.0;
-  for (int i = 0; i < nq; ++i) in[i] = q0[i];
-  in[nq + 2 * nv] = 0.01;
-  CppAD::Independent(in);
-  VecAD q(nq), v(nv), tau(nv), qn(nq);
-  for (int i = 0; i < nq; ++i) q[i] = in[i];
-  for (int i = 0; i < nv; ++i) v[i] = in[nq + i], tau[i] = in[nq + nv + i];
-  const ADCG dt = in[nq + 2 * nv];
-  pinocchio::aba(m, d, q, v, tau, pinocchio::Convention::WORLD);
-  const VecAD a = d.ddq * dt;  // the rounding of euler_step.hpp: a = ddq dt, v' = v + a
-  const VecAD vn = v + a;
-  const VecAD step = vn * dt;
-  pinocchio::integrate(m, q, step, qn);
-  CppAD::vector<ADCG> out(nq + nv);
-  for (int i = 0; i < nq; ++i) out[i] = qn[i];
-  for (int i = 0; i < nv; ++i) out[nq + i] = vn[i];
-  auto* fun = new CppAD::ADFun<CGD>(in, out);
-  fun->optimize();
-  return fun;
 }
 
 // The tangent tape's inputs from the generated function's x = [q, v, tau, dt, q'] (d = 0).

@@ -5,9 +5,7 @@
 // GeneratedEulerStep below is the same step as a model's generated C (nvc_pin/backends/generated.py).
 #pragma once
 
-#include <pinocchio/multibody.hpp>
-#include <pinocchio/algorithm/aba.hpp>
-#include <pinocchio/algorithm/joint-configuration.hpp>
+#include "pin_calls.hpp"
 
 namespace nvc_native {
 
@@ -15,11 +13,11 @@ template <class Tau, class Row>
 inline void euler_step(const pinocchio::Model& m, pinocchio::Data& d, Eigen::VectorXd& q, Eigen::VectorXd& v,
                        const Tau& tau, double dt, Eigen::VectorXd& a, Eigen::VectorXd& dq, Eigen::VectorXd& qn,
                        Row x_next) {
-  pinocchio::aba(m, d, q, v, tau, pinocchio::Convention::WORLD);
+  pin_calls::aba(m, d, q, v, tau, pinocchio::Convention::WORLD);
   a = d.ddq * dt;
   v = v + a;
   dq = v * dt;
-  pinocchio::integrate(m, q, dq, qn);
+  pin_calls::integrate(m, q, dq, qn);
   q = qn;
   x_next.head(m.nq) = q.transpose();
   x_next.segment(m.nq, m.nv) = v.transpose();

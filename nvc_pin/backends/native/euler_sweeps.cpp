@@ -6,10 +6,7 @@
 // so the states match the pure-Python path. Arrays are C-contiguous numpy arrays:
 // X (N+1, nq+nv), tau (N, nv), and per-step matrices stacked as (N*nv, nv).
 #include "common.hpp"
-#include <pinocchio/multibody.hpp>
-#include <pinocchio/algorithm/aba.hpp>
-#include <pinocchio/algorithm/aba-derivatives.hpp>
-#include <pinocchio/algorithm/joint-configuration.hpp>
+#include "pin_calls.hpp"
 
 #include "algorithm_one.hpp"
 #include "closed_loop.hpp"
@@ -55,7 +52,7 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
   for (Eigen::Index k = start; k < N; ++k) {
     t = tau.row(k).transpose();
     if (gen) gen(q, v, t, dt, X.row(k + 1).data());
-    pinocchio::computeABADerivatives(m, d, q, v, t);
+    pin_calls::aba_derivatives(m, d, q, v, t);
     Mi = d.Minv;
     Mi.triangularView<Eigen::StrictlyLower>() = Mi.transpose();
     Fv.leftCols(nv) = d.ddq_dq * dt;
@@ -82,8 +79,8 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
       // vector space: multiply only the blocks of the others (free flyer, spherical, ...)
       Jq.setZero();
       Jv.setZero();
-      pinocchio::dIntegrate(m, q, dq, Jq, pinocchio::ARG0);
-      pinocchio::dIntegrate(m, q, dq, Jv, pinocchio::ARG1);
+      pin_calls::d_integrate(m, q, dq, Jq, pinocchio::ARG0);
+      pin_calls::d_integrate(m, q, dq, Jv, pinocchio::ARG1);
       for (std::size_t j = 1; j < m.joints.size(); ++j) {
         const int iv = m.joints[j].idx_v(), nvj = m.joints[j].nv();
         const auto Jvj = Jv.block(iv, iv, nvj, nvj);
@@ -97,7 +94,7 @@ void sweep(const Model& m, Data& d, Eigen::Ref<const RowMat> tau, const Eigen::R
       q = X.row(k + 1).head(nq).transpose();
       continue;
     }
-    pinocchio::integrate(m, q, dq, qn);
+    pin_calls::integrate(m, q, dq, qn);
     q = qn;
     X.row(k + 1).head(nq) = q.transpose();
     X.row(k + 1).segment(nq, nv) = v.transpose();

@@ -22,17 +22,7 @@
 #include "common.hpp"
 #include "algorithm_one.hpp"
 #include "trajectory_cost.hpp"
-#include <pinocchio/multibody.hpp>
-#include <pinocchio/algorithm/aba-derivatives.hpp>
-#include <pinocchio/algorithm/aba.hpp>
-#include <pinocchio/algorithm/constrained-dynamics.hpp>
-#include <pinocchio/algorithm/constrained-dynamics-derivatives.hpp>
-#include <pinocchio/algorithm/frames.hpp>
-#include <pinocchio/algorithm/impulse-dynamics.hpp>
-#include <pinocchio/algorithm/impulse-dynamics-derivatives.hpp>
-#include <pinocchio/algorithm/joint-configuration.hpp>
-#include <pinocchio/algorithm/kinematics.hpp>
-#include <pinocchio/algorithm/rnea.hpp>
+#include "pin_calls.hpp"
 
 #include <cmath>
 #include <memory>
@@ -63,7 +53,7 @@ class PinnedStance {
       step_(in_.data(), y_.data());
       ap_ = y_.tail<3>() - vp_;
     } else {
-      pinocchio::aba(m_, d_, qp_, vp_, tp_);
+      pin_calls::aba(m_, d_, qp_, vp_, tp_);
       ap_ = d_.ddq;
     }
     floating(x, ap_, a);
@@ -82,7 +72,7 @@ class PinnedStance {
       Av_ = Fx.block<3, 3>(3, 3) - Eigen::Matrix3d::Identity();
       Mi_ = Ft.block<3, 3>(3, 0);
     } else {
-      pinocchio::computeABADerivatives(m_, d_, qp_, vp_, tp_);
+      pin_calls::aba_derivatives(m_, d_, qp_, vp_, tp_);
       ap_ = d_.ddq;
       Aq_ = d_.ddq_dq;
       Av_ = d_.ddq_dv;
@@ -167,10 +157,10 @@ class HybridSweeps {
     nu_ = B_.cols();
     cms_.push_back(stance);
     cds_.push_back(CData(stance));
-    pinocchio::initConstraintDynamics(m_, d_, cms_, cds_);
+    pin_calls::init_constraint_dynamics(m_, d_, cms_, cds_);
     icms_.push_back(impact);
     icds_.push_back(CData(impact));
-    pinocchio::initConstraintDynamics(m_, di_, icms_, icds_);
+    pin_calls::init_constraint_dynamics(m_, di_, icms_, icds_);
     for (Eigen::Index i = 0; i < perm_x.size(); ++i) px_.push_back((int)perm_x[i]);
     for (Eigen::Index i = 0; i < perm_dx.size(); ++i) pdx_.push_back((int)perm_dx[i]);
     I_ = Mat::Identity(nv_, nv_);
@@ -186,19 +176,19 @@ class HybridSweeps {
       pin_->accel(x, tau, pa_);
       return pa_;
     }
-    pinocchio::constraintDynamics(m_, d_, x.head(nq_), x.tail(nv_), tau, cms_, cds_, st_);
+    pin_calls::constraint_dynamics(m_, d_, x.head(nq_), x.tail(nv_), tau, cms_, cds_, st_);
     return d_.ddq;
   }
   // the stance contact force (3,) [N, world-aligned] of the last accel() call
   Eigen::Vector3d contact_force() {
     if (!pin_) return cds_[0].contact_force.linear();
     // the slides' row of rnea(q, v, a) - tau (PinnedStance.contact_force)
-    pinocchio::rnea(m_, d_, px_last_.head(nq_), px_last_.tail(nv_), pa_);
+    pin_calls::rnea(m_, d_, px_last_.head(nq_), px_last_.tail(nv_), pa_);
     return Eigen::Vector3d(d_.tau[0] - pt_last_[0], 0.0, d_.tau[1] - pt_last_[1]);
   }
   double stance_guard(const Vec& x) {  // phi at x, the state of the last accel() call
     if (pin_) return guard(x);
-    pinocchio::updateFramePlacement(m_, d_, sw_);
+    pin_calls::update_frame_placement(m_, d_, sw_);
     return d_.oMf[sw_].translation()[2] - z0_;
   }
   // PinnedStance: the stance from the chain pinned at the stance toe (discretization.py passes it)
@@ -225,9 +215,9 @@ class HybridSweeps {
     return swing_vx(x) < 0.0;
   }
   void fk_guard(const Vec& x) {  // the feet's placements by forward kinematics
-    pinocchio::forwardKinematics(m_, dg_, x.head(nq_));
-    pinocchio::updateFramePlacement(m_, dg_, sw_);
-    pinocchio::updateFramePlacement(m_, dg_, stn_);
+    pin_calls::forward_kinematics(m_, dg_, x.head(nq_));
+    pin_calls::update_frame_placement(m_, dg_, sw_);
+    pin_calls::update_frame_placement(m_, dg_, stn_);
   }
   double swing_vx(const Vec& x) {  // the swing foot's horizontal velocity [m/s]
     if (planar_) {
@@ -235,8 +225,8 @@ class HybridSweeps {
       const double c = std::cos(x[t.iq]), s = std::sin(x[t.iq]);
       return x[nq_] + (-t.fx * s + t.fz * c) * x[nq_ + t.iq];
     }
-    pinocchio::forwardKinematics(m_, dg_, x.head(nq_), x.tail(nv_));
-    return pinocchio::getFrameVelocity(m_, dg_, sw_, pinocchio::LOCAL_WORLD_ALIGNED).linear()[0];
+    pin_calls::forward_kinematics(m_, dg_, x.head(nq_), x.tail(nv_));
+    return pin_calls::frame_velocity(m_, dg_, sw_, pinocchio::LOCAL_WORLD_ALIGNED).linear()[0];
   }
   // A foot of the planar biped in closed form: (x, z) = hip + (tx, tz) + R_y(q[iq]) (fx, fz), the hip
   // (q[0], q[1]) on the two slides (see use_planar_feet).
@@ -289,7 +279,7 @@ class HybridSweeps {
     Vec vn = x.tail(nv_) + h * a;
     Vec dq = h * vn;
     Vec qn(nq_);
-    pinocchio::integrate(m_, x.head(nq_), dq, qn);
+    pin_calls::integrate(m_, x.head(nq_), dq, qn);
     out.head(nq_) = qn;
     out.tail(nv_) = vn;
   }
@@ -301,7 +291,7 @@ class HybridSweeps {
   void oplus(const Vec& x, const Vec& dx, Vec& out) {  // RK4Flow._oplus
     out.resize(nq_ + nv_);
     Vec qn(nq_);
-    pinocchio::integrate(m_, x.head(nq_), dx.head(nv_), qn);
+    pin_calls::integrate(m_, x.head(nq_), dx.head(nv_), qn);
     out.head(nq_) = qn;
     out.tail(nv_) = x.tail(nv_) + dx.tail(nv_);
   }
@@ -359,7 +349,7 @@ class HybridSweeps {
   }
   // PlasticImpact.__call__ then Relabelling
   void reset(const Vec& xm, Vec& xp) {
-    pinocchio::impulseDynamics(m_, di_, xm.head(nq_), xm.tail(nv_), icms_, icds_, 0.0, ist_);
+    pin_calls::impulse_dynamics(m_, di_, xm.head(nq_), xm.tail(nv_), icms_, icds_, 0.0, ist_);
     Vec xo(nq_ + nv_);
     xo.head(nq_) = xm.head(nq_);
     xo.tail(nv_) = di_.dq_after;
@@ -370,7 +360,7 @@ class HybridSweeps {
   void reset_jacobian(const Vec& xm, Vec& xp, Mat& DD) {
     reset(xm, xp);
     di_.dvc_dq.setZero();  // stale between calls in Pinocchio 4.1 (impact.py)
-    pinocchio::computeImpulseDynamicsDerivatives(m_, di_, icms_, icds_, 0.0, ist_);
+    pin_calls::impulse_dynamics_derivatives(m_, di_, icms_, icds_, 0.0, ist_);
     Mat D = Mat::Identity(n_, n_);
     D.block(nv_, 0, nv_, nv_) = di_.ddq_dq;
     D.block(nv_, nv_, nv_, nv_) += di_.ddq_dv;
@@ -380,7 +370,7 @@ class HybridSweeps {
   // FootGuard.gradient: the z row of the swing frame's world-aligned Jacobian, zero on v
   void guard_gradient(const Vec& x, Vec& G) {
     Jf_.setZero();
-    pinocchio::computeFrameJacobian(m_, dg_, x.head(nq_), sw_, pinocchio::LOCAL_WORLD_ALIGNED, Jf_);
+    pin_calls::compute_frame_jacobian(m_, dg_, x.head(nq_), sw_, pinocchio::LOCAL_WORLD_ALIGNED, Jf_);
     G = Vec::Zero(n_);
     G.head(nv_) = Jf_.row(2).transpose();
   }
@@ -394,7 +384,7 @@ class HybridSweeps {
       Fuv = h * (pdt_ * B_);
       return;
     }
-    pinocchio::computeConstraintDynamicsDerivatives(m_, d_, cms_, cds_, st_);
+    pin_calls::constraint_dynamics_derivatives(m_, d_, cms_, cds_, st_);
     Fv.leftCols(nv_) = h * d_.ddq_dq;
     Fv.rightCols(nv_) = I_ + h * d_.ddq_dv;
     Fuv = h * (d_.ddq_dtau * B_);

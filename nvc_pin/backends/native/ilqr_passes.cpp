@@ -15,9 +15,7 @@
 // Every buffer is allocated once per call, none per step.
 #define BOOST_PYTHON_MAX_ARITY 20  // forward takes 19 arguments (the default limit is 15)
 #include "common.hpp"
-#include <pinocchio/multibody.hpp>
-#include <pinocchio/algorithm/aba.hpp>
-#include <pinocchio/algorithm/joint-configuration.hpp>
+#include "pin_calls.hpp"
 
 #include "euler_step.hpp"
 
@@ -309,7 +307,7 @@ int forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double d
   v = Xn.row(0).segment(nq, nv).transpose();
   for (Index k = 0; k < N; ++k) {
     qref = X.row(k).head(nq).transpose();
-    pinocchio::difference(m, qref, q, dq);
+    pin_calls::difference(m, qref, q, dq);
     dv = v - X.row(k).segment(nq, nv).transpose();
     const auto Kk = K.middleRows(k * nu, nu);
     for (Index i = 0; i < nu; ++i) {
@@ -320,7 +318,7 @@ int forward(const Model& m, Data& d, const Eigen::Ref<const RowMat>& B, double d
     }
     Un.row(k) = u.transpose();
     if (early) {
-      pinocchio::difference(m, qg, q, dq);
+      pin_calls::difference(m, qg, q, dq);
       e.head(nv) = dq;
       e.tail(nv) = v - vg;
       Qe.noalias() = Q * e;

@@ -1,7 +1,6 @@
-"""The progress line on stderr while native modules compile, and the build's one-line messages.
+"""The progress line on stderr while a model's generated step compiles, and one-line messages.
 
-Each module takes one to three minutes of one core, the hybrid sweeps five or more (:data:`BUILD_SECONDS`); a terminal's line
-is redrawn every second, other streams get a line every :data:`PROGRESS_EVERY` seconds.
+A terminal's line is redrawn every second, other streams get a line every :data:`PROGRESS_EVERY` seconds.
 """
 
 from __future__ import annotations
@@ -11,9 +10,6 @@ import threading
 import time
 from contextlib import contextmanager
 
-#: about how long one build takes on one core of a 2-core machine [s], for the progress lines (the
-#: hybrid sweeps, with the pinned stance and the whole update: 264-520 s measured on an AMD EPYC)
-BUILD_SECONDS = {"euler_sweeps": 80, "ilqr_passes": 70, "hybrid_sweeps": 360, "codegen": 130}
 #: seconds between two progress lines when stderr is not a terminal (a terminal's line is redrawn every second)
 PROGRESS_EVERY = 8.0
 

@@ -1,36 +1,50 @@
-"""The compiler and headers that build the native modules, and the compiler's command: :func:`compile_command`.
+"""What the native modules are made of and how the build backend compiles them.
 
-A module is compiled against the headers the ``pin`` wheel ships (its ``cmeel.prefix``, plus
-``cmeel-eigen``) with ``$CXX`` (default ``g++``); :mod:`.children` runs the command.
-``NVC_PIN_NATIVE_BUILD_FAIL=1`` replaces the source by one that does not compile (to check that a
-failed build is reported).
+``setup.py`` (the package's build, run by ``pip install`` and ``python -m build``) loads this file
+on its own, without importing nvc_pin, and compiles :data:`MODULES` against the headers of the
+``pin`` wheel it builds with (its ``cmeel.prefix``, plus ``cmeel-eigen``) with ``$CXX`` (default
+``g++``): every source once (:func:`object_command`), two at a time on two cores, then one link per
+module (:func:`link_command`). The sources that instantiate Pinocchio's inline algorithms are
+translation units of their own (``pin_calls.hpp`` says why), so that they compile in parallel and
+only once. Only the standard library is imported here.
 """
 
 from __future__ import annotations
 
-import glob
 import os
 import shutil
 import sys
 import sysconfig
 
-#: the folder of the sources (``<name>.cpp``, shared ``*.hpp``)
+#: the folder of the sources (``*.cpp``, shared ``*.hpp``)
 HERE = os.path.dirname(os.path.abspath(__file__))
+
+#: each module's sources; a source listed under several modules is compiled once
+MODULES = {
+    "euler_sweeps": ["euler_sweeps.cpp", "pin_calls.cpp"],
+    "ilqr_passes": ["ilqr_passes.cpp", "pin_calls.cpp"],
+    "hybrid_sweeps": ["hybrid_sweeps.cpp", "pin_calls.cpp", "pin_contact.cpp", "impulse_derivatives.cpp"],
+    "codegen": ["codegen.cpp", "codegen_tapes.cpp"],
+}
 #: Pinocchio's exported compile definitions (its CMake config): the joint variant needs them
 DEFINES = [
     "BOOST_MPL_LIMIT_LIST_SIZE=30", "BOOST_MPL_LIMIT_VECTOR_SIZE=30", "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
     "BOOST_FUSION_INVOKE_MAX_ARITY=12", "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "NDEBUG",
 ]
-
-#: extra compiler arguments per module: the code generator needs CppAD's library
-#: (``cmeel-cppadcodegen``, which brings ``cmeel-cppad``) and is optimized less, to build faster
-#: (its speed matters only when a model's code is generated, once per model)
-EXTRA_ARGS = {"codegen": ["-O1", "-lcppad_lib"]}
+#: the optimisation per source (default -O2): the code generator runs once per model and the impulse
+#: derivatives once per touchdown, so they are optimised less, to compile faster
+OPTIMIZE = {"codegen.cpp": "-O1", "codegen_tapes.cpp": "-O1", "impulse_derivatives.cpp": "-O1"}
+#: about how long each source takes to compile [s of one core of an idle AMD EPYC, g++ 12]: the longest
+#: start first, so that two compilers finish together
+SECONDS = {"impulse_derivatives.cpp": 57, "codegen_tapes.cpp": 57, "hybrid_sweeps.cpp": 41, "euler_sweeps.cpp": 38,
+           "ilqr_passes.cpp": 25, "codegen.cpp": 23, "pin_calls.cpp": 12, "pin_contact.cpp": 7}
+#: extra libraries per module: the code generator needs CppAD's (``cmeel-cppadcodegen``)
+LIBRARIES = {"codegen": ["cppad_lib"]}
 
 
 def module_names() -> list[str]:
-    """The modules of this folder (one ``<name>.cpp`` each), sorted."""
-    return sorted(os.path.splitext(os.path.basename(p))[0] for p in glob.glob(os.path.join(HERE, "*.cpp")))
+    """The native modules, sorted."""
+    return sorted(MODULES)
 
 
 def compiler() -> str:
@@ -62,23 +76,22 @@ def missing_toolchain(prefix: str | None) -> str | None:
     return None
 
 
-def compile_command(name: str, source: str, output: str, prefix: str, scratch: str) -> list[str]:
-    """The compiler's command that builds module ``name`` from ``source`` into ``output``.
-
-    ``scratch`` is a folder that outlives the compiler, for the failing source of
-    ``NVC_PIN_NATIVE_BUILD_FAIL=1``.
-    """
+def object_command(source: str, output: str, prefix: str) -> list[str]:
+    """The compiler's command that compiles ``source`` (a file name of :data:`HERE`) into the object ``output``."""
     import numpy
 
-    if os.environ.get("NVC_PIN_NATIVE_BUILD_FAIL") == "1":
-        source = os.path.join(scratch, f"{name}.cpp")
-        with open(source, "w", encoding="utf-8") as fh:
-            fh.write("#error NVC_PIN_NATIVE_BUILD_FAIL=1 makes this build fail on purpose\n")
-    inc = sysconfig.get_paths()["include"]
     return [
-        compiler(), "-O2", "-std=c++17", "-fPIC", "-shared", "-w",
-        *[f"-D{d}" for d in DEFINES], source,
-        f"-I{HERE}", f"-I{prefix}/include", f"-I{prefix}/include/eigen3", f"-I{inc}", f"-I{numpy.get_include()}",
-        f"-L{prefix}/lib", "-lpinocchio_default", f"-lboost_python{sys.version_info.major}{sys.version_info.minor}",
-        "-leigenpy", *EXTRA_ARGS.get(name, []), f"-Wl,-rpath,{prefix}/lib", "-o", output,
+        compiler(), OPTIMIZE.get(source, "-O2"), "-std=c++17", "-fPIC", "-w", *[f"-D{d}" for d in DEFINES],
+        f"-I{HERE}", f"-I{prefix}/include", f"-I{prefix}/include/eigen3", f"-I{sysconfig.get_paths()['include']}",
+        f"-I{numpy.get_include()}", "-c", os.path.join(HERE, source), "-o", output,
     ]  # fmt: skip
+
+
+def link_command(name: str, objects: list[str], output: str, prefix: str, rpaths: list[str]) -> list[str]:
+    """The command that links module ``name`` from ``objects`` into ``output``: against the ``pin``
+    wheel's libraries, found at run time through ``rpaths`` (and through the libraries that
+    ``import pinocchio`` has loaded before the module, whatever the rpath)."""
+    libs = ["pinocchio_default", f"boost_python{sys.version_info.major}{sys.version_info.minor}", "eigenpy",
+            *LIBRARIES.get(name, [])]
+    return [compiler(), "-shared", *objects, f"-L{prefix}/lib", *[f"-l{lib}" for lib in libs],
+            *[f"-Wl,-rpath,{path}" for path in rpaths], "-o", output]

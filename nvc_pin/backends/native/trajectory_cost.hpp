@@ -7,10 +7,7 @@
 #pragma once
 
 #include "common.hpp"
-#include <pinocchio/algorithm/frames.hpp>
-#include <pinocchio/algorithm/jacobian.hpp>
-#include <pinocchio/algorithm/joint-configuration.hpp>
-#include <pinocchio/algorithm/kinematics.hpp>
+#include "pin_calls.hpp"
 #include <pinocchio/spatial.hpp>
 
 #include <algorithm>
@@ -113,7 +110,7 @@ class StateCost {
     } else {
       e_.tail(nv) = Eigen::Map<const Eigen::VectorXd>(x + nq, nv) - xg.tail(nv);
       qk_ = Eigen::Map<const Eigen::VectorXd>(x, nq);
-      pinocchio::difference(m, qg_, qk_, dq_);
+      pin_calls::difference(m, qg_, qk_, dq_);
       e_.head(nv) = dq_;
     }
     const auto& W = terminal ? P : Q;
@@ -149,7 +146,7 @@ class StateCost {
           G.row(k) = we_.transpose();
         } else {
           D_.setZero();  // qk_ holds this state's configuration (set by term)
-          pinocchio::dDifference(m, qg_, qk_, D_, pinocchio::ARG1);
+          pin_calls::d_difference(m, qg_, qk_, D_, pinocchio::ARG1);
           G.row(k).head(nv).noalias() = (D_.transpose() * we_.head(nv)).transpose();
           G.row(k).tail(nv) = we_.tail(nv).transpose();
         }
@@ -265,10 +262,10 @@ class FrameCost {
     for (Eigen::Index k = 0; k <= N; ++k) {
       q_ = X.row(k).head(m.nq).transpose();
       if (grad)
-        pinocchio::computeJointJacobians(m, data_, q_);
+        pin_calls::joint_jacobians(m, data_, q_);
       else
-        pinocchio::forwardKinematics(m, data_, q_);
-      const pinocchio::SE3& M = pinocchio::updateFramePlacement(m, data_, frame_);
+        pin_calls::forward_kinematics(m, data_, q_);
+      const pinocchio::SE3& M = pin_calls::update_frame_placement(m, data_, frame_);
       Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> R(targets_.row(k).data());
       Eigen::Map<const Eigen::Vector3d> p(targets_.row(k).data() + 9);
       const pinocchio::SE3 E = pinocchio::SE3(Eigen::Matrix3d(R), Eigen::Vector3d(p)).actInv(M);
@@ -282,7 +279,7 @@ class FrameCost {
         J = dt * run + quad;
       if (grad) {
         if (k < N) we_ *= dt;
-        pinocchio::getFrameJacobian(m, data_, frame_, pinocchio::LOCAL, J_);
+        pin_calls::frame_jacobian(m, data_, frame_, pinocchio::LOCAL, J_);
         pinocchio::Jlog6(E, Jlog_);
         Jl_.noalias() = Jlog_ * J_;
         G.row(k).head(m.nv).noalias() += (Jl_.transpose() * we_).transpose();
