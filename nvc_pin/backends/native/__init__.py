@@ -49,8 +49,8 @@ _status: dict[str, dict] = {}
 
 def rebuild_hint() -> str:
     """How to rebuild the modules against the ``pin`` installed now."""
-    return ("rebuild them against it: pip install --no-build-isolation --force-reinstall --no-deps nvc_pin, or in a "
-            "clone of the repository pip install --no-build-isolation -e .")
+    return ('rebuild them against it: pip install "setuptools>=77" && pip install --no-build-isolation '
+            "--force-reinstall --no-deps nvc_pin, or in a clone of the repository pip install --no-build-isolation -e .")
 
 
 def build_info() -> dict | None:
