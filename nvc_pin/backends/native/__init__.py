@@ -118,18 +118,23 @@ def _why_absent(name: str) -> tuple[str, str]:
     return NOT_BUILT, f"not built at install (built: {', '.join(info.get('built', [])) or 'none'})"
 
 
-@cache
-def _preload_libraries() -> None:
-    """Load pin's libraries (and CppAD's, for the code generator) before a module, so that its
-    dependencies resolve by name whatever its rpath (an editable install's modules lie in the source tree)."""
-    import pinocchio  # noqa: F401  (loads libpinocchio_default, eigenpy, boost_python)
+def _preload_cppad() -> None:
+    """Load CppAD's library (which the code generator links) from the ``pin`` wheel's prefix, so that
+    the modules resolve it by name whatever their rpath: an editable install's modules lie in the
+    source tree, away from the environment's libraries. Pinocchio's own libraries are loaded by
+    ``import pinocchio``, which :func:`load` does first. Done when this package is imported, so that a
+    direct import of a module (an API documentation tool walking the package) finds it too."""
+    try:
+        from .toolchain import find_prefix
 
-    from .toolchain import find_prefix
+        path = os.path.join(find_prefix() or "", "lib", "libcppad_lib.so")
+        if os.path.isfile(path):
+            ctypes.CDLL(path, mode=ctypes.RTLD_GLOBAL)
+    except Exception:  # noqa: BLE001 - without it only the code generator does not load, which load() reports
+        pass
 
-    prefix = find_prefix()
-    path = os.path.join(prefix or "", "lib", "libcppad_lib.so")
-    if os.path.isfile(path):
-        ctypes.CDLL(path, mode=ctypes.RTLD_GLOBAL)
+
+_preload_cppad()
 
 
 @cache
@@ -147,7 +152,8 @@ def load(name: str = "euler_sweeps"):
         st.update(kind=BUILT_AGAINST_OTHER_PIN, reason=mismatch)
         return None
     try:
-        _preload_libraries()
+        import pinocchio  # noqa: F401  (loads libpinocchio_default, eigenpy and boost_python, which the modules need)
+
         module = importlib.import_module(f"{__name__}._nvc_{name}")
     except ModuleNotFoundError as exc:
         if exc.name != f"{__name__}._nvc_{name}":
