@@ -15,33 +15,27 @@
 
 namespace nvc_codegen {
 
+// The 12 flat joint types and the mimic joint, as models (KIND = Model) or as their data (KIND = Data).
+#define NVC_FLAT_JOINTS(KIND)                                                                                     \
+  pinocchio::Joint##KIND##RevoluteTpl<Scalar, Options, 0>, pinocchio::Joint##KIND##RevoluteTpl<Scalar, Options, 1>, \
+      pinocchio::Joint##KIND##RevoluteTpl<Scalar, Options, 2>, pinocchio::Joint##KIND##RevoluteUnalignedTpl<Scalar, Options>, \
+      pinocchio::Joint##KIND##RevoluteUnboundedTpl<Scalar, Options, 0>,                                           \
+      pinocchio::Joint##KIND##RevoluteUnboundedTpl<Scalar, Options, 1>,                                           \
+      pinocchio::Joint##KIND##RevoluteUnboundedTpl<Scalar, Options, 2>,                                           \
+      pinocchio::Joint##KIND##RevoluteUnboundedUnalignedTpl<Scalar, Options>,                                     \
+      pinocchio::Joint##KIND##PrismaticTpl<Scalar, Options, 0>, pinocchio::Joint##KIND##PrismaticTpl<Scalar, Options, 1>, \
+      pinocchio::Joint##KIND##PrismaticTpl<Scalar, Options, 2>, pinocchio::Joint##KIND##PrismaticUnalignedTpl<Scalar, Options>, \
+      boost::recursive_wrapper<pinocchio::Joint##KIND##MimicTpl<Scalar, Options, FlatJoints>>
+
 template <typename _Scalar, int _Options>
 struct FlatJoints {
   typedef _Scalar Scalar;
   static constexpr int Options = _Options;
-  typedef boost::variant<
-      pinocchio::JointModelRevoluteTpl<Scalar, Options, 0>, pinocchio::JointModelRevoluteTpl<Scalar, Options, 1>,
-      pinocchio::JointModelRevoluteTpl<Scalar, Options, 2>, pinocchio::JointModelRevoluteUnalignedTpl<Scalar, Options>,
-      pinocchio::JointModelRevoluteUnboundedTpl<Scalar, Options, 0>,
-      pinocchio::JointModelRevoluteUnboundedTpl<Scalar, Options, 1>,
-      pinocchio::JointModelRevoluteUnboundedTpl<Scalar, Options, 2>,
-      pinocchio::JointModelRevoluteUnboundedUnalignedTpl<Scalar, Options>,
-      pinocchio::JointModelPrismaticTpl<Scalar, Options, 0>, pinocchio::JointModelPrismaticTpl<Scalar, Options, 1>,
-      pinocchio::JointModelPrismaticTpl<Scalar, Options, 2>, pinocchio::JointModelPrismaticUnalignedTpl<Scalar, Options>,
-      boost::recursive_wrapper<pinocchio::JointModelMimicTpl<Scalar, Options, FlatJoints>>>
-      JointModelVariant;
-  typedef boost::variant<
-      pinocchio::JointDataRevoluteTpl<Scalar, Options, 0>, pinocchio::JointDataRevoluteTpl<Scalar, Options, 1>,
-      pinocchio::JointDataRevoluteTpl<Scalar, Options, 2>, pinocchio::JointDataRevoluteUnalignedTpl<Scalar, Options>,
-      pinocchio::JointDataRevoluteUnboundedTpl<Scalar, Options, 0>,
-      pinocchio::JointDataRevoluteUnboundedTpl<Scalar, Options, 1>,
-      pinocchio::JointDataRevoluteUnboundedTpl<Scalar, Options, 2>,
-      pinocchio::JointDataRevoluteUnboundedUnalignedTpl<Scalar, Options>,
-      pinocchio::JointDataPrismaticTpl<Scalar, Options, 0>, pinocchio::JointDataPrismaticTpl<Scalar, Options, 1>,
-      pinocchio::JointDataPrismaticTpl<Scalar, Options, 2>, pinocchio::JointDataPrismaticUnalignedTpl<Scalar, Options>,
-      boost::recursive_wrapper<pinocchio::JointDataMimicTpl<Scalar, Options, FlatJoints>>>
-      JointDataVariant;
+  typedef boost::variant<NVC_FLAT_JOINTS(Model)> JointModelVariant;
+  typedef boost::variant<NVC_FLAT_JOINTS(Data)> JointDataVariant;
 };
+
+#undef NVC_FLAT_JOINTS
 
 using FlatModel = pinocchio::ModelTpl<double, 0, FlatJoints>;
 using FlatModelAD = pinocchio::ModelTpl<ADCG, 0, FlatJoints>;

@@ -167,6 +167,17 @@ class HybridSweeps {
     Jf_ = pinocchio::Data::Matrix6x::Zero(6, nv_);
   }
 
+  // x's configuration and velocity as the Eigen::VectorXd that Pinocchio's library takes (pin_calls.hpp),
+  // in buffers of this object: no allocation per call once they have their size
+  const Vec& conf(const Vec& x) {
+    q_buf_ = x.head(nq_);
+    return q_buf_;
+  }
+  const Vec& vel(const Vec& x) {
+    v_buf_ = x.tail(nv_);
+    return v_buf_;
+  }
+
   // --------------------------------------------------------- pieces (as in nvc_pin/dynamics/hybrid/*.py)
   // constrained acceleration at x (in d_.ddq); the stance kinematics of x stay in d_
   const Vec& accel(const Vec& x, const Vec& tau) {
@@ -176,7 +187,7 @@ class HybridSweeps {
       pin_->accel(x, tau, pa_);
       return pa_;
     }
-    pin_calls::constraint_dynamics(m_, d_, x.head(nq_), x.tail(nv_), tau, cms_, cds_, st_);
+    pin_calls::constraint_dynamics(m_, d_, conf(x), vel(x), tau, cms_, cds_, st_);
     return d_.ddq;
   }
   // the stance contact force (3,) [N, world-aligned] of the last accel() call
@@ -279,7 +290,7 @@ class HybridSweeps {
     Vec vn = x.tail(nv_) + h * a;
     Vec dq = h * vn;
     Vec qn(nq_);
-    pin_calls::integrate(m_, x.head(nq_), dq, qn);
+    pin_calls::integrate(m_, conf(x), dq, qn);
     out.head(nq_) = qn;
     out.tail(nv_) = vn;
   }
@@ -291,7 +302,8 @@ class HybridSweeps {
   void oplus(const Vec& x, const Vec& dx, Vec& out) {  // RK4Flow._oplus
     out.resize(nq_ + nv_);
     Vec qn(nq_);
-    pin_calls::integrate(m_, x.head(nq_), dx.head(nv_), qn);
+    dq_buf_ = dx.head(nv_);
+    pin_calls::integrate(m_, conf(x), dq_buf_, qn);
     out.head(nq_) = qn;
     out.tail(nv_) = x.tail(nv_) + dx.tail(nv_);
   }
@@ -349,7 +361,7 @@ class HybridSweeps {
   }
   // PlasticImpact.__call__ then Relabelling
   void reset(const Vec& xm, Vec& xp) {
-    pin_calls::impulse_dynamics(m_, di_, xm.head(nq_), xm.tail(nv_), icms_, icds_, 0.0, ist_);
+    pin_calls::impulse_dynamics(m_, di_, conf(xm), vel(xm), icms_, icds_, 0.0, ist_);
     Vec xo(nq_ + nv_);
     xo.head(nq_) = xm.head(nq_);
     xo.tail(nv_) = di_.dq_after;
@@ -370,7 +382,7 @@ class HybridSweeps {
   // FootGuard.gradient: the z row of the swing frame's world-aligned Jacobian, zero on v
   void guard_gradient(const Vec& x, Vec& G) {
     Jf_.setZero();
-    pin_calls::compute_frame_jacobian(m_, dg_, x.head(nq_), sw_, pinocchio::LOCAL_WORLD_ALIGNED, Jf_);
+    pin_calls::compute_frame_jacobian(m_, dg_, conf(x), sw_, pinocchio::LOCAL_WORLD_ALIGNED, Jf_);
     G = Vec::Zero(n_);
     G.head(nv_) = Jf_.row(2).transpose();
   }
@@ -667,6 +679,7 @@ class HybridSweeps {
   std::unique_ptr<PinnedStance> pin_;  // set_pinned: the stance on the pinned chain
   bool planar_ = false;                // set_pinned: the feet in closed form (use_planar_feet)
   PlanarToe sw_toe_, st_toe_;
+  Vec q_buf_, v_buf_, dq_buf_;  // conf(), vel() and oplus()'s tangent step
   Vec px_last_, pt_last_, pa_;         // the state, tau and acceleration of its last accel()
   Mat pdq_, pdv_, pdt_;
 };
