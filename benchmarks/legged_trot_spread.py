@@ -5,7 +5,7 @@ Prints, per start, how long it trotted and its mean forward speed (after the fir
 a fall), then how many of the N trotted the whole run. Runs from the repository root::
 
     python benchmarks/legged_trot_spread.py [--robot go1] [--speed 0.3] [--base-mass 1.1] [--starts 4] [--duration 30]
-        [--set double=0.1 --set feedback_weight=1 ...]
+        [--set double=0.1 --set feedback_weight=1 ...] [--weight terminal=10 ...]
 
 ``--set FIELD=VALUE`` changes one field of the trot's default settings
 (:func:`~nvc_pin.experiments.legged.setup.task_settings`, a
@@ -31,10 +31,11 @@ def setting(text: str) -> tuple[str, object]:
     return field, int(value) if value.isdigit() else float(value)
 
 
-def trial(robot: str, speed: float, base_mass: float, duration: float, i: int, changes: dict) -> tuple[float, float]:
+def trial(robot: str, speed: float, base_mass: float, duration: float, i: int, changes: dict,
+          weights: dict) -> tuple[float, float]:
     """``(time trotted [s], mean speed [m/s] or nan)`` of start ``i``."""
     settings = task_settings(load_legged(robot), "trot", speed).with_(**changes)
-    s = legged_setup(robot, "trot", "mujoco", base_mass=base_mass, settings=settings)
+    s = legged_setup(robot, "trot", "mujoco", base_mass=base_mass, settings=settings, weights=weights or None)
     x0 = s.legged.x_stand.copy()
     x0[s.legged.robot.nq + 1] += 1e-3 * i
     run = run_legged(s.legged, s.controller, s.plant, duration, x0=x0)
@@ -51,15 +52,19 @@ def main(argv=None) -> list[tuple[float, float]]:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--set", type=setting, action="append", default=[], metavar="FIELD=VALUE",
                     help="change one trot setting (repeat for more)")
+    ap.add_argument("--weight", type=setting, action="append", default=[], metavar="FIELD=VALUE",
+                    help="change one weight of the trot's cost (repeat for more)")
+    ap.add_argument("--first", type=int, default=0, help="index of the first start (default 0)")
     args = ap.parse_args(argv)
-    changes = dict(args.set)
-    rows = Parallel(n_jobs=args.jobs)(delayed(trial)(args.robot, args.speed, args.base_mass, args.duration, i, changes)
-                                      for i in range(args.starts))
+    changes, weights = dict(args.set), dict(args.weight)
+    starts = range(args.first, args.first + args.starts)
+    rows = Parallel(n_jobs=args.jobs)(delayed(trial)(args.robot, args.speed, args.base_mass, args.duration, i, changes,
+                                                     weights) for i in starts)
     print(f"{args.robot} trot at {args.speed:g} m/s, base mass x {args.base_mass:g}, {args.duration:g} s runs, "
-          f"changes {changes or 'none'}")
+          f"changes {changes or 'none'}, weights {weights or 'the defaults'}")
     print("| start | trotted [s] | mean speed [m/s] |")
     print("|---|---|---|")
-    for i, (t, v) in enumerate(rows):
+    for i, (t, v) in zip(starts, rows):
         print(f"| {i} | {t:.2f} | {v:.3f} |")
     done = sum(t >= args.duration for t, _ in rows)
     print(f"{done} of {args.starts} trotted {args.duration:g} s")

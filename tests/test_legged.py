@@ -211,6 +211,39 @@ def test_trot_schedule_swings_diagonal_pairs():
     assert make_gait("stand").down(3.0).all()
 
 
+@pytest.mark.parametrize("name", ROBOTS)
+def test_a_trot_swing_leaves_and_lands_at_rest_in_the_plane(name):
+    """A swing foot's target starts where the foot stood and ends where it lands, with no jump: its
+    horizontal speed at lift-off and touchdown is a small part of its peak (a target that jumped to
+    the landing point at lift-off asked the leg for tens of rad/s)."""
+    from nvc_pin.experiments.legged.setup import task_settings
+
+    legged = load_legged(name, 0.02)
+    s = task_settings(legged, "trot", 0.3)
+    c = make_legged_controller(legged, "trot", s)
+    disc, cost = c.problem.discretization, c.problem.cost_model
+    x0 = legged.x_stand.copy()
+    t0 = 1.0  # a swing starts within the horizon
+    disc.start(t0, x0)
+    cost.start(x0)
+    T, phase = cost.targets, disc.schedule.phase
+    swings = 0
+    for i in range(len(legged.feet)):
+        air = np.flatnonzero(phase[:, i] >= 0)
+        if air.size < 4 or air[0] == 0:
+            continue
+        first, last = air[0], air[-1]
+        if last - first + 1 != air.size or last == len(phase) - 1:
+            continue  # a swing cut by the horizon's end
+        swings += 1
+        stood = legged.foot_positions(cost.X_ref[first - 1, : legged.robot.nq])[i]
+        assert np.linalg.norm(T[first, i, :2] - stood[:2]) < 0.1 * np.linalg.norm(T[last, i, :2] - stood[:2])
+        speed = np.linalg.norm(np.diff(T[first : last + 1, i, :2], axis=0), axis=1) / s.dt
+        assert speed.max() > 0.1  # the foot steps forward [m/s]
+        assert speed[0] < 0.4 * speed.max() and speed[-1] < 0.4 * speed.max()
+    assert swings >= 2
+
+
 def test_bad_input_is_refused():
     with pytest.raises(RobotNotFound, match="solo12"):
         load_legged("ur5")

@@ -91,6 +91,6 @@ def legged_setup(name: str, task: str = "stand", plant: str = "mujoco", *, speed
 
         from ...systems.legged.cost import LeggedWeights
 
-        w = replace(LeggedWeights.from_model(legged), **weights)
+        w = replace(LeggedWeights.from_model(legged, gait=task != "stand"), **weights)
     controller = make_legged_controller(legged, task, s, weights=w)
     return LeggedSetup(legged, controller, p, task)

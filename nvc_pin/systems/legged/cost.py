@@ -68,14 +68,18 @@ class LeggedWeights:
     f_min: float = 0.05
 
     @classmethod
-    def from_model(cls, legged: LeggedRobot) -> LeggedWeights:
+    def from_model(cls, legged: LeggedRobot, gait: bool = False) -> LeggedWeights:
         """Tolerances from the robot's size: positions 4 % of the standing height, the orientation
         2 degrees, joints 0.2 rad; velocities those over 0.25 s; torques 30 % of the limit; swing
-        feet 1 cm; forces 5 % of the weight."""
+        feet 1 cm; forces 5 % of the weight. The terminal factor is 10 standing and 1 for a ``gait``:
+        a gait's horizon ends at any phase, often in a swing whose joint rates the prediction lags,
+        and ten times that error outweighed the whole horizon (the swing legs' terminal rates were
+        most of ``J``, and the robot fell)."""
         h = float(legged.x_stand[2])
         return cls(base_position=0.04 * h, base_orientation=np.deg2rad(2.0), joints=0.2,
                    base_velocity=0.04 * h / 0.25, base_rate=np.deg2rad(2.0) / 0.25, joint_rate=0.2 / 0.25 * 4,
-                   torque=0.3 * legged.torque_limit, swing=0.01, force=0.05 * legged.weight)
+                   torque=0.3 * legged.torque_limit, swing=0.01, force=0.05 * legged.weight,
+                   terminal=1.0 if gait else 10.0)
 
     def describe(self) -> dict:
         d = asdict(self)
@@ -102,7 +106,7 @@ class LeggedCost(Cost):
         self.disc = discretization
         self.schedule = discretization.schedule
         self.manifold = StateManifold(self.robot)
-        self.weights = w = weights or LeggedWeights.from_model(legged)
+        self.weights = w = weights or LeggedWeights.from_model(legged, gait=np.isfinite(self.schedule.gait.period))
         model = self.robot.model
         nv = model.nv
         tol = np.concatenate([[w.base_position] * 3, [w.base_orientation] * 3, [w.joints] * (nv - 6),
@@ -272,5 +276,8 @@ class LeggedCost(Cost):
                        f"({self.legged.x_stand[2]:.3f} m), orientation 2 deg, joints 0.2 rad, velocities those "
                        "over 0.25 s, torques 30 % of each joint's limit around the gravity compensation, swing "
                        f"feet 1 cm, contact forces 5 % of the weight ({self.legged.weight:.1f} N) outside the "
-                       f"friction cone (mu {self.weights.mu}) or below {self.weights.f_min:.0%} of a foot's load",
+                       f"friction cone (mu {self.weights.mu}) or below {self.weights.f_min:.0%} of a foot's load; "
+                       "the terminal cost P = terminal x Q, 10 standing and 1 in a gait (its horizon ends at any "
+                       "phase, often mid-swing, where ten times the swing legs' rate errors outweighed the whole "
+                       "horizon)",
                 "terminal": self.weights.terminal}

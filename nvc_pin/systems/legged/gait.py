@@ -101,6 +101,12 @@ def make_gait(name: str, nfeet: int = 4, period: float = 0.5, double: float = 0.
     return Gait("trot", float(period), (gap, 0.5 + gap, 0.5 + gap, gap), swing, float(height), float(start))
 
 
+def swing_progress(s: float) -> float:
+    """Fraction of the way from lift-off to landing a swing foot has covered in the plane at phase
+    ``s`` in [0, 1): ``(1 - cos pi s) / 2``, which leaves and arrives with zero velocity."""
+    return 0.5 * (1.0 - np.cos(np.pi * s))
+
+
 def swing_height(s: float, apex: float) -> float:
     """Target height of a swing foot at phase ``s`` in [0, 1) [m]: the bump
     ``apex (1 - cos 2 pi s) / 2``, which starts and ends at 0 with zero slope."""
