@@ -5,6 +5,13 @@ on every robot of :data:`~nvc_pin.systems.legged.robots.QUADRUPED_FEET`). :class
 ``p_foot(q) = p*`` for that leg's joints by damped Gauss-Newton on the frame's world-aligned
 Jacobian (all legs at once, warm-started), the joint reference of a stance on feet that moved and of
 a gait.
+
+The legs' kinematics are read once from the model (each joint's placement in its parent, its axis,
+the foot frame's placement in its joint) and evaluated in numpy for a batch of configurations at
+once (:meth:`LegIK.solve_batch`: every knot of a horizon in one pass per iteration). For a revolute
+joint ``j`` with world axis ``w_j`` through ``o_j`` the foot's world-aligned Jacobian column is
+``w_j x (p - o_j)``, Pinocchio's ``getFrameJacobian(..., LOCAL_WORLD_ALIGNED)[:3]`` (the tests hold the
+two against each other).
 """
 
 from __future__ import annotations
@@ -12,9 +19,22 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ...exceptions import InvalidParameter
+
 #: Gauss-Newton iterations and damping [m^2] of the leg IK
 IK_ITERATIONS = 8
 IK_DAMPING = 1e-6
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` over the last axis (3,) (numpy's ``cross`` without its axis handling)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
 class LegIK:
@@ -25,36 +45,114 @@ class LegIK:
 
     Attributes:
         legs: per foot, the tangent indices (into ``v``) of its leg's joints, and the ``q`` indices.
+
+    Raises:
+        InvalidParameter: a leg that is not a chain of revolute joints hung from the base, or legs
+            with different numbers of joints.
     """
 
     def __init__(self, model: pin.Model, foot_ids):
-        self.model, self.data = model, model.createData()
+        self.model = model
         self.foot_ids = tuple(foot_ids)
         self.legs: list[tuple[np.ndarray, np.ndarray]] = []
+        data = model.createData()
+        chains = []
         for fid in self.foot_ids:
             joint = model.frames[fid].parentJoint
             chain = [j for j in model.supports[joint] if j > 0 and model.joints[j].nv == 1]
             self.legs.append((np.array([model.joints[j].idx_v for j in chain]),
                               np.array([model.joints[j].idx_q for j in chain])))
+            chains.append(chain)
+        self.root = model.parents[chains[0][0]] if chains and chains[0] else 0
+        #: configuration entries of the base (the root joint's), before the joints
+        self.nq_root = model.joints[self.root].nq if self.root > 0 else 0
+        n = {len(c) for c in chains}
+        if len(n) != 1:
+            raise InvalidParameter("legs", [len(c) for c in chains], "legs of the same number of joints")
+        for fid, chain in zip(self.foot_ids, chains):
+            parents = [self.root] + chain[:-1]
+            if any(model.parents[j] != p for j, p in zip(chain, parents)) or chain[-1] != model.frames[fid].parentJoint:
+                raise InvalidParameter("legs", model.frames[fid].name, "a chain of 1-dof joints hung from the base")
+            for j in chain:
+                S = np.asarray(data.joints[j].S).reshape(6)
+                if model.joints[j].nq != 1 or np.any(S[:3] != 0.0):
+                    raise InvalidParameter("legs", model.names[j], "revolute joints (nq = nv = 1)")
+        # the chain's constants: joint placements in their parents, unit axes, the foot in its joint
+        self._P = np.array([[model.jointPlacements[j].translation for j in c] for c in chains])  # (L, n, 3)
+        self._Rp = np.array([[model.jointPlacements[j].rotation for j in c] for c in chains])  # (L, n, 3, 3)
+        axes = np.array([[np.asarray(data.joints[j].S).reshape(6)[3:] for j in c] for c in chains])
+        self._A = axes / np.linalg.norm(axes, axis=2, keepdims=True)
+        self._K = np.array([[_skew(a) for a in la] for la in self._A])  # (L, n, 3, 3)
+        self._K2 = self._K @ self._K
+        self._eye = np.eye(3)
+        self._pf = np.array([model.frames[fid].placement.translation for fid in self.foot_ids])  # (L, 3)
+        root = model.jointPlacements[self.root] if self.root > 0 else pin.SE3.Identity()
+        self._root = root
+        #: per leg, the joints' indices into the joint vector ``q[nq_root:]`` (L, n)
+        self.cols = np.array([iq - self.nq_root for _, iq in self.legs])
+
+    def kinematics(self, joints: np.ndarray, base: tuple[np.ndarray, np.ndarray] | None = None):
+        """Feet and their Jacobians for a batch of joint vectors ``joints`` (B, nq - nq_root).
+
+        Args:
+            base: the root joint's world placement per row ``(R (B, 3, 3), p (B, 3))``; default the
+                root at its neutral (the base frame).
+
+        Returns:
+            ``(p, J)``: the feet (B, L, 3) [m] and their world-aligned Jacobians on each leg's joints
+            (B, L, 3, n) [m/rad].
+        """
+        B = joints.shape[0]
+        qa = joints[:, self.cols]  # (B, L, n)
+        L, n = self.cols.shape
+        if base is None:
+            R = np.broadcast_to(self._root.rotation, (B, L, 3, 3))
+            p = np.broadcast_to(self._root.translation, (B, L, 3))
+        else:
+            R = np.broadcast_to(base[0][:, None], (B, L, 3, 3))
+            p = np.broadcast_to(base[1][:, None], (B, L, 3))
+        s, c = np.sin(qa)[..., None, None], 1.0 - np.cos(qa)[..., None, None]
+        origins = np.empty((B, L, n, 3))
+        axes = np.empty((B, L, n, 3))
+        for j in range(n):
+            p = p + (R @ self._P[:, j, :, None])[..., 0]
+            R = R @ self._Rp[:, j]
+            origins[:, :, j] = p
+            axes[:, :, j] = (R @ self._A[:, j, :, None])[..., 0]
+            R = R @ (self._eye + s[:, :, j] * self._K[:, j] + c[:, :, j] * self._K2[:, j])
+        foot = p + (R @ self._pf[:, :, None])[..., 0]
+        return foot, np.swapaxes(_cross(axes, foot[:, :, None, :] - origins), -1, -2)
+        return foot, J
+
+    def solve_batch(self, joints: np.ndarray, targets: np.ndarray, tol: float = 1e-6,
+                    base: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """Joint vectors (B, nq - nq_root) with every leg of row ``b`` moved so that foot ``i`` is at
+        ``targets[b, i]`` (B, nfeet, 3) [m] (in the base frame, or the world for ``base``, see
+        :meth:`kinematics`), from ``joints``' angles (warm starts). Each row iterates until all its
+        feet are within ``tol`` [m] (at most :data:`IK_ITERATIONS` damped Gauss-Newton steps), as the
+        rows were solved one by one."""
+        Q = np.array(joints, dtype=float)
+        rows = np.arange(Q.shape[0])
+        eye = IK_DAMPING * self._eye
+        for _ in range(IK_ITERATIONS):
+            sub = None if base is None else (base[0][rows], base[1][rows])
+            foot, J = self.kinematics(Q[rows], sub)
+            res = targets[rows] - foot
+            far = np.max(np.einsum("bij,bij->bi", res, res), axis=1) >= tol * tol
+            if not far.any():
+                break
+            rows, res, J = rows[far], res[far], J[far]
+            Jt = np.swapaxes(J, -1, -2)
+            step = (Jt @ np.linalg.solve(J @ Jt + eye, res[..., None]))[..., 0]
+            Q[rows[:, None, None], self.cols] += step
+        return Q
 
     def solve_all(self, q: np.ndarray, targets: np.ndarray, tol: float = 1e-6) -> np.ndarray:
         """``q`` with every leg moved so that foot ``i`` is at ``targets[i]`` (nfeet, 3) [m, world],
-        all legs at once (one kinematics pass and one batched 3x3 solve per iteration), from ``q``'s
-        angles (a warm start)."""
-        model, data = self.model, self.data
-        q = q.copy()
-        nf = len(self.foot_ids)
-        J = np.empty((nf, 3, 3))
-        for _ in range(IK_ITERATIONS):
-            pin.framesForwardKinematics(model, data, q)
-            res = targets - np.array([data.oMf[fid].translation for fid in self.foot_ids])
-            if float(np.max(np.einsum("ij,ij->i", res, res))) < tol * tol:
-                break
-            pin.computeJointJacobians(model, data, q)
-            for i, fid in enumerate(self.foot_ids):
-                J[i] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, self.legs[i][0]]
-            JJ = np.matmul(J, J.transpose(0, 2, 1)) + IK_DAMPING * np.eye(3)
-            step = np.matmul(J.transpose(0, 2, 1), np.linalg.solve(JJ, res[:, :, None]))[:, :, 0]
-            for i in range(nf):
-                q[self.legs[i][1]] += step[i]
+        all legs at once, from ``q``'s angles (a warm start; the base where ``q`` puts it)."""
+        q = np.array(q, dtype=float)
+        r = self.nq_root
+        M = self._root * pin.XYZQUATToSE3(q[:7]) if r == 7 else self._root
+        base = (M.rotation[None], M.translation[None])
+        q[r:] = self.solve_batch(q[None, r:], np.asarray(targets, dtype=float)[None], tol, base)[0]
         return q

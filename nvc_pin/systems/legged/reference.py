@@ -122,37 +122,52 @@ class TaskReference:
         R0 = pin.Quaternion(x0[3:7]).toRotationMatrix()
         v_err = (R0 @ x0[nq : nq + 3])[:2] - heading[:2] * float(self.commanded_speed(s.t0))
         correction = self.raibert * v_err
-        qk = self.legged.x_stand[:nq].copy()
-        qk[:3], qk[3:7] = 0.0, (0.0, 0.0, 0.0, 1.0)
-        # warm starts: the last reference's joints at the same time (a receding horizon moves on by
-        # a step or two, so most knots start within micrometres of their solution)
-        prev, shift = self._ik_prev, 0
-        if prev is not None:
-            shift = int(round((s.t0 - prev[0]) / dt))
-        joints = np.empty((N + 1, nq - 7))
+        # the swing targets, every (knot, foot) in the air at once
+        air = s.phase >= 0
+        kk, ii = np.nonzero(air)
+        ph = s.phase[kk, ii]
+        t_td = t[kk] + (1.0 - ph) * swing * period
+        along = self.travelled(s.t0, t_td) + 0.5 * stance_time * self.commanded_speed(s.t0 + t_td)
+        offsets = (self._stand_feet @ Rz.T)[:, :2]  # the standing feet around the base, turned [m]
+        T[kk, ii, :2] = x0[0:2] + heading[:2] * along[:, None] + offsets[ii] + correction
+        T[kk, ii, 2] = self.legged.foot_height + swing_height(ph, s.gait.height)
+        # a foot on the ground stands where it last landed (its last swing target), else where it is
+        knots = np.arange(N + 1)[:, None]
+        last = np.maximum.accumulate(np.where(air, knots, -1), axis=0)
+        landed = T[np.maximum(last, 0), np.arange(T.shape[1])]
+        goal = np.where((last >= 0)[:, :, None], landed, feet)
+        goal[:, :, 2] = np.where(air, T[:, :, 2], self.legged.foot_height)
+        # every leg on its foot's point (stance) or target (swing), in the base's frame
         height = self.legged.x_stand[2]
-        for k in range(N + 1):
-            for i, ph in enumerate(s.phase[k]):
-                if ph < 0:
-                    continue
-                t_td = t[k] + (1.0 - ph) * swing * period
-                v_td = float(self.commanded_speed(s.t0 + t_td))
-                base = x0[0:2] + heading[:2] * (self.travelled(s.t0, t_td) + 0.5 * stance_time * v_td)
-                T[k, i, :2] = base + (Rz @ self._stand_feet[i])[:2] + correction
-                T[k, i, 2] = self.legged.foot_height + swing_height(ph, s.gait.height)
-                feet[i, :2] = T[k, i, :2]
-            # every leg on its foot's point (stance) or target (swing), in the base's frame
-            goal = np.where(s.phase[k][:, None] >= 0, T[k], feet)
-            rel = (goal - np.array([X[k, 0], X[k, 1], height])) @ Rz
-            if prev is not None and 0 <= k + shift <= N:
-                qk[7:] = prev[1][k + shift]
-            qk = self.ik.solve_all(qk, rel, tol=IK_TOL)
-            X[k, 7:nq] = joints[k] = qk[7:nq]
+        base = np.column_stack([X[:, 0], X[:, 1], np.full(N + 1, height)])
+        rel = (goal - base[:, None, :]) @ Rz
+        joints = self._gait_joints(rel)
+        X[:, 7:nq] = joints
         self._ik_prev = (s.t0, joints)
         X[:-1, nq + 6 :] = np.diff(X[:, 7:nq], axis=0) / dt  # the joints' rates along the reference
         X[-1, nq + 6 :] = X[-2, nq + 6 :]
         self.X_ref = X
         self.targets = T
+
+    def _gait_joints(self, rel: np.ndarray) -> np.ndarray:
+        """The legs' joints (N+1, nq - 7) that put the feet at ``rel`` (N+1, nfeet, 3) [m, base frame].
+
+        Warm starts: the last reference's joints at the same time (a receding horizon moves on by a
+        step or two, so most knots start within micrometres of their solution), the knots past its
+        horizon from its last knot, all knots solved in one batch. Without a last reference (the
+        first call) knot by knot, each from the knot before (the first from the standing posture)."""
+        s, nq = self.schedule, self.robot.nq
+        N = s.N
+        prev = self._ik_prev
+        if prev is not None:
+            shift = int(round((s.t0 - prev[0]) / s.dt))
+            same = np.clip(np.arange(N + 1) + shift, 0, N)
+            return self.ik.solve_batch(prev[1][same], rel, tol=IK_TOL)
+        joints = np.empty((N + 1, nq - 7))
+        warm = self.legged.x_stand[7:nq]
+        for k in range(N + 1):
+            warm = joints[k] = self.ik.solve_batch(warm[None], rel[k : k + 1], tol=IK_TOL)[0]
+        return joints
 
     def _stand_on_feet(self, x0: np.ndarray, X: np.ndarray) -> None:
         """The standing reference on the feet where they are at ``x0``: the base's heading that of the
