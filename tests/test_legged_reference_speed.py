@@ -180,3 +180,123 @@ def test_reference_is_the_loop_references(legged, task):
             new.start(x)
             old.start(x)
             assert_same_reference(new, old, legged, tol)
+
+
+class LoopCost(LeggedCost):
+    """The legged cost's terms knot by knot (Pinocchio's difference and frame Jacobians)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._data = self.robot.model.createData()
+
+    def _state_terms(self, X, dt, grad):
+        E = self.manifold_errors(X)
+        WE = E * self._Qd
+        J = 0.5 * dt * float(np.einsum("ki,ki->", E[:-1], WE[:-1])) + 0.5 * self.weights.terminal * float(E[-1] @ WE[-1])
+        if not grad:
+            return J, None
+        G = WE.copy()
+        G[:-1] *= dt
+        G[-1] *= self.weights.terminal
+        nv = self.robot.nv
+        Jq = self.manifold.difference_jacobians(self.X_ref, X)[:, :nv, :nv]
+        for k in range(X.shape[0]):
+            G[k, :nv] = Jq[k].T @ G[k, :nv]
+        return J, G
+
+    def manifold_errors(self, X):
+        nq, nv = self.robot.nq, self.robot.nv
+        E = np.empty((X.shape[0], 2 * nv))
+        E[:, nv:] = X[:, nq:] - self.X_ref[:, nq:]
+        for k in range(X.shape[0]):
+            E[k, :nv] = pin.difference(self.robot.model, self.X_ref[k, :nq], X[k, :nq])
+        return E
+
+    def _swing_terms(self, X, dt, G):
+        model, data = self.robot.model, self._data
+        J = 0.0
+        ids = self.legged.foot_ids
+        nq, nv = model.nq, model.nv
+        for k in range(X.shape[0] - 1):
+            tk = self.targets[k]
+            swing = np.flatnonzero(~np.isnan(tk[:, 0]))
+            if swing.size == 0:
+                continue
+            q = X[k, :nq]
+            pin.framesForwardKinematics(model, data, q)
+            if G is not None:
+                pin.computeJointJacobians(model, data, q)
+            for i in swing:
+                r = data.oMf[ids[i]].translation - tk[i]
+                J += 0.5 * dt * self.w_swing * float(r @ r)
+                if G is not None:
+                    Jf = pin.getFrameJacobian(model, data, ids[i], pin.LOCAL_WORLD_ALIGNED)[:3]
+                    G[k, :nv] += dt * self.w_swing * (Jf.T @ r)
+        return J
+
+    def _force_terms(self, X, U, dt, G, Gu):
+        s = self.schedule
+        N = U.shape[0]
+        down = s.down[:N]
+        F = np.zeros((N, down.shape[1], 3))
+        for k in np.flatnonzero(down.any(axis=1)):
+            F[k] = self.disc.forces_at(k, X[k], U[k])
+        pen, _ = self._force_penalty(F)
+        pen = np.where(down, pen, 0.0)
+        J = dt * float(pen.sum())
+        if G is not None and J > 0:
+            for k in np.flatnonzero(pen.any(axis=1)):
+                lam, dx, du, feet = self.disc.force_jacobians_at(k, X[k], U[k])
+                g = self._force_penalty(lam.reshape(-1, 3))[1].reshape(-1)
+                G[k] += dt * (g @ dx)
+                Gu[k] += dt * (g @ du)
+        return J
+
+
+def close(a, b, rtol=1e-12):
+    """``a`` is ``b`` to rounding: relative to the largest entry of ``b``."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return np.abs(a - b).max(initial=0.0) <= rtol * max(np.abs(b).max(initial=0.0), 1e-300)
+
+
+@pytest.mark.parametrize("task", ["trot", "stand"])
+def test_cost_is_the_loop_costs(legged, task):
+    c = trot_controller(legged, task)
+    p = c.problem
+    disc, cost = p.discretization, p.cost_model
+    twin = LoopCost(legged, disc, cost.weights, cost.speed, cost.reference.ramp)
+    twin.reference = cost.reference  # the same references
+    nq = legged.robot.nq
+    for seed in range(3):
+        rng = np.random.default_rng(10 + seed)
+        t0 = [0.0, 0.37, 1.21][seed]
+        x0 = perturbed(legged, rng, 0.02)
+        disc.start(t0, x0)
+        cost.start(x0)
+        U = cost.U_ref + 0.05 * legged.torque_limit * rng.uniform(-1, 1, cost.U_ref.shape)
+        if seed == 2:
+            cost.weights.mu = twin.weights.mu = 0.05  # the friction cone's term acts
+        X = disc.rollout(x0, U).copy()
+        assert np.isfinite(X).all()
+        # off the rollout too (the forces recomputed, not the rollout's): states moved by a little
+        Y = X.copy()
+        for k in range(Y.shape[0]):
+            Y[k] = np.concatenate([pin.integrate(legged.robot.model, X[k, :nq], 0.01 * rng.normal(size=legged.robot.nv)),
+                                   X[k, nq:] + 0.05 * rng.normal(size=legged.robot.nv)])
+        for Z in (X, Y):
+            J_new, G_new, Gu_new = cost.total_and_gradients(Z, U, p.dt)
+            J_old, G_old, Gu_old = twin.total_and_gradients(Z, U, p.dt)
+            assert close(J_new, J_old) and close(cost.total(Z, U, p.dt), twin.total(Z, U, p.dt))
+            assert close(G_new, G_old) and close(Gu_new, Gu_old)
+            for name in ("_swing_terms", "_state_terms"):
+                Ga, Gb = np.zeros_like(G_old), np.zeros_like(G_old)
+                if name == "_swing_terms":
+                    a, b = cost._swing_terms(Z, p.dt, Ga), twin._swing_terms(Z, p.dt, Gb)
+                else:
+                    (a, Ga), (b, Gb) = cost._state_terms(Z, p.dt, True), twin._state_terms(Z, p.dt, True)
+                assert close(a, b) and close(Ga, Gb), name
+            if task == "trot":
+                assert twin._swing_terms(Z, p.dt, None) > 0
+        if seed == 2:
+            cost.weights.mu = twin.weights.mu = 0.6
+            assert twin._force_terms(X, U, p.dt, None, None) > 0

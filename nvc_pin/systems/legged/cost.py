@@ -36,6 +36,7 @@ import pinocchio as pin
 from ...model.manifold import StateManifold
 from ...ocp.cost_base import Cost
 from .discretization import ScheduledContactEuler
+from .legs import LegIK, _cross
 from .reference import TaskReference
 from .robots import LeggedRobot
 
@@ -114,7 +115,7 @@ class LeggedCost(Cost):
         self.w_swing = 1.0 / w.swing**2
         self.w_force = 1.0 / w.force**2
         self.f_min = w.f_min * legged.weight / len(legged.feet)
-        self._data = model.createData()
+        self._legs = LegIK(model, legged.foot_ids)
         #: the references (:class:`~nvc_pin.systems.legged.reference.TaskReference`)
         self.reference = TaskReference(legged, discretization.modes, self.schedule, speed, ramp)
         self.u_ref = self.reference.u_stand
@@ -158,8 +159,7 @@ class LeggedCost(Cost):
         G[-1] *= self.weights.terminal
         nv = self.robot.nv
         Jq = self.manifold.difference_jacobians(self.X_ref, X)[:, :nv, :nv]
-        for k in range(X.shape[0]):
-            G[k, :nv] = Jq[k].T @ G[k, :nv]
+        G[:, :nv] = np.einsum("kij,ki->kj", Jq, G[:, :nv])
         return J, G
 
     def manifold_errors(self, X: np.ndarray) -> np.ndarray:
@@ -172,25 +172,28 @@ class LeggedCost(Cost):
         return E
 
     def _swing_terms(self, X, dt, G):
-        model, data = self.robot.model, self._data
-        J = 0.0
-        ids = self.legged.foot_ids
-        nq, nv = model.nq, model.nv
-        for k in range(X.shape[0] - 1):
-            tk = self.targets[k]
-            swing = np.flatnonzero(~np.isnan(tk[:, 0]))
-            if swing.size == 0:
-                continue
-            q = X[k, :nq]
-            pin.framesForwardKinematics(model, data, q)
-            if G is not None:
-                pin.computeJointJacobians(model, data, q)
-            for i in swing:
-                r = data.oMf[ids[i]].translation - tk[i]
-                J += 0.5 * dt * self.w_swing * float(r @ r)
-                if G is not None:
-                    Jf = pin.getFrameJacobian(model, data, ids[i], pin.LOCAL_WORLD_ALIGNED)[:3]
-                    G[k, :nv] += dt * self.w_swing * (Jf.T @ r)
+        """The swing feet's term over the knots ``0..N-1`` at once: the feet by the legs' batched
+        kinematics (:meth:`LegIK.kinematics <nvc_pin.systems.legged.legs.LegIK.kinematics>`) under each
+        knot's base, their world-aligned Jacobians' base columns ``[R, -[p - p_b]_x R]`` (the free
+        flyer's velocity is in the base frame); ``G`` (N+1, 2nv) gains ``dt w_s J^T r``."""
+        targets = self.targets[: X.shape[0] - 1]
+        air = ~np.isnan(targets[:, :, 0])
+        knots = np.flatnonzero(air.any(axis=1))
+        if knots.size == 0:
+            return 0.0
+        ik, nq = self._legs, self.robot.nq
+        R, p = _base_placements(X[knots, :7], ik.root_placement)
+        feet, Jl = ik.kinematics(X[knots, 7:nq], (R, p))
+        r = np.where(air[knots][:, :, None], feet - targets[knots], 0.0)  # (K, L, 3), 0 on the ground
+        J = 0.5 * dt * self.w_swing * float(np.einsum("kli,kli->", r, r))
+        if G is not None:
+            w = dt * self.w_swing
+            # base: R^T r and R^T ((p - p_b) x r); legs: J_leg^T r
+            rsum = r.sum(axis=1)
+            moment = _cross(feet - p[:, None, :], r).sum(axis=1)
+            G[knots, 0:3] += w * np.einsum("kji,kj->ki", R, rsum)
+            G[knots, 3:6] += w * np.einsum("kji,kj->ki", R, moment)
+            G[knots[:, None, None], ik.tangent] += w * np.einsum("klij,kli->klj", Jl, r)
         return J
 
     def _force_penalty(self, f: np.ndarray):
@@ -219,11 +222,16 @@ class LeggedCost(Cost):
         pen = np.where(down, pen, 0.0)
         J = dt * float(pen.sum())
         if G is not None and J > 0:
-            for k in np.flatnonzero(pen.any(axis=1)):
-                lam, dx, du, feet = self.disc.force_jacobians_at(k, X[k], U[k])
-                g = self._force_penalty(lam.reshape(-1, 3))[1].reshape(-1)
-                G[k] += dt * (g @ dx)
-                Gu[k] += dt * (g @ du)
+            knots = np.flatnonzero(pen.any(axis=1))
+            jac = [self.disc.force_jacobians_at(k, X[k], U[k]) for k in knots]
+            # the penalty's gradient at every charged knot's stance forces at once
+            g = self._force_penalty(np.concatenate([lam for lam, *_ in jac]).reshape(-1, 3))[1].reshape(-1)
+            at = 0
+            for k, (lam, dx, du, _) in zip(knots, jac):
+                gk = g[at : at + lam.size]
+                at += lam.size
+                G[k] += dt * (gk @ dx)
+                Gu[k] += dt * (gk @ du)
         return J
 
     def forces(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
@@ -274,3 +282,20 @@ class LeggedCost(Cost):
                        f"feet 1 cm, contact forces 5 % of the weight ({self.legged.weight:.1f} N) outside the "
                        f"friction cone (mu {self.weights.mu}) or below {self.weights.f_min:.0%} of a foot's load",
                 "terminal": self.weights.terminal}
+
+
+def _base_placements(xyzquat: np.ndarray, root: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
+    """The root joint's world placements ``(R (K, 3, 3), p (K, 3))`` of free-flyer configurations
+    (K, 7) (x, y, z, qx, qy, qz, qw), behind its placement ``root`` in the universe (Eigen's
+    quaternion-to-matrix formula, as Pinocchio's kinematics)."""
+    x, y, z, w = xyzquat[:, 3], xyzquat[:, 4], xyzquat[:, 5], xyzquat[:, 6]
+    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+    twx, twy, twz = tx * w, ty * w, tz * w
+    txx, txy, txz = tx * x, ty * x, tz * x
+    tyy, tyz, tzz = ty * y, tz * y, tz * z
+    R = np.empty((xyzquat.shape[0], 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = 1.0 - (tyy + tzz), txy - twz, txz + twy
+    R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = txy + twz, 1.0 - (txx + tzz), tyz - twx
+    R[:, 2, 0], R[:, 2, 1], R[:, 2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
+    p = xyzquat[:, :3]
+    return root.rotation @ R, p @ root.rotation.T + root.translation

@@ -86,10 +86,12 @@ class LegIK:
         self._K2 = self._K @ self._K
         self._eye = np.eye(3)
         self._pf = np.array([model.frames[fid].placement.translation for fid in self.foot_ids])  # (L, 3)
-        root = model.jointPlacements[self.root] if self.root > 0 else pin.SE3.Identity()
-        self._root = root
-        #: per leg, the joints' indices into the joint vector ``q[nq_root:]`` (L, n)
+        #: the root joint's placement in the universe (the base frame at the root's neutral)
+        self.root_placement = model.jointPlacements[self.root] if self.root > 0 else pin.SE3.Identity()
+        self._root = self.root_placement
+        #: per leg, the joints' indices into the joint vector ``q[nq_root:]`` (L, n) and into ``v`` (L, n)
         self.cols = np.array([iq - self.nq_root for _, iq in self.legs])
+        self.tangent = np.array([iv for iv, _ in self.legs])
 
     def kinematics(self, joints: np.ndarray, base: tuple[np.ndarray, np.ndarray] | None = None):
         """Feet and their Jacobians for a batch of joint vectors ``joints`` (B, nq - nq_root).
