@@ -85,10 +85,13 @@ class LegIK:
         self._K = np.array([[_skew(a) for a in la] for la in self._A])  # (L, n, 3, 3)
         self._K2 = self._K @ self._K
         self._eye = np.eye(3)
+        self._C0, self._C1, self._C2 = self._Rp, self._Rp @ self._K, self._Rp @ self._K2
+        self._w = (self._Rp @ self._A[..., None])[..., 0]  # the joints' axes in their parents
         self._pf = np.array([model.frames[fid].placement.translation for fid in self.foot_ids])  # (L, 3)
         #: the root joint's placement in the universe (the base frame at the root's neutral)
         self.root_placement = model.jointPlacements[self.root] if self.root > 0 else pin.SE3.Identity()
         self._root = self.root_placement
+        self._root_identity = bool(self._root.isIdentity())
         #: per leg, the joints' indices into the joint vector ``q[nq_root:]`` (L, n) and into ``v`` (L, n)
         self.cols = np.array([iq - self.nq_root for _, iq in self.legs])
         self.tangent = np.array([iv for iv, _ in self.legs])
@@ -107,24 +110,28 @@ class LegIK:
         B = joints.shape[0]
         qa = joints[:, self.cols]  # (B, L, n)
         L, n = self.cols.shape
-        if base is None:
-            R = np.broadcast_to(self._root.rotation, (B, L, 3, 3))
-            p = np.broadcast_to(self._root.translation, (B, L, 3))
-        else:
-            R = np.broadcast_to(base[0][:, None], (B, L, 3, 3))
-            p = np.broadcast_to(base[1][:, None], (B, L, 3))
         s, c = np.sin(qa)[..., None, None], 1.0 - np.cos(qa)[..., None, None]
         origins = np.empty((B, L, n, 3))
         axes = np.empty((B, L, n, 3))
-        for j in range(n):
+        # in the root joint's frame: joint j turns by Rp_j Rot(a_j, q_j) = C0_j + sin C1_j + (1 - cos) C2_j
+        origins[:, :, 0] = self._P[:, 0]
+        axes[:, :, 0] = self._w[:, 0]
+        R = self._C0[:, 0] + s[:, :, 0] * self._C1[:, 0] + c[:, :, 0] * self._C2[:, 0]
+        p = origins[:, :, 0]
+        for j in range(1, n):
             p = p + (R @ self._P[:, j, :, None])[..., 0]
-            R = R @ self._Rp[:, j]
             origins[:, :, j] = p
-            axes[:, :, j] = (R @ self._A[:, j, :, None])[..., 0]
-            R = R @ (self._eye + s[:, :, j] * self._K[:, j] + c[:, :, j] * self._K2[:, j])
+            axes[:, :, j] = (R @ self._w[:, j, :, None])[..., 0]
+            R = R @ (self._C0[:, j] + s[:, :, j] * self._C1[:, j] + c[:, :, j] * self._C2[:, j])
         foot = p + (R @ self._pf[:, :, None])[..., 0]
-        return foot, np.swapaxes(_cross(axes, foot[:, :, None, :] - origins), -1, -2)
-        return foot, J
+        J = np.swapaxes(_cross(axes, foot[:, :, None, :] - origins), -1, -2)
+        if base is None and self._root_identity:
+            return foot, J
+        if base is None:
+            Rb, pb = self._root.rotation[None, None], self._root.translation
+        else:
+            Rb, pb = base[0][:, None], base[1][:, None, :]
+        return pb + (Rb @ foot[..., None])[..., 0], Rb @ J
 
     def solve_batch(self, joints: np.ndarray, targets: np.ndarray, tol: float = 1e-6,
                     base: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
