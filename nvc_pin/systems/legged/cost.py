@@ -36,7 +36,7 @@ import pinocchio as pin
 from ...model.manifold import StateManifold
 from ...ocp.cost_base import Cost
 from .discretization import ScheduledContactEuler
-from .legs import LegIK, _cross
+from .legs import LegIK, cross
 from .reference import TaskReference
 from .robots import LeggedRobot
 
@@ -182,15 +182,15 @@ class LeggedCost(Cost):
         if knots.size == 0:
             return 0.0
         ik, nq = self._legs, self.robot.nq
-        R, p = _base_placements(X[knots, :7], ik.root_placement)
-        feet, Jl = ik.kinematics(X[knots, 7:nq], (R, p))
+        R, p = ik.base_placements(X[knots, :nq])
+        feet, Jl = ik.kinematics(X[knots, 7:nq], (R, p), jacobians=G is not None)
         r = np.where(air[knots][:, :, None], feet - targets[knots], 0.0)  # (K, L, 3), 0 on the ground
         J = 0.5 * dt * self.w_swing * float(np.einsum("kli,kli->", r, r))
         if G is not None:
             w = dt * self.w_swing
             # base: R^T r and R^T ((p - p_b) x r); legs: J_leg^T r
             rsum = r.sum(axis=1)
-            moment = _cross(feet - p[:, None, :], r).sum(axis=1)
+            moment = cross(feet - p[:, None, :], r).sum(axis=1)
             G[knots, 0:3] += w * np.einsum("kji,kj->ki", R, rsum)
             G[knots, 3:6] += w * np.einsum("kji,kj->ki", R, moment)
             G[knots[:, None, None], ik.tangent] += w * np.einsum("klij,kli->klj", Jl, r)
@@ -283,19 +283,3 @@ class LeggedCost(Cost):
                        f"friction cone (mu {self.weights.mu}) or below {self.weights.f_min:.0%} of a foot's load",
                 "terminal": self.weights.terminal}
 
-
-def _base_placements(xyzquat: np.ndarray, root: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
-    """The root joint's world placements ``(R (K, 3, 3), p (K, 3))`` of free-flyer configurations
-    (K, 7) (x, y, z, qx, qy, qz, qw), behind its placement ``root`` in the universe (Eigen's
-    quaternion-to-matrix formula, as Pinocchio's kinematics)."""
-    x, y, z, w = xyzquat[:, 3], xyzquat[:, 4], xyzquat[:, 5], xyzquat[:, 6]
-    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
-    twx, twy, twz = tx * w, ty * w, tz * w
-    txx, txy, txz = tx * x, ty * x, tz * x
-    tyy, tyz, tzz = ty * y, tz * y, tz * z
-    R = np.empty((xyzquat.shape[0], 3, 3))
-    R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = 1.0 - (tyy + tzz), txy - twz, txz + twy
-    R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = txy + twz, 1.0 - (txx + tzz), tyz - twx
-    R[:, 2, 0], R[:, 2, 1], R[:, 2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
-    p = xyzquat[:, :3]
-    return root.rotation @ R, p @ root.rotation.T + root.translation

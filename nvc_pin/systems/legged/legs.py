@@ -26,7 +26,7 @@ IK_ITERATIONS = 8
 IK_DAMPING = 1e-6
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a x b`` over the last axis (3,) (numpy's ``cross`` without its axis handling)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
@@ -45,6 +45,9 @@ class LegIK:
 
     Attributes:
         legs: per foot, the tangent indices (into ``v``) of its leg's joints, and the ``q`` indices.
+        cols, tangent: the same as arrays (nfeet, n), ``cols`` into the joint vector ``q[nq_root:]``.
+        root, nq_root, root_placement: the joint the legs hang from (the free flyer), its
+            configuration size, its placement in the universe.
 
     Raises:
         InvalidParameter: a leg that is not a chain of revolute joints hung from the base, or legs
@@ -96,7 +99,26 @@ class LegIK:
         self.cols = np.array([iq - self.nq_root for _, iq in self.legs])
         self.tangent = np.array([iv for iv, _ in self.legs])
 
-    def kinematics(self, joints: np.ndarray, base: tuple[np.ndarray, np.ndarray] | None = None):
+    def base_placements(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The root joint's world placements ``(R (K, 3, 3), p (K, 3))`` of configurations (K, nq):
+        its placement in the universe times the free flyer's ``(x, y, z, qx, qy, qz, qw)`` (Eigen's
+        quaternion-to-matrix formula, as Pinocchio's kinematics)."""
+        x, y, z, w = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
+        tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+        twx, twy, twz = tx * w, ty * w, tz * w
+        txx, txy, txz = tx * x, ty * x, tz * x
+        tyy, tyz, tzz = ty * y, tz * y, tz * z
+        R = np.empty((q.shape[0], 3, 3))
+        R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = 1.0 - (tyy + tzz), txy - twz, txz + twy
+        R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = txy + twz, 1.0 - (txx + tzz), tyz - twx
+        R[:, 2, 0], R[:, 2, 1], R[:, 2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
+        if self._root_identity:
+            return R, q[:, :3]
+        root = self._root
+        return root.rotation @ R, q[:, :3] @ root.rotation.T + root.translation
+
+    def kinematics(self, joints: np.ndarray, base: tuple[np.ndarray, np.ndarray] | None = None,
+                   jacobians: bool = True):
         """Feet and their Jacobians for a batch of joint vectors ``joints`` (B, nq - nq_root).
 
         Args:
@@ -105,7 +127,7 @@ class LegIK:
 
         Returns:
             ``(p, J)``: the feet (B, L, 3) [m] and their world-aligned Jacobians on each leg's joints
-            (B, L, 3, n) [m/rad].
+            (B, L, 3, n) [m/rad] (``None`` without ``jacobians``).
         """
         B = joints.shape[0]
         qa = joints[:, self.cols]  # (B, L, n)
@@ -124,14 +146,14 @@ class LegIK:
             axes[:, :, j] = (R @ self._w[:, j, :, None])[..., 0]
             R = R @ (self._C0[:, j] + s[:, :, j] * self._C1[:, j] + c[:, :, j] * self._C2[:, j])
         foot = p + (R @ self._pf[:, :, None])[..., 0]
-        J = np.swapaxes(_cross(axes, foot[:, :, None, :] - origins), -1, -2)
+        J = np.swapaxes(cross(axes, foot[:, :, None, :] - origins), -1, -2) if jacobians else None
         if base is None and self._root_identity:
             return foot, J
         if base is None:
             Rb, pb = self._root.rotation[None, None], self._root.translation
         else:
             Rb, pb = base[0][:, None], base[1][:, None, :]
-        return pb + (Rb @ foot[..., None])[..., 0], Rb @ J
+        return pb + (Rb @ foot[..., None])[..., 0], None if J is None else Rb @ J
 
     def solve_batch(self, joints: np.ndarray, targets: np.ndarray, tol: float = 1e-6,
                     base: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
@@ -161,7 +183,6 @@ class LegIK:
         all legs at once, from ``q``'s angles (a warm start; the base where ``q`` puts it)."""
         q = np.array(q, dtype=float)
         r = self.nq_root
-        M = self._root * pin.XYZQUATToSE3(q[:7]) if r == 7 else self._root
-        base = (M.rotation[None], M.translation[None])
+        base = self.base_placements(q[None]) if r == 7 else (self._root.rotation[None], self._root.translation[None])
         q[r:] = self.solve_batch(q[None, r:], np.asarray(targets, dtype=float)[None], tol, base)[0]
         return q

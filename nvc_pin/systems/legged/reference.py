@@ -101,7 +101,8 @@ class TaskReference:
         X[:, 0:2] = x0[0:2] + np.outer(self.travelled(s.t0, t), Rz[:2, 0])
         X[:, 3:7] = pin.Quaternion(Rz).coeffs()
         X[:, nq] = self.commanded_speed(s.t0 + t)  # base-frame forward velocity
-        self.U_ref = np.array([self._mode_torques(s.down[k]) for k in range(N)])
+        self.U_ref = np.array([self._u_ref.get(key) if key in self._u_ref else self._mode_torques(key)
+                               for key in s.keys[:N]])
         if np.isfinite(s.gait.period) and np.any(s.phase >= 0):
             self._gait(x0, X, t, Rz)
         else:  # standing: the base above its feet, the legs reaching them
