@@ -282,4 +282,3 @@ class LeggedCost(Cost):
                        f"feet 1 cm, contact forces 5 % of the weight ({self.legged.weight:.1f} N) outside the "
                        f"friction cone (mu {self.weights.mu}) or below {self.weights.f_min:.0%} of a foot's load",
                 "terminal": self.weights.terminal}
-

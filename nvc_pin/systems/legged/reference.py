@@ -154,9 +154,11 @@ class TaskReference:
         """The legs' joints (N+1, nq - 7) that put the feet at ``rel`` (N+1, nfeet, 3) [m, base frame].
 
         Warm starts: the last reference's joints at the same time (a receding horizon moves on by a
-        step or two, so most knots start within micrometres of their solution), the knots past its
-        horizon from its last knot, all knots solved in one batch. Without a last reference (the
-        first call) knot by knot, each from the knot before (the first from the standing posture)."""
+        step or two; on go1's trot a knot then takes one or two Gauss-Newton steps), a knot outside
+        the last horizon from its nearest knot, all knots solved in one batch
+        (:meth:`LegIK.solve_batch <nvc_pin.systems.legged.legs.LegIK.solve_batch>`). Without a last
+        reference (the first call) knot by knot, each from the knot before (the first from the
+        standing posture)."""
         s, nq = self.schedule, self.robot.nq
         N = s.N
         prev = self._ik_prev
