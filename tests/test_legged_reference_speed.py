@@ -18,7 +18,7 @@ import pytest
 
 from nvc_pin.systems.legged import LeggedSettings, load_legged, make_legged_controller
 from nvc_pin.systems.legged.cost import LeggedCost
-from nvc_pin.systems.legged.gait import swing_height
+from nvc_pin.systems.legged.gait import swing_height, swing_progress
 from nvc_pin.systems.legged.legs import IK_DAMPING, IK_ITERATIONS, LegIK
 from nvc_pin.systems.legged.reference import IK_TOL, TaskReference
 
@@ -78,16 +78,25 @@ class LoopReference(TaskReference):
             shift = int(round((s.t0 - prev[0]) / dt))
         joints = np.empty((N + 1, nq - 7))
         height = self.legged.x_stand[2]
+        down0 = s.phase[0] < 0
+        self._footholds[down0] = feet[down0]
+        lift = self._footholds.copy()
+        landing = np.full((len(self.legged.feet), 2), np.nan)
         for k in range(N + 1):
             for i, ph in enumerate(s.phase[k]):
                 if ph < 0:
+                    if not np.isnan(landing[i, 0]):  # the first knot on the ground after a swing
+                        feet[i, :2] = lift[i, :2] = landing[i]
+                        landing[i] = np.nan
+                    else:
+                        lift[i] = feet[i]
                     continue
                 t_td = t[k] + (1.0 - ph) * swing * period
                 v_td = float(self.commanded_speed(s.t0 + t_td))
                 base = x0[0:2] + heading[:2] * (self.travelled(s.t0, t_td) + 0.5 * stance_time * v_td)
-                T[k, i, :2] = base + (Rz @ self._stand_feet[i])[:2] + correction
+                landing[i] = base + (Rz @ self._stand_feet[i])[:2] + correction
+                T[k, i, :2] = lift[i, :2] + swing_progress(ph) * (landing[i] - lift[i, :2])
                 T[k, i, 2] = self.legged.foot_height + swing_height(ph, s.gait.height)
-                feet[i, :2] = T[k, i, :2]
             goal = np.where(s.phase[k][:, None] >= 0, T[k], feet)
             rel = (goal - np.array([X[k, 0], X[k, 1], height])) @ Rz
             if prev is not None and 0 <= k + shift <= N:

@@ -8,7 +8,8 @@ For each horizon (:meth:`TaskReference.start`, from the measured state at the sc
   the posture asked for is one the robot can reach on its feet;
 * a gait: the base carried from the measured position at the commanded speed (ramped from the
   gait's start) along the commanded heading, at the standing height, level; swing feet on a height
-  bump (:func:`~nvc_pin.systems.legged.gait.swing_height`), landing where the standing pose under
+  bump (:func:`~nvc_pin.systems.legged.gait.swing_height`), moving in the plane from where they lifted
+  off, at rest at both ends (:func:`~nvc_pin.systems.legged.gait.swing_progress`), to where the standing pose under
   the reference base at touchdown puts them, moved on by half a stance at the commanded speed, plus
   ``sqrt(h / g)`` times the base's horizontal velocity error (Raibert's foot placement); stance feet
   where they stand or landed; every leg by inverse kinematics onto its foot
@@ -22,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from .contact import ContactModes
-from .gait import HorizonSchedule, swing_height
+from .gait import HorizonSchedule, swing_height, swing_progress
 from .legs import LegIK
 from .robots import LeggedRobot
 
@@ -58,6 +59,9 @@ class TaskReference:
         q0 = legged.x_stand[: model.nq]
         self._data = model.createData()
         self._stand_feet = legged.foot_positions(q0, self._data) - q0[:3]  # offsets from the base [m]
+        #: where each foot last stood (its lift-off point while it swings) [m, world]
+        self._footholds = legged.foot_positions(q0, self._data)
+        self._footholds[:, 2] = legged.foot_height
         axis = self._stand_feet[:2].mean(axis=0) - self._stand_feet[2:].mean(axis=0)
         self._stand_yaw = float(np.arctan2(axis[1], axis[0]))  # the feet's heading when standing
         self._u_ref: dict[tuple[bool, ...], np.ndarray] = {}
@@ -130,13 +134,20 @@ class TaskReference:
         t_td = t[kk] + (1.0 - ph) * swing * period
         along = self.travelled(s.t0, t_td) + 0.5 * stance_time * self.commanded_speed(s.t0 + t_td)
         offsets = (self._stand_feet @ Rz.T)[:, :2]  # the standing feet around the base, turned [m]
-        T[kk, ii, :2] = x0[0:2] + heading[:2] * along[:, None] + offsets[ii] + correction
-        T[kk, ii, 2] = self.legged.foot_height + swing_height(ph, s.gait.height)
-        # a foot on the ground stands where it last landed (its last swing target), else where it is
-        knots = np.arange(N + 1)[:, None]
+        landing = np.full_like(T, np.nan)  # where each (knot, foot) in the air will land
+        landing[kk, ii, :2] = x0[0:2] + heading[:2] * along[:, None] + offsets[ii] + correction
+        # a foot on the ground stands where it last landed, else where it is at x0
+        knots, each = np.arange(N + 1)[:, None], np.arange(T.shape[1])
         last = np.maximum.accumulate(np.where(air, knots, -1), axis=0)
-        landed = T[np.maximum(last, 0), np.arange(T.shape[1])]
-        goal = np.where((last >= 0)[:, :, None], landed, feet)
+        stand = np.where((last >= 0)[:, :, None], landing[np.maximum(last, 0), each], feet)
+        # a swing moves in the plane from where the foot stood before it to its landing point, leaving
+        # and arriving at rest (swing_progress); a swing under way at x0 left where the foot last stood
+        self._footholds[~air[0]] = feet[~air[0]]
+        before = np.maximum.accumulate(np.where(~air, knots, -1), axis=0)
+        lift = np.where((before >= 0)[:, :, None], stand[np.maximum(before, 0), each], self._footholds[None])
+        T[kk, ii, :2] = lift[kk, ii, :2] + swing_progress(ph)[:, None] * (landing[kk, ii, :2] - lift[kk, ii, :2])
+        T[kk, ii, 2] = self.legged.foot_height + swing_height(ph, s.gait.height)
+        goal = np.where(air[:, :, None], T, stand)
         goal[:, :, 2] = np.where(air, T[:, :, 2], self.legged.foot_height)
         # every leg on its foot's point (stance) or target (swing), in the base's frame
         height = self.legged.x_stand[2]
