@@ -95,8 +95,10 @@ class FeedbackRollout:
         terminal_policy: a :class:`~nvc_pin.control.terminal_policy.TerminalPolicy` whose step may
             replace the shift's appended one (:meth:`shift`); ``None``: the copy of the last step.
 
-    On a configuration space that is not flat (a free-flyer base) the rollout and its costates run
-    in Python (the compiled loops take flat tangents only), with the Jacobian of ``x (-) xbar``.
+    On a configuration space that is not flat (a free-flyer base) the costates run in Python, with
+    the Jacobian of ``x (-) xbar``; the rollout too, unless the discretization's compiled rollout takes
+    the free-flyer's difference (:attr:`Discretization.feedback_on_manifold
+    <nvc_pin.dynamics.discretization_base.Discretization.feedback_on_manifold>`, the legged robots').
 
     Raises:
         InvalidParameter: a bad weight or backend.
@@ -124,8 +126,9 @@ class FeedbackRollout:
         #: the compiled costate recursion (euler_sweeps), else numpy's; the compiled Riccati pass
         self._sweeps, self._passes = compiled_modules(backend, "FeedbackRollout", ["euler_sweeps", "ilqr_passes"])
         self._costates = CostateRecursion(N, n, None)
-        #: the rollout in the discretization's compiled loop when it has one (flat tangents only)
-        self.compiled = backend != "python" and robot.is_flat
+        #: the rollout in the discretization's compiled loop when it has one (flat tangents, or a
+        #: discretization whose compiled rollout takes the free-flyer's difference)
+        self.compiled = backend != "python" and (robot.is_flat or problem.discretization.feedback_on_manifold)
         self.K = np.zeros((N, nu, n))
         self.reset()
         positive_float(dt, "dt")

@@ -136,6 +136,12 @@ class Discretization:
         return buf.X_jac, buf.Fx, buf.Fu
 
     # ------------------------------------------------- compiled pre-stabilised passes
+    @property
+    def feedback_on_manifold(self) -> bool:
+        """Whether :meth:`feedback_rollout` runs on a configuration space that is not flat (a
+        free-flyer base); ``False`` here: the compiled pre-stabilised rollouts take flat tangents."""
+        return False
+
     def feedback_rollout(self, x0, V, K, Xbar, lo, hi):
         """A compiled pre-stabilised rollout (see :meth:`SemiImplicitEuler.feedback_rollout
         <nvc_pin.dynamics.euler.SemiImplicitEuler.feedback_rollout>`); ``None`` here: a scheme

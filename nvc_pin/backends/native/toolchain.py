@@ -25,6 +25,7 @@ MODULES = {
     "ilqr_passes": ["ilqr_passes.cpp", "pin_calls.cpp"],
     "hybrid_sweeps": ["hybrid_sweeps.cpp", "pin_calls.cpp", "pin_contact.cpp", "impulse_derivatives.cpp"],
     "codegen": ["codegen.cpp", "codegen_tapes.cpp"],
+    "legged_steps": ["legged_steps.cpp", "pin_calls.cpp", "pin_contact.cpp", "impulse_derivatives.cpp"],
 }
 #: Pinocchio's exported compile definitions (its CMake config): the joint variant needs them
 DEFINES = [

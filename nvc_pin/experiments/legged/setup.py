@@ -59,9 +59,10 @@ class LeggedSetup:
 
 def legged_setup(name: str, task: str = "stand", plant: str = "mujoco", *, speed: float | None = None,
                  base_mass: float = 1.0, settings: LeggedSettings | None = None, visuals: bool = False,
-                 weights: dict | None = None) -> LeggedSetup:
+                 weights: dict | None = None, backend: str = "auto") -> LeggedSetup:
     """The quadruped ``name`` doing ``task`` on ``plant`` (see the module); ``weights``: tolerances
-    that replace those of :meth:`LeggedWeights.from_model <nvc_pin.systems.legged.cost.LeggedWeights.from_model>`.
+    that replace those of :meth:`LeggedWeights.from_model <nvc_pin.systems.legged.cost.LeggedWeights.from_model>`;
+    ``backend``: the controller's (:func:`~nvc_pin.systems.legged.controller.make_legged_controller`).
 
     Raises:
         RobotNotFound, InvalidParameter: an unknown robot, task or plant, or a bad factor.
@@ -92,5 +93,5 @@ def legged_setup(name: str, task: str = "stand", plant: str = "mujoco", *, speed
         from ...systems.legged.cost import LeggedWeights
 
         w = replace(LeggedWeights.from_model(legged), **weights)
-    controller = make_legged_controller(legged, task, s, weights=w)
+    controller = make_legged_controller(legged, task, s, weights=w, backend=backend)
     return LeggedSetup(legged, controller, p, task)

@@ -95,6 +95,9 @@ class ContactModes:
         #: anchors (nfeet, 3) [m] and which feet have one (then K_p acts on them)
         self.anchors = np.zeros((self.nfeet, 3))
         self.anchored = np.zeros(self.nfeet, dtype=bool)
+        #: counts the changes of the modes' constraint models (a mode made, anchors or gains written):
+        #: a compiled copy of them is stale when it was taken at another revision
+        self.revision = 0
 
     @property
     def free_data(self) -> pin.Data:
@@ -110,7 +113,13 @@ class ContactModes:
         if ws is None:
             ws = self._modes[key] = _Mode(self.model, [i for i, d in enumerate(key) if d], self.foot_ids)
             self._set_gains(ws)
+            self.revision += 1
         return ws
+
+    def workspaces(self) -> list[tuple[tuple[bool, ...], _Mode]]:
+        """``(key, workspace)`` of every mode made so far: the contact set (nfeet bools) and its
+        constraint models ``cmodels`` (one per foot down, in the feet's order) and data."""
+        return list(self._modes.items())
 
     def anchor(self, q: np.ndarray, down, ground: float | None = None) -> None:
         """Anchor the feet ``down`` (nfeet,) bool where they are at ``q`` (the horizon's first state),
@@ -140,6 +149,7 @@ class ContactModes:
         """Write :attr:`anchors` and :attr:`anchored` into every mode's constraints."""
         for ws in self._modes.values():
             self._set_gains(ws)
+        self.revision += 1
 
     def _set_gains(self, ws: _Mode) -> None:
         for cm, i in zip(ws.cmodels, ws.feet):

@@ -26,7 +26,7 @@ from ...exceptions import InvalidParameter
 from ...ocp.problem import ControlProblem
 from .contact import ContactModes
 from .cost import LeggedCost, LeggedWeights
-from .discretization import ScheduledContactEuler
+from .compiled import make_contact_euler
 from .gait import GAITS, HorizonSchedule, make_gait
 from .robots import LeggedRobot
 
@@ -166,7 +166,7 @@ def make_legged_controller(legged: LeggedRobot, task: str = "stand", settings: L
     N = int(round(s.horizon / s.dt))
     schedule = HorizonSchedule(gait, N, s.dt)
     modes = ContactModes(robot.model, robot.actuation, legged.foot_ids, s.kp, s.kd)
-    disc = ScheduledContactEuler(robot, s.dt, modes, schedule)
+    disc = make_contact_euler(robot, s.dt, modes, schedule, backend)
     disc.ground = legged.foot_height
     disc.late_landing = s.late_landing
     cost = LeggedCost(legged, disc, weights, speed=s.speed if task == "trot" else 0.0, ramp=s.ramp)

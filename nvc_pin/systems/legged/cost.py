@@ -209,18 +209,15 @@ class LeggedCost(Cost):
         return pen, g
 
     def _force_terms(self, X, U, dt, G, Gu):
-        s = self.schedule
         N = U.shape[0]
-        down = s.down[:N]
-        F = np.zeros((N, down.shape[1], 3))
-        for k in np.flatnonzero(down.any(axis=1)):
-            F[k] = self.disc.forces_at(k, X[k], U[k])
+        down = self.schedule.down[:N]
+        F = self.disc.trajectory_forces(X, U)
         pen, _ = self._force_penalty(F)
         pen = np.where(down, pen, 0.0)
         J = dt * float(pen.sum())
         if G is not None and J > 0:
-            for k in np.flatnonzero(pen.any(axis=1)):
-                lam, dx, du, feet = self.disc.force_jacobians_at(k, X[k], U[k])
+            knots = np.flatnonzero(pen.any(axis=1))
+            for k, (lam, dx, du, _) in zip(knots, self.disc.trajectory_force_jacobians(X, U, knots)):
                 g = self._force_penalty(lam.reshape(-1, 3))[1].reshape(-1)
                 G[k] += dt * (g @ dx)
                 Gu[k] += dt * (g @ du)

@@ -165,6 +165,19 @@ class ScheduledContactEuler(Discretization):
         self.modes.acceleration(q, v, self.B @ u, down)
         return self.modes.forces(down)
 
+    def trajectory_forces(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """The contact forces (N, nfeet, 3) [N] of every step of the trajectory ``(X, U)`` (zero
+        where no foot is on the ground): :meth:`forces_at` of each step with a foot down."""
+        N = U.shape[0]
+        F = np.zeros((N, self.modes.nfeet, 3))
+        for k in np.flatnonzero(self.schedule.down[:N].any(axis=1)):
+            F[k] = self.forces_at(k, X[k], U[k])
+        return F
+
+    def trajectory_force_jacobians(self, X: np.ndarray, U: np.ndarray, knots) -> list[tuple]:
+        """:meth:`force_jacobians_at` of the steps ``knots`` of the trajectory ``(X, U)``."""
+        return [self.force_jacobians_at(k, X[k], U[k]) for k in knots]
+
     def force_jacobians_at(self, k: int, x: np.ndarray, u: np.ndarray):
         """``(lambda, dlambda/dx, dlambda/du, feet)`` of step ``k``: the stacked forces (3 nC,) of the
         feet ``feet`` on the ground, and their Jacobians (3 nC, 2nv), (3 nC, nu) on the tangent space."""
