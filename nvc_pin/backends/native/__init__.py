@@ -3,7 +3,8 @@
 Each module ``_nvc_<name>`` is one Boost.Python extension: ``euler_sweeps`` holds the semi-implicit
 Euler rollout and derivative sweep, which call Pinocchio's C++ algorithms directly instead of one
 Python call per step (~10x faster on the cart-pole); ``ilqr_passes`` the iLQR baseline's passes;
-``hybrid_sweeps`` the legged (hybrid) rollouts; ``codegen`` writes C for one model's Euler step
+``hybrid_sweeps`` the legged (hybrid) rollouts; ``legged_steps`` the quadrupeds' contact-scheduled
+rollouts and step Jacobians (:mod:`nvc_pin.systems.legged.compiled`); ``codegen`` writes C for one model's Euler step
 (:mod:`nvc_pin.backends.generated`, with CppADCodeGen). ``pip install`` compiles them (``setup.py``,
 the sources and commands in :mod:`.toolchain`) against the ``pin`` it installs, and writes which
 were built, and against which ``pin``, to ``_build_info.json`` beside them.

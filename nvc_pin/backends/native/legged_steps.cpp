@@ -11,8 +11,8 @@
 // It mirrors the Python twin operation for operation (the same Pinocchio calls on one Data per mode,
 // the same products), so states agree to rounding (tested in tests/test_legged_compiled.py).
 //
-// The constraint models of each mode (their anchors joint2_placement and Baumgarte gains) are
-// copies of ContactModes' own, sent by set_mode whenever they change; the schedule by set_schedule.
+// Each mode's constraint models (their anchors joint2_placement and Baumgarte gains), constraint data
+// and pin.Data are ContactModes' own, held by reference (set_mode); the schedule is sent by set_schedule.
 // Pinocchio is called through pin_calls.hpp only (its instantiations are compiled once elsewhere).
 // Arrays are C-contiguous numpy arrays: X (N+1, nq+nv), U (N, nu), F (N, 3 nfeet),
 // Fx (N*2nv, 2nv), Fu (N*2nv, nu), Lx (N*3nfeet, 2nv), Lu (N*3nfeet, nu).
@@ -27,12 +27,15 @@
 using CModel = pinocchio::RigidConstraintModel;
 using CData = pinocchio::RigidConstraintData;
 
-// The workspace of one contact set: its feet (ascending), constraint models and data, and pin.Data.
+// The workspace of one contact set, the Python twin's own (ContactModes' _Mode): its feet (ascending),
+// constraint models and data, and pin.Data, held by reference (`owner` keeps the Python objects alive), so
+// that the anchors and gains the Python side writes into the models are those the steps see.
 struct ContactMode {
   std::vector<int> feet;
-  pin_calls::CModels cms;
-  pin_calls::CDatas cds;
-  std::unique_ptr<Data> d;
+  pin_calls::CModels* cms;
+  pin_calls::CDatas* cds;
+  Data* d;
+  bp::object owner;
 };
 
 // C (+)= A B, and y = A x with A (rows, cols) row-major at a: the module's only matrix products, so that
@@ -54,7 +57,7 @@ class LeggedSteps {
  public:
   LeggedSteps(const Model& model, const Eigen::Ref<const RowMat>& B, double dt, int nfeet,
               const pinocchio::ProximalSettings& settings)
-      : m_(model), B_(B), Brow_(B), dt_(dt), nfeet_(nfeet), st_(settings) {
+      : m_(model), B_(B), Brow_(B), dt_(dt), nfeet_(nfeet), st_(settings) {  // model: kept alive by Python
     nq_ = m_.nq;
     nv_ = m_.nv;
     n_ = 2 * nv_;
@@ -75,27 +78,21 @@ class LeggedSteps {
     Jv_ = Mat::Zero(nv_, nv_);
   }
 
-  // Mode `mask` (bit i: foot i down) holds the constraint models `cmodels` (a sequence of
-  // RigidConstraintModel, one per foot down, in the feet's order): copied; the mode's Data is made once.
-  void set_mode(int mask, bp::object cmodels) {
-    std::vector<int> feet;
-    for (int i = 0; i < nfeet_; ++i)
-      if (mask & (1 << i)) feet.push_back(i);
+  // Mode `mask` (bit i: foot i down) is the workspace of the constraint models `cmodels`
+  // (StdVec_RigidConstraintModel, one per foot down, in the feet's order), their `cdatas` and `data`
+  // (pin.Data, initConstraintDynamics done), held by reference.
+  void set_mode(int mask, bp::object cmodels, bp::object cdatas, bp::object data) {
     check(mask >= 0 && mask < (1 << nfeet_), "set_mode: mask out of range");
-    check((int)bp::len(cmodels) == (int)feet.size(), "set_mode: one constraint model per foot down");
-    auto& slot = modes_[mask];
-    if (!slot) {
-      slot = std::make_unique<ContactMode>();
-      slot->feet = feet;
-      for (int j = 0; j < (int)feet.size(); ++j) {
-        slot->cms.push_back(bp::extract<const CModel&>(cmodels[j])());
-        slot->cds.push_back(CData(slot->cms.back()));
-      }
-      slot->d = std::make_unique<Data>(m_);
-      if (!feet.empty()) pin_calls::init_constraint_dynamics(m_, *slot->d, slot->cms, slot->cds);
-      return;
-    }
-    for (int j = 0; j < (int)feet.size(); ++j) slot->cms[j] = bp::extract<const CModel&>(cmodels[j])();
+    auto mode = std::make_unique<ContactMode>();
+    for (int i = 0; i < nfeet_; ++i)
+      if (mask & (1 << i)) mode->feet.push_back(i);
+    mode->cms = &bp::extract<pin_calls::CModels&>(cmodels)();
+    mode->cds = &bp::extract<pin_calls::CDatas&>(cdatas)();
+    mode->d = &bp::extract<Data&>(data)();
+    mode->owner = bp::make_tuple(cmodels, cdatas, data);
+    check(mode->cms->size() == mode->feet.size() && mode->cds->size() == mode->feet.size(),
+          "set_mode: one constraint model and data per foot down");
+    modes_[mask] = std::move(mode);
   }
 
   // The horizon's schedule: the mode mask and touchdown flag (bool) of each knot (two sequences of N+1).
@@ -196,7 +193,7 @@ class LeggedSteps {
 
   // v_ <- the velocity after step k's touchdown impulse, if it has one
   void impulse(Eigen::Index k, ContactMode& md) {
-    if (touchdown_[knot(k)]) v_ = pin_calls::impulse_dynamics(m_, *md.d, q_, v_, md.cms, md.cds, 0.0, st_);
+    if (touchdown_[knot(k)]) v_ = pin_calls::impulse_dynamics(m_, *md.d, q_, v_, *md.cms, *md.cds, 0.0, st_);
   }
 
   // the contact forces (3 nfeet) of the mode's last stance solve
@@ -215,7 +212,7 @@ class LeggedSteps {
     v_ = x.tail(nv_).transpose();
     impulse(k, md);
     const Vec& a = md.feet.empty() ? pin_calls::aba(m_, *md.d, q_, v_, tau_)
-                                   : pin_calls::constraint_dynamics(m_, *md.d, q_, v_, tau_, md.cms, md.cds, st_);
+                                   : pin_calls::constraint_dynamics(m_, *md.d, q_, v_, tau_, *md.cms, *md.cds, st_);
     vn_ = v_ + dt_ * a;
     forces(md, f);
     dq_ = dt_ * vn_;
@@ -233,9 +230,9 @@ class LeggedSteps {
     v_ = x.tail(nv_).transpose();
     const bool td = touchdown_[knot(k)] != 0;
     if (td) {  // v+ and D = [[I, 0], [dv+/dq, dv+/dv-]] (ContactModes.impulse_derivatives)
-      v_ = pin_calls::impulse_dynamics(m_, d, q_, v_, md.cms, md.cds, 0.0, st_);
+      v_ = pin_calls::impulse_dynamics(m_, d, q_, v_, *md.cms, *md.cds, 0.0, st_);
       d.dvc_dq.setZero();  // Pinocchio 4.1 accumulates into it across calls (docs/PITFALLS.md)
-      pin_calls::impulse_dynamics_derivatives(m_, d, md.cms, md.cds, 0.0, st_);
+      pin_calls::impulse_dynamics_derivatives(m_, d, *md.cms, *md.cds, 0.0, st_);
       dvq_ = d.ddq_dq;
       dvv_ = I_ + d.ddq_dv;
     }
@@ -307,9 +304,9 @@ class LeggedSteps {
       dlt_.resize(0, nv_);
       return;
     }
-    a_ = pin_calls::constraint_dynamics(m_, d, q_, v_, tau_, md.cms, md.cds, st_);
+    a_ = pin_calls::constraint_dynamics(m_, d, q_, v_, tau_, *md.cms, *md.cds, st_);
     lam_ = d.lambda_c;
-    pin_calls::constraint_dynamics_derivatives(m_, d, md.cms, md.cds, st_);
+    pin_calls::constraint_dynamics_derivatives(m_, d, *md.cms, *md.cds, st_);
     daq_ = d.ddq_dq;
     dav_ = d.ddq_dv;
     dat_ = d.ddq_dtau;
@@ -318,7 +315,7 @@ class LeggedSteps {
     dlt_ = d.dlambda_dtau;
   }
 
-  Model m_;
+  const Model& m_;
   Mat B_;
   RowMat Brow_;  // B, row-major: tau = B u by row_major_times
   double dt_;
@@ -337,8 +334,10 @@ BOOST_PYTHON_MODULE(_nvc_legged_steps) {
   bp::class_<LeggedSteps, boost::noncopyable>(
       "LeggedSteps",
       bp::init<const Model&, const Eigen::Ref<const RowMat>&, double, int, const pinocchio::ProximalSettings&>(
-          (bp::arg("model"), bp::arg("B"), bp::arg("dt"), bp::arg("nfeet"), bp::arg("settings"))))
-      .def("set_mode", &LeggedSteps::set_mode, (bp::arg("self"), bp::arg("mask"), bp::arg("cmodels")))
+          (bp::arg("model"), bp::arg("B"), bp::arg("dt"), bp::arg("nfeet"), bp::arg("settings")))
+          [bp::with_custodian_and_ward<1, 2>()])
+      .def("set_mode", &LeggedSteps::set_mode,
+           (bp::arg("self"), bp::arg("mask"), bp::arg("cmodels"), bp::arg("cdatas"), bp::arg("data")))
       .def("set_schedule", &LeggedSteps::set_schedule, (bp::arg("self"), bp::arg("masks"), bp::arg("touchdown")))
       .def("rollout", &LeggedSteps::rollout, (bp::arg("self"), bp::arg("U"), bp::arg("X"), bp::arg("F")))
       .def("feedback_rollout", &LeggedSteps::feedback_rollout,

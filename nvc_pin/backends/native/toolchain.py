@@ -38,7 +38,8 @@ OPTIMIZE = {"codegen.cpp": "-O1", "codegen_tapes.cpp": "-O1", "impulse_derivativ
 #: about how long each source takes to compile [s of one core of an idle AMD EPYC, g++ 12]: the longest
 #: start first, so that two compilers finish together
 SECONDS = {"impulse_derivatives.cpp": 57, "codegen_tapes.cpp": 57, "hybrid_sweeps.cpp": 41, "euler_sweeps.cpp": 38,
-           "ilqr_passes.cpp": 25, "codegen.cpp": 23, "pin_calls.cpp": 12, "pin_contact.cpp": 7}
+           "ilqr_passes.cpp": 25, "codegen.cpp": 23, "legged_steps.cpp": 21, "pin_calls.cpp": 12,
+           "pin_contact.cpp": 7}
 #: extra libraries per module: the code generator needs CppAD's (``cmeel-cppadcodegen``)
 LIBRARIES = {"codegen": ["cppad_lib"]}
 

@@ -7,9 +7,10 @@ pre-stabilised (feedback) rollouts, and the step Jacobians with the contact forc
 results agree with the Python twin to rounding (``tests/test_legged_compiled.py``); the Python twin
 stays the reference, and the fallback where the module did not build.
 
-The C++ holds copies of the contact modes' constraint models (their anchors and Baumgarte gains) and
-of the schedule, sent again whenever :attr:`ContactModes.revision
-<nvc_pin.systems.legged.contact.ContactModes.revision>` or the schedule changed. Each rollout keeps its
+The C++ works in the contact modes' own constraint models, constraint data and ``pin.Data``
+(:meth:`ContactModes.workspaces <nvc_pin.systems.legged.contact.ContactModes.workspaces>`, by
+reference: the anchors and Baumgarte gains written into them are those it steps with), and in a copy
+of the schedule, sent again whenever the schedule changed. Each rollout keeps its
 forces, and each Jacobian sweep its trajectory, so that the cost's force terms
 (:meth:`trajectory_forces`, :meth:`trajectory_force_jacobians`) and the costates
 (:meth:`rollout_jacobians`) reuse them instead of stepping again.
@@ -64,7 +65,9 @@ class CompiledContactEuler(ScheduledContactEuler):
         super().__init__(robot, dt, modes, schedule)
         self._steps = native.LeggedSteps(self.model, np.ascontiguousarray(self.B), float(dt), modes.nfeet,
                                          modes.settings)
-        self._revision = -1
+        #: the modes the C++ holds (their keys); the anchors' revision of the kept results
+        self._sent: set = set()
+        self._revision = modes.revision
         self._down: np.ndarray | None = None
         self._touchdown: np.ndarray | None = None
         #: the last rollout's ``(X, U, F)`` (copies; F (N, nfeet, 3)) for the forces
@@ -83,22 +86,24 @@ class CompiledContactEuler(ScheduledContactEuler):
         self._sync()
 
     def _sync(self) -> None:
-        """Send the schedule and the modes' constraint models to the C++ when they changed."""
+        """Send the schedule, and the modes the C++ does not hold yet, when the schedule changed; forget
+        the kept rollout and sweep when the schedule or the anchors changed."""
         s, modes = self.schedule, self.modes
-        new_schedule = (self._down is None or not np.array_equal(self._down, s.down)
-                        or not np.array_equal(self._touchdown, s.touchdown))
-        if new_schedule:
-            for key in set(s.keys):
-                modes.mode(key)  # every mode of the horizon exists before the C++ copies them
         if modes.revision != self._revision:
-            for key, ws in modes.workspaces():
-                self._steps.set_mode(_mask(key), ws.cmodels)
+            self._rolled = self._lin = None
             self._revision = modes.revision
-            self._rolled = self._lin = None
-        if new_schedule:
-            self._steps.set_schedule([_mask(key) for key in s.keys], [bool(t) for t in s.touchdown])
-            self._down, self._touchdown = s.down.copy(), s.touchdown.copy()
-            self._rolled = self._lin = None
+        if self._down is not None and np.array_equal(self._down, s.down) \
+                and np.array_equal(self._touchdown, s.touchdown):
+            return
+        for key in set(s.keys):
+            modes.mode(key)  # every mode of the horizon exists
+        for key, ws in modes.workspaces():
+            if key not in self._sent:
+                self._steps.set_mode(_mask(key), ws.cmodels, ws.cdatas, ws.data)
+                self._sent.add(key)
+        self._steps.set_schedule([_mask(key) for key in s.keys], [bool(t) for t in s.touchdown])
+        self._down, self._touchdown = s.down.copy(), s.touchdown.copy()
+        self._rolled = self._lin = None
 
     def _forces_of(self, X: np.ndarray, U: np.ndarray, F: np.ndarray) -> None:
         self._rolled = (X[: U.shape[0]].copy(), U.copy(), F.reshape(U.shape[0], self.modes.nfeet, 3))

@@ -95,8 +95,8 @@ class ContactModes:
         #: anchors (nfeet, 3) [m] and which feet have one (then K_p acts on them)
         self.anchors = np.zeros((self.nfeet, 3))
         self.anchored = np.zeros(self.nfeet, dtype=bool)
-        #: counts the changes of the modes' constraint models (a mode made, anchors or gains written):
-        #: a compiled copy of them is stale when it was taken at another revision
+        #: counts the writes of anchors and gains into the modes (:meth:`anchor_refresh`): results kept
+        #: from an earlier revision are stale
         self.revision = 0
 
     @property
@@ -113,7 +113,6 @@ class ContactModes:
         if ws is None:
             ws = self._modes[key] = _Mode(self.model, [i for i, d in enumerate(key) if d], self.foot_ids)
             self._set_gains(ws)
-            self.revision += 1
         return ws
 
     def workspaces(self) -> list[tuple[tuple[bool, ...], _Mode]]:
