@@ -5,18 +5,27 @@ For each backend of ``--backends`` (``python``: every loop in Python; ``auto``: 
 with ``run_legged``; its ``compute`` is the time of each whole controller call. The closed loop is
 chaotic (rounding changes the trajectory after a few updates), so the two runs are compared by their
 time per update and by whether the robot stays up, not by their trajectories. Prints one line per
-backend (median and 90th percentile [ms], status, the load average before the run). Run from the
-repository root: ``python benchmarks/bench_legged_trot.py [--robot go1] [--speed 0.3] [--duration 5]``.
+backend (median and 90th percentile [ms], status, the load average before the run).
+
+On a shared machine the wall time of two runs made one after the other varies with the load, and the
+closed loops differ; ``--replay`` instead records the states of one compiled run and feeds them to two
+fresh controllers in turn, the Python discretization's and the compiled one's, timing each call by
+its wall clock and by the process's CPU time (``time.process_time``), alternately, so both see the
+same load and the same states. Run from the repository root:
+``python benchmarks/bench_legged_trot.py [--robot go1] [--speed 0.3] [--duration 5] [--replay]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import time
+from unittest import mock
 
 import numpy as np
 
 from nvc_pin.experiments.legged.setup import legged_setup
+from nvc_pin.systems.legged.discretization import ScheduledContactEuler
 from nvc_pin.systems.legged.run import run_legged
 
 
@@ -30,6 +39,27 @@ def measure(robot: str, backend: str, plant: str, speed: float, duration: float)
             "status": run.status, "fell_at": run.fell_at}
 
 
+def replay(robot: str, plant: str, speed: float, duration: float) -> dict:
+    """Median wall and CPU time [ms] per update of the Python and the compiled discretization's
+    controllers on the states of one compiled run (see the module)."""
+    s = legged_setup(robot, "trot", plant, speed=speed)
+    run = run_legged(s.legged, s.controller, s.plant, duration)
+    made = {"compiled": legged_setup(robot, "trot", plant, speed=speed).controller}
+    # the same controller on the Python discretization (what the trot ran on before legged_steps)
+    with mock.patch("nvc_pin.systems.legged.controller.make_contact_euler",
+                    lambda robot, dt, modes, schedule, backend: ScheduledContactEuler(robot, dt, modes, schedule)):
+        made["python"] = legged_setup(robot, "trot", plant, speed=speed).controller
+    wall = {k: [] for k in made}
+    cpu = {k: [] for k in made}
+    for t, x in zip(run.t[:-1], run.X[:-1]):
+        for name, c in made.items():
+            w0, c0 = time.perf_counter(), time.process_time()
+            c(t, x)
+            wall[name].append(time.perf_counter() - w0)
+            cpu[name].append(time.process_time() - c0)
+    return {name: (1e3 * np.median(wall[name]), 1e3 * np.median(cpu[name]), len(wall[name])) for name in made}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robot", default="go1")
@@ -37,7 +67,14 @@ def main() -> None:
     ap.add_argument("--speed", type=float, default=0.3)
     ap.add_argument("--duration", type=float, default=5.0)
     ap.add_argument("--backends", nargs="+", default=["python", "auto"])
+    ap.add_argument("--replay", action="store_true", help="time both on one run's states, alternately")
     a = ap.parse_args()
+    if a.replay:
+        load = os.getloadavg()[0]
+        for name, (w, c, n) in replay(a.robot, a.plant, a.speed, a.duration).items():
+            print(f"{a.robot} trot {a.speed} m/s replayed, {name} discretization: median {w:.1f} ms wall, "
+                  f"{c:.1f} ms CPU over {n} updates, load {load:.2f} before", flush=True)
+        return
     for backend in a.backends:
         load = os.getloadavg()[0]
         r = measure(a.robot, backend, a.plant, a.speed, a.duration)
