@@ -24,9 +24,9 @@ from ...control.nvc import NVC
 from ...control.status import UpdateStatus
 from ...exceptions import InvalidParameter
 from ...ocp.problem import ControlProblem
+from .compiled import make_contact_euler
 from .contact import ContactModes
 from .cost import LeggedCost, LeggedWeights
-from .compiled import make_contact_euler
 from .gait import GAITS, HorizonSchedule, make_gait
 from .robots import LeggedRobot
 
