@@ -73,6 +73,7 @@ class CompiledContactEuler(ScheduledContactEuler):
         #: the last rollout's ``(X, U, F)`` (copies; F (N, nfeet, 3)) for the forces
         self._rolled: tuple | None = None
         self._lin: _Linearization | None = None
+        self._sweeps: dict[int, _Linearization] = {}
 
     @property
     def feedback_on_manifold(self) -> bool:
@@ -139,20 +140,30 @@ class CompiledContactEuler(ScheduledContactEuler):
         return X, U, S
 
     # ------------------------------------------------------------ Jacobians
+    def _sweep_buffers(self, N: int, nu: int) -> _Linearization:
+        """The arrays of a sweep of ``N`` steps (made once per ``N``, overwritten by each sweep)."""
+        buf = self._sweeps.get(N)
+        if buf is None:
+            n, nc, nx = 2 * self.model.nv, 3 * self.modes.nfeet, self.model.nq + self.model.nv
+            e = np.empty
+            buf = self._sweeps[N] = _Linearization(e((N + 1, nx)), e((N, nu)), e((N, n, n)), e((N, n, nu)),
+                                                   e((N, nc)), e((N, nc, n)), e((N, nc, nu)), False)
+        return buf
+
     def _sweep(self, X: np.ndarray, U: np.ndarray, chain: bool) -> _Linearization:
         """The step and force Jacobians along ``(X, U)``: from ``X[0]`` (``chain``) or at each given ``X[k]``."""
         N, nu = U.shape
         n, nc = 2 * self.model.nv, 3 * self.modes.nfeet
         self._sync()
-        Xs = np.array(X, dtype=float) if not chain else np.empty((N + 1, X.shape[-1]))
+        b = self._sweep_buffers(N, nu)
         if chain:
-            Xs[0] = X
-        U = np.array(U, dtype=float)
-        Fx, Fu, F = np.empty((N, n, n)), np.empty((N, n, nu)), np.empty((N, nc))
-        Lx, Lu = np.empty((N, nc, n)), np.empty((N, nc, nu))
-        same = self._steps.sweep(U, Xs, Fx.reshape(N * n, n), Fu.reshape(N * n, nu), F, Lx.reshape(N * nc, n),
-                                 Lu.reshape(N * nc, nu), chain)
-        self._lin = _Linearization(Xs, U, Fx, Fu, F, Lx, Lu, bool(same))
+            b.X[0] = X
+        else:
+            b.X[:] = X
+        b.U[:] = U
+        same = self._steps.sweep(b.U, b.X, b.Fx.reshape(N * n, n), b.Fu.reshape(N * n, nu), b.F,
+                                 b.Lx.reshape(N * nc, n), b.Lu.reshape(N * nc, nu), chain)
+        self._lin = b._replace(rollout=bool(same))
         return self._lin
 
     def _linearized(self, X: np.ndarray, U: np.ndarray) -> _Linearization:
