@@ -33,12 +33,14 @@ DEFINES = [
     "BOOST_FUSION_INVOKE_MAX_ARITY=12", "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "NDEBUG",
 ]
 #: the optimisation per source (default -O2): the code generator runs once per model and the impulse
-#: derivatives once per touchdown, so they are optimised less, to compile faster
-OPTIMIZE = {"codegen.cpp": "-O1", "codegen_tapes.cpp": "-O1", "impulse_derivatives.cpp": "-O1"}
+#: derivatives once per touchdown, so they are optimised less, to compile faster; the legged steps spend
+#: their time in Pinocchio's library (-O1 measured as fast as -O2 on go1's trot horizon, 3 s less to compile)
+OPTIMIZE = {"codegen.cpp": "-O1", "codegen_tapes.cpp": "-O1", "impulse_derivatives.cpp": "-O1",
+            "legged_steps.cpp": "-O1"}
 #: about how long each source takes to compile [s of one core of an idle AMD EPYC, g++ 12]: the longest
 #: start first, so that two compilers finish together
 SECONDS = {"impulse_derivatives.cpp": 57, "codegen_tapes.cpp": 57, "hybrid_sweeps.cpp": 41, "euler_sweeps.cpp": 38,
-           "ilqr_passes.cpp": 25, "codegen.cpp": 23, "legged_steps.cpp": 21, "pin_calls.cpp": 12,
+           "ilqr_passes.cpp": 25, "codegen.cpp": 23, "legged_steps.cpp": 20, "pin_calls.cpp": 12,
            "pin_contact.cpp": 7}
 #: extra libraries per module: the code generator needs CppAD's (``cmeel-cppadcodegen``)
 LIBRARIES = {"codegen": ["cppad_lib"]}
