@@ -244,6 +244,32 @@ def test_a_trot_swing_leaves_and_lands_at_rest_in_the_plane(name):
     assert swings >= 2
 
 
+def test_a_gaits_feedback_gains_are_kept_per_phase_bit_for_bit():
+    """The trot's horizons repeat every period: from the second period on the gains come from the
+    memo (no Riccati pass), and they equal a fresh Riccati pass along the same reference exactly."""
+    from nvc_pin.experiments.legged.setup import task_settings
+
+    legged = load_legged("go1", 0.02)
+    s = task_settings(legged, "trot", 0.3).with_(horizon=0.2)
+    c = make_legged_controller(legged, "trot", s)
+    disc, cost, fb = c.problem.discretization, c.problem.cost_model, c.feedback
+    passes = []
+    track = fb.track
+    fb.track = lambda *a: (passes.append(1), track(*a))
+    x = legged.x_stand.copy()
+    steps = int(round(2.2 * s.period / s.dt))
+    for i in range(steps):
+        disc.start(i * s.dt, x)
+        cost.start(x)
+        c.track_reference()
+        kept = fb.K.copy()
+        track(cost.X_ref, cost.U_ref, *c.reference_jacobians())
+        assert np.array_equal(fb.K, kept)
+    assert len(passes) <= steps - s.period / s.dt  # every horizon of the second period on was kept
+    with pytest.raises(InvalidParameter, match="K"):
+        fb.hold(cost.X_ref, kept[:-1])
+
+
 def test_bad_input_is_refused():
     with pytest.raises(RobotNotFound, match="solo12"):
         load_legged("ur5")

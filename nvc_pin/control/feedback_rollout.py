@@ -267,6 +267,17 @@ class FeedbackRollout:
         self._riccati(np.ascontiguousarray(Fx), np.ascontiguousarray(Fu), U)
         self._updates += 1
 
+    def hold(self, X: np.ndarray, K: np.ndarray) -> None:
+        """:meth:`track` with gains ``K`` (N, nu, 2nv) already computed along ``X`` (N+1, nx) (a caller
+        that keeps them, :meth:`LeggedNVC.track_reference
+        <nvc_pin.systems.legged.controller.LeggedNVC.track_reference>`)."""
+        if K.shape != self.K.shape:
+            raise InvalidParameter("K", K.shape, f"gains of shape {self.K.shape}")
+        self.fixed_nominal = True
+        self.Xbar = np.array(X, dtype=float)
+        self.K[:] = K
+        self._updates += 1
+
     def _costates_by_jacobians(self, x0, U, S, G, Gu):
         """``(rho, dJ/dV)`` from the step Jacobians (the reference; any discretization)."""
         X, Fx, Fu = self.problem.discretization.rollout_jacobians(x0, U)

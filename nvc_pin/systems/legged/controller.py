@@ -31,6 +31,8 @@ from .gait import GAITS, HorizonSchedule, make_gait
 from .robots import LeggedRobot
 
 TASKS = GAITS
+#: horizons whose feedback gains a controller keeps (a trot of 0.5 s in 10 ms steps has 50)
+GAIN_MEMO = 64
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,7 @@ class LeggedNVC(NVC):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self._reference_memo: dict = {}
+        self._gains_memo: dict = {}  # the feedback gains per horizon of modes and reference torques
         #: the :class:`LeggedSettings` it was made with (set by :func:`make_legged_controller`)
         self.legged_settings: LeggedSettings | None = None
         #: model steps per update (:attr:`period`)
@@ -119,7 +122,7 @@ class LeggedNVC(NVC):
         cost.start(x)
         if self.feedback is None:
             return super().__call__(t, x)
-        self.feedback.track(cost.X_ref, cost.U_ref, *self.reference_jacobians())
+        self.track_reference()
         with np.errstate(all="ignore"):  # a rollout that diverges is J = inf (handled below), not a warning
             v0 = super().__call__(t, x)
         if self.last_info.status == UpdateStatus.NONFINITE:
@@ -131,6 +134,24 @@ class LeggedNVC(NVC):
             v0 = self.plan[0].copy()
         self.last_control = self.feedback.first_control(x, v0)
         return self.last_control.copy()
+
+    def track_reference(self) -> None:
+        """Hold the rollout's feedback around the cost's reference, with the Riccati gains along the
+        reference's step Jacobians (:meth:`reference_jacobians`). The gains are a function of the
+        horizon's contact modes and reference torques alone (the Jacobians are kept per mode, the
+        weights are constant), so a gait, whose horizons repeat every period, computes each phase's
+        gains once and reuses them bit for bit (:data:`GAIN_MEMO` horizons kept); a stand, whose
+        reference torques follow the feet, computes them every update."""
+        cost, sched, N = self.problem.cost_model, self.problem.discretization.schedule, self.problem.N
+        key = (tuple(sched.keys[:N]), sched.touchdown[:N].tobytes(), cost.U_ref.tobytes())
+        K = self._gains_memo.get(key)
+        if K is None:
+            self.feedback.track(cost.X_ref, cost.U_ref, *self.reference_jacobians())
+            if len(self._gains_memo) >= GAIN_MEMO:
+                self._gains_memo.pop(next(iter(self._gains_memo)))
+            self._gains_memo[key] = self.feedback.K.copy()
+        else:
+            self.feedback.hold(cost.X_ref, K)
 
     def reference_jacobians(self) -> tuple[np.ndarray, np.ndarray]:
         """The step Jacobians ``(Fx, Fu)`` (N, 2nv, 2nv), (N, 2nv, nu) at the cost's reference
