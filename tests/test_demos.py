@@ -23,6 +23,8 @@ CASES = {
     "mujoco_plant.py": (["--duration", "0.6"], r"plant: \{'plant': 'mujoco'.*(INVERTED|not inverted)"),
     "biped_walk.py": (["--duration", "0.5", "--quiet"], r'"fell": false'),
     "legged_stand.py": (["--duration", "1.2"], r"push .* N at 0\.6 s.*stood: True; at rest: height error"),
+    "legged_trot.py": (["--duration", "2"], r"trot at 0\.3 m/s.*trotted: True \(2\.00 s\); mean forward speed after 1 s "
+                                             r"0\.[1-4]\d* m/s"),
 }
 
 
@@ -37,7 +39,7 @@ def test_every_demo_has_a_case_and_says_what_you_see():
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_demo_runs_headless(name, tmp_path):
-    if name in ("mujoco_plant.py", "legged_stand.py"):
+    if name in ("mujoco_plant.py", "legged_stand.py", "legged_trot.py"):
         pytest.importorskip("mujoco")
     args, pattern = CASES[name]
     env = dict(os.environ, MPLBACKEND="Agg")
