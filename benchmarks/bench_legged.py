@@ -248,12 +248,14 @@ def bench_robot(name: str, args: argparse.Namespace, python: str | None, workdir
     plant = MujocoLeggedPlant(base.robot.urdf_path, base.robot, base.feet, TS)
     legged = base.with_foot_height(plant.foot_radius)
     controller = make_legged_controller(legged, "stand")
+    problem = controller.problem
     push = Push(args.push_time, (args.push_force * legged.weight, 0.0, 0.0), args.push_duration)
     J: list[float] = []
     run = run_legged(legged, controller, plant, args.duration, pushes=[push],
                      callback=lambda i, t, x: J.append(controller.last_info.J))
-    problem = controller.problem
-    nvc = {"controller": f"NVC, {controller.settings.iterations} iteration ({controller.backend} backend)",
+    loops = "compiled" if type(problem.discretization).__name__ == "CompiledContactEuler" else "Python"
+    nvc = {"controller": f"NVC, {controller.settings.iterations} iteration ({controller.backend} update, "
+                         f"{loops} legged loops)",
            **stats_ms(run.compute, 1e3), "median_J": float(np.median(J))}
     out = {"robot": name, "N": problem.N, "dt": problem.dt, "nvc": nvc, "nvc_run": {
         "status": run.status, "fell_at": run.fell_at, "rest_errors": rest_errors(legged, run.X, run.feet)},

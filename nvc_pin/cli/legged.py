@@ -84,7 +84,7 @@ def _run(args) -> int:
         slide = f", foot slide <= {1e3 * r['slide']:.1f} mm (whole run)" if args.task == "stand" else ""
         print(f"  last 1 s      : base height error <= {1e3 * r['height']:.1f} mm, tilt <= {r['tilt']:.2f} deg{slide}")
         print(f"  update        : median {ms['median']:.1f} ms, p90 {ms['p90']:.1f} ms "
-              f"(period {1e3 * setup.controller.problem.dt:g} ms)")
+              f"(period {1e3 * setup.controller.period:g} ms)")
     return 1 if run.fell else 0
 
 
