@@ -349,6 +349,34 @@ def test_a_foot_late_to_land_stays_in_the_air_until_it_can():
     assert np.allclose(c.problem.cost_model.targets[:steps, 0, 2], legged.foot_height, atol=1e-4)
 
 
+def test_a_foot_that_landed_early_stays_on_the_ground_until_the_gait_lands_it():
+    """Every foot on the ground while the gait has a diagonal pair late in its swing: with early
+    landing the model holds those feet down until the gait lands them, with no touchdown impulse."""
+    from nvc_pin.experiments.legged.setup import task_settings
+
+    legged = load_legged("go1", 0.02)
+    s = task_settings(legged, "trot", 0.3)
+    x = legged.x_stand.copy()
+    c = make_legged_controller(legged, "trot", s.with_(early_landing=True))
+    disc = c.problem.discretization
+    gait = HorizonSchedule(disc.schedule.gait, disc.schedule.N, s.dt)
+    t0 = next(k * s.dt for k in range(200) if disc.schedule.gait.phase(k * s.dt).max() >= 0.6)
+    gait.start(t0)
+    swinging = np.flatnonzero(gait.phase[0] >= 0.5)
+    assert swinging.size == 2  # a diagonal pair
+    expected = gait.down.copy()
+    for i in swinging:
+        expected[: int(np.argmin(~gait.down[:, i])), i] = True
+    disc.start(t0, x)
+    assert np.array_equal(disc.schedule.down, expected)
+    landing = int(np.argmin(~gait.down[:, swinging[0]]))
+    assert gait.touchdown[landing] and not disc.schedule.touchdown[landing]
+    assert disc.modes.anchored.all()
+    off = make_legged_controller(legged, "trot", s.with_(early_landing=False)).problem.discretization
+    off.start(t0, x)
+    assert np.array_equal(off.schedule.down, gait.down)  # off: the gait's schedule
+
+
 def test_the_recording_draws_contact_forces_and_foot_targets(tmp_path):
     pytest.importorskip("mujoco")
     from nvc_pin.cli.main import main

@@ -53,6 +53,8 @@ class LeggedSettings:
         late_landing: a foot due on the ground that the measured state shows above it stays in the
             air in the model until it can land (:meth:`ScheduledContactEuler.start
             <nvc_pin.systems.legged.discretization.ScheduledContactEuler.start>`).
+        early_landing: a foot in the second half of its swing that the measured state shows on the
+            ground stays on it in the model until the gait lands it (the same method).
     """
 
     horizon: float = 0.5
@@ -72,6 +74,7 @@ class LeggedSettings:
     speed: float = 0.0
     ramp: float = 1.0
     late_landing: bool = False
+    early_landing: bool = False
 
     def with_(self, **kw) -> LeggedSettings:
         return replace(self, **kw)
@@ -190,6 +193,7 @@ def make_legged_controller(legged: LeggedRobot, task: str = "stand", settings: L
     disc = make_contact_euler(robot, s.dt, modes, schedule, backend)
     disc.ground = legged.foot_height
     disc.late_landing = s.late_landing
+    disc.early_landing = s.early_landing
     cost = LeggedCost(legged, disc, weights, speed=s.speed if task == "trot" else 0.0, ramp=s.ramp)
     problem = ControlProblem(robot, cost, s.horizon, s.dt, discretization=disc)
     W = s.feedback_weight * np.diag(cost.R_u)

@@ -30,6 +30,8 @@ from .gait import HorizonSchedule
 LATE_HEIGHT = 0.005
 #: the speed [m/s] a late foot is taken to come down at
 LANDING_SPEED = 0.3
+#: a swinging foot past this phase and within LATE_HEIGHT of the ground has landed early
+EARLY_PHASE = 0.5
 
 
 class ScheduledContactEuler(Discretization):
@@ -50,8 +52,9 @@ class ScheduledContactEuler(Discretization):
         self.data = None  # every mode has its own pin.Data (ContactModes)
         #: height of a foot frame on the ground [m] (the feet's anchors), ``None``: where it is
         self.ground: float | None = None
-        #: hold a foot that is late to land in the air (:meth:`start`)
+        #: hold a foot that is late to land in the air, and one that landed early on the ground (:meth:`start`)
         self.late_landing = False
+        self.early_landing = False
         #: the forces of the last step at each knot, with its (x, u): reused by :meth:`forces_at`
         self._forces: dict[int, tuple] = {}
 
@@ -59,16 +62,21 @@ class ScheduledContactEuler(Discretization):
         """The horizon that starts at ``t0`` [s] from ``x0``: the gait sampled from ``t0``, the feet on
         the ground anchored where they are at ``x0`` in the plane, at :attr:`ground` in height. With
         :attr:`late_landing` on, a foot the gait has on the ground but ``x0`` shows above it (a late
-        touchdown) stays in the air until it can reach the ground at :data:`LANDING_SPEED`."""
+        touchdown) stays in the air until it can reach the ground at :data:`LANDING_SPEED`; with
+        :attr:`early_landing` on, a foot the gait has in the second half of its swing but ``x0`` shows on
+        the ground (within :data:`LATE_HEIGHT`) stays on it until the gait lands it."""
         s = self.schedule
         s.start(t0)
-        if self.late_landing and self.ground is not None:
+        if (self.late_landing or self.early_landing) and self.ground is not None:
             data = self.modes.free_data
             pin.framesForwardKinematics(self.model, data, x0[: self.model.nq])
             for i, fid in enumerate(self.modes.foot_ids):
                 above = data.oMf[fid].translation[2] - self.ground
-                if s.down[0, i] and above > LATE_HEIGHT:
+                if self.late_landing and s.down[0, i] and above > LATE_HEIGHT:
                     s.land_late(i, int(np.ceil(above / (LANDING_SPEED * self.dt))))
+                elif self.early_landing and not s.down[0, i] and s.phase[0, i] >= EARLY_PHASE \
+                        and above <= LATE_HEIGHT:
+                    s.land_early(i)
         self.modes.anchor(x0[: self.model.nq], s.down[0], self.ground)
         self._forces.clear()
 

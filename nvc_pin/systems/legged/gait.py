@@ -145,6 +145,15 @@ class HorizonSchedule:
         #: each step's contact set as a tuple of bools (the contact modes' key)
         self.keys = [tuple(bool(d) for d in row) for row in self.down]
 
+    def land_early(self, foot: int) -> None:
+        """Foot ``foot``, in the air in the gait, is already on the ground: hold it on the ground from
+        now until its swing's end (no touchdown impulse: it is measured down at ``k = 0``)."""
+        air = ~self.down[:, foot]
+        rest = int(np.argmin(air)) if not air.all() else self.N + 1  # knots until the gait lands it
+        self.down[:rest, foot] = True
+        self.phase[:rest, foot] = -1.0
+        self._derive()
+
     def land_late(self, foot: int, steps: int) -> None:
         """Foot ``foot``, due on the ground, is still in the air: keep it in the air for the first
         ``steps`` steps, at the end of its swing (phase just below 1), then land it (a touchdown)."""
