@@ -211,6 +211,29 @@ def test_trot_schedule_swings_diagonal_pairs():
     assert make_gait("stand").down(3.0).all()
 
 
+def _phase_one_time(g, t: float) -> np.ndarray:
+    """A gait's phases at one time, foot by foot in Python floats (the batched phases' twin)."""
+    out = np.full(g.nfeet, -1.0)
+    if g.swing <= 0.0 or t < g.start:
+        return out
+    c = ((t - g.start) / g.period) % 1.0
+    for i, lift in enumerate(g.lift):
+        s = (c - lift) % 1.0
+        if s < g.swing - 1e-12:
+            out[i] = s / g.swing
+    return out
+
+
+@pytest.mark.parametrize("start", [0.0, 0.37])
+def test_a_gaits_phases_at_many_times_equal_one_time_at_a_time(start):
+    g = make_gait("trot", period=0.5, double=0.3, start=start)
+    times = np.concatenate([np.linspace(-0.2, 3.0, 641), start + 0.5 * np.arange(6), start + 0.5 * np.arange(6) + 0.075])
+    batch = g.phases(times)
+    assert np.array_equal(batch, np.array([_phase_one_time(g, t) for t in times]))  # bit for bit
+    assert np.array_equal(g.phase(1.234), _phase_one_time(g, 1.234))
+    assert (batch >= 0).any() and (batch < 0).any()
+    assert np.array_equal(make_gait("stand").phases(times), np.full((times.size, 4), -1.0))
+
 @pytest.mark.parametrize("name", ROBOTS)
 def test_a_trot_swing_leaves_and_lands_at_rest_in_the_plane(name):
     """A swing foot's target starts where the foot stood and ends where it lands, with no jump: its

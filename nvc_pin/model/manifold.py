@@ -69,6 +69,15 @@ class StateManifold:
                 E[k, :nv] = pin.difference(self.model, qg, X[k, :nq])
         return E
 
+    def differences(self, Xref: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """Errors ``X[k] (-) Xref[k]``, one goal per row, (K, 2 nv) for ``X``, ``Xref`` (K, nq+nv)."""
+        nq, nv = self.nq, self.nv
+        E = np.empty((X.shape[0], 2 * nv))
+        E[:, nv:] = X[:, nq:] - Xref[:, nq:]
+        for k in range(X.shape[0]):
+            E[k, :nv] = pin.difference(self.model, Xref[k, :nq], X[k, :nq])
+        return E
+
     def difference_jacobian_batch(self, x_goal: np.ndarray, X: np.ndarray) -> np.ndarray | None:
         """``d(X[k] (-) x_goal) / dX[k]`` on the tangent space, (K, 2nv, 2nv); ``None`` = identity."""
         return self.difference_jacobians(np.broadcast_to(x_goal, X.shape), X)

@@ -31,7 +31,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from ...model.manifold import StateManifold
 from ...ocp.cost_base import Cost
@@ -168,12 +167,7 @@ class LeggedCost(Cost):
 
     def manifold_errors(self, X: np.ndarray) -> np.ndarray:
         """Tangent errors ``X[k] (-) X_ref[k]`` (N+1, 2nv)."""
-        nq, nv = self.robot.nq, self.robot.nv
-        E = np.empty((X.shape[0], 2 * nv))
-        E[:, nv:] = X[:, nq:] - self.X_ref[:, nq:]
-        for k in range(X.shape[0]):
-            E[k, :nv] = pin.difference(self.robot.model, self.X_ref[k, :nq], X[k, :nq])
-        return E
+        return self.manifold.differences(self.X_ref[: X.shape[0]], X)
 
     def _swing_terms(self, X, dt, G):
         """The swing feet's term over the knots ``0..N-1`` at once: the feet by the legs' batched

@@ -49,14 +49,18 @@ class Gait:
 
     def phase(self, t: float) -> np.ndarray:
         """Each foot's swing phase at ``t`` (nfeet,): ``s`` in [0, 1) while in the air, ``-1`` on the ground."""
-        out = np.full(self.nfeet, -1.0)
-        if self.swing <= 0.0 or t < self.start:
+        return self.phases(np.array([float(t)]))[0]
+
+    def phases(self, times: np.ndarray) -> np.ndarray:
+        """:meth:`phase` at each of ``times`` (K,) [s] at once: (K, nfeet)."""
+        times = np.asarray(times, dtype=float)
+        out = np.full((times.shape[0], self.nfeet), -1.0)
+        if self.swing <= 0.0:
             return out
-        c = ((t - self.start) / self.period) % 1.0
-        for i, lift in enumerate(self.lift):
-            s = (c - lift) % 1.0
-            if s < self.swing - 1e-12:
-                out[i] = s / self.swing
+        c = np.remainder((times - self.start) / self.period, 1.0)  # the gait cycle's fraction at each time
+        s = np.remainder(c[:, None] - np.asarray(self.lift)[None, :], 1.0)
+        air = (s < self.swing - 1e-12) & (times >= self.start)[:, None]
+        out[air] = s[air] / self.swing
         return out
 
     def down(self, t: float) -> np.ndarray:
@@ -133,7 +137,7 @@ class HorizonSchedule:
         """Sample the gait from ``t0`` [s] (the control step's time)."""
         self.t0 = float(t0)
         times = self.t0 + self.dt * np.arange(self.N + 1)
-        self.phase = np.array([self.gait.phase(t) for t in times])
+        self.phase = self.gait.phases(times)
         self.down = self.phase < 0.0
         self.touchdown = np.zeros(self.N + 1, dtype=bool)
         self.touchdown[1:] = np.any(self.down[1:] & ~self.down[:-1], axis=1)
@@ -143,7 +147,7 @@ class HorizonSchedule:
         self.touchdown[:] = False
         self.touchdown[1:] = np.any(self.down[1:] & ~self.down[:-1], axis=1)
         #: each step's contact set as a tuple of bools (the contact modes' key)
-        self.keys = [tuple(bool(d) for d in row) for row in self.down]
+        self.keys = [tuple(row) for row in self.down.tolist()]
 
     def land_early(self, foot: int) -> None:
         """Foot ``foot``, in the air in the gait, is already on the ground: hold it on the ground from
