@@ -1,7 +1,8 @@
 """The compiled legged discretization (:class:`~nvc_pin.systems.legged.compiled.CompiledContactEuler`,
 module ``legged_steps``) against its Python twin :class:`ScheduledContactEuler`: open and pre-stabilised
 rollouts, contact forces, step and force Jacobians on a trot horizon with touchdowns and swings
-(solo12 and go1, fixed seeds), stale anchors, diverging plans, and one controller update."""
+(solo12 and go1, fixed seeds), stale anchors, diverging plans, one controller update; and the threaded
+sweep against the one-thread sweep (bit for bit)."""
 
 from __future__ import annotations
 
@@ -185,3 +186,99 @@ def test_one_controller_update_matches(legged):
     up, uc = py(T0, x0), cc(T0, x0)
     assert py.last_info.status == cc.last_info.status
     assert rel_err(uc, up) < 1e-9 and rel_err(cc.plan, py.plan) < 1e-9
+
+
+# ------------------------------------------------------------ threaded sweep
+def sweep_at(dc, X, U, threads, chain=False):
+    """``LeggedSteps.sweep`` along ``(X, U)`` on ``threads`` threads: ``(X, Fx, Fu, F, Lx, Lu, same)`` (new
+    arrays; X is written when ``chain``), and the knots each thread took."""
+    N, nu = U.shape
+    n, nc = 2 * dc.model.nv, 3 * dc.modes.nfeet
+    steps = dc._steps
+    steps.set_threads(threads)
+    X = np.array(X, dtype=float)
+    out = [np.full((N * n, n), np.nan), np.full((N * n, nu), np.nan), np.full((N, nc), np.nan),
+           np.full((N * nc, n), np.nan), np.full((N * nc, nu), np.nan)]
+    same = steps.sweep(np.ascontiguousarray(U, dtype=float), X, *out, chain)
+    return (X, *out, same), list(steps.last_shares)
+
+
+def assert_threads_change_nothing(dc, X, U, threads=(2, 3), tries=3):
+    """The sweep on each of ``threads`` equals the one-thread sweep bit for bit, ``tries`` times (which
+    knots a thread takes beyond its first, knot t of thread t, depends on timing); the latter's results."""
+    want, shares = sweep_at(dc, X, U, 1)
+    assert shares == [U.shape[0]]
+    assert all(np.isfinite(a).all() for a in want[1:6])
+    for t in threads:
+        for _ in range(tries):
+            got, shares = sweep_at(dc, X, U, t)
+            assert len(got) == len(want) and all(np.array_equal(a, b) for a, b in zip(got, want))
+            assert len(shares) == t and sum(shares) == U.shape[0] and min(shares) >= 1
+    return want
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_threaded_sweep_is_the_sequential_one_bit_for_bit(legged, seed):
+    _, cc, x0, rng = started(legged, seed)
+    dc, cost = cc.problem.discretization, cc.problem.cost_model
+    assert dc.threads == 2 and dc._steps.threads == 2  # the default
+    U = plan(legged, cost, rng)
+    X = dc.rollout(x0, U).copy()
+    assert dc.schedule.touchdown[: N_OPEN].sum() >= 2  # touchdown knots inside
+    assert assert_threads_change_nothing(dc, X, U)[-1] is True  # X is the rollout of U
+    # at given states off the rollout (the reference with noise), all N knots: not the rollout
+    Xr = cost.X_ref[: N + 1] + 1e-3 * rng.normal(size=cost.X_ref[: N + 1].shape)
+    assert assert_threads_change_nothing(dc, Xr, cost.U_ref[:N])[-1] is False
+    # a chained sweep stays on the calling thread: the same with any setting
+    want, _ = sweep_at(dc, X[:1].repeat(N_OPEN + 1, 0), U, 1, chain=True)
+    got, shares = sweep_at(dc, X[:1].repeat(N_OPEN + 1, 0), U, 2, chain=True)
+    assert shares == [N_OPEN] and all(np.array_equal(a, b) for a, b in zip(got, want))
+    assert np.array_equal(want[0], X)
+
+
+def test_threaded_sweep_with_every_contact_set_and_touchdowns(legged):
+    """A schedule made by hand through all 16 contact sets, the air (ABA) too, with a touchdown at the
+    first knot of every set with feet down (from the air as well), at random states near the stand."""
+    _, cc, _, rng = started(legged, 7)
+    dc, cost = cc.problem.discretization, cc.problem.cost_model
+    for m in range(16):
+        dc.modes.mode(tuple(bool(m & (1 << i)) for i in range(4)))
+    for key, ws in dc.modes.workspaces():
+        dc._steps.set_mode(sum(1 << i for i, d in enumerate(key) if d), ws.cmodels, ws.cdatas, ws.data)
+    masks = [m for m in range(16) for _ in range(3)] + [15, 15, 15]  # N+1 = 51 knots
+    touchdown = [k % 3 == 0 and m != 0 for k, m in enumerate(masks)]
+    dc._steps.set_schedule(masks, touchdown)
+    X = np.array([random_state(legged, rng) for _ in range(N + 1)])
+    want = assert_threads_change_nothing(dc, X, cost.U_ref[:N])
+    assert want[-1] is False
+    F = want[3]
+    assert np.all(F[:3] == 0.0) and np.abs(F[3:]).max() > 1.0  # the air's knots have no forces, the others do
+
+
+def test_threaded_sweep_sees_new_anchors(legged):
+    _, cc, x0, rng = started(legged, 8)
+    dc, cost = cc.problem.discretization, cc.problem.cost_model
+    U = plan(legged, cost, rng)
+    X = dc.rollout(x0, U).copy()
+    before = assert_threads_change_nothing(dc, X, U)  # the copies of every mode's data exist now
+    modes = dc.modes
+    x1 = random_state(legged, rng)
+    modes.anchor(x1[: dc.model.nq], [True, False, True, True], ground=0.01)  # other anchors, gains
+    after = assert_threads_change_nothing(dc, X, U)
+    assert not np.array_equal(after[1], before[1])  # the new anchors moved the Jacobians
+    modes.anchors[:, :2] += 0.02
+    modes.anchored[:] = True
+    modes.anchor_refresh()
+    again = assert_threads_change_nothing(dc, X, U)
+    assert not np.array_equal(again[1], after[1])
+
+
+def test_set_threads_takes_a_positive_count(legged):
+    _, cc, _, _ = started(legged, 0)
+    dc = cc.problem.discretization
+    dc.threads = 3
+    assert dc.threads == 3 and dc._steps.threads == 3
+    for bad in (0, -1):
+        with pytest.raises(ValueError, match="set_threads"):
+            dc.threads = bad
+    assert dc.threads == 3

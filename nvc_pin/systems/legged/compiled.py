@@ -15,6 +15,11 @@ forces, and each Jacobian sweep its trajectory, so that the cost's force terms
 (:meth:`trajectory_forces`, :meth:`trajectory_force_jacobians`) and the costates
 (:meth:`rollout_jacobians`) reuse them instead of stepping again.
 
+A Jacobian sweep at given states (not a chained rollout) runs its independent steps on
+:attr:`~CompiledContactEuler.threads` threads (default 2), each in its own copies of the modes'
+``pin.Data`` and constraint data (the constraint models stay shared); the results are those of one
+thread bit for bit.
+
 :func:`make_contact_euler` picks the twin by ``backend`` (:mod:`nvc_pin.backends.choice`).
 """
 
@@ -74,6 +79,16 @@ class CompiledContactEuler(ScheduledContactEuler):
         self._rolled: tuple | None = None
         self._lin: _Linearization | None = None
         self._sweeps: dict[int, _Linearization] = {}
+
+    @property
+    def threads(self) -> int:
+        """The threads of a Jacobian sweep at given states (1: the calling thread alone); set with an
+        int >= 1 (``ValueError`` otherwise). The results do not depend on it, bit for bit."""
+        return self._steps.threads
+
+    @threads.setter
+    def threads(self, n: int) -> None:
+        self._steps.set_threads(int(n))
 
     @property
     def feedback_on_manifold(self) -> bool:
