@@ -2,7 +2,7 @@
 module ``legged_steps``) against its Python twin :class:`ScheduledContactEuler`: open and pre-stabilised
 rollouts, contact forces, step and force Jacobians on a trot horizon with touchdowns and swings
 (solo12 and go1, fixed seeds), stale anchors, diverging plans, one controller update; and the threaded
-sweep against the one-thread sweep (bit for bit)."""
+sweep against the one-thread sweep and the batched manifold differences against Pinocchio's (bit for bit)."""
 
 from __future__ import annotations
 
@@ -188,7 +188,7 @@ def test_one_controller_update_matches(legged):
     assert rel_err(uc, up) < 1e-9 and rel_err(cc.plan, py.plan) < 1e-9
 
 
-# ------------------------------------------------------------ threaded sweep
+# ------------------------------------------------------------ threaded sweep, batched differences
 def sweep_at(dc, X, U, threads, chain=False):
     """``LeggedSteps.sweep`` along ``(X, U)`` on ``threads`` threads: ``(X, Fx, Fu, F, Lx, Lu, same)`` (new
     arrays; X is written when ``chain``), and the knots each thread took."""
@@ -282,3 +282,42 @@ def test_set_threads_takes_a_positive_count(legged):
         with pytest.raises(ValueError, match="set_threads"):
             dc.threads = bad
     assert dc.threads == 3
+
+
+def free_flyer_states(legged, rng, K=40):
+    """K pairs of states (K, nx): random ones, and each moved by pin.integrate along a random tangent
+    (base translation and turn of up to about a radian, joints, velocities)."""
+    model = legged.robot.model
+    A = np.array([random_state(legged, rng, 0.5) for _ in range(K)])
+    B = np.array([np.concatenate([pin.integrate(model, a[: model.nq], rng.normal(size=model.nv)),
+                                  a[model.nq:] + rng.normal(size=model.nv)]) for a in A])
+    return A, B
+
+
+def test_differences_are_pinocchios_bit_for_bit(legged):
+    _, cc, _, _ = started(legged, 0)
+    dc, model = cc.problem.discretization, legged.robot.model
+    nq, nv = model.nq, model.nv
+    A, B = free_flyer_states(legged, np.random.default_rng(11))
+    E = dc.differences(A, B)
+    want = np.array([np.concatenate([pin.difference(model, a[:nq], b[:nq]), b[nq:] - a[nq:]]) for a, b in zip(A, B)])
+    assert E.shape == (len(A), 2 * nv) and np.array_equal(E, want)
+    J = dc.difference_jacobians(A, B)
+    want = np.array([pin.dDifference(model, a[:nq], b[:nq], pin.ARG1) for a, b in zip(A, B)])
+    assert J.shape == (len(A), nv, nv) and np.array_equal(J, want)
+    assert not np.array_equal(J[0], np.eye(nv))  # the base's turn makes them differ from the identity
+    assert dc.differences(A[:0], B[:0]).shape == (0, 2 * nv)
+
+
+def test_differences_refuse_wrong_shapes(legged):
+    _, cc, _, _ = started(legged, 0)
+    dc, nv = cc.problem.discretization, legged.robot.model.nv
+    A, B = free_flyer_states(legged, np.random.default_rng(12), 3)
+    for f, name in ((dc.differences, "differences"), (dc.difference_jacobians, "difference_jacobians")):
+        for a, b in ((A, B[:, :-1]), (A[:, :-1], B[:, :-1]), (A[:2], B), (A[0], B[0])):
+            with pytest.raises(ValueError, match=f"{name}: .*must be \\(K, nq\\+nv\\)"):
+                f(a, b)
+    with pytest.raises(ValueError, match=r"differences: E must be \(K, 2nv\)"):
+        dc._steps.differences(A, B, np.empty((3, 2 * nv - 1)))
+    with pytest.raises(ValueError, match=r"difference_jacobians: J must be \(K\*nv, nv\)"):
+        dc._steps.difference_jacobians(A, B, np.empty((2 * nv, nv)))

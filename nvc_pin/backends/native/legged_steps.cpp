@@ -31,6 +31,9 @@
 // sweep run on the calling thread alone. After a threaded sweep a mode's own Data holds the last knot
 // that thread 0 took in it, not necessarily the mode's last knot.
 //
+// differences / difference_jacobians: the free-flyer's q (-) q_ref and d(q (-) qbar)/dq of many states,
+// for the cost and the costates.
+//
 // Pinocchio is called through pin_calls.hpp only (its instantiations are compiled once elsewhere).
 // Arrays are C-contiguous numpy arrays: X (N+1, nq+nv), U (N, nu), F (N, 3 nfeet),
 // Fx (N*2nv, 2nv), Fu (N*2nv, nu), Lx (N*3nfeet, 2nv), Lu (N*3nfeet, nu).
@@ -87,7 +90,7 @@ struct Scratch {
     raw.setZero(nu);
     lam.setZero(ncmax);
     xn.setZero(nq + nv);
-    for (Mat* x : {&dvq, &dvv, &daq, &dav, &dat, &Jq, &Jv, &dtJv, &scaled}) x->setZero(nv, nv);
+    for (Mat* x : {&dvq, &dvv, &daq, &dav, &dat, &Jq, &Jv, &Jd, &dtJv, &scaled}) x->setZero(nv, nv);
     for (Mat* x : {&dlq, &dlv, &dlt}) x->setZero(ncmax, nv);
     E.setZero(nv, n);
     Eu.setZero(nv, nu);
@@ -98,8 +101,8 @@ struct Scratch {
   }
   // configuration and velocity, post-impulse and next ones; tau = B u; x' of the step
   Vec q, v, vn, dq, qn, qbar, tau, dx, raw, a, lam, xn;
-  // dv+/dq, dv+/dv-; da/d(q, v, tau), dlambda/d(q, v, tau); dIntegrate's; the step's blocks
-  Mat dvq, dvv, daq, dav, dat, dlq, dlv, dlt, Jq, Jv, dtJv, scaled, E, Eu, G, Gu, Gd, Lraw, Ltmp, Lu;
+  // dv+/dq, dv+/dv-; da/d(q, v, tau), dlambda/d(q, v, tau); dIntegrate's, dDifference's; the step's blocks
+  Mat dvq, dvv, daq, dav, dat, dlq, dlv, dlt, Jq, Jv, Jd, dtJv, scaled, E, Eu, G, Gu, Gd, Lraw, Ltmp, Lu;
   // the solves' settings: written by them (iterations, residuals), so one per thread
   pin_calls::Settings st;
 };
@@ -299,6 +302,37 @@ class LeggedSteps {
     return std::all_of(same.begin(), same.end(), [](char c) { return c != 0; });
   }
 
+  // E[k] = X[k] (-) Xref[k] on the tangent space: (difference(qref_k, q_k), v_k - vref_k), K rows;
+  // Xref, X (K, nq+nv), E (K, 2nv).
+  void differences(const Eigen::Ref<const RowMat>& Xref, const Eigen::Ref<const RowMat>& X, Eigen::Ref<RowMat> E) {
+    check(Xref.cols() == nq_ + nv_ && X.cols() == nq_ + nv_ && X.rows() == Xref.rows(),
+          "differences: Xref and X must be (K, nq+nv)");
+    check(E.rows() == X.rows() && E.cols() == n_, "differences: E must be (K, 2nv)");
+    Scratch& s = *scratch_[0];
+    for (Eigen::Index k = 0; k < X.rows(); ++k) {
+      s.qbar = Xref.row(k).head(nq_).transpose();
+      s.q = X.row(k).head(nq_).transpose();
+      pin_calls::difference(m_, s.qbar, s.q, s.dq);
+      E.row(k).head(nv_) = s.dq.transpose();
+      E.row(k).tail(nv_) = X.row(k).tail(nv_) - Xref.row(k).tail(nv_);
+    }
+  }
+
+  // Block k of J (K*nv, nv) = d(q_k (-) qbar_k)/dq_k = dDifference(qbar_k, q_k, ARG1); Xbar, X (K, nq+nv).
+  void difference_jacobians(const Eigen::Ref<const RowMat>& Xbar, const Eigen::Ref<const RowMat>& X,
+                            Eigen::Ref<RowMat> J) {
+    check(Xbar.cols() == nq_ + nv_ && X.cols() == nq_ + nv_ && X.rows() == Xbar.rows(),
+          "difference_jacobians: Xbar and X must be (K, nq+nv)");
+    check(J.rows() == X.rows() * nv_ && J.cols() == nv_, "difference_jacobians: J must be (K*nv, nv)");
+    Scratch& s = *scratch_[0];
+    for (Eigen::Index k = 0; k < X.rows(); ++k) {
+      s.qbar = Xbar.row(k).head(nq_).transpose();
+      s.q = X.row(k).head(nq_).transpose();
+      pin_calls::d_difference(m_, s.qbar, s.q, s.Jd, pinocchio::ARG1);
+      J.middleRows(k * nv_, nv_) = s.Jd;
+    }
+  }
+
  private:
   template <class A, class B2, class C>
   void check_shapes(Eigen::Index N, const A& U, const B2& X, const C& F) const {
@@ -465,5 +499,8 @@ BOOST_PYTHON_MODULE(_nvc_legged_steps) {
             bp::arg("U"), bp::arg("S"), bp::arg("F")))
       .def("sweep", &LeggedSteps::sweep,
            (bp::arg("self"), bp::arg("U"), bp::arg("X"), bp::arg("Fx"), bp::arg("Fu"), bp::arg("F"), bp::arg("Lx"),
-            bp::arg("Lu"), bp::arg("chain")));
+            bp::arg("Lu"), bp::arg("chain")))
+      .def("differences", &LeggedSteps::differences, (bp::arg("self"), bp::arg("Xref"), bp::arg("X"), bp::arg("E")))
+      .def("difference_jacobians", &LeggedSteps::difference_jacobians,
+           (bp::arg("self"), bp::arg("Xbar"), bp::arg("X"), bp::arg("J")));
 }

@@ -18,7 +18,9 @@ forces, and each Jacobian sweep its trajectory, so that the cost's force terms
 A Jacobian sweep at given states (not a chained rollout) runs its independent steps on
 :attr:`~CompiledContactEuler.threads` threads (default 2), each in its own copies of the modes'
 ``pin.Data`` and constraint data (the constraint models stay shared); the results are those of one
-thread bit for bit.
+thread bit for bit. :meth:`~CompiledContactEuler.differences` and
+:meth:`~CompiledContactEuler.difference_jacobians` batch the free-flyer's ``pin.difference`` and
+``pin.dDifference`` over many states.
 
 :func:`make_contact_euler` picks the twin by ``backend`` (:mod:`nvc_pin.backends.choice`).
 """
@@ -195,6 +197,40 @@ class CompiledContactEuler(ScheduledContactEuler):
         if not (lin is not None and lin.rollout and np.array_equal(lin.X[0], x0) and np.array_equal(lin.U, U)):
             lin = self._sweep(np.asarray(x0, dtype=float), U, chain=True)
         return lin.X, lin.Fx, lin.Fu
+
+    # ------------------------------------------------------------ manifold differences
+    def differences(self, Xref: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """Tangent errors ``X[k] (-) Xref[k]`` (K, 2nv), a new array: ``pin.difference(model, qref_k, q_k)``
+        [m, rad] in the first nv columns, ``v_k - vref_k`` [m/s, rad/s] in the last nv, bit for bit as
+        the Python calls.
+
+        Args:
+            Xref, X: states (K, nq+nv).
+
+        Raises:
+            ValueError: ``Xref`` and ``X`` not both (K, nq+nv).
+        """
+        Xref, X = np.ascontiguousarray(Xref, dtype=float), np.ascontiguousarray(X, dtype=float)
+        E = np.empty((X.shape[0] if X.ndim else 0, 2 * self.model.nv))
+        self._steps.differences(Xref, X, E)
+        return E
+
+    def difference_jacobians(self, Xbar: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """``d(q_k (-) qbar_k)/dq_k`` (K, nv, nv), a new array: ``pin.dDifference(model, qbar_k, q_k,
+        pin.ARG1)`` of each row (dimensionless: tangent error per tangent step), bit for bit.
+
+        Args:
+            Xbar, X: states (K, nq+nv) (only their configurations are used).
+
+        Raises:
+            ValueError: ``Xbar`` and ``X`` not both (K, nq+nv).
+        """
+        Xbar, X = np.ascontiguousarray(Xbar, dtype=float), np.ascontiguousarray(X, dtype=float)
+        nv = self.model.nv
+        K = X.shape[0] if X.ndim else 0
+        J = np.empty((K, nv, nv))
+        self._steps.difference_jacobians(Xbar, X, J.reshape(K * nv, nv))
+        return J
 
     # ------------------------------------------------------------ contact forces (for the cost)
     def forces_at(self, k: int, x: np.ndarray, u: np.ndarray) -> np.ndarray:
