@@ -11,8 +11,9 @@ import pinocchio as pin
 import pytest
 
 from nvc_pin.backends import native
+from nvc_pin.model.manifold import StateManifold
 from nvc_pin.systems.legged import LeggedSettings, load_legged, make_legged_controller
-from nvc_pin.systems.legged.compiled import CompiledContactEuler, make_contact_euler
+from nvc_pin.systems.legged.compiled import CompiledContactEuler, CompiledManifold, make_contact_euler
 from nvc_pin.systems.legged.discretization import ScheduledContactEuler
 
 pytestmark = pytest.mark.skipif(native.load("legged_steps") is None,
@@ -321,3 +322,20 @@ def test_differences_refuse_wrong_shapes(legged):
         dc._steps.differences(A, B, np.empty((3, 2 * nv - 1)))
     with pytest.raises(ValueError, match=r"difference_jacobians: J must be \(K\*nv, nv\)"):
         dc._steps.difference_jacobians(A, B, np.empty((2 * nv, nv)))
+
+
+def test_the_compiled_manifold_is_the_python_one_bit_for_bit(legged):
+    """The legged cost and the costates take their batched differences from the discretization's
+    manifold: compiled, it gives the Python manifold's numbers exactly."""
+    cp, cc, _, _ = started(legged, 0)
+    py, co = cp.problem.discretization.manifold, cc.problem.discretization.manifold
+    assert isinstance(co, CompiledManifold) and type(py) is StateManifold
+    assert cc.problem.cost_model.manifold is co and cp.problem.cost_model.manifold is py
+    A, B = free_flyer_states(legged, np.random.default_rng(13))
+    assert np.array_equal(co.differences(A, B), py.differences(A, B))
+    assert np.array_equal(co.configuration_difference_jacobians(A, B), py.configuration_difference_jacobians(A, B))
+    J = co.difference_jacobians(A, B)
+    assert np.array_equal(J, py.difference_jacobians(A, B))
+    nv = legged.robot.model.nv
+    assert np.array_equal(J[:, nv:, nv:], np.broadcast_to(np.eye(nv), (len(A), nv, nv)))
+    assert np.array_equal(J[:, nv:, :nv], np.zeros((len(A), nv, nv)))

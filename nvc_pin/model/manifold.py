@@ -87,13 +87,20 @@ class StateManifold:
         ``None`` = identity (flat models)."""
         if self.is_flat:
             return None
-        nq, nv = self.nq, self.nv
-        K = X.shape[0]
-        Jac = np.zeros((K, 2 * nv, 2 * nv))
+        nv = self.nv
+        Jac = np.zeros((X.shape[0], 2 * nv, 2 * nv))
         Jac[:, nv:, nv:] = np.eye(nv)
-        for k in range(K):
-            Jac[k, :nv, :nv] = pin.dDifference(self.model, Xbar[k, :nq], X[k, :nq], pin.ARG1)
+        Jac[:, :nv, :nv] = self.configuration_difference_jacobians(Xbar, X)
         return Jac
+
+    def configuration_difference_jacobians(self, Xbar: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """``d(q_k (-) qbar_k) / dq_k`` (K, nv, nv), one goal per row of ``Xbar``, ``X`` (K, nq+nv)
+        (``pin.dDifference``, ``ARG1``): the configuration block of :meth:`difference_jacobians`."""
+        nq, nv = self.nq, self.nv
+        Jq = np.empty((X.shape[0], nv, nv))
+        for k in range(X.shape[0]):
+            Jq[k] = pin.dDifference(self.model, Xbar[k, :nq], X[k, :nq], pin.ARG1)
+        return Jq
 
     def random_state(self, rng: np.random.Generator, velocity_scale: float = 1.0) -> np.ndarray:
         """A random state: a random configuration within the joint limits (bounded to +-pi

@@ -32,6 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ...backends.choice import compiled_module
+from ...model.manifold import StateManifold
 from ...model.robot import Robot
 from .contact import ContactModes
 from .discretization import ScheduledContactEuler
@@ -51,6 +52,27 @@ class _Linearization(NamedTuple):
     Lx: np.ndarray
     Lu: np.ndarray
     rollout: bool
+
+
+class CompiledManifold(StateManifold):
+    """:class:`~nvc_pin.model.manifold.StateManifold` whose batches with one goal per row
+    (:meth:`differences`, :meth:`configuration_difference_jacobians`, and so
+    :meth:`difference_jacobians`) run in one call of the ``legged_steps`` module, bit for bit the
+    Python loops over ``pin.difference`` and ``pin.dDifference``.
+
+    Args:
+        robot: the robot; steps: its :class:`CompiledContactEuler` (the module's instance).
+    """
+
+    def __init__(self, robot: Robot, steps: CompiledContactEuler):
+        super().__init__(robot)
+        self._steps = steps
+
+    def differences(self, Xref: np.ndarray, X: np.ndarray) -> np.ndarray:
+        return self._steps.differences(Xref, X)
+
+    def configuration_difference_jacobians(self, Xbar: np.ndarray, X: np.ndarray) -> np.ndarray:
+        return self._steps.difference_jacobians(Xbar, X)
 
 
 def _mask(key) -> int:
@@ -81,6 +103,7 @@ class CompiledContactEuler(ScheduledContactEuler):
         self._rolled: tuple | None = None
         self._lin: _Linearization | None = None
         self._sweeps: dict[int, _Linearization] = {}
+        self.manifold = CompiledManifold(robot, self)
 
     @property
     def threads(self) -> int:

@@ -32,7 +32,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ...model.manifold import StateManifold
 from ...ocp.cost_base import Cost
 from .discretization import ScheduledContactEuler
 from .legs import LegIK, cross
@@ -105,7 +104,7 @@ class LeggedCost(Cost):
         self.legged, self.robot = legged, legged.robot
         self.disc = discretization
         self.schedule = discretization.schedule
-        self.manifold = StateManifold(self.robot)
+        self.manifold = discretization.manifold
         self.weights = w = weights or LeggedWeights.from_model(legged, gait=np.isfinite(self.schedule.gait.period))
         model = self.robot.model
         nv = model.nv
@@ -161,7 +160,7 @@ class LeggedCost(Cost):
         G[:-1] *= dt
         G[-1] *= self.weights.terminal
         nv = self.robot.nv
-        Jq = self.manifold.difference_jacobians(self.X_ref, X)[:, :nv, :nv]
+        Jq = self.manifold.configuration_difference_jacobians(self.X_ref, X)
         G[:, :nv] = np.einsum("kij,ki->kj", Jq, G[:, :nv])
         return J, G
 

@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from ...dynamics.discretization_base import Discretization
+from ...model.manifold import StateManifold
 from ...model.robot import Robot
 from .contact import ContactModes
 from .gait import HorizonSchedule
@@ -50,6 +51,8 @@ class ScheduledContactEuler(Discretization):
         super().__init__(robot, dt)
         self.modes, self.schedule = modes, schedule
         self.data = None  # every mode has its own pin.Data (ContactModes)
+        #: differences and their Jacobians on the free flyer's manifold, batched over many states
+        self.manifold = StateManifold(robot)
         #: height of a foot frame on the ground [m] (the feet's anchors), ``None``: where it is
         self.ground: float | None = None
         #: hold a foot that is late to land in the air, and one that landed early on the ground (:meth:`start`)
