@@ -28,8 +28,11 @@ def task_settings(legged: LeggedRobot, task: str, speed: float | None = None) ->
       (default 0.2), ``late_landing`` and ``early_landing`` on (a foot the gait has down but the
       measured state shows in the air stays in the air in the model until it can land, so that its
       leg does not get a stance's gains; one late in its swing that the measured state shows on the
-      ground stays on it). The README's legged section gives, for go1's trot at 0.3 m/s, the time each
-      choice undone in turn trots, and ``benchmarks/legged_trot_spread.py --set`` re-measures them.
+      ground stays on it), and the line search's step memory (it starts at the last accepted step,
+      one longer when that one achieved 80 % of its predicted decrease: one rollout per update instead
+      of two, since a trot's full step is almost never accepted). The README's legged section gives,
+      for go1's trot at 0.3 m/s, the time each choice undone in turn trots, and
+      ``benchmarks/legged_trot_spread.py --set`` re-measures them.
     """
     if task not in TASKS:
         raise InvalidParameter("task", task, f"one of {list(TASKS)}")
@@ -37,7 +40,7 @@ def task_settings(legged: LeggedRobot, task: str, speed: float | None = None) ->
         return LeggedSettings()
     return LeggedSettings(horizon=0.5, dt=0.01, double=0.3, height=0.35 * float(legged.x_stand[2]),
                           feedback_weight=3.0, speed=0.2 if speed is None else float(speed), late_landing=True,
-                          early_landing=True)
+                          early_landing=True, step_memory=True, grow_ratio=0.8)
 
 
 @dataclass

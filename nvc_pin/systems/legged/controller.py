@@ -44,8 +44,9 @@ class LeggedSettings:
         update_every: model steps per control update: the update period is ``update_every * dt``
             (between updates the plant follows the plan's steps with their gains).
         gamma, iterations, R: NVC's eq. (8) and Algorithm I (``alpha_d = -gamma J``, iterations per
-            update, update metric); step_memory, first_step: the line search's start
-            (:class:`~nvc_pin.control.nvc.NVC`).
+            update, update metric); step_memory, grow_ratio, first_step: the line search's start
+            (:class:`~nvc_pin.control.nvc.NVC`): with ``step_memory`` it starts at the last accepted
+            step, one step longer when that one achieved ``grow_ratio`` of its predicted decrease.
         feedback_weight: the gains' control weight, as a multiple of the cost's ``R_u``.
         kp, kd: Baumgarte gains of the model's contacts [1/s^2], [1/s].
         period, double, height: the trot's period [s], all-feet fraction and swing apex [m].
@@ -64,6 +65,7 @@ class LeggedSettings:
     iterations: int = 1
     R: float = 1.0
     step_memory: bool = False
+    grow_ratio: float = 0.0
     first_step: str = "interpolate"
     feedback_weight: float = 1.0
     kp: float = 100.0
@@ -198,7 +200,8 @@ def make_legged_controller(legged: LeggedRobot, task: str = "stand", settings: L
     problem = ControlProblem(robot, cost, s.horizon, s.dt, discretization=disc)
     W = s.feedback_weight * np.diag(cost.R_u)
     controller = LeggedNVC(problem, gamma=s.gamma, R=s.R, iterations=s.iterations, rollout="feedback",
-                           step_memory=s.step_memory, first_step=s.first_step,
+                           step_memory=s.step_memory, grow_ratio=s.grow_ratio,
+                           first_step=s.first_step,
                            feedback_weight=W, U_init=cost.U_ref, backend=backend)
     controller.legged_settings = s
     controller.update_every = s.update_every
