@@ -2,8 +2,8 @@
 
 The controller plans on its own model: the URDF in Pinocchio, the feet of each trot phase held by
 ``pin.constraintDynamics`` (Baumgarte-stabilised point contacts) and each touchdown a plastic
-impulse (``pin.impulseDynamics``), semi-implicit Euler at 10 ms over a 0.5 s horizon (one gait
-period), one NVC update (eq. (8), Algorithm I) per step on a rollout stabilised around the trot's
+impulse (``pin.impulseDynamics``), semi-implicit Euler at 10 ms over a 0.3 s horizon (three fifths
+of a gait period), one NVC update (eq. (8), Algorithm I) per step on a rollout stabilised around the trot's
 reference (footholds, swing paths, legs by inverse kinematics); between updates the plant follows
 the plan with its gains at 1 kHz. The plant is MuJoCo loading the same URDF, with a free joint, foot
 spheres, friction and a floor (:class:`~nvc_pin.sim.plants.mujoco_legged.MujocoLeggedPlant`);

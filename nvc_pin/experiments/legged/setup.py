@@ -23,8 +23,9 @@ def task_settings(legged: LeggedRobot, task: str, speed: float | None = None) ->
     """The defaults of ``task``.
 
     * stand: 50 Hz updates on a 0.5 s horizon of 25 steps of 20 ms.
-    * trot: 10 ms steps on a 0.5 s horizon, a 0.5 s period with 30 % of it on all four feet, a swing
-      apex of 35 % of the standing height, the gains' control weight 3 R_u, at ``speed`` [m/s]
+    * trot: 10 ms steps on a 0.3 s horizon (30 steps: the update then fits in the 10 ms period on two
+      cores; a 0.5 s horizon trots as well, its update about 1.5 times as long), a 0.5 s period with
+      30 % of it on all four feet, a swing apex of 35 % of the standing height, the gains' control weight 3 R_u, at ``speed`` [m/s]
       (default 0.2), ``late_landing`` and ``early_landing`` on (a foot the gait has down but the
       measured state shows in the air stays in the air in the model until it can land, so that its
       leg does not get a stance's gains; one late in its swing that the measured state shows on the
@@ -38,7 +39,7 @@ def task_settings(legged: LeggedRobot, task: str, speed: float | None = None) ->
         raise InvalidParameter("task", task, f"one of {list(TASKS)}")
     if task == "stand":
         return LeggedSettings()
-    return LeggedSettings(horizon=0.5, dt=0.01, double=0.3, height=0.35 * float(legged.x_stand[2]),
+    return LeggedSettings(horizon=0.3, dt=0.01, double=0.3, height=0.35 * float(legged.x_stand[2]),
                           feedback_weight=3.0, speed=0.2 if speed is None else float(speed), late_landing=True,
                           early_landing=True, step_memory=True, grow_ratio=0.8)
 

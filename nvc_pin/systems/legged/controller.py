@@ -31,7 +31,7 @@ from .gait import GAITS, HorizonSchedule, make_gait
 from .robots import LeggedRobot
 
 TASKS = GAITS
-#: horizons whose feedback gains a controller keeps (a trot of 0.5 s in 10 ms steps has 50)
+#: horizons whose feedback gains a controller keeps (a trot's period of 0.5 s in 10 ms steps has 50)
 GAIN_MEMO = 64
 
 
