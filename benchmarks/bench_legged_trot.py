@@ -8,10 +8,12 @@ time per update and by whether the robot stays up, not by their trajectories. Pr
 backend (median and 90th percentile [ms], status, the load average before the run).
 
 On a shared machine the wall time of two runs made one after the other varies with the load, and the
-closed loops differ; ``--replay`` instead records the states of one compiled run and feeds them to two
-fresh controllers in turn, the Python discretization's and the compiled one's, timing each call by
-its wall clock and by the process's CPU time (``time.process_time``), alternately, so both see the
-same load and the same states. Run from the repository root:
+closed loops differ; ``--replay`` instead records the states of one run of the defaults and feeds
+them to fresh controllers in turn (:func:`variants`: the defaults, the Jacobian sweep on one thread,
+no step memory in the line search, a 0.5 s horizon, the Python discretization), timing each call by its wall clock
+and by the process's CPU time (``time.process_time``, both threads), alternately, so all see the
+same load and the same states; it prints a table, with a baseline row (:func:`machine_loop_ms`) for
+the machine's speed. Run from the repository root:
 ``python benchmarks/bench_legged_trot.py [--robot go1] [--speed 0.3] [--duration 5] [--replay]``.
 """
 
@@ -24,7 +26,8 @@ from unittest import mock
 
 import numpy as np
 
-from nvc_pin.experiments.legged.setup import legged_setup
+from nvc_pin.experiments.legged.setup import legged_setup, task_settings
+from nvc_pin.systems.legged.robots import load_legged
 from nvc_pin.systems.legged.discretization import ScheduledContactEuler
 from nvc_pin.systems.legged.run import run_legged
 
@@ -39,16 +42,44 @@ def measure(robot: str, backend: str, plant: str, speed: float, duration: float)
             "status": run.status, "fell_at": run.fell_at}
 
 
-def replay(robot: str, plant: str, speed: float, duration: float) -> dict:
-    """Median wall and CPU time [ms] per update of the Python and the compiled discretization's
-    controllers on the states of one compiled run (see the module)."""
-    s = legged_setup(robot, "trot", plant, speed=speed)
-    run = run_legged(s.legged, s.controller, s.plant, duration)
-    made = {"compiled": legged_setup(robot, "trot", plant, speed=speed).controller}
+def machine_loop_ms(n: int = 1_000_000) -> float:
+    """Wall time [ms] of a fixed pure-Python loop (``n`` multiply-adds): the machine's speed at the
+    moment, printed before and after the timings so that runs on other machines, or on this one when
+    it runs slower, can be compared (on a shared host it varies by up to 2x from minute to minute)."""
+    t0 = time.perf_counter()
+    acc = 0
+    for i in range(n):
+        acc += i * i
+    return 1e3 * (time.perf_counter() - t0)
+
+
+def variants(robot: str, plant: str, speed: float) -> dict:
+    """The controllers ``--replay`` times: the defaults (the compiled discretization, its Jacobian
+    sweep on two threads, the line search's step memory, a 0.3 s horizon), the sweep on one thread,
+    the line search without step memory (a full first step, then the interpolated one), a 0.5 s
+    horizon, and the Python discretization."""
+    made = {"defaults": legged_setup(robot, "trot", plant, speed=speed).controller}
+    one = legged_setup(robot, "trot", plant, speed=speed).controller
+    one.problem.discretization.threads = 1
+    made["sweep on 1 thread"] = one
+    legged = load_legged(robot)
+    no_memory = task_settings(legged, "trot", speed).with_(step_memory=False, grow_ratio=0.0)
+    made["no step memory"] = legged_setup(robot, "trot", plant, settings=no_memory).controller
+    longer = task_settings(legged, "trot", speed).with_(horizon=0.5)
+    made["0.5 s horizon"] = legged_setup(robot, "trot", plant, settings=longer).controller
     # the same controller on the Python discretization (what the trot ran on before legged_steps)
     with mock.patch("nvc_pin.systems.legged.controller.make_contact_euler",
                     lambda robot, dt, modes, schedule, backend: ScheduledContactEuler(robot, dt, modes, schedule)):
-        made["python"] = legged_setup(robot, "trot", plant, speed=speed).controller
+        made["python discretization"] = legged_setup(robot, "trot", plant, speed=speed).controller
+    return made
+
+
+def replay(robot: str, plant: str, speed: float, duration: float) -> dict:
+    """Median wall and CPU time [ms] per update of each of :func:`variants` on the states of one run
+    of the defaults (see the module)."""
+    s = legged_setup(robot, "trot", plant, speed=speed)
+    run = run_legged(s.legged, s.controller, s.plant, duration)
+    made = variants(robot, plant, speed)
     wall = {k: [] for k in made}
     cpu = {k: [] for k in made}
     for t, x in zip(run.t[:-1], run.X[:-1]):
@@ -70,10 +101,16 @@ def main() -> None:
     ap.add_argument("--replay", action="store_true", help="time both on one run's states, alternately")
     a = ap.parse_args()
     if a.replay:
-        load = os.getloadavg()[0]
-        for name, (w, c, n) in replay(a.robot, a.plant, a.speed, a.duration).items():
-            print(f"{a.robot} trot {a.speed} m/s replayed, {name} discretization: median {w:.1f} ms wall, "
-                  f"{c:.1f} ms CPU over {n} updates, load {load:.2f} before", flush=True)
+        load, before = os.getloadavg()[0], machine_loop_ms()
+        rows = replay(a.robot, a.plant, a.speed, a.duration)
+        after = machine_loop_ms()
+        base = rows["defaults"][0]
+        print(f"{a.robot} trot at {a.speed} m/s on {a.plant}, one run's states replayed to each controller in turn "
+              f"({next(iter(rows.values()))[2]} updates, load {load:.2f} before)")
+        print(f"| controller | median wall [ms] | median CPU [ms] | wall / defaults' |\n|---|---|---|---|")
+        for name, (w, c, n) in rows.items():
+            print(f"| {name} | {w:.2f} | {c:.2f} | {w / base:.2f} |", flush=True)
+        print(f"| baseline: a fixed Python loop, before / after | {before:.0f} / {after:.0f} | | |")
         return
     for backend in a.backends:
         load = os.getloadavg()[0]
