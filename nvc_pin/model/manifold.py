@@ -63,10 +63,8 @@ class StateManifold:
                 c, s = X[:, self._so2_q], X[:, self._so2_q + 1]
                 cg, sg = x_goal[self._so2_q], x_goal[self._so2_q + 1]
                 E[:, self._so2_v] = np.arctan2(cg * s - sg * c, cg * c + sg * s)
-        else:
-            qg = x_goal[:nq]
-            for k in range(K):
-                E[k, :nv] = pin.difference(self.model, qg, X[k, :nq])
+        else:  # one goal for every row: the row-wise batch (compiled where a subclass has it)
+            E[:, :nv] = self.differences(np.broadcast_to(x_goal, X.shape), X)[:, :nv]
         return E
 
     def differences(self, Xref: np.ndarray, X: np.ndarray) -> np.ndarray:
